@@ -1,0 +1,782 @@
+"""Binary genetic algorithm of Chin & Chen (2007), section 3.1, in vectorised numpy.
+
+This module is ROS-free and has no GA-library dependency: every operator the paper names is
+written here so that its exact behaviour is known (and documented in docs/genetic-algorithm.md).
+
+Paper vocabulary (section 3.1, items 1-9) and where it lives here:
+
+(1) Encoding / (3) Decoding  -> :class:`VariableSpec`, :class:`GenomeLayout`
+    Each variable is a binary string of ``L`` bits, most significant bit first; the integer
+    value ``b`` of the string maps linearly onto the search range:
+    ``P = Pmin + (Pmax - Pmin) * b / (2^L - 1)``.
+(2) Population size          -> :attr:`GASettings.population`
+(4) Fitness                  -> :func:`cost_to_fitness` (the paper's indices IAE and leg motion
+    are costs to minimise; roulette selection needs a non-negative fitness to maximise)
+(5) Fitness scaling          -> :func:`linear_scaling` (Goldberg's linear scaling)
+(6) Reproduction             -> :func:`roulette_wheel_selection`
+(7) Crossover                -> :func:`uniform_crossover` (pairwise, rate Pc, random mask)
+(8) Mutation                 -> :func:`bit_flip_mutation` (each bit, rate Pm)
+(9) Maximum generation       -> :attr:`GASettings.generations`, plus the paper's "other
+    criterion", the appearance of a string with the required fitness
+    (:attr:`GASettings.target_cost`), and a cancel hook (the callback of :func:`run_ga`).
+
+Defaults are those of Tables 2, 4 and 6 (gain configuration: 20 bits per gain, population 40,
+60 generations, Pc 0.85, Pm 0.006); :data:`ALLOCATION_SETTINGS` and :data:`ALLOCATION_LAYOUT`
+are Table 8 (mu_x, mu_y: 10 bits each in 0..1, population 20, 10 generations).
+
+Genes are a ``bool`` array shaped ``[population, total_bits]``. The cost function is called
+once per generation with the whole decoded population ``[population, n_vars]``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Optional, Sequence, Union
+
+import numpy as np
+
+__all__ = [
+    "MAX_BITS_PER_VARIABLE",
+    "VariableSpec",
+    "GenomeLayout",
+    "GASettings",
+    "GAIN_TUNING_SETTINGS",
+    "ALLOCATION_SETTINGS",
+    "ALLOCATION_LAYOUT",
+    "PAPER_GAIN_BITS",
+    "StopReason",
+    "GenerationRecord",
+    "GAResult",
+    "cost_to_fitness",
+    "linear_scaling_coefficients",
+    "linear_scaling",
+    "roulette_wheel_selection",
+    "uniform_crossover",
+    "bit_flip_mutation",
+    "bookkeeping_step",
+    "run_ga",
+    "benchmark_bookkeeping",
+    "benchmark_run",
+]
+
+#: Largest string length per variable. The integer value ``b`` is accumulated in float64,
+#: which is exact for integers below 2**53.
+MAX_BITS_PER_VARIABLE = 52
+
+#: String bits per gain in Tables 2, 4 and 6.
+PAPER_GAIN_BITS = 20
+
+#: Two fitness values closer than this (relative to f_max) count as equal in the scaling.
+_SCALING_REL_TOL = 8.0 * np.finfo(float).eps
+
+# Bound ufunc reductions: a little less call overhead than the ndarray methods in the loop.
+_max_reduce = np.maximum.reduce
+_min_reduce = np.minimum.reduce
+_add_reduce = np.add.reduce
+
+
+# --------------------------------------------------------------------------------------------
+# (1) Encoding and (3) decoding
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class VariableSpec:
+    """One searched parameter: its name, string length ``bits`` and range ``[lower, upper]``."""
+
+    name: str
+    bits: int
+    lower: float
+    upper: float
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError("VariableSpec.name must be a non-empty string")
+        if isinstance(self.bits, bool) or int(self.bits) != self.bits:
+            raise ValueError(f"{self.name}: bits must be an integer, got {self.bits!r}")
+        if not 1 <= int(self.bits) <= MAX_BITS_PER_VARIABLE:
+            raise ValueError(
+                f"{self.name}: bits must be in 1..{MAX_BITS_PER_VARIABLE}, got {self.bits}")
+        lower, upper = float(self.lower), float(self.upper)
+        if not (math.isfinite(lower) and math.isfinite(upper)):
+            raise ValueError(f"{self.name}: range must be finite, got [{lower}, {upper}]")
+        if not lower < upper:
+            raise ValueError(f"{self.name}: need lower < upper, got [{lower}, {upper}]")
+        object.__setattr__(self, "bits", int(self.bits))
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+
+    @property
+    def max_code(self) -> int:
+        """Largest integer value of the string, ``2^L - 1``."""
+        return (1 << self.bits) - 1
+
+    @property
+    def resolution(self) -> float:
+        """Lattice step ``(Pmax - Pmin) / (2^L - 1)``."""
+        return (self.upper - self.lower) / self.max_code
+
+
+class GenomeLayout:
+    """Concatenation of the variables' binary strings into one chromosome.
+
+    Variable ``j`` occupies columns ``slices[j]`` of the gene array, in the order given.
+    Within a variable the bits are most significant first: column ``slices[j].start`` carries
+    weight ``2^(L-1)`` and the last column weight 1.
+    """
+
+    def __init__(self, variables: Iterable[VariableSpec]):
+        self.variables: tuple[VariableSpec, ...] = tuple(variables)
+        if not self.variables:
+            raise ValueError("GenomeLayout needs at least one variable")
+        for v in self.variables:
+            if not isinstance(v, VariableSpec):
+                raise TypeError(f"expected VariableSpec, got {type(v).__name__}")
+        self.names: tuple[str, ...] = tuple(v.name for v in self.variables)
+        if len(set(self.names)) != len(self.names):
+            raise ValueError(f"variable names must be unique, got {self.names}")
+        self.bits: tuple[int, ...] = tuple(v.bits for v in self.variables)
+        self.n_vars: int = len(self.variables)
+        self.total_bits: int = int(sum(self.bits))
+
+        offsets = np.concatenate(([0], np.cumsum(self.bits)))
+        self.slices: tuple[slice, ...] = tuple(
+            slice(int(offsets[j]), int(offsets[j + 1])) for j in range(self.n_vars))
+
+        self.lower = np.array([v.lower for v in self.variables], dtype=float)
+        self.upper = np.array([v.upper for v in self.variables], dtype=float)
+        self.span = self.upper - self.lower
+        self.max_code = np.array([float(v.max_code) for v in self.variables])
+        self._max_code_int = np.array([v.max_code for v in self.variables], dtype=np.int64)
+
+        # Weights matrix: integer value b = genes @ weights (exact in float64, see MAX_BITS).
+        weights = np.zeros((self.total_bits, self.n_vars))
+        for j, (sl, nbits) in enumerate(zip(self.slices, self.bits)):
+            weights[sl, j] = 2.0 ** np.arange(nbits - 1, -1, -1)
+        weights.setflags(write=False)
+        self._weights = weights
+        self._shifts = tuple(np.arange(nbits - 1, -1, -1, dtype=np.int64) for nbits in self.bits)
+
+        # P = Pmin + span * (b / M) gives Pmin exactly at b = 0 and never exceeds
+        # fl(Pmin + span) at b < M. When fl(Pmin + span) != Pmax (round-off of the range
+        # itself) those variables get an explicit end fix so that all ones -> Pmax exactly.
+        self._end_fix = tuple(
+            j for j in range(self.n_vars) if self.lower[j] + self.span[j] != self.upper[j])
+        for arr in (self.lower, self.upper, self.span, self.max_code, self._max_code_int):
+            arr.setflags(write=False)
+
+    @classmethod
+    def uniform(cls, names: Sequence[str], bits: int,
+                lower: Union[float, Sequence[float]],
+                upper: Union[float, Sequence[float]]) -> "GenomeLayout":
+        """Layout with the same string length for every variable (as in Tables 2-8)."""
+        n = len(names)
+        lows = np.broadcast_to(np.asarray(lower, dtype=float), (n,))
+        ups = np.broadcast_to(np.asarray(upper, dtype=float), (n,))
+        return cls(VariableSpec(nm, bits, lo, up) for nm, lo, up in zip(names, lows, ups))
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{v.name}:{v.bits}b[{v.lower:g},{v.upper:g}]" for v in self.variables)
+        return f"GenomeLayout({inner})"
+
+    # -- decoding ------------------------------------------------------------------------
+    def _as_gene_matrix(self, genes: np.ndarray) -> tuple[np.ndarray, bool]:
+        g = np.asarray(genes)
+        if g.ndim not in (1, 2) or g.shape[-1] != self.total_bits:
+            raise ValueError(
+                f"genes must be shaped [..., {self.total_bits}], got {g.shape}")
+        if g.dtype != np.bool_:
+            if not np.all((g == 0) | (g == 1)):
+                raise ValueError("genes must contain only 0 and 1")
+            g = g.astype(bool)
+        return np.atleast_2d(g), g.ndim == 1
+
+    def decode_integers(self, genes: np.ndarray) -> np.ndarray:
+        """Integer value ``b`` of each variable's string, shape ``[population, n_vars]``."""
+        g, single = self._as_gene_matrix(genes)
+        b = (g @ self._weights).astype(np.int64)
+        return b[0] if single else b
+
+    def decode(self, genes: np.ndarray) -> np.ndarray:
+        """Physical values ``P = Pmin + (Pmax - Pmin) * b / (2^L - 1)``.
+
+        ``genes`` is ``[population, total_bits]`` (or one chromosome ``[total_bits]``); the
+        result is ``[population, n_vars]`` (or ``[n_vars]``). All zeros decode to ``Pmin`` and
+        all ones to ``Pmax``, exactly.
+        """
+        g, single = self._as_gene_matrix(genes)
+        values = self._decode(g)
+        return values[0] if single else values
+
+    def _decode(self, genes: np.ndarray) -> np.ndarray:
+        """Unchecked decode of a ``bool`` matrix (used inside the GA loop)."""
+        b = genes @ self._weights
+        values = b / self.max_code
+        values *= self.span
+        values += self.lower
+        for j in self._end_fix:
+            col = np.minimum(values[:, j], self.upper[j])
+            values[:, j] = np.where(b[:, j] == self.max_code[j], self.upper[j], col)
+        return values
+
+    # -- encoding ------------------------------------------------------------------------
+    def encode(self, values: np.ndarray) -> np.ndarray:
+        """Chromosome(s) of the lattice point nearest to ``values``.
+
+        ``values`` is ``[n_vars]`` or ``[population, n_vars]``; values outside a range are
+        clipped to it first. Used for seeding a population and in tests.
+        """
+        v = np.asarray(values, dtype=float)
+        if v.ndim not in (1, 2) or v.shape[-1] != self.n_vars:
+            raise ValueError(f"values must be shaped [..., {self.n_vars}], got {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError("values to encode must be finite")
+        single = v.ndim == 1
+        v2 = np.atleast_2d(v)
+        codes = np.rint((v2 - self.lower) / self.span * self.max_code)
+        codes = np.clip(codes, 0.0, self.max_code).astype(np.int64)
+        genes = np.empty((v2.shape[0], self.total_bits), dtype=bool)
+        for j, (sl, shifts) in enumerate(zip(self.slices, self._shifts)):
+            genes[:, sl] = (codes[:, j, None] >> shifts) & 1
+        return genes[0] if single else genes
+
+    def random_genes(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` chromosomes of independent fair random bits."""
+        return rng.integers(0, 2, size=(int(n), self.total_bits), dtype=np.bool_)
+
+    def as_dict(self, values: np.ndarray) -> dict[str, float]:
+        """``{name: value}`` of one decoded individual."""
+        v = np.asarray(values, dtype=float).reshape(self.n_vars)
+        return {name: float(x) for name, x in zip(self.names, v)}
+
+
+# --------------------------------------------------------------------------------------------
+# Settings
+# --------------------------------------------------------------------------------------------
+
+FitnessTransform = Union[str, Callable[[np.ndarray], np.ndarray]]
+
+
+@dataclass(frozen=True)
+class GASettings:
+    """Parameters of one GA run. Defaults: Tables 2, 4 and 6 of the paper.
+
+    population, generations: population size and maximum generation count. ``generations``
+        counts evaluated populations, the random initial population being generation 0, so a
+        run evaluates at most ``population * generations`` individuals.
+    pc, pm: crossover rate (per pair) and mutation rate (per bit).
+    scaling_c: Goldberg's scaling factor C (f'_max = C f_avg), > 1; ``None`` disables scaling
+        and the roulette sees the raw fitness.
+    elitism: 0 is the paper's GA (no elite). n > 0 copies the n lowest-cost individuals
+        unchanged into the next generation (they are also used as parents as usual).
+    target_cost: stop as soon as the best cost seen is <= target_cost (paper 3.1(9), "the
+        appearance of the string with the required fitness"). ``None``: no target.
+    seed: seed of ``np.random.default_rng`` when :func:`run_ga` gets no generator. The default 0
+        makes runs reproducible by default; pass ``None`` for fresh OS entropy.
+    fitness: cost -> fitness transform, ``"inverse"`` (default), ``"offset"`` or a callable;
+        see :func:`cost_to_fitness`.
+    fitness_eps: the eps of the ``"inverse"`` transform 1 / (eps + cost).
+    """
+
+    population: int = 40
+    generations: int = 60
+    pc: float = 0.85
+    pm: float = 0.006
+    scaling_c: Optional[float] = 2.0
+    elitism: int = 0
+    target_cost: Optional[float] = None
+    seed: Optional[int] = 0
+    fitness: FitnessTransform = "inverse"
+    fitness_eps: float = 1e-12
+
+    def __post_init__(self) -> None:
+        def is_int(x: object) -> bool:
+            return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+
+        if not is_int(self.population) or self.population < 2:
+            raise ValueError(f"population must be an integer >= 2, got {self.population!r}")
+        if not is_int(self.generations) or self.generations < 1:
+            raise ValueError(f"generations must be an integer >= 1, got {self.generations!r}")
+        for name in ("pc", "pm"):
+            p = getattr(self, name)
+            if not (isinstance(p, (int, float, np.floating)) and 0.0 <= float(p) <= 1.0):
+                raise ValueError(f"{name} must be a probability in [0, 1], got {p!r}")
+        if self.scaling_c is not None and not (
+                math.isfinite(float(self.scaling_c)) and float(self.scaling_c) > 1.0):
+            raise ValueError(f"scaling_c must be > 1 (or None), got {self.scaling_c!r}")
+        if not is_int(self.elitism) or not 0 <= self.elitism < self.population:
+            raise ValueError(
+                f"elitism must be an integer in [0, population), got {self.elitism!r}")
+        if self.target_cost is not None and math.isnan(float(self.target_cost)):
+            raise ValueError("target_cost must not be NaN")
+        if isinstance(self.fitness, str):
+            if self.fitness not in ("inverse", "offset"):
+                raise ValueError(
+                    f"fitness must be 'inverse', 'offset' or a callable, got {self.fitness!r}")
+        elif not callable(self.fitness):
+            raise ValueError(f"fitness must be 'inverse', 'offset' or a callable")
+        if not (math.isfinite(float(self.fitness_eps)) and float(self.fitness_eps) > 0.0):
+            raise ValueError(f"fitness_eps must be finite and > 0, got {self.fitness_eps!r}")
+
+
+#: Tables 2, 4, 6: gain configuration (use with 20-bit variables, :data:`PAPER_GAIN_BITS`).
+GAIN_TUNING_SETTINGS = GASettings()
+
+#: Table 8: online motion allocation.
+ALLOCATION_SETTINGS = GASettings(population=20, generations=10, pc=0.85, pm=0.006)
+
+#: Table 8: mu_x, mu_y, 10 bits each, range 0-1.
+ALLOCATION_LAYOUT = GenomeLayout.uniform(("mu_x", "mu_y"), 10, 0.0, 1.0)
+
+
+# --------------------------------------------------------------------------------------------
+# (4) Fitness and (5) fitness scaling
+# --------------------------------------------------------------------------------------------
+
+
+def _fitness(costs: np.ndarray, ranked: np.ndarray, finite: np.ndarray,
+             transform: FitnessTransform, eps: float) -> np.ndarray:
+    """Unchecked core of :func:`cost_to_fitness`; ``ranked`` is costs with non-finite -> inf."""
+    if transform == "inverse":
+        f = ranked + eps
+        np.reciprocal(f, out=f)  # 1 / inf = 0: non-finite costs get the worst fitness 0
+        return f
+    if transform == "offset":
+        c_max = np.max(costs, where=finite, initial=-np.inf)
+        f = c_max - ranked  # -inf for non-finite costs
+        np.maximum(f, 0.0, out=f)
+        return f
+    f = np.array(transform(np.where(finite, costs, np.nan)), dtype=float)
+    if f.shape != costs.shape:
+        raise ValueError(f"fitness transform returned shape {f.shape}, expected {costs.shape}")
+    f[~finite] = 0.0
+    if not np.all(np.isfinite(f)) or np.any(f < 0.0):
+        raise ValueError("fitness transform must return finite, non-negative values")
+    return f
+
+
+def cost_to_fitness(costs: np.ndarray, transform: FitnessTransform = "inverse",
+                    eps: float = 1e-12) -> np.ndarray:
+    """Turn costs to minimise (IAE, leg motion) into a non-negative fitness to maximise.
+
+    ``"inverse"`` (default): f = 1 / (eps + cost); needs cost >= 0 (raises ``ValueError``
+        on a negative finite cost). Independent of the rest of the generation.
+    ``"offset"``: f = c_max - cost with c_max the largest finite cost of this generation, so
+        the worst finite individual gets 0; works for any sign of cost.
+    callable: ``transform(costs) -> fitness``, called with non-finite costs replaced by NaN;
+        must return finite values >= 0.
+
+    In every case a non-finite cost (NaN or +-inf from a diverged simulation) gets fitness 0,
+    the worst possible, and never raises.
+    """
+    c = np.asarray(costs, dtype=float)
+    if c.ndim != 1:
+        raise ValueError(f"costs must be 1-D, got shape {c.shape}")
+    finite = np.isfinite(c)
+    ranked = np.where(finite, c, np.inf)
+    if transform == "inverse" and c.size and ranked.min() < 0.0:
+        raise ValueError("the 'inverse' fitness needs costs >= 0; use fitness='offset'")
+    return _fitness(c, ranked, finite, transform, float(eps))
+
+
+def _scaling_coefficients(f: np.ndarray, c: float) -> tuple[float, float, str]:
+    f_max = float(_max_reduce(f))
+    f_min = float(_min_reduce(f))
+    f_avg = float(_add_reduce(f)) / f.size
+    d = f_max - f_avg
+    if d <= _SCALING_REL_TOL * abs(f_max):
+        return 1.0, 0.0, "equal"
+    if f_min > (c * f_avg - f_max) / (c - 1.0):
+        a = (c - 1.0) * f_avg / d
+        b = f_avg * (f_max - c * f_avg) / d
+        return a, b, "normal"
+    d = f_avg - f_min
+    a = f_avg / d
+    b = -f_min * f_avg / d
+    return a, b, "min_to_zero"
+
+
+def linear_scaling_coefficients(fitness: np.ndarray, c: float = 2.0) -> tuple[float, float, str]:
+    """Goldberg's linear scaling f' = a f + b (paper 3.1(5)); returns ``(a, b, case)``.
+
+    ``case`` is
+    ``"normal"`` when f_min > (C f_avg - f_max) / (C - 1): f'_avg = f_avg, f'_max = C f_avg,
+        with d = f_max - f_avg, a = (C - 1) f_avg / d, b = f_avg (f_max - C f_avg) / d;
+    ``"min_to_zero"`` otherwise (C f_avg would push f'_min below 0): f'_avg = f_avg and
+        f'_min = 0, with d = f_avg - f_min, a = f_avg / d, b = -f_min f_avg / d;
+    ``"equal"`` when f_max == f_avg (within 8 ulp of f_max): a = 1, b = 0.
+    """
+    f = np.asarray(fitness, dtype=float)
+    if f.ndim != 1 or f.size == 0:
+        raise ValueError("fitness must be a non-empty 1-D array")
+    if not np.all(np.isfinite(f)) or np.any(f < 0.0):
+        raise ValueError("fitness must be finite and >= 0")
+    c = float(c)
+    if not c > 1.0:
+        raise ValueError(f"scaling factor C must be > 1, got {c}")
+    return _scaling_coefficients(f, c)
+
+
+def _scale(f: np.ndarray, c: float) -> np.ndarray:
+    a, b, _ = _scaling_coefficients(f, c)
+    if a == 1.0 and b == 0.0:
+        return f
+    scaled = f * a
+    scaled += b
+    np.maximum(scaled, 0.0, out=scaled)  # round-off below 0 only
+    return scaled
+
+
+def linear_scaling(fitness: np.ndarray, c: float = 2.0) -> np.ndarray:
+    """Scaled fitness ``a f + b`` (see :func:`linear_scaling_coefficients`), clipped at 0."""
+    a, b, _ = linear_scaling_coefficients(fitness, c)
+    scaled = np.asarray(fitness, dtype=float) * a + b
+    return np.maximum(scaled, 0.0)
+
+
+# --------------------------------------------------------------------------------------------
+# (6) Reproduction, (7) crossover, (8) mutation
+# --------------------------------------------------------------------------------------------
+
+
+def _roulette(f: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Roulette spins for pre-drawn uniforms ``r`` in [0, 1); ``f`` >= 0, unchecked."""
+    cum = f.cumsum()
+    total = cum[-1]
+    if not total > 0.0:
+        # All fitness 0: the wheel has no area; pick uniformly, i = floor(r n).
+        return np.minimum((r * f.size).astype(np.intp), f.size - 1)
+    q = cum / total  # accumulated probabilities q_i
+    # Pick i with q_{i-1} <= r < q_i. Searching only q_0..q_{last-1}, with `last` the last
+    # individual of non-zero fitness, returns at most `last`, so a round-off r >= q_last can
+    # not land on a trailing zero-fitness individual. A zero-fitness i has q_{i-1} == q_i: an
+    # empty interval, never picked.
+    last = int(q.argmax())
+    return np.searchsorted(q[:last], r, side="right")
+
+
+def roulette_wheel_selection(fitness: np.ndarray, n: int,
+                             rng: np.random.Generator) -> np.ndarray:
+    """Indices of ``n`` strings picked by the roulette wheel (paper 3.1(6)).
+
+    p_i = f_i / sum f, q_i = p_1 + ... + p_i; each of ``n`` independent spins draws r in [0, 1)
+    (``rng.random(n)``) and picks the i with q_{i-1} <= r < q_i. Needs f >= 0; a string with
+    f = 0 is never picked. If every f is 0 the wheel has no area and the pick is uniform,
+    i = floor(r n).
+    """
+    f = np.asarray(fitness, dtype=float)
+    if f.ndim != 1 or f.size == 0:
+        raise ValueError("fitness must be a non-empty 1-D array")
+    if not np.all(np.isfinite(f)) or np.any(f < 0.0):
+        raise ValueError("roulette wheel needs finite fitness >= 0")
+    return _roulette(f, rng.random(int(n)))
+
+
+def _crossover_inplace(g: np.ndarray, pc: float, u_pair: np.ndarray,
+                       u_mask: np.ndarray) -> None:
+    """Uniform crossover of rows (0,1), (2,3), ... in place, for pre-drawn uniforms.
+
+    ``u_pair`` [n_pairs]: pair k crosses when u_pair[k] < pc. ``u_mask`` [n_pairs, bits]:
+    mask bit is 1 when u_mask < 0.5.
+    """
+    n_pairs = u_pair.size
+    if n_pairs == 0:
+        return
+    a = g[0:2 * n_pairs:2]  # views: parents 0, 2, 4, ...
+    b = g[1:2 * n_pairs:2]  # and their mates 1, 3, 5, ...
+    crossing = u_pair < pc
+    mask = u_mask < 0.5
+    mask &= crossing[:, None]
+    diff = a ^ b
+    diff &= mask  # bits that differ and are selected by the mask of a crossing pair
+    a ^= diff  # swap them
+    b ^= diff
+
+
+def uniform_crossover(pool: np.ndarray, pc: float, rng: np.random.Generator) -> np.ndarray:
+    """Uniform crossover of a mating pool (paper 3.1(7)); returns the children (a copy).
+
+    Rows (0, 1), (2, 3), ... are pairs, in pool order. Each pair crosses with probability
+    ``pc``; a crossing pair exchanges the bits where a random mask (each bit 1 with probability
+    0.5) is 1. With an odd pool the last row passes through unchanged. Random numbers: one
+    block ``rng.random(n_pairs * (1 + bits))``, first the pair decisions, then the masks of
+    every pair, whether it crosses or not (a fixed stream layout).
+    """
+    children = np.array(pool, dtype=bool, copy=True)
+    if children.ndim != 2:
+        raise ValueError("pool must be [n, bits]")
+    n_pairs, n_bits = children.shape[0] // 2, children.shape[1]
+    u = rng.random(n_pairs * (1 + n_bits))
+    _crossover_inplace(children, float(pc), u[:n_pairs], u[n_pairs:].reshape(n_pairs, n_bits))
+    return children
+
+
+def _mutate_inplace(g: np.ndarray, pm: float, u: np.ndarray) -> None:
+    """Flip the bits of ``g`` where the pre-drawn uniform ``u`` (same shape) is < pm."""
+    g ^= u < pm
+
+
+def bit_flip_mutation(genes: np.ndarray, pm: float, rng: np.random.Generator) -> np.ndarray:
+    """Each bit flips independently with probability ``pm`` (paper 3.1(8)); returns a copy.
+
+    Random numbers: ``rng.random(genes.shape)``, bit flips where u < pm.
+    """
+    out = np.array(genes, dtype=bool, copy=True)
+    _mutate_inplace(out, float(pm), rng.random(out.shape))
+    return out
+
+
+def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
+                     settings: GASettings = GAIN_TUNING_SETTINGS,
+                     elite: Optional[np.ndarray] = None) -> np.ndarray:
+    """Next generation from an evaluated one: scale -> select -> crossover -> mutate.
+
+    ``genes`` ``[population, bits]`` bool, ``fitness`` ``[population]`` raw fitness >= 0 (from
+    :func:`cost_to_fitness`). ``elite``: indices of the ``settings.elitism`` individuals copied
+    unchanged into rows 0..n-1 of the result (:func:`run_ga` passes the lowest costs); when
+    ``None`` and elitism > 0 the highest raw fitness is used. The other ``m = population - n``
+    rows are the children of ``m`` roulette spins, paired in selection order (the spins are
+    independent, so consecutive pairing is already a random mating), crossed and mutated.
+    Elites are not mutated. ``genes`` is not modified.
+
+    The same operator cores as :func:`roulette_wheel_selection`, :func:`uniform_crossover`
+    and :func:`bit_flip_mutation` are used, but all random numbers of the step come from one
+    ``rng.random`` call (fewer numpy calls), laid out as: m spins, m // 2 pair decisions,
+    (m // 2) x bits crossover masks, m x bits mutation draws.
+    """
+    n_pop, n_bits = genes.shape
+    n_elite = settings.elitism
+    m = n_pop - n_elite
+    n_pairs = m // 2
+    u = rng.random(m + n_pairs + (n_pairs + m) * n_bits)
+    i_mask = m + n_pairs
+    i_mut = i_mask + n_pairs * n_bits
+
+    f = fitness if settings.scaling_c is None else _scale(fitness, float(settings.scaling_c))
+    children = genes.take(_roulette(f, u[:m]), axis=0)  # the mating pool, a new array
+    _crossover_inplace(children, settings.pc, u[m:i_mask],
+                       u[i_mask:i_mut].reshape(n_pairs, n_bits))
+    _mutate_inplace(children, settings.pm, u[i_mut:].reshape(m, n_bits))
+    if n_elite == 0:
+        return children
+    if elite is None:
+        elite = np.argsort(-fitness, kind="stable")[:n_elite]
+    return np.concatenate((genes[elite], children))
+
+
+# --------------------------------------------------------------------------------------------
+# The GA loop
+# --------------------------------------------------------------------------------------------
+
+
+class StopReason(str, enum.Enum):
+    """Why :func:`run_ga` stopped."""
+
+    MAX_GENERATIONS = "max_generations"
+    TARGET_REACHED = "target_reached"
+    CANCELLED = "cancelled"
+
+
+@dataclass(slots=True)
+class GenerationRecord:
+    """History entry of one evaluated generation (also passed to the callback).
+
+    best_cost: lowest cost of this generation (inf if no cost was finite).
+    mean_cost: mean of the finite costs of this generation (NaN if none was finite).
+    n_finite: how many costs were finite.
+    best_values, best_genes: the generation's best individual (the first one if no finite cost).
+    best_cost_so_far: lowest cost seen in this and all earlier generations.
+    evaluations: individuals evaluated so far, this generation included.
+    """
+
+    generation: int
+    best_cost: float
+    mean_cost: float
+    n_finite: int
+    best_values: np.ndarray
+    best_genes: np.ndarray
+    best_cost_so_far: float
+    evaluations: int
+
+
+@dataclass
+class GAResult:
+    """Outcome of :func:`run_ga`. The best ever seen is reported even without elitism.
+
+    If no finite cost was ever seen, best_cost is inf and best_* is the first individual of
+    generation 0.
+    """
+
+    best_values: np.ndarray
+    best_cost: float
+    best_genes: np.ndarray
+    best_generation: int
+    stop_reason: StopReason
+    evaluations: int
+    generations: int
+    history: list[GenerationRecord]
+    final_genes: np.ndarray
+    wall_time: float
+    names: tuple[str, ...] = field(default=())
+
+    def best_dict(self) -> dict[str, float]:
+        """``{variable name: best value}``."""
+        return {n: float(v) for n, v in zip(self.names, self.best_values)}
+
+
+CostFunction = Callable[[np.ndarray], np.ndarray]
+Callback = Callable[[int, GenerationRecord], Optional[bool]]
+
+
+def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
+           settings: GASettings = GAIN_TUNING_SETTINGS,
+           rng: Optional[np.random.Generator] = None,
+           callback: Optional[Callback] = None) -> GAResult:
+    """Minimise ``cost_fn`` over ``layout`` with the paper's GA.
+
+    ``cost_fn(values)`` gets the whole decoded population ``[population, n_vars]`` and returns
+    ``[population]`` costs; NaN/inf costs are allowed and get the worst fitness.
+    ``rng``: generator to use (default ``np.random.default_rng(settings.seed)``).
+    ``callback(generation, record)`` is called after each evaluated generation; returning
+    ``False`` (exactly) cancels the run.
+
+    Per generation: evaluate, record history, check stop (target first, then cancel, then
+    maximum generation), then :func:`bookkeeping_step` (scale, select, crossover, mutate).
+    """
+    if not isinstance(layout, GenomeLayout):
+        raise TypeError("layout must be a GenomeLayout")
+    if rng is None:
+        rng = np.random.default_rng(settings.seed)
+    t_start = time.perf_counter()
+    n_pop = settings.population
+    transform = settings.fitness
+    eps = float(settings.fitness_eps)
+    target = None if settings.target_cost is None else float(settings.target_cost)
+    last_generation = settings.generations - 1
+
+    genes = layout.random_genes(n_pop, rng)
+    history: list[GenerationRecord] = []
+    best_cost = math.inf
+    best_values: Optional[np.ndarray] = None
+    best_genes: Optional[np.ndarray] = None
+    best_generation = 0
+    evaluations = 0
+    stop_reason = StopReason.MAX_GENERATIONS
+
+    for generation in range(settings.generations):
+        values = layout._decode(genes)
+        costs = np.asarray(cost_fn(values), dtype=float)
+        if costs.shape != (n_pop,):
+            costs = costs.reshape(-1)
+            if costs.shape != (n_pop,):
+                raise ValueError(f"cost_fn must return {n_pop} costs, got shape {costs.shape}")
+        evaluations += n_pop
+
+        finite = np.isfinite(costs)
+        ranked = np.where(finite, costs, np.inf)
+        i_best = int(ranked.argmin())
+        gen_best = float(ranked[i_best])
+        n_finite = int(np.count_nonzero(finite))
+        if n_finite == n_pop:
+            mean_cost = float(_add_reduce(costs)) / n_pop
+        else:
+            mean_cost = float(_add_reduce(costs[finite])) / n_finite if n_finite else math.nan
+        if transform == "inverse" and gen_best < 0.0:
+            raise ValueError(
+                f"cost {gen_best} < 0: the 'inverse' fitness needs costs >= 0; "
+                "use GASettings(fitness='offset')")
+
+        gen_values = values[i_best].copy()
+        gen_genes = genes[i_best].copy()
+        if best_genes is None or gen_best < best_cost:
+            best_cost, best_values, best_genes = gen_best, gen_values, gen_genes
+            best_generation = generation
+
+        record = GenerationRecord(generation, gen_best, mean_cost, n_finite, gen_values,
+                                  gen_genes, best_cost, evaluations)
+        history.append(record)
+
+        proceed = True if callback is None else callback(generation, record) is not False
+        if target is not None and best_cost <= target:
+            stop_reason = StopReason.TARGET_REACHED
+            break
+        if not proceed:
+            stop_reason = StopReason.CANCELLED
+            break
+        if generation == last_generation:
+            break
+
+        fitness = _fitness(costs, ranked, finite, transform, eps)
+        elite = None
+        if settings.elitism:
+            elite = np.argsort(ranked, kind="stable")[:settings.elitism]
+        genes = bookkeeping_step(genes, fitness, rng, settings, elite)
+
+    assert best_values is not None and best_genes is not None
+    return GAResult(best_values=best_values, best_cost=best_cost, best_genes=best_genes,
+                    best_generation=best_generation, stop_reason=stop_reason,
+                    evaluations=evaluations, generations=len(history), history=history,
+                    final_genes=genes, wall_time=time.perf_counter() - t_start,
+                    names=layout.names)
+
+
+# --------------------------------------------------------------------------------------------
+# Benchmarks
+# --------------------------------------------------------------------------------------------
+
+
+def benchmark_bookkeeping(repeats: int = 2000, layout: Optional[GenomeLayout] = None,
+                          settings: GASettings = GAIN_TUNING_SETTINGS,
+                          seed: int = 0) -> float:
+    """Median wall time (s) of one :func:`bookkeeping_step` (scale, select, crossover, mutate).
+
+    Default shape: Tables 2/4/6, population 40 x 3 variables x 20 bits. The steps are chained
+    (each step's output is the next input) with a fixed random fitness vector; a short warm-up
+    precedes the ``repeats`` timed steps.
+    """
+    if layout is None:
+        layout = GenomeLayout.uniform(("k1", "k2", "k3"), PAPER_GAIN_BITS, 0.0, 1.0)
+    rng = np.random.default_rng(seed)
+    genes = layout.random_genes(settings.population, rng)
+    fitness = rng.random(settings.population) + 0.1
+    elite = np.arange(settings.elitism) if settings.elitism else None
+    for _ in range(min(100, repeats)):
+        genes = bookkeeping_step(genes, fitness, rng, settings, elite)
+    times = np.empty(int(repeats))
+    clock = time.perf_counter
+    for k in range(times.size):
+        t0 = clock()
+        genes = bookkeeping_step(genes, fitness, rng, settings, elite)
+        times[k] = clock() - t0
+    return float(np.median(times))
+
+
+def benchmark_run(repeats: int = 1000, layout: GenomeLayout = ALLOCATION_LAYOUT,
+                  settings: GASettings = ALLOCATION_SETTINGS,
+                  cost_fn: Optional[CostFunction] = None, seed: int = 0) -> float:
+    """Median wall time (s) of a whole :func:`run_ga` (default: Table 8 allocation shape).
+
+    The default cost is a cheap convex quadratic of mu (the shape of the allocation objective
+    sum of squared leg increments), optimum at mu = (0.7, 0.4).
+    """
+    if cost_fn is None:
+        centre = np.full(layout.n_vars, 0.5)
+        centre[:2] = (0.7, 0.4)[:min(2, layout.n_vars)]
+
+        def cost_fn(values: np.ndarray) -> np.ndarray:
+            d = values - centre
+            return np.einsum("ij,ij->i", d, d)
+
+    for k in range(min(20, repeats)):
+        run_ga(cost_fn, layout, settings, rng=np.random.default_rng(seed + k))
+    times = np.empty(int(repeats))
+    clock = time.perf_counter
+    for k in range(times.size):
+        rng = np.random.default_rng(seed + k)
+        t0 = clock()
+        run_ga(cost_fn, layout, settings, rng=rng)
+        times[k] = clock() - t0
+    return float(np.median(times))

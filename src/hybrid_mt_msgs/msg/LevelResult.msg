@@ -1,0 +1,11 @@
+# Result of tuning one control level (US, CCS or CCPM) on one trajectory.
+uint8 control_level            # MotionCommand.LEVEL_*
+GainSet gains                  # all 18 gains after this level (zeros where the level has none)
+float64 iae_position_mm        # mean |E_r|
+float64 iae_orientation_rad    # mean |E_or|
+float64 er_max_position_mm     # max |E_r|
+float64 er_max_orientation_rad # max |E_or|
+float64 best_cost              # the GA's cost for the best gains (see TuneGains.action)
+uint32 evaluations             # closed-loop simulations run
+float64 wall_time_s
+string[] gains_on_bound        # names like "kc_x" of tuned gains that ended on a search bound

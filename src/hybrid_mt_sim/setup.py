@@ -1,0 +1,20 @@
+from setuptools import find_packages, setup
+
+PACKAGE = "hybrid_mt_sim"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Hybrid MT maintainers",
+    maintainer_email="maintainers@hybrid-mt.dev",
+    description="Simulated PCI-8134 motion card and 1 um optical scales of the hybrid machine tool",
+    license="Apache-2.0",
+    entry_points={"console_scripts": []},
+)

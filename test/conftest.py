@@ -1,0 +1,72 @@
+"""Fixtures for tests that start real ROS 2 processes talking over Fast DDS.
+
+Each test gets its own ROS_DOMAIN_ID and localhost-only discovery, so parallel runs and
+other sessions on the machine never see each other's traffic.
+"""
+
+import itertools
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PROGRAMS = Path(__file__).parent / "programs"
+_domain_counter = itertools.count()
+
+
+def _next_domain_id() -> int:
+    # 1..100 are valid on every platform; spread runs by pid so two sessions rarely collide.
+    return 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
+
+
+@pytest.fixture
+def ros_env():
+    """Environment for child processes: the current one plus an isolated ROS domain."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(_next_domain_id())
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    env.pop("ROS_STATIC_PEERS", None)
+    return env
+
+
+class Peer:
+    """A test program in its own process; its stdout carries one JSON object per line."""
+
+    def __init__(self, program: str, args, env):
+        self.process = subprocess.Popen(
+            [sys.executable, str(PROGRAMS / program), *map(str, args)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+    def finish(self, timeout_s: float = 60.0):
+        """Wait for the program to exit and return (returncode, [json records], stderr)."""
+        try:
+            out, err = self.process.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            out, err = self.process.communicate()
+            raise AssertionError(f"peer timed out; stderr:\n{err}")
+        records = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+        return self.process.returncode, records, err
+
+    def kill(self):
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.communicate()
+
+
+@pytest.fixture
+def start_peer(ros_env):
+    peers = []
+
+    def start(program: str, *args):
+        peer = Peer(program, args, ros_env)
+        peers.append(peer)
+        return peer
+
+    yield start
+    for peer in peers:
+        peer.kill()
