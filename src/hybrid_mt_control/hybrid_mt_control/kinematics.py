@@ -348,7 +348,8 @@ def check_pose(pose, geometry: PlatformGeometry | None = None) -> np.ndarray:
     def where(flat_index: int) -> str:
         if not batch_shape:
             return ""
-        return f"pose at batch index {np.unravel_index(flat_index, batch_shape)}: "
+        index = tuple(int(i) for i in np.unravel_index(flat_index, batch_shape))
+        return f"pose at batch index {index}: "
 
     flat_pose = pose.reshape(-1, 6)
     bad = ~np.isfinite(flat_pose).all(axis=-1)
@@ -414,8 +415,9 @@ def forward_kinematics(
     previous pose; default the home pose). All batch members iterate together; a member is frozen
     as soon as its leg-length residual max|IK(P) - L| <= tol_mm. Members that do not converge
     within ``max_iterations`` steps, whose Jacobian is singular or whose iterate becomes non-finite
-    are returned with converged=False and their last finite iterate; this function does not raise
-    for unreachable leg lengths. The FK solution is not unique (paper Sec. 2.2): Newton returns
+    are returned with converged=False and their last finite iterate (which, after a divergence
+    near a singularity, can be far from any meaningful pose: always check ``converged``); this
+    function does not raise for unreachable leg lengths. The FK solution is not unique (paper Sec. 2.2): Newton returns
     the assembly mode nearest the start, which is why a warm start matters.
     """
     geometry = geometry or PlatformGeometry()

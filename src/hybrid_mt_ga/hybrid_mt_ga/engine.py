@@ -120,6 +120,22 @@ class VariableSpec:
         return (self.upper - self.lower) / self.max_code
 
 
+def _exact_end_step(lower: float, upper: float, max_code: float) -> Optional[float]:
+    """A step within a few ulps of (upper - lower) / max_code with
+    fl(lower + fl(step * max_code)) == upper, or None."""
+    base = (upper - lower) / max_code
+    candidates = [base]
+    up = down = base
+    for _ in range(8):
+        up = float(np.nextafter(up, np.inf))
+        down = float(np.nextafter(down, -np.inf))
+        candidates += [up, down]
+    for step in candidates:
+        if step > 0.0 and lower + step * max_code == upper:
+            return step
+    return None
+
+
 class GenomeLayout:
     """Concatenation of the variables' binary strings into one chromosome.
 
@@ -160,12 +176,22 @@ class GenomeLayout:
         self._weights = weights
         self._shifts = tuple(np.arange(nbits - 1, -1, -1, dtype=np.int64) for nbits in self.bits)
 
-        # P = Pmin + span * (b / M) gives Pmin exactly at b = 0 and never exceeds
-        # fl(Pmin + span) at b < M. When fl(Pmin + span) != Pmax (round-off of the range
-        # itself) those variables get an explicit end fix so that all ones -> Pmax exactly.
-        self._end_fix = tuple(
-            j for j in range(self.n_vars) if self.lower[j] + self.span[j] != self.upper[j])
-        for arr in (self.lower, self.upper, self.span, self.max_code, self._max_code_int):
+        # Decoding computes P = Pmin + step * b with step = (Pmax - Pmin) / (2^L - 1). b = 0
+        # gives Pmin exactly. step is nudged by at most a few ulps here so that
+        # fl(Pmin + fl(step * M)) == Pmax: then all ones gives Pmax exactly and, rounding being
+        # monotone, no b overshoots Pmax. Where no nudge works (e.g. Pmax tiny next to |Pmin|)
+        # the variable gets an explicit end fix in _decode instead.
+        steps, end_fix = [], []
+        for j in range(self.n_vars):
+            step = _exact_end_step(self.lower[j], self.upper[j], self.max_code[j])
+            if step is None:
+                step = self.span[j] / self.max_code[j]
+                end_fix.append(j)
+            steps.append(step)
+        self.step = np.array(steps)
+        self._end_fix = tuple(end_fix)
+        for arr in (self.lower, self.upper, self.span, self.max_code, self._max_code_int,
+                    self.step):
             arr.setflags(write=False)
 
     @classmethod
@@ -213,9 +239,10 @@ class GenomeLayout:
 
     def _decode(self, genes: np.ndarray) -> np.ndarray:
         """Unchecked decode of a ``bool`` matrix (used inside the GA loop)."""
-        b = genes @ self._weights
-        values = b / self.max_code
-        values *= self.span
+        values = np.dot(genes, self._weights)  # b, exact integers in float64
+        if self._end_fix:
+            b = values.copy()
+        values *= self.step
         values += self.lower
         for j in self._end_fix:
             col = np.minimum(values[:, j], self.upper[j])
@@ -244,8 +271,8 @@ class GenomeLayout:
         return genes[0] if single else genes
 
     def random_genes(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """``n`` chromosomes of independent fair random bits."""
-        return rng.integers(0, 2, size=(int(n), self.total_bits), dtype=np.bool_)
+        """``n`` chromosomes of independent fair random bits (``rng.random(...) < 0.5``)."""
+        return rng.random((int(n), self.total_bits)) < 0.5
 
     def as_dict(self, values: np.ndarray) -> dict[str, float]:
         """``{name: value}`` of one decoded individual."""
@@ -475,24 +502,25 @@ def roulette_wheel_selection(fitness: np.ndarray, n: int,
     return _roulette(f, rng.random(int(n)))
 
 
-def _crossover_inplace(g: np.ndarray, pc: float, u_pair: np.ndarray,
+def _crossover_inplace(pool: np.ndarray, pc: float, u_pair: np.ndarray,
                        u_mask: np.ndarray) -> None:
-    """Uniform crossover of rows (0,1), (2,3), ... in place, for pre-drawn uniforms.
+    """Uniform crossover of rows (0,1), (2,3), ... of ``pool`` in place, pre-drawn uniforms.
 
-    ``u_pair`` [n_pairs]: pair k crosses when u_pair[k] < pc. ``u_mask`` [n_pairs, bits]:
-    mask bit is 1 when u_mask < 0.5.
+    ``u_pair`` [n_pairs]: pair k crosses when u_pair[k] < pc. ``u_mask`` [n_pairs, bits]: a
+    mask bit is 1 when u_mask < 0.5. Where the mask of a crossing pair is 1 the two parents'
+    bits are exchanged (an XOR swap: bits that are equal need no exchange). With an odd pool
+    the last row is not touched.
     """
     n_pairs = u_pair.size
     if n_pairs == 0:
         return
-    a = g[0:2 * n_pairs:2]  # views: parents 0, 2, 4, ...
-    b = g[1:2 * n_pairs:2]  # and their mates 1, 3, 5, ...
-    crossing = u_pair < pc
+    a = pool[0:2 * n_pairs:2]  # views: parents 0, 2, 4, ...
+    b = pool[1:2 * n_pairs:2]  # and their mates 1, 3, 5, ...
     mask = u_mask < 0.5
-    mask &= crossing[:, None]
+    mask &= (u_pair < pc)[:, None]  # only crossing pairs exchange anything
     diff = a ^ b
-    diff &= mask  # bits that differ and are selected by the mask of a crossing pair
-    a ^= diff  # swap them
+    diff &= mask  # bits that differ and are masked
+    a ^= diff
     b ^= diff
 
 
@@ -529,6 +557,46 @@ def bit_flip_mutation(genes: np.ndarray, pm: float, rng: np.random.Generator) ->
     return out
 
 
+class _Stepper:
+    """:func:`bookkeeping_step` with the shape-dependent constants computed once."""
+
+    __slots__ = ("n_elite", "m", "n_bits", "n_pairs", "c", "pc", "pm", "n_draws",
+                 "s_spin", "s_pair", "s_mask", "s_mut", "mask_shape", "mut_shape")
+
+    def __init__(self, n_pop: int, n_bits: int, settings: GASettings):
+        self.n_elite = settings.elitism
+        self.m = m = n_pop - self.n_elite  # children made by selection
+        self.n_bits = n_bits
+        self.n_pairs = n_pairs = m // 2
+        self.c = None if settings.scaling_c is None else float(settings.scaling_c)
+        self.pc = float(settings.pc)
+        self.pm = float(settings.pm)
+        # One block of uniforms per generation: m spins | n_pairs pair decisions |
+        # n_pairs x bits crossover masks | m x bits mutation draws.
+        i_pair, i_mask = m, m + n_pairs
+        i_mut = i_mask + n_pairs * n_bits
+        self.n_draws = i_mut + m * n_bits
+        self.s_spin = slice(0, i_pair)
+        self.s_pair = slice(i_pair, i_mask)
+        self.s_mask = slice(i_mask, i_mut)
+        self.s_mut = slice(i_mut, self.n_draws)
+        self.mask_shape = (n_pairs, n_bits)
+        self.mut_shape = (m, n_bits)
+
+    def __call__(self, genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
+                 elite: Optional[np.ndarray]) -> np.ndarray:
+        u = rng.random(self.n_draws)
+        f = fitness if self.c is None else _scale(fitness, self.c)
+        pool = genes.take(_roulette(f, u[self.s_spin]), axis=0)  # mating pool, a new array
+        _crossover_inplace(pool, self.pc, u[self.s_pair], u[self.s_mask].reshape(self.mask_shape))
+        pool ^= u[self.s_mut].reshape(self.mut_shape) < self.pm  # mutation
+        if not self.n_elite:
+            return pool
+        if elite is None:
+            elite = np.argsort(-fitness, kind="stable")[:self.n_elite]
+        return np.concatenate((genes[elite], pool))
+
+
 def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
                      settings: GASettings = GAIN_TUNING_SETTINGS,
                      elite: Optional[np.ndarray] = None) -> np.ndarray:
@@ -547,24 +615,15 @@ def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Gene
     ``rng.random`` call (fewer numpy calls), laid out as: m spins, m // 2 pair decisions,
     (m // 2) x bits crossover masks, m x bits mutation draws.
     """
-    n_pop, n_bits = genes.shape
-    n_elite = settings.elitism
-    m = n_pop - n_elite
-    n_pairs = m // 2
-    u = rng.random(m + n_pairs + (n_pairs + m) * n_bits)
-    i_mask = m + n_pairs
-    i_mut = i_mask + n_pairs * n_bits
-
-    f = fitness if settings.scaling_c is None else _scale(fitness, float(settings.scaling_c))
-    children = genes.take(_roulette(f, u[:m]), axis=0)  # the mating pool, a new array
-    _crossover_inplace(children, settings.pc, u[m:i_mask],
-                       u[i_mask:i_mut].reshape(n_pairs, n_bits))
-    _mutate_inplace(children, settings.pm, u[i_mut:].reshape(m, n_bits))
-    if n_elite == 0:
-        return children
-    if elite is None:
-        elite = np.argsort(-fitness, kind="stable")[:n_elite]
-    return np.concatenate((genes[elite], children))
+    genes = np.asarray(genes, dtype=bool)
+    fitness = np.asarray(fitness, dtype=float)
+    if genes.ndim != 2 or fitness.shape != (genes.shape[0],):
+        raise ValueError(f"need genes [n, bits] and fitness [n], got {genes.shape}, "
+                         f"{fitness.shape}")
+    if genes.shape[0] != settings.population:
+        raise ValueError(f"genes has {genes.shape[0]} rows, settings.population is "
+                         f"{settings.population}")
+    return _Stepper(genes.shape[0], genes.shape[1], settings)(genes, fitness, rng, elite)
 
 
 # --------------------------------------------------------------------------------------------
@@ -657,6 +716,7 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
     target = None if settings.target_cost is None else float(settings.target_cost)
     last_generation = settings.generations - 1
 
+    step = _Stepper(n_pop, layout.total_bits, settings)
     genes = layout.random_genes(n_pop, rng)
     history: list[GenerationRecord] = []
     best_cost = math.inf
@@ -676,10 +736,10 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
         evaluations += n_pop
 
         finite = np.isfinite(costs)
-        ranked = np.where(finite, costs, np.inf)
+        n_finite = int(np.count_nonzero(finite))
+        ranked = costs if n_finite == n_pop else np.where(finite, costs, np.inf)
         i_best = int(ranked.argmin())
         gen_best = float(ranked[i_best])
-        n_finite = int(np.count_nonzero(finite))
         if n_finite == n_pop:
             mean_cost = float(_add_reduce(costs)) / n_pop
         else:
@@ -713,7 +773,7 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
         elite = None
         if settings.elitism:
             elite = np.argsort(ranked, kind="stable")[:settings.elitism]
-        genes = bookkeeping_step(genes, fitness, rng, settings, elite)
+        genes = step(genes, fitness, rng, elite)
 
     assert best_values is not None and best_genes is not None
     return GAResult(best_values=best_values, best_cost=best_cost, best_genes=best_genes,
