@@ -25,12 +25,14 @@ Joint pairing (see docs/kinematics.md)
 --------------------------------------
 The paper gives radii and the 18 deg angle of each joint pair but not which platform joint each
 leg reaches. Putting platform joint i at the same angle as base joint i makes every leg lie in a
-radial plane, so a rotation about z (gamma) changes no leg length to first order and the
-Jacobian is singular at every level pose. The default ``"offset_60"`` layout is the usual 6-6
-Stewart layout: base pairs centred at 0/120/240 deg (+/-9 deg), platform pairs centred at
-60/180/300 deg (+/-9 deg), each leg going from a base joint to the nearest platform joint of the
-neighbouring pair (an angular span of 42 deg). It is the best conditioned of the three regular
-layouts that keep 18 deg pairs on both plates (measured condition numbers in docs/kinematics.md).
+radial plane, so a rotation about z (gamma) changes no leg length to first order at level poses;
+the two joint hexagons are then similar, and the Jacobian is singular at every pose. The default
+``"offset_60"`` layout is the usual 6-6 Stewart layout: base pairs centred at 0/120/240 deg
+(+/-9 deg), platform pairs centred at 60/180/300 deg (+/-9 deg), each leg going from a base joint
+to the nearest platform joint of the neighbouring pair (an angular span of 42 deg). Of the two
+regular layouts that keep 18 deg pairs on both plates it is the better conditioned (condition
+number 3.4..4.1 over the whole stroke against ~8..17 for ``"swapped"``), and unlike ``"swapped"``
+its legs do not intersect each other at symmetric poses.
 """
 
 from __future__ import annotations

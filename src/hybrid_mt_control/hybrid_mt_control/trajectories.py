@@ -50,6 +50,7 @@ __all__ = [
     "Trajectory",
     "TrajectoryError",
     "check_feasibility",
+    "frenet_frame",
     "paper_trajectory",
     "parametric_trajectory",
     "trajectory_from_csv",
@@ -115,27 +116,32 @@ class Trajectory:
 
     def position_frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(unit tangent [N, 3], unit normal [N, 3], curvature [N] in 1/mm) of the x-y-z path."""
-        return _frenet(self.rate[:, :3], self.accel[:, :3])
+        return frenet_frame(self.rate[:, :3], self.accel[:, :3])
 
     def orientation_frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(unit tangent, unit normal, curvature in 1/rad) of the alpha-beta-gamma path."""
-        return _frenet(self.rate[:, 3:], self.accel[:, 3:])
+        return frenet_frame(self.rate[:, 3:], self.accel[:, 3:])
 
 
-def _frenet(rate: np.ndarray, accel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frenet_frame(rate, accel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tangent t = v/|v|, normal n (unit part of a orthogonal to v), curvature |v x a| / |v|^3.
+
+    ``rate`` and ``accel`` are [..., 3] (one path part: position or orientation); returns
+    (tangent [..., 3], normal [..., 3], curvature [...]).
 
     Where the path stands still (|v| ~ 0) the tangent, normal and curvature are zero: every
     error is then a contour error (``contour.contour_error_estimate``).
     """
+    rate = np.asarray(rate, dtype=float)
+    accel = np.asarray(accel, dtype=float)
     speed = np.linalg.norm(rate, axis=-1)
     moving = speed > _STILL_RATE
     safe = np.where(moving, speed, 1.0)
-    tangent = np.where(moving[:, None], rate / safe[:, None], 0.0)
+    tangent = np.where(moving[..., None], rate / safe[..., None], 0.0)
     a_normal = accel - np.sum(accel * tangent, axis=-1, keepdims=True) * tangent
     a_norm = np.linalg.norm(a_normal, axis=-1)
     bends = moving & (a_norm > 1e-12 * np.maximum(1.0, np.linalg.norm(accel, axis=-1)))
-    normal = np.where(bends[:, None], a_normal / np.where(bends, a_norm, 1.0)[:, None], 0.0)
+    normal = np.where(bends[..., None], a_normal / np.where(bends, a_norm, 1.0)[..., None], 0.0)
     curvature = np.where(bends, a_norm / safe**2, 0.0)
     return tangent, normal, curvature
 

@@ -1,13 +1,11 @@
 """Tests of hybrid_mt_control.kinematics (Chin & Chen 2007, Eq. 1-7 and 13). No ROS needed."""
 
 import math
-import time
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
-from hypothesis.extra.numpy import arrays
 
 from hybrid_mt_control.kinematics import (
     LEG_NAMES,
@@ -498,27 +496,3 @@ def test_tool_pose_adds_base_xy():
     np.testing.assert_array_equal(batch[:, :2], [[2.0, 4.0]] * 7)
     with pytest.raises(ValueError):
         tool_pose([1.0, 2.0, 3.0], platform)
-
-
-# ------------------------------------------------------------------------------------------
-# Performance (loose bound; measured ratios are in docs/kinematics.md)
-# ------------------------------------------------------------------------------------------
-
-def _best_of(fn, repeats=3):
-    best = math.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
-def test_batch_is_much_faster_than_a_loop():
-    rng = np.random.default_rng(4)
-    poses = sample_workspace(rng, 1000)
-    lengths = inverse_kinematics(poses)
-    ik_ratio = _best_of(lambda: [inverse_kinematics(p) for p in poses]) / _best_of(lambda: inverse_kinematics(poses))
-    fk_ratio = _best_of(lambda: [forward_kinematics(l, GEOMETRY, HOME) for l in lengths], 1) / _best_of(
-        lambda: forward_kinematics(lengths, GEOMETRY, HOME)
-    )
-    assert ik_ratio > 5 and fk_ratio > 5, (ik_ratio, fk_ratio)

@@ -409,21 +409,22 @@ def cost_to_fitness(costs: np.ndarray, transform: FitnessTransform = "inverse",
     return _fitness(c, ranked, finite, transform, float(eps))
 
 
-def _scaling_coefficients(f: np.ndarray, c: float) -> tuple[float, float, str]:
+def _scaling_coefficients(f: np.ndarray, c: float) -> tuple[float, float, str, float]:
+    """(a, b, case, f_min) of Goldberg's linear scaling, unchecked."""
     f_max = float(_max_reduce(f))
     f_min = float(_min_reduce(f))
     f_avg = float(_add_reduce(f)) / f.size
     d = f_max - f_avg
     if d <= _SCALING_REL_TOL * abs(f_max):
-        return 1.0, 0.0, "equal"
+        return 1.0, 0.0, "equal", f_min
     if f_min > (c * f_avg - f_max) / (c - 1.0):
         a = (c - 1.0) * f_avg / d
         b = f_avg * (f_max - c * f_avg) / d
-        return a, b, "normal"
+        return a, b, "normal", f_min
     d = f_avg - f_min
     a = f_avg / d
     b = -f_min * f_avg / d
-    return a, b, "min_to_zero"
+    return a, b, "min_to_zero", f_min
 
 
 def linear_scaling_coefficients(fitness: np.ndarray, c: float = 2.0) -> tuple[float, float, str]:
@@ -444,24 +445,39 @@ def linear_scaling_coefficients(fitness: np.ndarray, c: float = 2.0) -> tuple[fl
     c = float(c)
     if not c > 1.0:
         raise ValueError(f"scaling factor C must be > 1, got {c}")
-    return _scaling_coefficients(f, c)
+    return _scaling_coefficients(f, c)[:3]
 
 
 def _scale(f: np.ndarray, c: float) -> np.ndarray:
-    a, b, _ = _scaling_coefficients(f, c)
-    if a == 1.0 and b == 0.0:
+    """Scaled fitness, unchecked. Same coefficients as linear_scaling_coefficients.
+
+    "min_to_zero" is evaluated as a (f - f_min) (= a f + b), which is exactly 0 at f_min and
+    never negative. "normal" is a f + b, clipped at 0 only if round-off made the smallest value
+    negative (checked with the same float operations in Python, so no extra array pass).
+    """
+    a, b, case, f_min = _scaling_coefficients(f, c)
+    if case == "equal":
         return f
+    if case == "min_to_zero":
+        scaled = f - f_min
+        scaled *= a
+        return scaled
     scaled = f * a
     scaled += b
-    np.maximum(scaled, 0.0, out=scaled)  # round-off below 0 only
+    if a * f_min + b < 0.0:
+        np.maximum(scaled, 0.0, out=scaled)  # round-off below 0
     return scaled
 
 
 def linear_scaling(fitness: np.ndarray, c: float = 2.0) -> np.ndarray:
-    """Scaled fitness ``a f + b`` (see :func:`linear_scaling_coefficients`), clipped at 0."""
-    a, b, _ = linear_scaling_coefficients(fitness, c)
-    scaled = np.asarray(fitness, dtype=float) * a + b
-    return np.maximum(scaled, 0.0)
+    """Scaled fitness f' = a f + b (see :func:`linear_scaling_coefficients`), never < 0.
+
+    This is exactly what the GA loop uses. The "min_to_zero" case is evaluated as
+    a (f - f_min), which is exactly 0 at f_min; the "normal" case as a f + b, clipped at 0
+    only where round-off made a value negative; "equal" returns the fitness unchanged.
+    """
+    linear_scaling_coefficients(fitness, c)  # validation
+    return np.array(_scale(np.asarray(fitness, dtype=float), float(c)), copy=True)
 
 
 # --------------------------------------------------------------------------------------------
@@ -514,14 +530,12 @@ def _crossover_inplace(pool: np.ndarray, pc: float, u_pair: np.ndarray,
     n_pairs = u_pair.size
     if n_pairs == 0:
         return
-    a = pool[0:2 * n_pairs:2]  # views: parents 0, 2, 4, ...
-    b = pool[1:2 * n_pairs:2]  # and their mates 1, 3, 5, ...
+    pairs = pool[:2 * n_pairs].reshape(n_pairs, 2, -1)  # view: [pair, parent, bit]
     mask = u_mask < 0.5
     mask &= (u_pair < pc)[:, None]  # only crossing pairs exchange anything
-    diff = a ^ b
-    diff &= mask  # bits that differ and are masked
-    a ^= diff
-    b ^= diff
+    diff = pairs[:, 0] ^ pairs[:, 1]
+    diff &= mask  # masked bits where the parents differ
+    pairs ^= diff[:, None, :]  # flipping them in both parents exchanges them
 
 
 def uniform_crossover(pool: np.ndarray, pc: float, rng: np.random.Generator) -> np.ndarray:
@@ -560,36 +574,44 @@ def bit_flip_mutation(genes: np.ndarray, pm: float, rng: np.random.Generator) ->
 class _Stepper:
     """:func:`bookkeeping_step` with the shape-dependent constants computed once."""
 
-    __slots__ = ("n_elite", "m", "n_bits", "n_pairs", "c", "pc", "pm", "n_draws",
-                 "s_spin", "s_pair", "s_mask", "s_mut", "mask_shape", "mut_shape")
+    __slots__ = ("n_elite", "m", "c", "n_draws", "n_pairs", "thresholds",
+                 "s_pair", "s_mask", "s_mut", "mask_shape", "mut_shape")
 
     def __init__(self, n_pop: int, n_bits: int, settings: GASettings):
         self.n_elite = settings.elitism
         self.m = m = n_pop - self.n_elite  # children made by selection
-        self.n_bits = n_bits
         self.n_pairs = n_pairs = m // 2
         self.c = None if settings.scaling_c is None else float(settings.scaling_c)
-        self.pc = float(settings.pc)
-        self.pm = float(settings.pm)
         # One block of uniforms per generation: m spins | n_pairs pair decisions |
-        # n_pairs x bits crossover masks | m x bits mutation draws.
-        i_pair, i_mask = m, m + n_pairs
-        i_mut = i_mask + n_pairs * n_bits
-        self.n_draws = i_mut + m * n_bits
-        self.s_spin = slice(0, i_pair)
-        self.s_pair = slice(i_pair, i_mask)
-        self.s_mask = slice(i_mask, i_mut)
-        self.s_mut = slice(i_mut, self.n_draws)
+        # n_pairs x bits crossover masks | m x bits mutation draws. All but the spins are
+        # Bernoulli decisions u < p, made by one comparison against a threshold vector.
+        n_mask, n_mut = n_pairs * n_bits, m * n_bits
+        self.n_draws = m + n_pairs + n_mask + n_mut
+        self.thresholds = np.concatenate((np.full(n_pairs, float(settings.pc)),
+                                          np.full(n_mask, 0.5),
+                                          np.full(n_mut, float(settings.pm))))
+        self.s_pair = slice(0, n_pairs)
+        self.s_mask = slice(n_pairs, n_pairs + n_mask)
+        self.s_mut = slice(n_pairs + n_mask, n_pairs + n_mask + n_mut)
         self.mask_shape = (n_pairs, n_bits)
         self.mut_shape = (m, n_bits)
 
     def __call__(self, genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
                  elite: Optional[np.ndarray]) -> np.ndarray:
+        m = self.m
         u = rng.random(self.n_draws)
+        events = u[m:] < self.thresholds  # pair crosses | mask bit is 1 | bit flips
         f = fitness if self.c is None else _scale(fitness, self.c)
-        pool = genes.take(_roulette(f, u[self.s_spin]), axis=0)  # mating pool, a new array
-        _crossover_inplace(pool, self.pc, u[self.s_pair], u[self.s_mask].reshape(self.mask_shape))
-        pool ^= u[self.s_mut].reshape(self.mut_shape) < self.pm  # mutation
+        pool = genes.take(_roulette(f, u[:m]), axis=0)  # mating pool, a new array
+        if self.n_pairs:
+            # Uniform crossover, as in _crossover_inplace.
+            pairs = pool[:2 * self.n_pairs].reshape(self.n_pairs, 2, -1)
+            mask = events[self.s_mask].reshape(self.mask_shape)
+            mask &= events[self.s_pair, None]
+            diff = pairs[:, 0] ^ pairs[:, 1]
+            diff &= mask
+            pairs ^= diff[:, None, :]
+        pool ^= events[self.s_mut].reshape(self.mut_shape)  # bit-flip mutation
         if not self.n_elite:
             return pool
         if elite is None:

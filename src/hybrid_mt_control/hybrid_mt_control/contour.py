@@ -1,0 +1,87 @@
+"""Contour error and the paper's tracking indices (IAE, Er,max), ROS-free.
+
+The paper does not define its contour error. This module implements (see docs/control-law.md):
+
+* ``contour_error_estimate``: the Koren-style estimate at the reference point. With
+  e = P_f - P_a (reference minus actual) and t the unit tangent of the path at the reference,
+      eps = (I - t t^T) e                                  (first order)
+      eps = (I - t t^T) e + (kappa / 2) (t . e)^2 n        (with the curvature term)
+  where n is the principal normal and kappa the curvature. eps points from the actual point
+  towards the path, like e, so it can be fed back with the same sign. Lag along the path
+  (e parallel to t) is not a contour error. Where the path stands still (t = 0) the whole error
+  counts. The same construction applies to the orientation (alpha, beta, gamma) with the
+  orientation path's tangent. Error of the estimate for a point at arc distance s behind the
+  reference on a path of curvature kappa: about kappa s^2 / 2 without the curvature term, of
+  order kappa^2 s^3 with it.
+* ``path_distance``: the true nearest distance from a point to the whole sampled path (a
+  polyline). Reported beside the estimate; it is not the paper's index, because a machine that
+  lags far behind sits near an earlier part of the path and looks accurate.
+* ``iae`` (mean |eps|) and ``er_max`` (max |eps|), section 3.2 and Tables 3-11.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["contour_error_estimate", "er_max", "iae", "path_distance"]
+
+
+def contour_error_estimate(
+    reference,
+    actual,
+    tangent,
+    normal=None,
+    curvature=None,
+    curvature_term: bool = False,
+) -> np.ndarray:
+    """Contour-error vector(s) [..., 3] of ``actual`` [..., 3] against the path through ``reference``.
+
+    ``tangent`` [..., 3] is the path's unit tangent at the reference (zero where the path stands
+    still); with ``curvature_term`` also ``normal`` [..., 3] (unit principal normal) and
+    ``curvature`` [...] (1/unit length). Units follow the inputs (mm, or rad for orientation).
+    """
+    error = np.asarray(reference, dtype=float) - np.asarray(actual, dtype=float)
+    tangent = np.asarray(tangent, dtype=float)
+    along = np.sum(error * tangent, axis=-1, keepdims=True)
+    eps = error - along * tangent
+    if curvature_term:
+        if normal is None or curvature is None:
+            raise ValueError("curvature_term needs normal and curvature")
+        eps = eps + 0.5 * np.asarray(curvature, dtype=float)[..., None] * along**2 * np.asarray(normal, dtype=float)
+    return eps
+
+
+def path_distance(points, path, chunk: int = 256) -> np.ndarray:
+    """Nearest distance [...] from each point [..., 3] to the polyline through ``path`` [M, 3].
+
+    Exact for the polyline (segment by segment); the sampled path is within
+    kappa * h^2 / 8 of the true curve for sample spacing h.
+    """
+    points = np.asarray(points, dtype=float)
+    path = np.asarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[0] < 1 or path.shape[1] != points.shape[-1]:
+        raise ValueError(f"path must have shape [M, {points.shape[-1]}], got {path.shape}")
+    flat = points.reshape(-1, points.shape[-1])
+    if path.shape[0] == 1:
+        return np.linalg.norm(flat - path[0], axis=-1).reshape(points.shape[:-1])
+    start, seg = path[:-1], np.diff(path, axis=0)
+    seg_len2 = np.sum(seg * seg, axis=-1)
+    safe_len2 = np.where(seg_len2 > 0.0, seg_len2, 1.0)
+    out = np.empty(flat.shape[0])
+    for lo in range(0, flat.shape[0], chunk):
+        p = flat[lo:lo + chunk, None, :]  # [C, 1, 3]
+        rel = p - start  # [C, M-1, 3]
+        s = np.clip(np.sum(rel * seg, axis=-1) / safe_len2, 0.0, 1.0)
+        d = rel - s[..., None] * seg
+        out[lo:lo + chunk] = np.sqrt(np.min(np.sum(d * d, axis=-1), axis=-1))
+    return out.reshape(points.shape[:-1])
+
+
+def iae(contour_error_magnitude, axis: int = -1) -> np.ndarray:
+    """IAE = (1/N) sum |eps(i)| over the samples (section 3.2)."""
+    return np.mean(np.abs(np.asarray(contour_error_magnitude, dtype=float)), axis=axis)
+
+
+def er_max(contour_error_magnitude, axis: int = -1) -> np.ndarray:
+    """Er,max = max |eps(i)| over the samples (Tables 3-11)."""
+    return np.max(np.abs(np.asarray(contour_error_magnitude, dtype=float)), axis=axis)
