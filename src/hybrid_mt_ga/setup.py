@@ -16,5 +16,7 @@ setup(
     maintainer_email="maintainers@hybrid-mt.dev",
     description="Genetic algorithm of Chin and Chen (2007)",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "tune_offline = hybrid_mt_ga.tuner_cli:main",
+    ]},
 )

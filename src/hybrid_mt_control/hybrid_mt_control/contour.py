@@ -10,9 +10,13 @@ The paper does not define its contour error. This module implements (see docs/co
   towards the path, like e, so it can be fed back with the same sign. Lag along the path
   (e parallel to t) is not a contour error. Where the path stands still (t = 0) the whole error
   counts. The same construction applies to the orientation (alpha, beta, gamma) with the
-  orientation path's tangent. Error of the estimate for a point at arc distance s behind the
-  reference on a path of curvature kappa: about kappa s^2 / 2 without the curvature term, of
-  order kappa^2 s^3 with it.
+  orientation path's tangent. Error of |eps| against the true distance for a point at arc
+  distance s behind the reference and offset d from the path (curvature kappa, torsion tau):
+  about (1 + kappa d) kappa s^2 / 2 without the curvature term; with it, about
+  kappa |tau| s^3 / 6 + (kappa^2 + tau^2) |d| s^2 / 2 + kappa^3 s^4 / 8. On a circle (tau = 0)
+  these are rigorous bounds (d > 0 away from the centre): <= (1 + kappa d) kappa s^2 / 2 and
+  <= (1 + kappa d) kappa^2 s^2 (|d| + (1 + kappa d) kappa s^2 / 4) / 2. The term is only
+  meaningful while kappa s << 1.
 * ``path_distance``: the true nearest distance from a point to the whole sampled path (a
   polyline). Reported beside the estimate; it is not the paper's index, because a machine that
   lags far behind sits near an earlier part of the path and looks accurate.

@@ -17,7 +17,8 @@ read as relative to a datum: z_tool = z_printed + ``Z_DATUM_MM[name]``.
   base taking all x-y motion: 266.1..303.1 mm for three, 262.8..290.2 mm for two).
 * one: printed z = 3t + 260 mm is reachable, but its legs end at 307.0 mm, 1 mm from the stroke
   end: the smallest overshoot or a share of the x-y motion on the platform would hit it. The
-  datum -10 mm gives 269.5..297.6 mm (and 266.1..301.0 mm with 10 mm of x on the platform).
+  datum -10 mm gives 269.5..297.6 mm (and within 266.1..301.0 mm with the platform held
+  10 mm off centre in x or in y, ``check_feasibility(platform_xy_mm=...)``).
 
 Every sample keeps all legs inside the stroke (``check_feasibility``, tested).
 
@@ -88,7 +89,16 @@ class Trajectory:
     active_axes: tuple[str, ...] = field(default=AXIS_NAMES)
 
     def __post_init__(self) -> None:
+        # Private float copies: freezing them must not lock the caller's arrays, and the caller
+        # must not be able to change a frozen trajectory through an array it still holds.
+        for name in ("time_s", "pose", "rate", "accel"):
+            object.__setattr__(self, name, np.array(getattr(self, name), dtype=float))
+        if self.time_s.ndim != 1:
+            raise TrajectoryError(f"time_s must have shape [N], got {self.time_s.shape}")
         n = self.time_s.shape[0]
+        if not np.isfinite(self.time_s).all():
+            k = int(np.argwhere(~np.isfinite(self.time_s))[0, 0])
+            raise TrajectoryError(f"time_s of sample {k} is not finite")
         for name in ("pose", "rate", "accel"):
             arr = getattr(self, name)
             if arr.shape != (n, 6):
@@ -98,8 +108,8 @@ class Trajectory:
                 raise TrajectoryError(f"{name} of sample {k} is not finite")
         if n < 2:
             raise TrajectoryError(f"a trajectory needs at least 2 samples, got {n}")
-        if not self.period_s > 0.0:
-            raise TrajectoryError(f"period_s must be > 0, got {self.period_s}")
+        if not (np.isfinite(self.period_s) and self.period_s > 0.0):
+            raise TrajectoryError(f"period_s must be finite and > 0, got {self.period_s}")
         for arr in (self.time_s, self.pose, self.rate, self.accel):
             arr.setflags(write=False)
 
@@ -212,8 +222,11 @@ def parametric_trajectory(
 ) -> Trajectory:
     """A trajectory from a function t [N] -> pose [N, 6] (mm, rad), vectorised over t.
 
-    Rates and accelerations come from central differences of the function with step ``step_s``
-    (error O(step^2) of the function's third derivative), not from the samples.
+    Rates and accelerations come from central differences of the function with step ``step_s``,
+    not from the samples. The function is also evaluated at t - step_s and t + step_s, i.e.
+    slightly outside [0, duration]. Errors: rate ~ step^2 |f'''| / 6 (+ round-off eps |f| / step);
+    acceleration ~ step^2 |f''''| / 12 plus round-off ~ 4 eps |f| / step^2, which dominates with
+    the default step (about 1e-5 mm/s^2 at |z| ~ 260 mm).
     """
     t = _time_axis(duration_s, period_s)
     pose = np.asarray(pose_of_time(t), dtype=float)

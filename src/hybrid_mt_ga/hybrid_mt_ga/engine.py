@@ -31,6 +31,7 @@ once per generation with the whole decoded population ``[population, n_vars]``.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -40,6 +41,7 @@ import numpy as np
 
 __all__ = [
     "MAX_BITS_PER_VARIABLE",
+    "MIN_STEP_IN_ULPS",
     "VariableSpec",
     "GenomeLayout",
     "GASettings",
@@ -62,9 +64,13 @@ __all__ = [
     "benchmark_run",
 ]
 
-#: Largest string length per variable. The integer value ``b`` is accumulated in float64,
-#: which is exact for integers below 2**53.
-MAX_BITS_PER_VARIABLE = 52
+#: Largest string length per variable (the paper uses 20 and 10). The integer value ``b`` is
+#: accumulated in float64, exact far beyond this; the limit keeps encode() exact (see below).
+MAX_BITS_PER_VARIABLE = 40
+
+#: The lattice step must be at least this many float64 spacings of max(|Pmin|, |Pmax|), so that
+#: distinct strings decode to distinct values and encode(decode(g)) == g holds exactly.
+MIN_STEP_IN_ULPS = 8.0
 
 #: String bits per gain in Tables 2, 4 and 6.
 PAPER_GAIN_BITS = 20
@@ -105,6 +111,13 @@ class VariableSpec:
             raise ValueError(f"{self.name}: range must be finite, got [{lower}, {upper}]")
         if not lower < upper:
             raise ValueError(f"{self.name}: need lower < upper, got [{lower}, {upper}]")
+        if not math.isfinite(upper - lower):
+            raise ValueError(f"{self.name}: upper - lower overflows, got [{lower}, {upper}]")
+        ulp = float(np.spacing(max(abs(lower), abs(upper))))
+        if (upper - lower) / ((1 << int(self.bits)) - 1) < MIN_STEP_IN_ULPS * ulp:
+            raise ValueError(
+                f"{self.name}: {self.bits} bits over [{lower}, {upper}] is finer than float64 "
+                f"can represent (step below {MIN_STEP_IN_ULPS:g} ulp); use fewer bits")
         object.__setattr__(self, "bits", int(self.bits))
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
@@ -166,7 +179,6 @@ class GenomeLayout:
         self.upper = np.array([v.upper for v in self.variables], dtype=float)
         self.span = self.upper - self.lower
         self.max_code = np.array([float(v.max_code) for v in self.variables])
-        self._max_code_int = np.array([v.max_code for v in self.variables], dtype=np.int64)
 
         # Weights matrix: integer value b = genes @ weights (exact in float64, see MAX_BITS).
         weights = np.zeros((self.total_bits, self.n_vars))
@@ -190,8 +202,7 @@ class GenomeLayout:
             steps.append(step)
         self.step = np.array(steps)
         self._end_fix = tuple(end_fix)
-        for arr in (self.lower, self.upper, self.span, self.max_code, self._max_code_int,
-                    self.step):
+        for arr in (self.lower, self.upper, self.span, self.max_code, self.step):
             arr.setflags(write=False)
 
     @classmethod
@@ -231,7 +242,9 @@ class GenomeLayout:
 
         ``genes`` is ``[population, total_bits]`` (or one chromosome ``[total_bits]``); the
         result is ``[population, n_vars]`` (or ``[n_vars]``). All zeros decode to ``Pmin`` and
-        all ones to ``Pmax``, exactly.
+        all ones to ``Pmax``, exactly; every value lies in ``[Pmin, Pmax]``. Evaluated as
+        ``Pmin + step * b`` with ``step`` = (Pmax - Pmin) / (2^L - 1) to within a few ulps
+        (see :attr:`step`).
         """
         g, single = self._as_gene_matrix(genes)
         values = self._decode(g)
@@ -364,18 +377,27 @@ ALLOCATION_LAYOUT = GenomeLayout.uniform(("mu_x", "mu_y"), 10, 0.0, 1.0)
 # --------------------------------------------------------------------------------------------
 
 
-def _fitness(costs: np.ndarray, ranked: np.ndarray, finite: np.ndarray,
+def _fitness(costs: np.ndarray, ranked: np.ndarray, finite: Optional[np.ndarray],
              transform: FitnessTransform, eps: float) -> np.ndarray:
-    """Unchecked core of :func:`cost_to_fitness`; ``ranked`` is costs with non-finite -> inf."""
+    """Unchecked core of :func:`cost_to_fitness`.
+
+    ``ranked`` is costs with non-finite -> +inf; ``finite`` the finiteness mask, or None when
+    every cost is finite.
+    """
     if transform == "inverse":
         f = ranked + eps
         np.reciprocal(f, out=f)  # 1 / inf = 0: non-finite costs get the worst fitness 0
         return f
     if transform == "offset":
-        c_max = np.max(costs, where=finite, initial=-np.inf)
+        if finite is None:
+            c_max = _max_reduce(costs)
+        else:
+            c_max = np.max(costs, where=finite, initial=-np.inf)
         f = c_max - ranked  # -inf for non-finite costs
         np.maximum(f, 0.0, out=f)
         return f
+    if finite is None:
+        finite = np.ones(costs.shape, dtype=bool)
     f = np.array(transform(np.where(finite, costs, np.nan)), dtype=float)
     if f.shape != costs.shape:
         raise ValueError(f"fitness transform returned shape {f.shape}, expected {costs.shape}")
@@ -422,6 +444,8 @@ def _scaling_coefficients(f: np.ndarray, c: float) -> tuple[float, float, str, f
         b = f_avg * (f_max - c * f_avg) / d
         return a, b, "normal", f_min
     d = f_avg - f_min
+    if not d > 0.0:  # only reachable through round-off of nearly equal values
+        return 1.0, 0.0, "equal", f_min
     a = f_avg / d
     b = -f_min * f_avg / d
     return a, b, "min_to_zero", f_min
@@ -497,8 +521,8 @@ def _roulette(f: np.ndarray, r: np.ndarray) -> np.ndarray:
     # individual of non-zero fitness, returns at most `last`, so a round-off r >= q_last can
     # not land on a trailing zero-fitness individual. A zero-fitness i has q_{i-1} == q_i: an
     # empty interval, never picked.
-    last = int(q.argmax())
-    return np.searchsorted(q[:last], r, side="right")
+    last = f.size - 1 if f[-1] > 0.0 else int(q.argmax())
+    return q[:last].searchsorted(r, side="right")
 
 
 def roulette_wheel_selection(fitness: np.ndarray, n: int,
@@ -518,21 +542,19 @@ def roulette_wheel_selection(fitness: np.ndarray, n: int,
     return _roulette(f, rng.random(int(n)))
 
 
-def _crossover_inplace(pool: np.ndarray, pc: float, u_pair: np.ndarray,
-                       u_mask: np.ndarray) -> None:
-    """Uniform crossover of rows (0,1), (2,3), ... of ``pool`` in place, pre-drawn uniforms.
+def _crossover_inplace(pool: np.ndarray, crossing: np.ndarray, mask: np.ndarray) -> None:
+    """Uniform crossover of rows (0,1), (2,3), ... of ``pool``, in place.
 
-    ``u_pair`` [n_pairs]: pair k crosses when u_pair[k] < pc. ``u_mask`` [n_pairs, bits]: a
-    mask bit is 1 when u_mask < 0.5. Where the mask of a crossing pair is 1 the two parents'
-    bits are exchanged (an XOR swap: bits that are equal need no exchange). With an odd pool
+    ``crossing`` [n_pairs] bool: pair k crosses. ``mask`` [n_pairs, bits] bool: the template
+    string of each pair (overwritten). Where the mask of a crossing pair is 1 the two parents'
+    bits are exchanged, as an XOR swap (bits that are equal need no exchange). With an odd pool
     the last row is not touched.
     """
-    n_pairs = u_pair.size
+    n_pairs = crossing.size
     if n_pairs == 0:
         return
     pairs = pool[:2 * n_pairs].reshape(n_pairs, 2, -1)  # view: [pair, parent, bit]
-    mask = u_mask < 0.5
-    mask &= (u_pair < pc)[:, None]  # only crossing pairs exchange anything
+    mask &= crossing[:, None]  # only crossing pairs exchange anything
     diff = pairs[:, 0] ^ pairs[:, 1]
     diff &= mask  # masked bits where the parents differ
     pairs ^= diff[:, None, :]  # flipping them in both parents exchanges them
@@ -544,31 +566,39 @@ def uniform_crossover(pool: np.ndarray, pc: float, rng: np.random.Generator) -> 
     Rows (0, 1), (2, 3), ... are pairs, in pool order. Each pair crosses with probability
     ``pc``; a crossing pair exchanges the bits where a random mask (each bit 1 with probability
     0.5) is 1. With an odd pool the last row passes through unchanged. Random numbers: one
-    block ``rng.random(n_pairs * (1 + bits))``, first the pair decisions, then the masks of
-    every pair, whether it crosses or not (a fixed stream layout).
+    block ``u = rng.random(n_pairs * (1 + bits))``, first the pair decisions u < pc, then the
+    masks u < 0.5 of every pair, whether it crosses or not (a fixed stream layout).
     """
     children = np.array(pool, dtype=bool, copy=True)
     if children.ndim != 2:
         raise ValueError("pool must be [n, bits]")
     n_pairs, n_bits = children.shape[0] // 2, children.shape[1]
     u = rng.random(n_pairs * (1 + n_bits))
-    _crossover_inplace(children, float(pc), u[:n_pairs], u[n_pairs:].reshape(n_pairs, n_bits))
+    _crossover_inplace(children, u[:n_pairs] < pc, (u[n_pairs:] < 0.5).reshape(n_pairs, n_bits))
     return children
-
-
-def _mutate_inplace(g: np.ndarray, pm: float, u: np.ndarray) -> None:
-    """Flip the bits of ``g`` where the pre-drawn uniform ``u`` (same shape) is < pm."""
-    g ^= u < pm
 
 
 def bit_flip_mutation(genes: np.ndarray, pm: float, rng: np.random.Generator) -> np.ndarray:
     """Each bit flips independently with probability ``pm`` (paper 3.1(8)); returns a copy.
 
-    Random numbers: ``rng.random(genes.shape)``, bit flips where u < pm.
+    Random numbers: ``u = rng.random(genes.shape)``; bit flips where u < pm.
     """
     out = np.array(genes, dtype=bool, copy=True)
-    _mutate_inplace(out, float(pm), rng.random(out.shape))
+    out ^= rng.random(out.shape) < pm
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _stepper(n_pop: int, n_bits: int, elitism: int, scaling_c: Optional[float], pc: float,
+             pm: float) -> "_Stepper":
+    """Cached :class:`_Stepper` (its set-up is a noticeable part of a 10-generation run)."""
+    return _Stepper(n_pop, n_bits, elitism, scaling_c, pc, pm)
+
+
+def _stepper_for(n_pop: int, n_bits: int, settings: GASettings) -> "_Stepper":
+    return _stepper(n_pop, n_bits, settings.elitism,
+                    None if settings.scaling_c is None else float(settings.scaling_c),
+                    float(settings.pc), float(settings.pm))
 
 
 class _Stepper:
@@ -577,19 +607,20 @@ class _Stepper:
     __slots__ = ("n_elite", "m", "c", "n_draws", "n_pairs", "thresholds",
                  "s_pair", "s_mask", "s_mut", "mask_shape", "mut_shape")
 
-    def __init__(self, n_pop: int, n_bits: int, settings: GASettings):
-        self.n_elite = settings.elitism
-        self.m = m = n_pop - self.n_elite  # children made by selection
+    def __init__(self, n_pop: int, n_bits: int, elitism: int, scaling_c: Optional[float],
+                 pc: float, pm: float):
+        self.n_elite = elitism
+        self.m = m = n_pop - elitism  # children made by selection
         self.n_pairs = n_pairs = m // 2
-        self.c = None if settings.scaling_c is None else float(settings.scaling_c)
+        self.c = scaling_c
         # One block of uniforms per generation: m spins | n_pairs pair decisions |
         # n_pairs x bits crossover masks | m x bits mutation draws. All but the spins are
         # Bernoulli decisions u < p, made by one comparison against a threshold vector.
         n_mask, n_mut = n_pairs * n_bits, m * n_bits
         self.n_draws = m + n_pairs + n_mask + n_mut
-        self.thresholds = np.concatenate((np.full(n_pairs, float(settings.pc)),
-                                          np.full(n_mask, 0.5),
-                                          np.full(n_mut, float(settings.pm))))
+        self.thresholds = np.repeat((pc, 0.5, pm),
+                                    (n_pairs, n_mask, n_mut))
+        self.thresholds.setflags(write=False)
         self.s_pair = slice(0, n_pairs)
         self.s_mask = slice(n_pairs, n_pairs + n_mask)
         self.s_mut = slice(n_pairs + n_mask, n_pairs + n_mask + n_mut)
@@ -603,14 +634,8 @@ class _Stepper:
         events = u[m:] < self.thresholds  # pair crosses | mask bit is 1 | bit flips
         f = fitness if self.c is None else _scale(fitness, self.c)
         pool = genes.take(_roulette(f, u[:m]), axis=0)  # mating pool, a new array
-        if self.n_pairs:
-            # Uniform crossover, as in _crossover_inplace.
-            pairs = pool[:2 * self.n_pairs].reshape(self.n_pairs, 2, -1)
-            mask = events[self.s_mask].reshape(self.mask_shape)
-            mask &= events[self.s_pair, None]
-            diff = pairs[:, 0] ^ pairs[:, 1]
-            diff &= mask
-            pairs ^= diff[:, None, :]
+        _crossover_inplace(pool, events[self.s_pair],
+                           events[self.s_mask].reshape(self.mask_shape))
         pool ^= events[self.s_mut].reshape(self.mut_shape)  # bit-flip mutation
         if not self.n_elite:
             return pool
@@ -645,7 +670,7 @@ def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Gene
     if genes.shape[0] != settings.population:
         raise ValueError(f"genes has {genes.shape[0]} rows, settings.population is "
                          f"{settings.population}")
-    return _Stepper(genes.shape[0], genes.shape[1], settings)(genes, fitness, rng, elite)
+    return _stepper_for(genes.shape[0], genes.shape[1], settings)(genes, fitness, rng, elite)
 
 
 # --------------------------------------------------------------------------------------------
@@ -716,71 +741,81 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
            settings: GASettings = GAIN_TUNING_SETTINGS,
            rng: Optional[np.random.Generator] = None,
            callback: Optional[Callback] = None) -> GAResult:
-    """Minimise ``cost_fn`` over ``layout`` with the paper's GA.
+    """Minimise ``cost_fn`` over ``layout`` with the paper's GA (section 3.1).
 
     ``cost_fn(values)`` gets the whole decoded population ``[population, n_vars]`` and returns
-    ``[population]`` costs; NaN/inf costs are allowed and get the worst fitness.
+    ``[population]`` costs; NaN/inf costs are allowed and get the worst fitness 0.
     ``rng``: generator to use (default ``np.random.default_rng(settings.seed)``).
     ``callback(generation, record)`` is called after each evaluated generation; returning
-    ``False`` (exactly) cancels the run.
+    ``False`` (exactly; ``None`` continues) cancels the run.
 
-    Per generation: evaluate, record history, check stop (target first, then cancel, then
-    maximum generation), then :func:`bookkeeping_step` (scale, select, crossover, mutate).
+    Generation 0 is a population of fair random bits. Per generation: evaluate, record the
+    history entry, call the callback, check the stop criteria (target reached, then cancelled,
+    then maximum generation), then :func:`bookkeeping_step` (scale, select, crossover,
+    mutate) makes the next population.
     """
     if not isinstance(layout, GenomeLayout):
         raise TypeError("layout must be a GenomeLayout")
+    if not isinstance(settings, GASettings):
+        raise TypeError("settings must be a GASettings")
     if rng is None:
         rng = np.random.default_rng(settings.seed)
     t_start = time.perf_counter()
     n_pop = settings.population
+    pop_shape = (n_pop,)
+    n_elite = settings.elitism
     transform = settings.fitness
+    inverse = transform == "inverse"
     eps = float(settings.fitness_eps)
     target = None if settings.target_cost is None else float(settings.target_cost)
     last_generation = settings.generations - 1
+    decode = layout._decode
+    step = _stepper_for(n_pop, layout.total_bits, settings)
 
-    step = _Stepper(n_pop, layout.total_bits, settings)
     genes = layout.random_genes(n_pop, rng)
     history: list[GenerationRecord] = []
     best_cost = math.inf
-    best_values: Optional[np.ndarray] = None
-    best_genes: Optional[np.ndarray] = None
+    best_values = best_genes = None
     best_generation = 0
     evaluations = 0
     stop_reason = StopReason.MAX_GENERATIONS
 
     for generation in range(settings.generations):
-        values = layout._decode(genes)
+        # -- evaluate the whole population at once
+        values = decode(genes)
         costs = np.asarray(cost_fn(values), dtype=float)
-        if costs.shape != (n_pop,):
+        if costs.shape != pop_shape:
             costs = costs.reshape(-1)
-            if costs.shape != (n_pop,):
+            if costs.shape != pop_shape:
                 raise ValueError(f"cost_fn must return {n_pop} costs, got shape {costs.shape}")
         evaluations += n_pop
 
-        finite = np.isfinite(costs)
-        n_finite = int(np.count_nonzero(finite))
-        ranked = costs if n_finite == n_pop else np.where(finite, costs, np.inf)
+        total = float(_add_reduce(costs))
+        if math.isfinite(total):  # every cost finite (the usual case): no masks needed
+            finite, n_finite, ranked = None, n_pop, costs
+            mean_cost = total / n_pop
+        else:  # some NaN/inf (or a sum overflow): rank non-finite costs as +inf
+            finite = np.isfinite(costs)
+            n_finite = int(np.count_nonzero(finite))
+            ranked = np.where(finite, costs, np.inf)
+            mean_cost = float(_add_reduce(costs[finite])) / n_finite if n_finite else math.nan
         i_best = int(ranked.argmin())
         gen_best = float(ranked[i_best])
-        if n_finite == n_pop:
-            mean_cost = float(_add_reduce(costs)) / n_pop
-        else:
-            mean_cost = float(_add_reduce(costs[finite])) / n_finite if n_finite else math.nan
-        if transform == "inverse" and gen_best < 0.0:
-            raise ValueError(
-                f"cost {gen_best} < 0: the 'inverse' fitness needs costs >= 0; "
-                "use GASettings(fitness='offset')")
+        if inverse and gen_best < 0.0:
+            raise ValueError(f"cost {gen_best} < 0: the 'inverse' fitness needs costs >= 0; "
+                             "use GASettings(fitness='offset')")
 
+        # -- history; the best ever seen is kept whether or not elitism is on
         gen_values = values[i_best].copy()
         gen_genes = genes[i_best].copy()
         if best_genes is None or gen_best < best_cost:
             best_cost, best_values, best_genes = gen_best, gen_values, gen_genes
             best_generation = generation
-
         record = GenerationRecord(generation, gen_best, mean_cost, n_finite, gen_values,
                                   gen_genes, best_cost, evaluations)
         history.append(record)
 
+        # -- termination (paper 3.1(9)) and cancel
         proceed = True if callback is None else callback(generation, record) is not False
         if target is not None and best_cost <= target:
             stop_reason = StopReason.TARGET_REACHED
@@ -791,13 +826,11 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
         if generation == last_generation:
             break
 
+        # -- reproduction
         fitness = _fitness(costs, ranked, finite, transform, eps)
-        elite = None
-        if settings.elitism:
-            elite = np.argsort(ranked, kind="stable")[:settings.elitism]
+        elite = np.argsort(ranked, kind="stable")[:n_elite] if n_elite else None
         genes = step(genes, fitness, rng, elite)
 
-    assert best_values is not None and best_genes is not None
     return GAResult(best_values=best_values, best_cost=best_cost, best_genes=best_genes,
                     best_generation=best_generation, stop_reason=stop_reason,
                     evaluations=evaluations, generations=len(history), history=history,

@@ -1,0 +1,98 @@
+"""The population-wide closed-loop simulator against the one-gain-set simulator, and its guards."""
+
+import numpy as np
+import pytest
+
+from hybrid_mt_control.control_law import LEVEL_CCS, Gains
+from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
+
+MACHINE = MachineModel()
+SHORT_THREE = paper_trajectory("three", duration_s=2.0)
+
+
+def stable_gains(pop, rng):
+    """Random gain sets inside a region this model tracks stably (measured: see docs/tuning.md)."""
+    kc = rng.uniform(0.2, 1.5, (pop, 6))
+    ke = rng.uniform(0.0, 40.0, (pop, 6))
+    kv = rng.uniform(100.0, 300.0, (pop, 6))
+    kc[:, 5] = ke[:, 5] = kv[:, 5] = 0.0
+    return Gains(kc, ke, kv)
+
+
+def test_population_equals_one_gain_set_at_a_time():
+    rng = np.random.default_rng(5)
+    gains = stable_gains(6, rng)
+    batch = simulate(SHORT_THREE, gains, MACHINE)
+    assert (batch.diverged_at < 0).all()
+    for k in range(6):
+        one = simulate(SHORT_THREE, gains.member(k), MACHINE)
+        for field in ("tool_pose", "position_contour_error", "orientation_contour_error", "axis_command"):
+            np.testing.assert_allclose(getattr(batch, field)[k], getattr(one, field)[0], rtol=0, atol=1e-12,
+                                       err_msg=field)
+        assert abs(batch.iae_position[k] - one.iae_position[0]) <= 1e-12
+        assert abs(batch.er_max_orientation[k] - one.er_max_orientation[0]) <= 1e-12
+
+
+def test_zeroing_kv_turns_ccpm_into_ccs_exactly():
+    rng = np.random.default_rng(6)
+    ccpm = stable_gains(3, rng)
+    zero_kv = simulate(SHORT_THREE, Gains(ccpm.kc, ccpm.ke, np.zeros_like(ccpm.kv)), MACHINE)
+    ccs = simulate(SHORT_THREE, ccpm.at_level(LEVEL_CCS), MACHINE)
+    np.testing.assert_array_equal(zero_kv.tool_pose, ccs.tool_pose)
+    np.testing.assert_array_equal(zero_kv.iae_position, ccs.iae_position)
+
+
+def test_a_diverging_member_gets_infinite_indices_and_is_frozen_without_exception():
+    rng = np.random.default_rng(7)
+    gains = stable_gains(3, rng)
+    kc = gains.kc.copy()
+    kc[1] = 60.0  # far beyond the stability limit of the accumulated-error loop
+    result = simulate(SHORT_THREE, Gains(kc, gains.ke, gains.kv), MACHINE)
+    assert result.diverged_at[1] > 0 and result.reason[1]
+    assert np.isinf(result.iae_position[1]) and np.isinf(result.er_max_orientation[1])
+    assert np.isnan(result.tool_pose[1, result.diverged_at[1]:]).all()
+    # The other members are unaffected by the diverging one.
+    alone = simulate(SHORT_THREE, Gains(gains.kc[[0, 2]], gains.ke[[0, 2]], gains.kv[[0, 2]]), MACHINE)
+    np.testing.assert_allclose(result.iae_position[[0, 2]], alone.iae_position, rtol=0, atol=1e-12)
+
+
+def test_all_members_diverging_ends_the_run_early():
+    gains = Gains(np.full((2, 6), 60.0), np.zeros((2, 6)), np.zeros((2, 6)))
+    result = simulate(SHORT_THREE, gains, MACHINE)
+    assert (result.diverged_at > 0).all() and (result.diverged_at < SHORT_THREE.n_samples - 1).all()
+    assert np.isinf(result.iae_position).all()
+
+
+def test_start_is_on_the_reference_and_readings_are_quantised():
+    rng = np.random.default_rng(8)
+    result = simulate(SHORT_THREE, stable_gains(1, rng).member(0), MACHINE)
+    # The start readings are already quantised to 1 um, so FK recovers the start within that.
+    np.testing.assert_allclose(result.tool_pose[0, 0], SHORT_THREE.pose[0], atol=1e-3)
+    base_counts = result.base_xy[0] / 1e-3
+    np.testing.assert_allclose(base_counts, np.rint(base_counts), atol=1e-6)
+
+
+def test_card_latency_is_visible_in_the_response():
+    # With the card cycle equal to the control period the loop reacts sooner: a different run.
+    from hybrid_mt_sim.card import CardTiming
+    fast_card = MachineModel(card_timing=CardTiming(control_period_s=0.02, card_cycle_s=0.02))
+    rng = np.random.default_rng(9)
+    gains = stable_gains(1, rng).member(0)
+    slow = simulate(SHORT_THREE, gains, MACHINE)
+    fast = simulate(SHORT_THREE, gains, fast_card)
+    assert not np.allclose(slow.tool_pose, fast.tool_pose)
+
+
+def test_allocator_output_is_used_and_recorded():
+    rng = np.random.default_rng(10)
+    gains = stable_gains(2, rng)
+    result = simulate(SHORT_THREE, gains, MACHINE, fixed_allocator(0.25, 0.75))
+    np.testing.assert_array_equal(result.mu[:, :-1], np.broadcast_to([0.25, 0.75], (2, SHORT_THREE.n_samples - 1, 2)))
+    default = simulate(SHORT_THREE, gains, MACHINE)
+    assert not np.array_equal(default.tool_pose, result.tool_pose)
+
+
+def test_trajectory_period_must_match_the_control_period():
+    with pytest.raises(ValueError, match="control period"):
+        simulate(paper_trajectory("one", period_s=0.01, duration_s=1.0), Gains.zeros(), MACHINE)
