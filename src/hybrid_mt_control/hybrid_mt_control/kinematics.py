@@ -266,10 +266,28 @@ def _joint_combination(mat: np.ndarray, geometry: PlatformGeometry) -> np.ndarra
     return ex * mat[..., None, :, 0] + ey * mat[..., None, :, 1]
 
 
+def _rotated_joints(pose: np.ndarray, geometry: PlatformGeometry):
+    """(r_i = R eE_i [..., 6, 3], cos and sin of the angles [..., 3] each), R of Eq. 2.
+
+    Only the n and o columns of Eq. 2 are formed: eE_i has no z component (Eq. 1). This is the
+    hot path of forward kinematics, so it is written with few, whole-array operations; every
+    element is still computed by the same sequence of operations whatever the batch shape.
+    """
+    angles = pose[..., 3:]
+    c, s = np.cos(angles), np.sin(angles)
+    ca, cb, cg = c[..., 0], c[..., 1], c[..., 2]
+    sa, sb, sg = s[..., 0], s[..., 1], s[..., 2]
+    sb_cg, sb_sg = sb * cg, sb * sg
+    n = np.stack((cb * cg, -sa * sb_cg + ca * sg, ca * sb_cg + sa * sg), axis=-1)  # column n of Eq. 2
+    o = np.stack((-cb * sg, sa * sb_sg + ca * cg, -ca * sb_sg + sa * cg), axis=-1)  # column o of Eq. 2
+    ex, ey = geometry.platform_joints[:, 0, None], geometry.platform_joints[:, 1, None]  # [6, 1]
+    n6, o6 = n[..., None, :], o[..., None, :]
+    return ex * n6 + ey * o6, (-ey) * n6 + ex * o6, c, s
+
+
 def _leg_vectors(pose: np.ndarray, geometry: PlatformGeometry) -> np.ndarray:
     """Leg vectors bE_i - bB_i [..., 6, 3] in mm (Eq. 1, 3, 5)."""
-    rot = rotation_matrix(pose[..., 3], pose[..., 4], pose[..., 5])
-    return _joint_combination(rot, geometry) + pose[..., None, :3] - geometry.base_joints
+    return _rotated_joints(pose, geometry)[0] + (pose[..., None, :3] - geometry.base_joints)
 
 
 def inverse_kinematics(pose, geometry: PlatformGeometry | None = None) -> np.ndarray:
@@ -279,21 +297,35 @@ def inverse_kinematics(pose, geometry: PlatformGeometry | None = None) -> np.nda
     return np.sqrt(_dot3(legs, legs))
 
 
+def _legs_lengths_jacobian(pose: np.ndarray, geometry: PlatformGeometry):
+    """(leg vectors [..., 6, 3], lengths [..., 6] mm, analytic dL/dpose [..., 6, 6]).
+
+    dL_i/dp = u_i (unit leg vector). For the angles, with r_i = R eE_i, the derivatives of Eq. 2
+    satisfy dR/dalpha = [x]_x R, dR/dbeta = -[Rx(alpha) y]_x R and dR/dgamma = R [z]_x (Eq. 2 is
+    Rx(alpha) Ry(-beta) Rz(gamma)), so
+        dL_i/dalpha = u_i . (x cross r_i)
+        dL_i/dbeta  = -u_i . ((0, cos alpha, sin alpha) cross r_i)
+        dL_i/dgamma = u_i . (R (z cross eE_i))
+    (checked against the element-wise derivatives of Eq. 2 and finite differences in the tests).
+    """
+    r, r_perp, c, _s = _rotated_joints(pose, geometry)
+    legs = r + (pose[..., None, :3] - geometry.base_joints)
+    lengths = np.sqrt(_dot3(legs, legs))
+    u = legs / lengths[..., None]
+    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
+    rx, ry, rz = r[..., 0], r[..., 1], r[..., 2]
+    ca, sa = c[..., 0, None], np.sin(pose[..., 3, None])
+    d_alpha = uz * ry - uy * rz
+    d_beta = -(ux * (ca * rz - sa * ry) + (uy * sa - uz * ca) * rx)
+    d_gamma = _dot3(u, r_perp)
+    jac = np.concatenate((u, d_alpha[..., None], d_beta[..., None], d_gamma[..., None]), axis=-1)
+    return legs, lengths, jac
+
+
 def _lengths_and_jacobian(pose: np.ndarray, geometry: PlatformGeometry) -> tuple[np.ndarray, np.ndarray]:
     """Leg lengths [..., 6] (mm) and analytic Jacobian dL/dpose [..., 6, 6]."""
-    legs = _leg_vectors(pose, geometry)
-    lengths = np.sqrt(_dot3(legs, legs))
-    return lengths, _jacobian_from_legs(pose, legs, lengths, geometry)
-
-
-def _jacobian_from_legs(pose: np.ndarray, legs: np.ndarray, lengths: np.ndarray, geometry: PlatformGeometry) -> np.ndarray:
-    unit = legs / lengths[..., None]  # [..., 6, 3]
-    d_rot = rotation_matrix_derivatives(pose[..., 3], pose[..., 4], pose[..., 5])  # [..., 3, 3, 3]
-    jac = np.empty(lengths.shape + (6,))
-    jac[..., :3] = unit  # dL_i/dp = unit vector of leg i
-    for k in range(3):  # dL_i/d(angle_k) = u_i . (dR/d(angle_k) eE_i)
-        jac[..., 3 + k] = _dot3(unit, _joint_combination(d_rot[..., k, :, :], geometry))
-    return jac
+    _legs, lengths, jac = _legs_lengths_jacobian(pose, geometry)
+    return lengths, jac
 
 
 def leg_jacobian(pose, geometry: PlatformGeometry | None = None) -> np.ndarray:
@@ -441,28 +473,36 @@ def forward_kinematics(
     for step in range(max_iterations + 1):
         if active.size == 0:
             break
-        p = pose[active]
-        legs = _leg_vectors(p, geometry)
-        current = np.sqrt(_dot3(legs, legs))
-        res = np.max(np.abs(current - target[active]), axis=-1)
+        everyone = active.size == n  # skip the gather/scatter while all members iterate
+        p = pose if everyone else pose[active]
+        tgt = target if everyone else target[active]
+        _legs, current, jac = _legs_lengths_jacobian(p, geometry)
+        res = np.max(np.abs(current - tgt), axis=-1)
         ok = np.isfinite(res)
-        residual[active[ok]] = res[ok]
         done = ok & (res <= tol_mm)
+        if everyone and ok.all():
+            residual[:] = res
+        else:
+            residual[active[ok]] = res[ok]
         converged[active[done]] = True
         keep = ok & ~done
         if step == max_iterations or not keep.any():
             break
-        active, p, legs, current = active[keep], p[keep], legs[keep], current[keep]
-        jac = _jacobian_from_legs(p, legs, current, geometry)
+        if not keep.all():
+            active, p, tgt, current, jac = active[keep], p[keep], tgt[keep], current[keep], jac[keep]
         # Eq. 5-7: F = L(P)^2 - L^2, dF/dP = 2 L(P) dL/dP.
-        f = current**2 - target[active] ** 2
+        f = current**2 - tgt**2
         jac_f = 2.0 * current[..., None] * jac
         delta, solved = _solve_stack(jac_f, -f)
         new = p + delta
         good = solved & np.isfinite(new).all(axis=-1)
-        pose[active[good]] = new[good]
-        iterations[active[good]] += 1
-        active = active[good]
+        if good.all():
+            pose[active] = new
+            iterations[active] += 1
+        else:
+            pose[active[good]] = new[good]
+            iterations[active[good]] += 1
+            active = active[good]
 
     return FKResult(
         pose=pose.reshape(batch_shape + (6,)),

@@ -14,7 +14,7 @@ near 130 mm is reachable with 258..308 mm legs (the level, centred platform need
 read as relative to a datum: z_tool = z_printed + ``Z_DATUM_MM[name]``.
 
 * two, three: +127.5 mm, which centres trajectory three's legs in the stroke (measured with the
-  base taking all x-y motion: 266.1..303.1 mm for three, 262.8..290.2 mm for two).
+  base taking all x-y motion: 266.1..303.1 mm for three, 262.7..290.2 mm for two).
 * one: printed z = 3t + 260 mm is reachable, but its legs end at 307.0 mm, 1 mm from the stroke
   end: the smallest overshoot or a share of the x-y motion on the platform would hit it. The
   datum -10 mm gives 269.5..297.6 mm (and within 266.1..301.0 mm with the platform held
@@ -197,7 +197,7 @@ def paper_trajectory(
         active = ("x", "y", "z")
     elif name == "two":
         pose = [zero, zero, zero + 130.0 + z_datum_mm, 7 * deg * c, 7 * deg * s, zero]
-        rate = [zero, zero, zero, -7 * deg * s, 7 * deg * c, zero]
+        rate = [zero, zero, zero, -7 * deg * s, 7 * deg * s, zero]
         accel = [zero, zero, zero, -7 * deg * c, -7 * deg * s, zero]
         description = f"x = y = 0, z = 130 + {z_datum_mm:g} mm; alpha = 7 cos t, beta = 7 sin t deg"
         active = ("alpha", "beta")

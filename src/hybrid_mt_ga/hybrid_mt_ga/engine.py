@@ -670,6 +670,8 @@ def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Gene
     if genes.shape[0] != settings.population:
         raise ValueError(f"genes has {genes.shape[0]} rows, settings.population is "
                          f"{settings.population}")
+    if not np.all(np.isfinite(fitness)) or np.any(fitness < 0.0):
+        raise ValueError("fitness must be finite and >= 0 (see cost_to_fitness)")
     return _stepper_for(genes.shape[0], genes.shape[1], settings)(genes, fitness, rng, elite)
 
 
@@ -874,12 +876,13 @@ def benchmark_run(repeats: int = 1000, layout: GenomeLayout = ALLOCATION_LAYOUT,
                   cost_fn: Optional[CostFunction] = None, seed: int = 0) -> float:
     """Median wall time (s) of a whole :func:`run_ga` (default: Table 8 allocation shape).
 
-    The default cost is a cheap convex quadratic of mu (the shape of the allocation objective
-    sum of squared leg increments), optimum at mu = (0.7, 0.4).
+    The default cost is a cheap convex quadratic (a bowl; the allocation objective, the sum of
+    squared leg increments, is a quadratic in mu too), optimum at mu = (0.7, 0.4) for the
+    default layout. Each run gets a fresh ``np.random.default_rng(seed + k)`` made outside the
+    timed region (making one costs about 7 us more).
     """
     if cost_fn is None:
-        centre = np.full(layout.n_vars, 0.5)
-        centre[:2] = (0.7, 0.4)[:min(2, layout.n_vars)]
+        centre = layout.lower + layout.span * np.linspace(0.7, 0.4, layout.n_vars)
 
         def cost_fn(values: np.ndarray) -> np.ndarray:
             d = values - centre

@@ -163,6 +163,15 @@ def test_decoding_hits_both_range_ends_exactly(rng_, bits):
     assert layout.decode(ones).tolist() == [upper, 0.3]
 
 
+def test_paper_ranges_need_no_end_fix():
+    # Tables 2-8 ranges (and an awkward one) decode with the nudged step alone.
+    layout = GenomeLayout([VariableSpec("ke", 20, 0.0, 5.0), VariableSpec("kv", 20, 0.0, 2000.0),
+                           VariableSpec("kg", 20, 0.0, 100.0), VariableSpec("mu", 10, 0.0, 1.0),
+                           VariableSpec("q", 20, 0.1, 0.3)])
+    assert layout._end_fix == ()
+    np.testing.assert_allclose(layout.step, layout.span / layout.max_code, rtol=1e-14)
+
+
 def test_decoding_end_fix_path():
     # fl(-1 + fl(step * M)) can never be 1e-20: this range takes the explicit end fix.
     layout = GenomeLayout([VariableSpec("p", 10, -1.0, 1e-20)])

@@ -1,0 +1,160 @@
+"""`make bench`: speed figures of the stack, written to out/bench/bench.json.
+
+Every figure is measured in this run on this machine; targets are compared as ratios measured
+in the same run where the target is a ratio, so a noisy shared machine slows both sides alike.
+Each entry: name, value, unit, target (text), met (bool or null when there is no target).
+
+    python -m hybrid_mt_bringup.bench [--only PREFIX ...] [--output out/bench/bench.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from hybrid_mt_control.control_law import Gains
+from hybrid_mt_control.kinematics import PlatformGeometry, forward_kinematics, inverse_kinematics
+from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_ga.closed_loop import MachineModel, simulate
+from hybrid_mt_ga.engine import GASettings, benchmark_bookkeeping
+from hybrid_mt_ga.tuning import tune_level
+
+Figure = dict
+
+
+def figure(name: str, value: float, unit: str, target: str | None = None,
+           met: bool | None = None, **extra) -> Figure:
+    return {"name": name, "value": float(value), "unit": unit, "target": target, "met": met, **extra}
+
+
+def best_time(fn: Callable[[], object], repeats: int) -> float:
+    """Smallest wall time of ``repeats`` calls (s): the least disturbed measurement."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def workspace_poses(n: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    home = PlatformGeometry().home_pose()
+    spread = np.array([15.0, 15.0, 10.0, np.radians(6), np.radians(6), np.radians(6)])
+    return home + rng.uniform(-1, 1, (n, 6)) * spread
+
+
+def bench_kinematics() -> list[Figure]:
+    geometry = PlatformGeometry()
+    poses = workspace_poses(4000)
+    lengths = inverse_kinematics(poses, geometry)
+    start = poses + np.array([0.05, -0.05, 0.05, 1e-3, -1e-3, 1e-3])  # a warm start nearby
+    n_loop = 400
+    ik_batch = best_time(lambda: inverse_kinematics(poses, geometry), 5) / len(poses)
+    ik_loop = best_time(lambda: [inverse_kinematics(p, geometry) for p in poses[:n_loop]], 3) / n_loop
+    fk_batch = best_time(lambda: forward_kinematics(lengths, geometry, start), 5) / len(poses)
+    fk_loop = best_time(lambda: [forward_kinematics(lengths[k], geometry, start[k])
+                                 for k in range(n_loop)], 3) / n_loop
+    # Newton iterations with warm start along trajectory three (platform under the tool).
+    traj = paper_trajectory("three")
+    platform = traj.pose.copy()
+    platform[:, :2] = 0.0
+    legs = inverse_kinematics(platform, geometry)
+    iterations, previous = [], platform[0]
+    for k in range(traj.n_samples):
+        result = forward_kinematics(legs[k], geometry, previous)
+        iterations.append(int(result.iterations))
+        previous = result.pose
+    ik_ratio, fk_ratio = ik_loop / ik_batch, fk_loop / fk_batch
+    return [
+        figure("kinematics.ik_batch_throughput", 1 / ik_batch, "poses/s", batch=len(poses)),
+        figure("kinematics.ik_loop_throughput", 1 / ik_loop, "poses/s"),
+        figure("kinematics.ik_batch_speedup", ik_ratio, "x", ">= 20x the loop", ik_ratio >= 20),
+        figure("kinematics.fk_batch_throughput", 1 / fk_batch, "poses/s", batch=len(poses)),
+        figure("kinematics.fk_loop_throughput", 1 / fk_loop, "poses/s"),
+        figure("kinematics.fk_batch_speedup", fk_ratio, "x", ">= 20x the loop", fk_ratio >= 20),
+        figure("kinematics.fk_warm_iterations_median", statistics.median(iterations), "iterations",
+               note="trajectory three, warm start from the previous sample"),
+        figure("kinematics.fk_warm_iterations_max", max(iterations), "iterations"),
+    ]
+
+
+def _random_population(pop: int, seed: int) -> Gains:
+    rng = np.random.default_rng(seed)
+    kc, ke, kv = rng.uniform(0.2, 1.5, (pop, 6)), rng.uniform(0, 40, (pop, 6)), rng.uniform(100, 300, (pop, 6))
+    for k in (kc, ke, kv):
+        k[:, 5] = 0.0
+    return Gains(kc, ke, kv)
+
+
+def bench_tuning() -> list[Figure]:
+    machine = MachineModel()
+    traj = paper_trajectory("three")
+    population = _random_population(40, 1)
+    batch = best_time(lambda: simulate(traj, population, machine), 2)
+    one_at_a_time = best_time(lambda: [simulate(traj, population.member(k), machine) for k in range(8)], 1) * 5
+    ratio = one_at_a_time / batch
+    bookkeeping = benchmark_bookkeeping(repeats=3000)
+    started = time.perf_counter()
+    outcome = tune_level(traj, 0, Gains.zeros(), settings=GASettings(seed=1), machine=machine)
+    level_wall = time.perf_counter() - started
+    return [
+        figure("tuning.population_simulation_wall", batch, "s", note="40 gain sets, 501 steps, trajectory three"),
+        figure("tuning.population_simulator_speedup", ratio, "x", ">= 30x one gain set at a time", ratio >= 30),
+        figure("tuning.ga_bookkeeping_per_generation", bookkeeping * 1e3, "ms",
+               "<= 0.2 ms", bookkeeping * 1e3 <= 0.2, note="pop 40, 3 x 20 bits"),
+        figure("tuning.one_level_wall", level_wall, "s", "<= 3 s", level_wall <= 3.0,
+               note="US on trajectory three, pop 40, 60 generations, 20 bits, 501 steps",
+               evaluations=outcome.evaluations),
+    ]
+
+
+def bench_allocation() -> list[Figure]:
+    try:
+        from hybrid_mt_ga import allocation_bench
+    except ImportError:  # the allocation issue adds it
+        return []
+    return allocation_bench.figures()
+
+
+BENCHES = {"kinematics": bench_kinematics, "tuning": bench_tuning, "allocation": bench_allocation}
+
+
+def machine_info() -> dict:
+    return {"platform": platform.platform(), "python": sys.version.split()[0],
+            "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+            "numpy": np.__version__}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="*", default=list(BENCHES), choices=list(BENCHES))
+    parser.add_argument("--output", type=Path, default=Path("out/bench/bench.json"))
+    args = parser.parse_args(argv)
+    existing = {}
+    if args.output.exists():
+        existing = {f["name"]: f for f in json.loads(args.output.read_text()).get("figures", [])}
+    for name in args.only:
+        print(f"bench: {name} ...", flush=True)
+        for fig in BENCHES[name]():
+            existing[fig["name"]] = fig
+            mark = "" if fig["met"] is None else ("  [met]" if fig["met"] else "  [NOT MET]")
+            target = f"  target {fig['target']}" if fig["target"] else ""
+            print(f"  {fig['name']:<48} {fig['value']:>14.6g} {fig['unit']}{target}{mark}", flush=True)
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps({"machine": machine_info(), "figures": list(existing.values())}, indent=2))
+    print(f"bench: wrote {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
