@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = "hybrid_mt_bringup"
@@ -9,6 +11,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/launch", glob("launch/*.yaml")),
+        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/scripts", glob("scripts/*.sh")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -16,5 +21,9 @@ setup(
     maintainer_email="maintainers@hybrid-mt.dev",
     description="Launch files",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "runner = hybrid_mt_bringup.runner:main",
+        "bench = hybrid_mt_bringup.bench:main",
+        "demo = hybrid_mt_bringup.demo:main",
+    ]},
 )

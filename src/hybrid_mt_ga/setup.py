@@ -18,5 +18,6 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [
         "tune_offline = hybrid_mt_ga.tuner_cli:main",
+        "mu_allocator = hybrid_mt_ga.mu_allocator_node:main",
     ]},
 )

@@ -16,5 +16,7 @@ setup(
     maintainer_email="maintainers@hybrid-mt.dev",
     description="Simulated PCI-8134 motion card and 1 um optical scales of the hybrid machine tool",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={"console_scripts": [
+        "pci8134_sim = hybrid_mt_sim.pci8134_sim_node:main",
+    ]},
 )

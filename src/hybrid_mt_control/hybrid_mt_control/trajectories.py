@@ -64,6 +64,10 @@ PAPER_TRAJECTORIES = ("one", "two", "three")
 Z_DATUM_MM = {"one": -10.0, "two": 127.5, "three": 127.5}
 #: Below this speed (mm/s or rad/s) a path part counts as standing still: no tangent.
 _STILL_RATE = 1e-12
+#: A path part also counts as standing still where |v| < _REST_FRACTION |a| T: at such a sample
+#: (a start from rest, a turnaround) v is mostly derivative error, and the frame could turn by
+#: more than 1 / _REST_FRACTION rad within one period T.
+_REST_FRACTION = 0.1
 
 
 class TrajectoryError(ValueError):
@@ -126,26 +130,31 @@ class Trajectory:
 
     def position_frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(unit tangent [N, 3], unit normal [N, 3], curvature [N] in 1/mm) of the x-y-z path."""
-        return frenet_frame(self.rate[:, :3], self.accel[:, :3])
+        return frenet_frame(self.rate[:, :3], self.accel[:, :3], period_s=self.period_s)
 
     def orientation_frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(unit tangent, unit normal, curvature in 1/rad) of the alpha-beta-gamma path."""
-        return frenet_frame(self.rate[:, 3:], self.accel[:, 3:])
+        return frenet_frame(self.rate[:, 3:], self.accel[:, 3:], period_s=self.period_s)
 
 
-def frenet_frame(rate, accel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frenet_frame(rate, accel, period_s: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tangent t = v/|v|, normal n (unit part of a orthogonal to v), curvature |v x a| / |v|^3.
 
     ``rate`` and ``accel`` are [..., 3] (one path part: position or orientation); returns
     (tangent [..., 3], normal [..., 3], curvature [...]).
 
-    Where the path stands still (|v| ~ 0) the tangent, normal and curvature are zero: every
-    error is then a contour error (``contour.contour_error_estimate``).
+    Where the path stands still the tangent, normal and curvature are zero: every error is then
+    a contour error (``contour.contour_error_estimate``). Standing still means |v| ~ 0 and, when
+    the sampling ``period_s`` T is given, also |v| < 0.1 |a| T: at a start from rest the rate of
+    a parametric or CSV trajectory is derivative error (~1e-8 mm/s), not zero, and
+    |v x a| / |v|^3 would turn it into a curvature of ~1e8 1/mm or more.
     """
     rate = np.asarray(rate, dtype=float)
     accel = np.asarray(accel, dtype=float)
     speed = np.linalg.norm(rate, axis=-1)
     moving = speed > _STILL_RATE
+    if period_s is not None:
+        moving &= speed >= _REST_FRACTION * np.linalg.norm(accel, axis=-1) * float(period_s)
     safe = np.where(moving, speed, 1.0)
     tangent = np.where(moving[..., None], rate / safe[..., None], 0.0)
     a_normal = accel - np.sum(accel * tangent, axis=-1, keepdims=True) * tangent
@@ -197,7 +206,7 @@ def paper_trajectory(
         active = ("x", "y", "z")
     elif name == "two":
         pose = [zero, zero, zero + 130.0 + z_datum_mm, 7 * deg * c, 7 * deg * s, zero]
-        rate = [zero, zero, zero, -7 * deg * s, 7 * deg * s, zero]
+        rate = [zero, zero, zero, -7 * deg * s, 7 * deg * c, zero]
         accel = [zero, zero, zero, -7 * deg * c, -7 * deg * s, zero]
         description = f"x = y = 0, z = 130 + {z_datum_mm:g} mm; alpha = 7 cos t, beta = 7 sin t deg"
         active = ("alpha", "beta")

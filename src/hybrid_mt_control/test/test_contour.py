@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
 from hybrid_mt_control.contour import contour_error_estimate, er_max, iae, path_distance
-from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_control.trajectories import paper_trajectory, parametric_trajectory
 
 # No example database on disk, no deadline (shared CI), reproducible examples.
 PROPERTY = settings(database=None, deadline=None, derandomize=True, max_examples=150)
@@ -90,6 +90,22 @@ def test_trajectory_two_position_part_counts_the_whole_error():
     ref = traj.pose[:, :3]
     actual = ref + np.random.default_rng(7).normal(scale=0.05, size=ref.shape)
     eps = contour_error_estimate(ref, actual, tangent, normal, curvature, curvature_term=True)
+    np.testing.assert_array_equal(eps, ref - actual)
+
+
+def test_start_from_rest_counts_the_whole_error_with_the_curvature_term():
+    """A parametric trajectory starting from rest (x = t^2 + t^3, y = t^4): at the resting sample the
+    whole error counts, also with the curvature term (a frame built from the 1e-8 mm/s derivative
+    error had a curvature of 2e8 1/mm and turned a 1 um error into a 100 mm 'contour error')."""
+    def from_rest(t):
+        z = np.zeros_like(t)
+        return np.stack([t**2 + t**3, t**4, z + 265.0, z, z, z], axis=-1)
+
+    traj = parametric_trajectory("rest", from_rest, duration_s=1.0)
+    tangent, normal, curvature = traj.position_frame()
+    ref = traj.pose[0, :3]
+    actual = ref - np.array([1e-3, 1e-3, 0.0])
+    eps = contour_error_estimate(ref, actual, tangent[0], normal[0], curvature[0], curvature_term=True)
     np.testing.assert_array_equal(eps, ref - actual)
 
 

@@ -193,6 +193,50 @@ def test_trajectory_one_curvature_matches_analytic_spiral():
     assert curvature[0] == pytest.approx(math.sqrt(40.0) / 10.0**1.5, rel=1e-12)
 
 
+def _from_rest(t):
+    """x = t^2 + t^3, y = t^4 (a smooth curve, y ~ x^2 near the origin), alpha = 0.01 t^2: at rest
+    at t = 0 with a non-zero acceleration."""
+    z = np.zeros_like(t)
+    return np.stack([t**2 + t**3, t**4, z + 265.0, 0.01 * t**2, z, z], axis=-1)
+
+
+def _from_rest_curvature(t):
+    """|x' y'' - y' x''| / |r'|^3 of (t^2 + t^3, t^4), written out."""
+    x1, y1, x2, y2 = 2 * t + 3 * t**2, 4 * t**3, 2 + 6 * t, 12 * t**2
+    return np.abs(x1 * y2 - y1 * x2) / (x1**2 + y1**2) ** 1.5
+
+
+def test_start_from_rest_has_no_frame_at_the_resting_sample():
+    """At t = 0 the central-difference rate is derivative error (1e-8 mm/s), not zero; it must not
+    become a tangent, nor |v x a| / |v|^3 a curvature (it was 2e8 1/mm; the true one is 2)."""
+    traj = parametric_trajectory("rest", _from_rest, duration_s=1.0)
+    assert 0.0 < _speed(traj.rate[0, :3]) < 1e-6 and traj.accel[0, 0] == pytest.approx(2.0)
+    for tangent, normal, curvature in (traj.position_frame(), traj.orientation_frame()):
+        assert not tangent[0].any() and not normal[0].any() and curvature[0] == 0.0
+        np.testing.assert_allclose(_speed(tangent[1:]), 1.0, atol=1e-12)
+    t = traj.time_s[1:]
+    np.testing.assert_allclose(traj.position_frame()[2][1:], _from_rest_curvature(t), rtol=1e-4)
+    # Orientation: a straight line in alpha: unit tangent, no normal, no curvature.
+    tangent_o, normal_o, curvature_o = traj.orientation_frame()
+    np.testing.assert_allclose(tangent_o[1:], [[1.0, 0.0, 0.0]] * t.size, atol=1e-12)
+    assert not normal_o.any() and not curvature_o.any()
+    # Without the period the bare frame function keeps the absolute threshold only.
+    from hybrid_mt_control.trajectories import frenet_frame
+    assert frenet_frame(traj.rate[:, :3], traj.accel[:, :3])[2][0] > 1e6
+
+
+def test_start_from_rest_in_a_csv_has_no_frame_at_the_resting_sample(tmp_path):
+    """The one-sided edge difference gives |v| ~ 2 h^2 = 8e-4 mm/s at the resting first sample: still
+    derivative error (< 0.1 |a| T), so no frame there; inside, the curvature is close to the true one."""
+    t = np.arange(51) * H
+    path = _write_csv(tmp_path / "rest.csv", [[ti, *pi] for ti, pi in zip(t, _from_rest(t))])
+    traj = trajectory_from_csv(path)
+    tangent, normal, curvature = traj.position_frame()
+    assert _speed(traj.rate[0, :3]) > 1e-4  # not tiny: an absolute threshold cannot catch it
+    assert not tangent[0].any() and not normal[0].any() and curvature[0] == 0.0
+    np.testing.assert_allclose(curvature[5:-5], _from_rest_curvature(t[5:-5]), rtol=0.03)
+
+
 def test_trajectory_two_position_still_orientation_is_a_7_degree_circle():
     traj = paper_trajectory("two")
     tangent, normal, curvature = traj.position_frame()

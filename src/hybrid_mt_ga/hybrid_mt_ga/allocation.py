@@ -61,9 +61,10 @@ Validation: a wrong shape or a non-finite value raises ``ValueError`` naming the
 
 from __future__ import annotations
 
+import functools
 import math
 import time
-from typing import NamedTuple, Optional
+from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 
@@ -90,10 +91,18 @@ STRATEGIES = ("ga", "exact", "fixed")
 #: |Dx| or |Dy| at or below this (mm) counts as no step on that axis.
 XY_STEP_THRESHOLD_MM = 1e-12
 
-#: The exact solver stops when a Newton step moves (1 - mu) by less than this.
+#: The exact solver stops when a Newton step would move t = 1 - mu by less than this, or right
+#: after an accepted full step shorter than _CONVERGED_STEP (Newton converges quadratically and
+#: f is nearly quadratic: the next step would be ~1e-14 or smaller).
 _STEP_TOL = 1e-12
+_CONVERGED_STEP = 1e-7
 _MAX_NEWTON = 12
-_MAX_HALVINGS = 4
+_MAX_HALVINGS = 6
+
+_DEFAULT_GEOMETRY = PlatformGeometry()
+
+#: Per-leg coefficients of one request: (L_i^2, L_i, A_i, B_i, C_i).
+Leg = tuple[float, float, float, float, float]
 
 
 # --------------------------------------------------------------------------------------------
@@ -114,36 +123,51 @@ def _as_array(name: str, value, trailing: int) -> np.ndarray:
     return arr
 
 
-def _as_vector(name: str, value, size: int) -> np.ndarray:
-    arr = _as_array(name, value, size)
+def _as_list(name: str, value, size: int) -> list[float]:
+    """``size`` finite floats from an array-like of shape (size,), else ValueError."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array of shape ({size},): {exc}") from None
     if arr.shape != (size,):
         raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
-    return arr
+    values = arr.tolist()
+    if not all(map(math.isfinite, values)):
+        raise ValueError(f"{name} must be finite, got {values}")
+    return values
 
 
 def _as_mu(name: str, value) -> tuple[float, float]:
-    arr = _as_vector(name, value, 2)
-    if not ((0.0 <= arr) & (arr <= 1.0)).all():
-        raise ValueError(f"{name} must lie in [0, 1]^2, got {arr.tolist()}")
-    return float(arr[0]), float(arr[1])
+    mx, my = _as_list(name, value, 2)
+    if not (0.0 <= mx <= 1.0 and 0.0 <= my <= 1.0):
+        raise ValueError(f"{name} must lie in [0, 1]^2, got {[mx, my]}")
+    return mx, my
 
 
 def _as_index(name: str, value) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
-    if value < 0:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
     return int(value)
 
 
-def _check_strategy(strategy) -> str:
+def _check_geometry(geometry) -> PlatformGeometry:
+    if geometry is None:
+        return _DEFAULT_GEOMETRY
+    if not isinstance(geometry, PlatformGeometry):
+        raise ValueError(f"geometry must be a PlatformGeometry, got {type(geometry).__name__}")
+    return geometry
+
+
+def _check_common(strategy, geometry, ga_settings) -> PlatformGeometry:
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {STRATEGIES}, got {strategy!r}")
-    return strategy
+    if not isinstance(ga_settings, GASettings):
+        raise ValueError(f"ga_settings must be a GASettings, got {type(ga_settings).__name__}")
+    return _check_geometry(geometry)
 
 
 # --------------------------------------------------------------------------------------------
-# Eq. 9-10 and the objective (Eq. 14)
+# Eq. 9-10 and the objective (Eq. 14), vectorised
 # --------------------------------------------------------------------------------------------
 
 
@@ -165,7 +189,7 @@ def base_step(delta, mu) -> np.ndarray:
 
 
 class AllocationProblem(NamedTuple):
-    """Per-request coefficients of the objective (see module docstring), batch shape [...].
+    """Per-request coefficients of the objective (module docstring), batch shape [...].
 
     dx, dy [...]: the x-y step (mm). lsq [..., 6]: L_i^2 at P_PS (mm^2); length [..., 6]: L_i
     (mm); a, b, c [..., 6]: A_i (mm^2), B_i, C_i (mm).
@@ -181,7 +205,10 @@ class AllocationProblem(NamedTuple):
 
 
 def _prepare(delta: np.ndarray, pose: np.ndarray, geometry: PlatformGeometry) -> AllocationProblem:
-    """Unchecked core of ``prepare`` (float arrays [..., 6], broadcastable)."""
+    """Unchecked, vectorised core of ``prepare`` (float arrays [..., 6], broadcastable).
+
+    Uses kinematics.rotation_matrix (Eq. 2) and the geometry's joint tables (Eq. 1, 3).
+    """
     shape = np.broadcast_shapes(delta.shape, pose.shape)
     delta = np.broadcast_to(delta, shape)
     pose = np.broadcast_to(pose, shape)
@@ -191,14 +218,13 @@ def _prepare(delta: np.ndarray, pose: np.ndarray, geometry: PlatformGeometry) ->
     ex, ey = joints[:, 0, None], joints[:, 1, None]  # [6, 1]
     placed = ex * rot[..., None, :, 0] + ey * rot[..., None, :, 1]  # R eE_i, [..., 2, 6, 3]
     v = placed[..., 0, :, :] + pose[..., None, :3] - geometry.base_joints  # leg vectors at P_PS
-    r = placed[..., 1, :, :] - placed[..., 0, :, :]  # rotation part of the change
-    r[..., 2] += delta[..., None, 2]  # + Dz
-    lsq = v[..., 0] ** 2 + v[..., 1] ** 2 + v[..., 2] ** 2
+    r = placed[..., 1, :, :] - placed[..., 0, :, :]  # change of leg vector by the rotation
+    r[..., 2] += delta[..., None, 2]  # ... and by Dz
+    lsq = v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2]
     a = 2.0 * (v[..., 0] * r[..., 0] + v[..., 1] * r[..., 1] + v[..., 2] * r[..., 2]) + (
-        r[..., 0] ** 2 + r[..., 1] ** 2 + r[..., 2] ** 2)
-    vr = v + r
+        r[..., 0] * r[..., 0] + r[..., 1] * r[..., 1] + r[..., 2] * r[..., 2])
     return AllocationProblem(np.array(delta[..., 0]), np.array(delta[..., 1]), lsq, np.sqrt(lsq),
-                             a, 2.0 * vr[..., 0], 2.0 * vr[..., 1])
+                             a, 2.0 * (v[..., 0] + r[..., 0]), 2.0 * (v[..., 1] + r[..., 1]))
 
 
 def prepare(delta, platform_pose, geometry: Optional[PlatformGeometry] = None) -> AllocationProblem:
@@ -209,20 +235,23 @@ def prepare(delta, platform_pose, geometry: Optional[PlatformGeometry] = None) -
         np.broadcast_shapes(delta.shape, pose.shape)
     except ValueError:
         raise ValueError(f"delta {delta.shape} and platform_pose {pose.shape} do not broadcast") from None
-    return _prepare(delta, pose, geometry or PlatformGeometry())
+    return _prepare(delta, pose, _check_geometry(geometry))
 
 
 def _problem_objective(problem: AllocationProblem, mu: np.ndarray) -> np.ndarray:
     """f [..., K] for candidates mu [..., K, 2] of problem(s) [...] (unchecked)."""
-    u = (1.0 - mu[..., 0]) * problem.dx[..., None]  # [..., K]
-    w = (1.0 - mu[..., 1]) * problem.dy[..., None]
-    quad = (u * u + w * w)[..., None]
-    num = problem.a[..., None, :] + problem.b[..., None, :] * u[..., None]
-    num += problem.c[..., None, :] * w[..., None]
-    num += quad
-    dl = num / (np.sqrt(problem.lsq[..., None, :] + num) + problem.length[..., None, :])
-    dl *= dl
-    return dl.sum(axis=-1)
+    u = ((1.0 - mu[..., 0]) * problem.dx[..., None])[..., None]  # [..., K, 1]
+    w = ((1.0 - mu[..., 1]) * problem.dy[..., None])[..., None]
+    num = problem.b[..., None, :] * u
+    num += problem.c[..., None, :] * w
+    num += u * u + w * w
+    num += problem.a[..., None, :]
+    den = problem.lsq[..., None, :] + num
+    np.sqrt(den, out=den)
+    den += problem.length[..., None, :]
+    num /= den  # Dl_i, exact
+    num *= num
+    return np.add.reduce(num, axis=-1)
 
 
 def allocation_objective(delta, platform_pose, mu,
@@ -230,7 +259,7 @@ def allocation_objective(delta, platform_pose, mu,
     """f(mu) of Eq. 14 in mm^2 (exact IK), vectorised.
 
     ``delta``, ``platform_pose`` [..., 6] (broadcast against each other: the request batch);
-    ``mu`` [..., K, 2] candidates per request (its leading axes broadcast against the request
+    ``mu`` [..., K, 2], K candidates per request (leading axes broadcast against the request
     batch) -> [..., K]; or ``mu`` [2] -> [...]. mu is not restricted to [0, 1] here.
     """
     problem = prepare(delta, platform_pose, geometry)
@@ -241,41 +270,84 @@ def allocation_objective(delta, platform_pose, mu,
 
 
 # --------------------------------------------------------------------------------------------
-# The exact minimiser (scalar, pure Python: a request is 6 legs and 2 unknowns)
+# One request in scalar arithmetic (6 legs, 2 unknowns: numpy's per-call overhead would dominate)
 # --------------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=16)
+def _joint_rows(geometry: PlatformGeometry) -> tuple[tuple[float, float, float, float], ...]:
+    """((eE_x, eE_y, bB_x, bB_y) per leg); both joint sets have z = 0 (Eq. 1, 3)."""
+    e, b = geometry.platform_joints, geometry.base_joints
+    return tuple((float(e[i, 0]), float(e[i, 1]), float(b[i, 0]), float(b[i, 1])) for i in range(6))
+
+
+def _rotation_columns(alpha: float, beta: float, gamma: float) -> tuple[float, ...]:
+    """Columns n, o of Eq. 2 (the platform joints have no z): (n_x, n_y, n_z, o_x, o_y, o_z).
+
+    Element by element as kinematics.rotation_matrix (tested against it through the objective).
+    """
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    cb, sb = math.cos(beta), math.sin(beta)
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    return (cb * cg, -sa * sb * cg + ca * sg, ca * sb * cg + sa * sg,
+            -cb * sg, sa * sb * sg + ca * cg, -ca * sb * sg + sa * cg)
+
+
+def _scalar_legs(delta: list[float], pose: list[float], geometry: PlatformGeometry) -> list[Leg]:
+    """(L_i^2, L_i, A_i, B_i, C_i) of one request, in Python floats."""
+    px, py, pz, pa, pb, pg = pose
+    dz = delta[2]
+    n0x, n0y, n0z, o0x, o0y, o0z = _rotation_columns(pa, pb, pg)
+    n1x, n1y, n1z, o1x, o1y, o1z = _rotation_columns(pa + delta[3], pb + delta[4], pg + delta[5])
+    sqrt = math.sqrt
+    legs = []
+    for ex, ey, bx, by in _joint_rows(geometry):
+        x0, y0, z0 = ex * n0x + ey * o0x, ex * n0y + ey * o0y, ex * n0z + ey * o0z
+        vx, vy, vz = x0 + px - bx, y0 + py - by, z0 + pz
+        rx = ex * n1x + ey * o1x - x0
+        ry = ex * n1y + ey * o1y - y0
+        rz = ex * n1z + ey * o1z - z0 + dz
+        lsq = vx * vx + vy * vy + vz * vz
+        a = 2.0 * (vx * rx + vy * ry + vz * rz) + (rx * rx + ry * ry + rz * rz)
+        legs.append((lsq, sqrt(lsq), a, 2.0 * (vx + rx), 2.0 * (vy + ry)))
+    return legs
+
+
+def _value_at_one(legs: list[Leg]) -> float:
+    """f(1, 1) (no platform x-y motion), scalar."""
+    f = 0.0
+    for l2, l0, a, _, _ in legs:
+        g = a / (math.sqrt(l2 + a) + l0)
+        f += g * g
+    return f
 
 
 def _box_qp(hxx: float, hxy: float, hyy: float, kx: float, ky: float,
             ux: float, uy: float) -> tuple[float, float]:
     """Global minimiser of m(t) = 1/2 t^T H t + k^T t over [0, ux] x [0, uy].
 
-    Any quadratic (also indefinite or singular) attains its minimum over a box at the interior
-    stationary point (if H is positive definite and it lies inside), or on an edge (1-D
-    minimiser, clipped) or at a corner; all are enumerated and compared by m.
+    Any quadratic (also an indefinite or singular one) attains its minimum over a box at the
+    interior stationary point (H positive definite, point inside: then it is the minimum), or
+    else on an edge (the 1-D minimiser, clipped; both ends if the edge is concave) or at a
+    corner; those are enumerated and compared by m.
     """
-    cands = []
     det = hxx * hyy - hxy * hxy
-    if hxx > 0.0 and det > 0.0:
+    if hxx > 0.0 and det > 0.0:  # convex model: an interior stationary point is the minimum
         tx = (hxy * ky - hyy * kx) / det
         ty = (hxy * kx - hxx * ky) / det
         if 0.0 <= tx <= ux and 0.0 <= ty <= uy:
-            cands.append((tx, ty))
-    for tx in (0.0, ux):  # edges t_x fixed: minimise 1/2 hyy ty^2 + (ky + hxy tx) ty
-        lin = ky + hxy * tx
+            return tx, ty
+    cands = []
+    for tx in (0.0, ux):  # edges with t_x fixed: minimise 1/2 hyy ty^2 + (ky + hxy tx) ty
         if hyy > 0.0:
-            ty = min(max(-lin / hyy, 0.0), uy)
-            cands.append((tx, ty))
+            cands.append((tx, min(max(-(ky + hxy * tx) / hyy, 0.0), uy)))
         else:
-            cands.append((tx, 0.0))
-            cands.append((tx, uy))
-    for ty in (0.0, uy):  # edges t_y fixed
-        lin = kx + hxy * ty
+            cands += [(tx, 0.0), (tx, uy)]
+    for ty in (0.0, uy):  # edges with t_y fixed
         if hxx > 0.0:
-            tx = min(max(-lin / hxx, 0.0), ux)
-            cands.append((tx, ty))
+            cands.append((min(max(-(kx + hxy * ty) / hxx, 0.0), ux), ty))
         else:
-            cands.append((0.0, ty))
-            cands.append((ux, ty))
+            cands += [(0.0, ty), (ux, ty)]
     best, best_m = cands[0], math.inf
     for tx, ty in cands:
         m = 0.5 * (hxx * tx * tx + 2.0 * hxy * tx * ty + hyy * ty * ty) + kx * tx + ky * ty
@@ -284,43 +356,45 @@ def _box_qp(hxx: float, hxy: float, hyy: float, kx: float, ky: float,
     return best
 
 
-def _solve_scalar(dx: float, dy: float, lsq, length, a, b, c,
-                  ux: float, uy: float) -> tuple[float, float, float, float, int]:
-    """Minimise f over t = 1 - mu in [0, ux] x [0, uy] (ux, uy in {0, 1}).
+def _solve_exact(dx: float, dy: float, legs: list[Leg], ux: float,
+                 uy: float) -> tuple[float, float, float, float, int]:
+    """Minimise f over t = 1 - mu in [0, ux] x [0, uy] (ux, uy in {0, 1}: 0 freezes an axis).
 
-    Returns (t_x, t_y, f(t), f(0, 0), evaluations). In t: num_i = a_i + bx_i t_x + cy_i t_y +
-    qx t_x^2 + qy t_y^2 with bx = b dx, cy = c dy, qx = dx^2, qy = dy^2.
+    Returns (t_x, t_y, f(t), f(0, 0), evaluations). In t, with u = t_x dx and w = t_y dy:
+    num_i = A_i + (B_i dx) t_x + (C_i dy) t_y + dx^2 t_x^2 + dy^2 t_y^2, Dl_i = num_i /
+    (sqrt(L_i^2 + num_i) + L_i); derivatives analytic (d Dl_i / d t_x = (B_i dx + 2 dx^2 t_x) /
+    (2 L_i'), ...).
     """
     qx, qy = dx * dx, dy * dy
-    legs = [(lsq[i], length[i], a[i], b[i] * dx, c[i] * dy) for i in range(6)]
+    tl = [(l2, l0, a, b * dx, c * dy) for l2, l0, a, b, c in legs]
     sqrt = math.sqrt
 
     def value(tx: float, ty: float) -> float:
         f = 0.0
-        base = qx * tx * tx + qy * ty * ty
-        for l2, l0, ai, bi, ci in legs:
-            n = ai + bi * tx + ci * ty + base
+        quad = qx * tx * tx + qy * ty * ty
+        for l2, l0, a, b, c in tl:
+            n = a + b * tx + c * ty + quad
             g = n / (sqrt(l2 + n) + l0)
             f += g * g
         return f
 
-    def model(tx: float, ty: float):
-        """f, gradient and Hessian of f at t (exact, analytic)."""
+    def model(tx: float, ty: float) -> tuple[float, float, float, float, float, float]:
+        """f, gradient, Hessian (xx, xy, yy) of f at t."""
         f = gx = gy = hxx = hxy = hyy = 0.0
-        base = qx * tx * tx + qy * ty * ty
-        for l2, l0, ai, bi, ci in legs:
-            n = ai + bi * tx + ci * ty + base
+        quad = qx * tx * tx + qy * ty * ty
+        for l2, l0, a, b, c in tl:
+            n = a + b * tx + c * ty + quad
             ln = sqrt(l2 + n)
             g = n / (ln + l0)
             inv = 1.0 / ln
-            p = 0.5 * (bi + 2.0 * qx * tx) * inv  # d Dl_i / d t_x
-            q = 0.5 * (ci + 2.0 * qy * ty) * inv  # d Dl_i / d t_y
+            p = 0.5 * (b + 2.0 * qx * tx) * inv  # d Dl_i / d t_x
+            q = 0.5 * (c + 2.0 * qy * ty) * inv  # d Dl_i / d t_y
             s = g * inv
             f += g * g
             gx += g * p
             gy += g * q
             pp, pq, qq = p * p, p * q, q * q
-            hxx += pp + s * (qx - pp)
+            hxx += pp + s * (qx - pp)  # d2 Dl_i / d t_x^2 = (dx^2 - p^2) / L_i'
             hxy += pq - s * pq
             hyy += qq + s * (qy - qq)
         return f, 2.0 * gx, 2.0 * gy, 2.0 * hxx, 2.0 * hxy, 2.0 * hyy
@@ -328,76 +402,75 @@ def _solve_scalar(dx: float, dy: float, lsq, length, a, b, c,
     tx = ty = 0.0
     f, gx, gy, hxx, hxy, hyy = model(0.0, 0.0)
     f_start = f
-    best = (f, 0.0, 0.0)
     evaluations = 1
     for _ in range(_MAX_NEWTON):
-        # model step over the whole box; m(t') in absolute t': k = grad - H t
-        kx = gx - hxx * tx - hxy * ty
-        ky = gy - hxy * tx - hyy * ty
-        nx, ny = _box_qp(hxx, hxy, hyy, kx, ky, ux, uy)
+        # Minimise the model over the box; in absolute t' it is 1/2 t'^T H t' + k^T t'.
+        nx, ny = _box_qp(hxx, hxy, hyy, gx - hxx * tx - hxy * ty, gy - hxy * tx - hyy * ty,
+                         ux, uy)
         step = max(abs(nx - tx), abs(ny - ty))
         if step <= _STEP_TOL:
             break
-        fn = value(nx, ny)
+        new = model(nx, ny)
         evaluations += 1
-        halvings = 0
-        while not fn <= f and halvings < _MAX_HALVINGS:  # projected fallback: halve the step
-            nx, ny = 0.5 * (tx + nx), 0.5 * (ty + ny)
-            fn = value(nx, ny)
+        if not new[0] <= f:  # fallback: halve the step towards the current point (box convex)
+            for _h in range(_MAX_HALVINGS):
+                nx, ny = 0.5 * (tx + nx), 0.5 * (ty + ny)
+                evaluations += 1
+                if value(nx, ny) <= f:
+                    break
+            else:
+                break
+            new = model(nx, ny)
             evaluations += 1
-            halvings += 1
-        if not fn <= f:
-            break
+            step = _CONVERGED_STEP * 2.0  # not a full Newton step: do not stop on it
         tx, ty = nx, ny
-        f, gx, gy, hxx, hxy, hyy = model(tx, ty)
-        evaluations += 1
-        if f < best[0]:
-            best = (f, tx, ty)
-        if step <= _STEP_TOL * 1e3 and halvings == 0:
-            break  # quadratic convergence: the next step would be far below tolerance
-    for cx, cy in ((ux, 0.0), (0.0, uy), (ux, uy)):
-        if cx == 0.0 and cy == 0.0:
-            continue
-        fc = value(cx, cy)
-        evaluations += 1
-        if fc < best[0]:
-            best = (fc, cx, cy)
+        f, gx, gy, hxx, hxy, hyy = new
+        if step <= _CONVERGED_STEP:
+            break
+    best = (f, tx, ty)  # accepted iterates never increase f
+    for cx, cy in ((ux, 0.0), (0.0, uy), (ux, uy)):  # keep the best of the corners too
+        if (cx, cy) != (0.0, 0.0) and (cx, cy) != (tx, ty):
+            fc = value(cx, cy)
+            evaluations += 1
+            if fc < best[0]:
+                best = (fc, cx, cy)
     return best[1], best[2], best[0], f_start, evaluations
 
 
 def _active(dx: float, dy: float) -> tuple[float, float]:
+    """Upper bound of t = 1 - mu per axis: 1 if the axis has a step, 0 (mu frozen at 1) if not."""
     return (1.0 if abs(dx) > XY_STEP_THRESHOLD_MM else 0.0,
             1.0 if abs(dy) > XY_STEP_THRESHOLD_MM else 0.0)
 
 
-def _exact_member(problem: AllocationProblem, k: Optional[int]):
-    """(mu_x, mu_y, f, f(1,1), evaluations) of member k of a batched problem (None: unbatched)."""
-    if k is None:
-        dx, dy = float(problem.dx), float(problem.dy)
-        rows = (problem.lsq, problem.length, problem.a, problem.b, problem.c)
-    else:
-        dx, dy = float(problem.dx[k]), float(problem.dy[k])
-        rows = (problem.lsq[k], problem.length[k], problem.a[k], problem.b[k], problem.c[k])
+def _exact_request(delta: list[float], pose: list[float],
+                   geometry: PlatformGeometry) -> tuple[float, float, float, float, int]:
+    """(mu_x, mu_y, f(mu), f(1, 1), evaluations) of one relevant request."""
+    dx, dy = delta[0], delta[1]
     ux, uy = _active(dx, dy)
-    tx, ty, f, f0, ev = _solve_scalar(dx, dy, *(r.tolist() for r in rows), ux, uy)
-    return 1.0 - tx, 1.0 - ty, f, f0, ev
+    tx, ty, f, f_11, evaluations = _solve_exact(dx, dy, _scalar_legs(delta, pose, geometry), ux, uy)
+    return 1.0 - tx, 1.0 - ty, f, f_11, evaluations
 
 
 def exact_mu(delta, platform_pose, geometry: Optional[PlatformGeometry] = None) -> np.ndarray:
-    """The exact minimiser mu [..., 2] for request(s) [..., 6] (loop over members).
+    """The exact minimiser mu [..., 2] for request(s) ``delta``, ``platform_pose`` [..., 6].
 
-    Irrelevant requests (no x-y step) give (1, 1).
+    A loop over the members; requests without an x-y step give (1, 1).
     """
-    problem = prepare(delta, platform_pose, geometry)
-    shape = problem.dx.shape
-    if shape == ():
-        mx, my, *_ = _exact_member(problem, None)
-        return np.array([mx, my])
-    flat = AllocationProblem(*(np.reshape(x, (-1,) + x.shape[len(shape):]) for x in problem))
-    out = np.empty((flat.dx.shape[0], 2))
-    for k in range(out.shape[0]):
-        out[k, 0], out[k, 1], *_ = _exact_member(flat, k)
-    return out.reshape(shape + (2,))
+    delta = _as_array("delta", delta, 6)
+    pose = _as_array("platform_pose", platform_pose, 6)
+    geometry = _check_geometry(geometry)
+    try:
+        shape = np.broadcast_shapes(delta.shape, pose.shape)
+    except ValueError:
+        raise ValueError(f"delta {delta.shape} and platform_pose {pose.shape} do not broadcast") from None
+    deltas = np.broadcast_to(delta, shape).reshape(-1, 6).tolist()
+    poses = np.broadcast_to(pose, shape).reshape(-1, 6).tolist()
+    out = np.ones((len(deltas), 2))
+    for k, (d, p) in enumerate(zip(deltas, poses)):
+        if any(_active(d[0], d[1])):
+            out[k, 0], out[k, 1], *_ = _exact_request(d, p, geometry)
+    return out.reshape(shape[:-1] + (2,))
 
 
 # --------------------------------------------------------------------------------------------
@@ -410,17 +483,42 @@ def ga_rng(seed: int, step_index: int) -> np.random.Generator:
     return np.random.default_rng([_as_index("seed", seed), _as_index("step_index", step_index)])
 
 
-def _ga_member(problem: AllocationProblem, seed: int, step_index: int,
-               settings: GASettings) -> tuple[float, float, float, int, int]:
-    """(mu_x, mu_y, best cost, evaluations, best generation) for an unbatched problem."""
+def _cost_function(dx: float, dy: float, legs: list[Leg]) -> Callable[[np.ndarray], np.ndarray]:
+    """f for a population mu [K, 2] of one request (same arithmetic as _problem_objective)."""
+    cols = np.array(legs).T  # [5, 6]
+    lsq, length, a, b, c = (np.ascontiguousarray(cols[j])[None, :] for j in range(5))
+    dxy = np.array([dx, dy])
+    sqrt, add_reduce = np.sqrt, np.add.reduce
 
     def cost(values: np.ndarray) -> np.ndarray:
-        return _problem_objective(problem, values)
+        uw = 1.0 - values
+        uw *= dxy
+        u, w = uw[:, :1], uw[:, 1:]
+        num = b * u
+        num += c * w
+        num += u * u + w * w
+        num += a
+        den = lsq + num
+        sqrt(den, out=den)
+        den += length
+        num /= den
+        num *= num
+        return add_reduce(num, axis=1)
 
-    result = run_ga(cost, ALLOCATION_LAYOUT, settings,
-                    rng=np.random.default_rng([seed, step_index]))
-    mx, my = float(result.best_values[0]), float(result.best_values[1])
-    return mx, my, float(result.best_cost), int(result.evaluations), int(result.best_generation)
+    return cost
+
+
+def _ga_request(delta: list[float], pose: list[float], geometry: PlatformGeometry, seed: int,
+                step_index: int, settings: GASettings):
+    """(mu_x, mu_y, cost function, GAResult) of one relevant request."""
+    dx, dy = delta[0], delta[1]
+    cost = _cost_function(dx, dy, _scalar_legs(delta, pose, geometry))
+    result = run_ga(cost, ALLOCATION_LAYOUT, settings, rng=np.random.default_rng([seed, step_index]))
+    ux, uy = _active(dx, dy)
+    # An axis without a step cannot change f; the GA's value there is noise: report the default.
+    mx = float(result.best_values[0]) if ux else 1.0
+    my = float(result.best_values[1]) if uy else 1.0
+    return mx, my, cost, result
 
 
 # --------------------------------------------------------------------------------------------
@@ -431,11 +529,11 @@ def _ga_member(problem: AllocationProblem, seed: int, step_index: int,
 class AllocationResult(NamedTuple):
     """Outcome of one allocation request.
 
-    mu_x, mu_y: the allocation (base share of Dx, Dy). objective_mm2: f(mu);
+    mu_x, mu_y: the allocation (the base's share of Dx, Dy). objective_mm2: f(mu);
     objective_without_allocation_mm2: f(1, 1). relevant: False when the step has no x-y part
-    (then mu does not change f). evaluations: objective evaluations made by the search (0 when
+    (then mu cannot change f). evaluations: objective evaluations made by the search (0 when
     nothing was searched; the two reported objective values are not counted). solve_time_s: wall
-    time of the call. message: what was done, in words.
+    time of the call, validation included. message: what was done, in words.
     """
 
     mu_x: float
@@ -453,105 +551,89 @@ class AllocationResult(NamedTuple):
         return np.array([self.mu_x, self.mu_y])
 
 
+_IRRELEVANT = (f"no x-y part in the step (|dx|, |dy| <= {XY_STEP_THRESHOLD_MM:g} mm): "
+               "the allocation is irrelevant")
+
+
 def allocate(strategy: str, delta, platform_pose, geometry: Optional[PlatformGeometry] = None, *,
              seed: int = 0, step_index: int = 0, fixed_mu=(1.0, 1.0),
              ga_settings: GASettings = ALLOCATION_SETTINGS) -> AllocationResult:
-    """Allocate one step ``delta`` [6] (mm, rad) at platform pose ``platform_pose`` [6].
+    """Allocate one step ``delta`` [6] (mm, rad) at the platform pose ``platform_pose`` [6].
 
     ``strategy``: "ga", "exact" or "fixed" (module docstring). ``seed``, ``step_index``: the GA
-    random stream (``ga_rng``); ignored by the others. ``fixed_mu``: the constant of "fixed".
-    ``ga_settings``: GA parameters (default Table 8; only for experiments).
+    random stream (``ga_rng``); validated but unused by the others. ``fixed_mu``: the constant
+    of "fixed". ``ga_settings``: GA parameters (default Table 8; for experiments).
     """
     t_start = time.perf_counter()
-    _check_strategy(strategy)
-    delta = _as_vector("delta", delta, 6)
-    pose = _as_vector("platform_pose", platform_pose, 6)
+    geometry = _check_common(strategy, geometry, ga_settings)
+    d = _as_list("delta", delta, 6)
+    p = _as_list("platform_pose", platform_pose, 6)
     seed = _as_index("seed", seed)
     step_index = _as_index("step_index", step_index)
-    if strategy == "fixed":
-        fixed = _as_mu("fixed_mu", fixed_mu)
-    if not isinstance(ga_settings, GASettings):
-        raise ValueError("ga_settings must be a GASettings")
-    problem = _prepare(delta, pose, geometry or PlatformGeometry())
-    dx, dy = float(delta[0]), float(delta[1])
-    ux, uy = _active(dx, dy)
+    ux, uy = _active(d[0], d[1])
     relevant = bool(ux or uy)
-    not_relevant_msg = (f"no x-y part in the step (|dx|, |dy| <= {XY_STEP_THRESHOLD_MM:g} mm): "
-                        "the allocation is irrelevant")
 
     if strategy == "fixed":
-        f_mu, f_11 = _problem_objective(problem, np.array([fixed, (1.0, 1.0)])).tolist()
-        msg = f"fixed mu = ({fixed[0]:g}, {fixed[1]:g})"
-        if not relevant:
-            msg += f"; {not_relevant_msg}"
-        return AllocationResult(fixed[0], fixed[1], f_mu, f_11, relevant, strategy, 0,
+        mx, my = _as_mu("fixed_mu", fixed_mu)
+        f_mu, f_11 = _cost_function(d[0], d[1], _scalar_legs(d, p, geometry))(
+            np.array([[mx, my], [1.0, 1.0]])).tolist()
+        msg = f"fixed mu = ({mx:g}, {my:g})" + ("" if relevant else f"; {_IRRELEVANT}")
+        return AllocationResult(mx, my, f_mu, f_11, relevant, strategy, 0,
                                 time.perf_counter() - t_start, msg)
 
     if not relevant:
-        f_11 = float(_problem_objective(problem, np.ones((1, 2)))[0])
+        f_11 = _value_at_one(_scalar_legs(d, p, geometry))
         return AllocationResult(1.0, 1.0, f_11, f_11, False, strategy, 0,
-                                time.perf_counter() - t_start, f"{not_relevant_msg}; mu = (1, 1)")
+                                time.perf_counter() - t_start, f"{_IRRELEVANT}; mu = (1, 1)")
 
-    dead = [name for name, on in (("mu_x", ux), ("mu_y", uy)) if not on]
     if strategy == "exact":
-        mx, my, f_mu, f_11, evaluations = _exact_member(problem, None)
+        mx, my, f_mu, f_11, evaluations = _exact_request(d, p, geometry)
         msg = "exact minimiser of f on [0, 1]^2"
     else:
-        mx, my, f_mu, evaluations, best_gen = _ga_member(problem, seed, step_index, ga_settings)
-        if dead:  # the GA searched a variable that cannot change f: report the base default
-            mx, my = (mx if ux else 1.0), (my if uy else 1.0)
-        f_mu, f_11 = _problem_objective(problem, np.array([(mx, my), (1.0, 1.0)])).tolist()
-        msg = (f"GA (Table 8) seed {seed}, step {step_index}: best of {evaluations} evaluations, "
-               f"found in generation {best_gen}")
+        mx, my, cost, result = _ga_request(d, p, geometry, seed, step_index, ga_settings)
+        f_mu, f_11 = cost(np.array([[mx, my], [1.0, 1.0]])).tolist()
+        evaluations = int(result.evaluations)
+        msg = (f"GA (Table 8), stream [seed {seed}, step {step_index}]: best of {evaluations} "
+               f"evaluations, first seen in generation {result.best_generation}")
+    dead = [name for name, on in (("mu_x", ux), ("mu_y", uy)) if not on]
     if dead:
-        msg += f"; {' and '.join(dead)} set to 1 (no step on that axis)"
+        msg += f"; {dead[0]} = 1: no step on that axis"
     return AllocationResult(mx, my, f_mu, f_11, True, strategy, evaluations,
                             time.perf_counter() - t_start, msg)
 
 
 def make_allocator(strategy: str, geometry: Optional[PlatformGeometry] = None, seed: int = 0,
                    fixed_mu=(1.0, 1.0), ga_settings: GASettings = ALLOCATION_SETTINGS):
-    """An ``closed_loop.Allocator``: allocator(step_index, reference_increment [6],
+    """A ``closed_loop.Allocator``: allocator(step_index, reference_increment [6],
     platform_pose [P, 6]) -> mu [P, 2].
 
-    Each member is allocated as ``allocate`` would for (reference_increment, its pose); the GA
-    stream of every member is ``ga_rng(seed, step_index)``, so a member's answer does not
-    depend on its position in the population, and a one-machine node graph calling with the same
-    (seed, step_index) gets the same numbers. The allocator keeps no state between calls.
+    Member k gets what ``allocate(strategy, reference_increment, platform_pose[k], seed=seed,
+    step_index=step_index)`` returns: the GA stream of every member is ``ga_rng(seed,
+    step_index)``, so a member's answer does not depend on its place in the population, and a
+    one-machine node graph calling with the same (seed, step_index) gets the same numbers. The
+    allocator keeps no state between calls and records nothing.
     """
-    _check_strategy(strategy)
-    geometry = geometry or PlatformGeometry()
+    geometry = _check_common(strategy, geometry, ga_settings)
     seed = _as_index("seed", seed)
     fixed = _as_mu("fixed_mu", fixed_mu)
-    if not isinstance(ga_settings, GASettings):
-        raise ValueError("ga_settings must be a GASettings")
 
     def allocator(step_index: int, reference_increment, platform_pose) -> np.ndarray:
         step_index = _as_index("step_index", step_index)
-        delta = _as_vector("reference_increment", reference_increment, 6)
+        d = _as_list("reference_increment", reference_increment, 6)
         poses = _as_array("platform_pose", platform_pose, 6)
         if poses.ndim != 2:
             raise ValueError(f"platform_pose must have shape [P, 6], got {poses.shape}")
-        n = poses.shape[0]
-        mu = np.empty((n, 2))
+        mu = np.ones((poses.shape[0], 2))
         if strategy == "fixed":
             mu[:] = fixed
             return mu
-        ux, uy = _active(float(delta[0]), float(delta[1]))
-        if not (ux or uy):
-            mu[:] = 1.0
+        if not any(_active(d[0], d[1])):
             return mu
-        problem = _prepare(delta, poses, geometry)  # batched over the members
-        for k in range(n):
+        for k, p in enumerate(poses.tolist()):
             if strategy == "exact":
-                mu[k, 0], mu[k, 1], *_ = _exact_member(problem, k)
+                mu[k, 0], mu[k, 1], *_ = _exact_request(d, p, geometry)
             else:
-                member = AllocationProblem(*(x[k] for x in problem))
-                mu[k, 0], mu[k, 1], *_ = _ga_member(member, seed, step_index, ga_settings)
-        if not ux:
-            mu[:, 0] = 1.0
-        if not uy:
-            mu[:, 1] = 1.0
+                mu[k, 0], mu[k, 1], *_ = _ga_request(d, p, geometry, seed, step_index, ga_settings)
         return mu
 
     return allocator

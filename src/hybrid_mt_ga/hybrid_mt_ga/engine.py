@@ -357,7 +357,7 @@ class GASettings:
                 raise ValueError(
                     f"fitness must be 'inverse', 'offset' or a callable, got {self.fitness!r}")
         elif not callable(self.fitness):
-            raise ValueError(f"fitness must be 'inverse', 'offset' or a callable")
+            raise ValueError("fitness must be 'inverse', 'offset' or a callable")
         if not (math.isfinite(float(self.fitness_eps)) and float(self.fitness_eps) > 0.0):
             raise ValueError(f"fitness_eps must be finite and > 0, got {self.fitness_eps!r}")
 
@@ -688,7 +688,7 @@ class StopReason(str, enum.Enum):
     CANCELLED = "cancelled"
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, eq=False)
 class GenerationRecord:
     """History entry of one evaluated generation (also passed to the callback).
 
@@ -710,12 +710,21 @@ class GenerationRecord:
     evaluations: int
 
 
-@dataclass
+@dataclass(eq=False)
 class GAResult:
     """Outcome of :func:`run_ga`. The best ever seen is reported even without elitism.
 
-    If no finite cost was ever seen, best_cost is inf and best_* is the first individual of
-    generation 0.
+    best_values [n_vars], best_cost, best_genes [total_bits]: the lowest-cost individual seen
+        in any generation (the first one found if several tie); best_generation: where.
+        If no finite cost was ever seen, best_cost is inf and best_* is the first individual
+        of generation 0.
+    stop_reason: max generations, target reached or cancelled (callback returned False).
+    evaluations: individuals evaluated (population x generations evaluated).
+    generations: generations evaluated (len(history)).
+    history: one :class:`GenerationRecord` per evaluated generation.
+    final_genes: the last evaluated population.
+    wall_time: seconds spent in :func:`run_ga`, cost evaluations included.
+    names: the layout's variable names (for :meth:`best_dict`).
     """
 
     best_values: np.ndarray
@@ -733,6 +742,16 @@ class GAResult:
     def best_dict(self) -> dict[str, float]:
         """``{variable name: best value}``."""
         return {n: float(v) for n, v in zip(self.names, self.best_values)}
+
+    @property
+    def best_costs(self) -> np.ndarray:
+        """Per-generation best cost, ``[generations]``."""
+        return np.array([h.best_cost for h in self.history])
+
+    @property
+    def mean_costs(self) -> np.ndarray:
+        """Per-generation mean of the finite costs, ``[generations]``."""
+        return np.array([h.mean_cost for h in self.history])
 
 
 CostFunction = Callable[[np.ndarray], np.ndarray]

@@ -54,16 +54,14 @@ class GainRanges:
         return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
 
-def _uniform(pos: tuple[float, float], ori: tuple[float, float]):
-    return ((pos[0],) * 3 + (ori[0],) * 3, (pos[1],) * 3 + (ori[1],) * 3)
-
-
-#: Default search ranges, chosen from sweeps of this model so that tuned gains are interior
-#: (docs/tuning.md); the paper's ranges (Kc, Ke 0..5, Kv 0..2000) are in its own units.
+#: Default search ranges (x, y, z, alpha, beta, gamma), chosen from sweeps of this model so that
+#: tuned gains are interior (docs/tuning.md): the x-y loops tolerate Kc far beyond the z and
+#: orientation loops (whose legs see the 50 ms card hold); Ke beyond about 300 destabilises every
+#: loop. The paper's ranges (Kc, Ke 0..5, Kv 0..2000) are in its own, unstated command units.
 DEFAULT_RANGES = GainRanges(
-    kc=_uniform((0.0, 10.0), (0.0, 10.0)),
-    ke=_uniform((0.0, 200.0), (0.0, 200.0)),
-    kv=_uniform((0.0, 1000.0), (0.0, 1000.0)),
+    kc=((0.0,) * 6, (20.0, 20.0, 5.0, 5.0, 5.0, 5.0)),
+    ke=((0.0,) * 6, (300.0,) * 6),
+    kv=((0.0,) * 6, (1000.0,) * 6),
 )
 
 

@@ -36,7 +36,7 @@ from hybrid_mt_ga.engine import (
     uniform_crossover,
 )
 
-HYP = hyp_settings(max_examples=300, deadline=None, derandomize=True)
+HYP = hyp_settings(max_examples=300, deadline=None, derandomize=True, database=None)
 P_MIN = 0.01  # significance level of the statistical tests
 
 
@@ -527,6 +527,8 @@ def test_run_bookkeeping_fields():
     np.testing.assert_array_equal(BOWL_LAYOUT.decode(r.best_genes), r.best_values)
     assert r.best_cost == pytest.approx(float(np.sum((r.best_values - BOWL_OPT) ** 2)))
     assert list(r.best_dict()) == ["x", "y"]
+    np.testing.assert_array_equal(r.best_costs, [h.best_cost for h in r.history])
+    np.testing.assert_array_equal(r.mean_costs, [h.mean_cost for h in r.history])
     so_far = [h.best_cost_so_far for h in r.history]
     assert so_far == sorted(so_far, reverse=True)
     assert r.final_genes.shape == (12, 40) and r.wall_time > 0.0

@@ -1,0 +1,18 @@
+# The machine: periods, scales and limits. Geometry and plant models are the paper's
+# (docs/kinematics.md, docs/plants-and-card.md); every node takes what it needs from here.
+/**:
+  ros__parameters:
+    control_period_s: 0.02        # T: trajectory sampling and control period (Sec. 4.1)
+pci8134_sim:
+  ros__parameters:
+    card_cycle_s: 0.05            # PCI-8134 pulse cycle (Sec. 4.1)
+    scale_resolution_mm: 0.001    # optical scales, 1 um
+    max_command: 10000.0          # the card's own limit on |command| per axis, card units
+ccpm_controller:
+  ros__parameters:
+    scale_resolution_mm: 0.001
+    curvature_term: false
+ik_splitter:
+  ros__parameters:
+    max_leg_command: 5000.0       # splitter's limit on |leg command| per period, card units
+    max_base_command: 5000.0

@@ -1,0 +1,126 @@
+"""Watch a running graph: collect the controller's states, motion and axis commands per step,
+and wait until the controller reports FINISHED (or HOLD, or a node dies).
+
+Used by the runner (--until-finished), the demo and the graph tests. The collected histories are
+arrays indexed by step, so a run of the graph can be compared with the in-process simulator.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+
+from hybrid_mt_control.graph_interface import (
+    STREAM_QOS,
+    TOPIC_AXIS_COMMAND,
+    TOPIC_CONTROLLER_STATE,
+    TOPIC_MOTION_COMMAND,
+    vector_to_array,
+)
+from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand
+
+MODE_NAMES = {ControllerState.MODE_IDLE: "IDLE", ControllerState.MODE_RUNNING: "RUNNING",
+              ControllerState.MODE_HOLD: "HOLD", ControllerState.MODE_FINISHED: "FINISHED"}
+
+
+@dataclass
+class RunRecord:
+    """What the monitor saw, by step index."""
+
+    states: dict[int, ControllerState] = field(default_factory=dict)
+    motion: dict[int, MotionCommand] = field(default_factory=dict)
+    axis: dict[int, AxisCommand] = field(default_factory=dict)
+    finished: bool = False
+    held: bool = False
+    hold_reason: str = ""
+    dead: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    @property
+    def last(self) -> ControllerState | None:
+        return self.states[max(self.states)] if self.states else None
+
+    def tool_pose(self) -> np.ndarray:
+        return np.array([vector_to_array(self.states[n].actual_pose) for n in sorted(self.states)])
+
+    def platform_pose(self) -> np.ndarray:
+        return np.array([vector_to_array(self.states[n].platform_pose) for n in sorted(self.states)])
+
+    def contour_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        steps = sorted(self.motion)
+        pos = np.array([[self.motion[n].position_contour_error.x, self.motion[n].position_contour_error.y,
+                         self.motion[n].position_contour_error.z] for n in steps])
+        ori = np.array([[self.motion[n].orientation_contour_error.x, self.motion[n].orientation_contour_error.y,
+                         self.motion[n].orientation_contour_error.z] for n in steps])
+        return pos, ori
+
+    def mu(self) -> np.ndarray:
+        return np.array([[self.axis[n].mu_x, self.axis[n].mu_y] for n in sorted(self.axis)])
+
+    def summary(self) -> str:
+        last = self.last
+        if last is None:
+            return "no controller state received" + (f"; dead: {self.dead}" if self.dead else "")
+        outcome = "FINISHED" if self.finished else ("HOLD: " + self.hold_reason if self.held else
+                                                    MODE_NAMES.get(last.mode, "?"))
+        text = (f"{outcome} at step {last.step_index} after {self.wall_time_s:.2f} s: "
+                f"IAE {last.iae_position_mm:.4f} mm / {last.iae_orientation_rad:.5f} rad, "
+                f"Er,max {last.er_max_position_mm:.4f} mm / {last.er_max_orientation_rad:.5f} rad")
+        return text + (f"; dead: {self.dead}" if self.dead else "")
+
+
+class GraphMonitor(Node):
+    def __init__(self, record: RunRecord):
+        super().__init__("hmt_monitor")
+        self.record = record
+        self.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, self.on_state, STREAM_QOS)
+        self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND,
+                                 lambda m: record.motion.__setitem__(m.step_index, m), STREAM_QOS)
+        self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND,
+                                 lambda m: record.axis.__setitem__(m.step_index, m), STREAM_QOS)
+
+    def on_state(self, msg: ControllerState) -> None:
+        self.record.states[msg.step_index] = msg
+        if msg.mode == ControllerState.MODE_FINISHED:
+            self.record.finished = True
+        elif msg.mode == ControllerState.MODE_HOLD:
+            self.record.held = True
+            self.record.hold_reason = msg.hold_reason
+
+
+def wait_until_finished(graph, timeout_s: float, stop: dict | None = None) -> RunRecord:
+    """Spin a monitor until the controller finishes or holds, a node dies, or time runs out.
+
+    ``graph`` needs ``start()``ed processes and a ``dead()`` method (runner.Graph). Call it right
+    after starting the graph: the monitor subscribes before the first sample flows in lockstep,
+    because the driver re-sends the waiting instant.
+    """
+    own_context = not rclpy.ok()
+    if own_context:
+        rclpy.init(args=[])  # not sys.argv: those are the runner's own arguments
+    record = RunRecord()
+    node = GraphMonitor(record)
+    started = time.monotonic()
+    try:
+        while time.monotonic() - started < timeout_s:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if record.finished or record.held or (stop or {}).get("now"):
+                break
+            dead = graph.dead()
+            if dead:
+                record.dead = dead
+                break
+        # Let the last messages of the final step arrive.
+        settle = time.monotonic()
+        while time.monotonic() - settle < 0.2:
+            rclpy.spin_once(node, timeout_sec=0.02)
+    finally:
+        record.wall_time_s = time.monotonic() - started
+        node.destroy_node()
+        if own_context:
+            rclpy.try_shutdown()
+    return record

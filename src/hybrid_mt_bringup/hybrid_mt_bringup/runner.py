@@ -1,0 +1,235 @@
+"""Start the graph of a ROS 2 YAML launch file without `ros2 launch`, and stop it cleanly.
+
+`ros2 launch` is not installable from wheels, so this runner reads the same launch file
+(launch/hybrid_mt.launch.yaml) and starts the same executables the way `ros2 run` resolves
+them: the package prefix from the ament index, then lib/<package>/<executable>. It supports
+the subset of the YAML launch format the project uses: ``arg`` (name, default), ``node`` (pkg,
+exec, name, param entries ``{name, value}`` and ``{from: file}``), and the substitutions
+``$(var NAME)``, ``$(find-pkg-share PKG)`` and ``$(eval 'EXPR')`` (a Python expression of
+literals, as launch evaluates it). Anything else is refused with a clear message.
+
+    python -m hybrid_mt_bringup.runner trajectory:=one clock_mode:=lockstep --until-finished
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+_SUBSTITUTION = re.compile(r"\$\(([^()$]*)\)")
+
+
+class LaunchError(ValueError):
+    """A launch file or argument this runner cannot honour."""
+
+
+def default_launch_file() -> Path:
+    return Path(get_package_share_directory("hybrid_mt_bringup")) / "launch" / "hybrid_mt.launch.yaml"
+
+
+def _safe_eval(expression: str):
+    tree = ast.parse(expression, mode="eval")
+    allowed = (ast.Expression, ast.Compare, ast.BoolOp, ast.UnaryOp, ast.IfExp, ast.Constant,
+               ast.Eq, ast.NotEq, ast.And, ast.Or, ast.Not, ast.Lt, ast.Gt, ast.LtE, ast.GtE,
+               ast.BinOp, ast.Add, ast.Sub, ast.Mult, ast.Div, ast.USub)
+    for node in ast.walk(tree):
+        if not isinstance(node, allowed):
+            raise LaunchError(f"$(eval) supports literals, comparisons and if/else only: {expression!r}")
+    return eval(compile(tree, "<launch eval>", "eval"), {"__builtins__": {}}, {})
+
+
+def substitute(text: str, variables: dict[str, str]) -> str:
+    """Resolve $(var), $(find-pkg-share) and $(eval) substitutions, innermost first."""
+    def one(match: re.Match) -> str:
+        kind, _, argument = match.group(1).strip().partition(" ")
+        argument = argument.strip()
+        if kind == "var":
+            if argument not in variables:
+                raise LaunchError(f"launch argument {argument!r} is not declared")
+            return variables[argument]
+        if kind == "find-pkg-share":
+            return get_package_share_directory(argument)
+        if kind == "eval":
+            if len(argument) >= 2 and argument[0] == argument[-1] and argument[0] in "'\"":
+                argument = argument[1:-1]
+            return str(_safe_eval(argument))
+        raise LaunchError(f"unsupported substitution $({match.group(1)})")
+
+    previous = None
+    while previous != text:
+        previous, text = text, _SUBSTITUTION.sub(one, text)
+    return text
+
+
+@dataclass
+class NodeSpec:
+    package: str
+    executable: str
+    name: str
+    params_files: list[str] = field(default_factory=list)
+    params: list[tuple[str, str]] = field(default_factory=list)
+
+    def executable_path(self) -> Path:
+        """Where `ros2 run` finds it: <package prefix>/lib/<package>/<executable>."""
+        path = Path(get_package_prefix(self.package)) / "lib" / self.package / self.executable
+        if not os.access(path, os.X_OK):
+            raise LaunchError(f"executable {self.executable!r} not found in package {self.package!r} ({path})")
+        return path
+
+    def command(self) -> list[str]:
+        cmd = [str(self.executable_path()), "--ros-args", "-r", f"__node:={self.name}"]
+        for file in self.params_files:
+            cmd += ["--params-file", file]
+        for key, value in self.params:
+            cmd += ["-p", f"{key}:={value}"]
+        return cmd
+
+
+def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str], list[NodeSpec]]:
+    """(resolved arguments, node specs) of a YAML launch file with ``overrides`` of its args."""
+    document = yaml.safe_load(Path(path).read_text())
+    entries = document.get("launch") if isinstance(document, dict) else None
+    if not isinstance(entries, list):
+        raise LaunchError(f"{path}: expected a top-level 'launch:' list")
+    variables: dict[str, str] = {}
+    nodes: list[NodeSpec] = []
+    declared = set()
+    for entry in entries:
+        (kind, body), = entry.items()
+        if kind == "arg":
+            name = body["name"]
+            declared.add(name)
+            if name in overrides:
+                variables[name] = overrides[name]
+            elif "default" in body:
+                variables[name] = substitute(str(body["default"]), variables)
+            else:
+                raise LaunchError(f"launch argument {name!r} has no default and was not given")
+        elif kind == "node":
+            spec = NodeSpec(substitute(body["pkg"], variables), substitute(body["exec"], variables),
+                            substitute(body.get("name", body["exec"]), variables))
+            for param in body.get("param", []):
+                if "from" in param:
+                    spec.params_files.append(substitute(param["from"], variables))
+                else:
+                    spec.params.append((param["name"], substitute(str(param["value"]), variables)))
+            nodes.append(spec)
+        else:
+            raise LaunchError(f"{path}: unsupported launch entry {kind!r}")
+    unknown = set(overrides) - declared
+    if unknown:
+        raise LaunchError(f"unknown launch argument(s): {', '.join(sorted(unknown))}; "
+                          f"declared: {', '.join(sorted(declared))}")
+    return variables, nodes
+
+
+class Graph:
+    """The started processes of a launch description; stops them on exit."""
+
+    def __init__(self, nodes: list[NodeSpec], env: dict | None = None, log_dir: Path | None = None):
+        self.nodes = nodes
+        self.env = dict(os.environ if env is None else env)
+        self.log_dir = log_dir
+        self.processes: dict[str, subprocess.Popen] = {}
+
+    def start(self) -> "Graph":
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        for spec in self.nodes:
+            out = open(self.log_dir / f"{spec.name}.log", "w") if self.log_dir else subprocess.DEVNULL
+            self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env, stdout=out,
+                                                         stderr=subprocess.STDOUT)
+        return self
+
+    def dead(self) -> dict[str, int]:
+        """Processes that have exited: name -> return code."""
+        return {name: p.returncode for name, p in self.processes.items() if p.poll() is not None}
+
+    def stop(self, grace_s: float = 5.0) -> dict[str, int]:
+        """SIGINT every node (rclpy shuts down cleanly on it), then SIGTERM, then SIGKILL."""
+        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            alive = [p for p in self.processes.values() if p.poll() is None]
+            for p in alive:
+                p.send_signal(sig)
+            deadline = time.monotonic() + wait_s
+            for p in alive:
+                try:
+                    p.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        return {name: p.returncode for name, p in self.processes.items()}
+
+    def __enter__(self) -> "Graph":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def parse_overrides(items: list[str]) -> dict[str, str]:
+    overrides = {}
+    for item in items:
+        name, sep, value = item.partition(":=")
+        if not sep or not name:
+            raise LaunchError(f"launch arguments are name:=value, got {item!r}")
+        overrides[name] = value
+    return overrides
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="runner", description=__doc__.splitlines()[0])
+    parser.add_argument("arguments", nargs="*", help="launch arguments, name:=value")
+    parser.add_argument("--launch-file", type=Path, default=None)
+    parser.add_argument("--until-finished", action="store_true",
+                        help="stop the graph when the controller reports FINISHED or HOLD")
+    parser.add_argument("--timeout", type=float, default=600.0, help="seconds before giving up")
+    parser.add_argument("--log-dir", type=Path, default=Path("out/logs"))
+    args = parser.parse_args(argv)
+    try:
+        variables, nodes = parse_launch(args.launch_file or default_launch_file(),
+                                        parse_overrides(args.arguments))
+    except (LaunchError, OSError, KeyError) as exc:
+        print(f"runner: error: {exc}", file=sys.stderr)
+        return 2
+    print("runner: " + ", ".join(f"{k}={v}" for k, v in variables.items()))
+    graph = Graph(nodes, log_dir=args.log_dir)
+    stop = {"now": False}
+
+    def on_signal(signum, _frame):
+        stop["now"] = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    graph.start()
+    print("runner: started " + ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in nodes))
+    try:
+        if args.until_finished:
+            from hybrid_mt_bringup.monitor import wait_until_finished
+            outcome = wait_until_finished(graph, args.timeout, stop)
+            print(f"runner: {outcome.summary()}")
+            return 0 if outcome.finished else 1
+        deadline = time.monotonic() + args.timeout
+        while not stop["now"] and time.monotonic() < deadline:
+            if graph.dead():
+                print(f"runner: node(s) exited: {graph.dead()}", file=sys.stderr)
+                return 1
+            time.sleep(0.2)
+        return 0
+    finally:
+        codes = graph.stop()
+        print("runner: stopped " + ", ".join(f"{k} ({v})" for k, v in codes.items()))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

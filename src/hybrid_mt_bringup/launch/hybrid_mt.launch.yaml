@@ -1,0 +1,67 @@
+# The whole hybrid machine tool graph. On a ROS 2 Jazzy install:
+#   ros2 launch hybrid_mt_bringup hybrid_mt.launch.yaml trajectory:=three clock_mode:=lockstep
+# Here (no ros2 launch): python -m hybrid_mt_bringup.runner trajectory:=three ...
+# Both read this file; the runner supports the subset used here (arg, node, param name/value and
+# from, $(var), $(find-pkg-share), $(eval) of simple comparisons).
+launch:
+- arg: {name: trajectory, default: "three", description: "one, two, three or a trajectory CSV path"}
+- arg: {name: control_level, default: "CCPM", description: "US, CCS or CCPM (Table 1)"}
+- arg: {name: allocation_strategy, default: "ga", description: "ga, exact or fixed"}
+- arg: {name: clock_mode, default: "lockstep", description: "lockstep (sim driver owns /clock) or realtime"}
+- arg: {name: driver_package, default: "hybrid_mt_sim", description: "package of the card driver"}
+- arg: {name: driver_executable, default: "pci8134_sim", description: "card driver executable"}
+- arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_three.yaml",
+        description: "ROS parameter YAML with the ccpm_controller gains (tune_offline writes it)"}
+- arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/machine.yaml",
+        description: "ROS parameter YAML of the machine (periods, limits, scales)"}
+- arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
+
+- node:
+    pkg: "$(var driver_package)"
+    exec: "$(var driver_executable)"
+    name: pci8134_sim
+    param:
+    - {from: "$(var machine_file)"}
+    - {name: clock_mode, value: "$(var clock_mode)"}
+    - {name: start_trajectory, value: "$(var trajectory)"}
+
+- node:
+    pkg: hybrid_mt_control
+    exec: trajectory_generator
+    name: trajectory_generator
+    param:
+    - {from: "$(var machine_file)"}
+    - {name: trajectory, value: "$(var trajectory)"}
+    - {name: clock_mode, value: "$(var clock_mode)"}
+    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}
+
+- node:
+    pkg: hybrid_mt_control
+    exec: ccpm_controller
+    name: ccpm_controller
+    param:
+    - {from: "$(var machine_file)"}
+    - {from: "$(var gains_file)"}
+    - {name: control_level, value: "$(var control_level)"}
+    - {name: clock_mode, value: "$(var clock_mode)"}
+    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}
+
+- node:
+    pkg: hybrid_mt_control
+    exec: ik_splitter
+    name: ik_splitter
+    param:
+    - {from: "$(var machine_file)"}
+    - {name: allocation_strategy, value: "$(var allocation_strategy)"}
+    - {name: allocation_budget_s, value: "$(eval '2.0 if \"$(var clock_mode)\" == \"lockstep\" else 0.005')"}
+    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}
+
+- node:
+    pkg: hybrid_mt_ga
+    exec: mu_allocator
+    name: mu_allocator
+    param:
+    - {from: "$(var machine_file)"}
+    - {name: strategy, value: "$(var allocation_strategy)"}
+    - {name: seed, value: "$(var allocation_seed)"}
+    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}

@@ -1,0 +1,84 @@
+"""Names, QoS profiles and message conversions shared by the nodes of the graph.
+
+This is the one place where the graph's contract is spelled out in code (docs/graph.md and
+docs/card-driver-contract.md describe it for people): topic and service names, the QoS chosen
+for each, the joint names and units of the card driver's JointState.
+
+QoS choices:
+* Control-loop streams (reference, motion command, axis command, joint states, controller
+  state) are RELIABLE, VOLATILE, KEEP_LAST 100: in lockstep mode every sample must arrive (the
+  graph only advances when it does), and 100 samples (2 s at 20 ms) of slack absorb a slow
+  subscriber without unbounded growth. A late joiner does not need old samples.
+* The planned path is RELIABLE, TRANSIENT_LOCAL, depth 1 ("latched"): a subscriber that
+  starts later (a recorder, a viewer) still gets it.
+* /clock follows ROS convention (rclpy's own clock QoS is best effort; we publish reliable
+  KEEP_LAST 10, which is compatible with best-effort subscribers).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from hybrid_mt_msgs.msg import TaskVector
+
+TOPIC_REFERENCE = "/hmt/reference"
+TOPIC_PLANNED_PATH = "/hmt/planned_path"
+TOPIC_MOTION_COMMAND = "/hmt/motion_command"
+TOPIC_AXIS_COMMAND = "/hmt/axis_command"
+TOPIC_JOINT_STATES = "/hmt/joint_states"
+TOPIC_CONTROLLER_STATE = "/hmt/controller_state"
+TOPIC_PLATFORM_POSE = "/hmt/platform_pose"
+SERVICE_ALLOCATE = "/hmt/allocate_motion"
+ACTION_TUNE = "/hmt/tune_gains"
+FRAME_BASE = "hmt_base"
+
+#: Axis order of every 8-axis array and of the card driver's JointState.
+JOINT_NAMES = ("leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6", "base_x", "base_y")
+#: JointState positions are in metres (REP 103); the scales count micrometres.
+METRES_PER_MM = 1e-3
+SCALE_COUNTS_PER_METRE = 1e6
+
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def vector_to_array(msg: TaskVector) -> np.ndarray:
+    """TaskVector -> [6] float array (x, y, z, alpha, beta, gamma)."""
+    return np.array([msg.x, msg.y, msg.z, msg.alpha, msg.beta, msg.gamma], dtype=float)
+
+
+def array_to_vector(values) -> TaskVector:
+    """[6] array -> TaskVector."""
+    x, y, z, alpha, beta, gamma = (float(v) for v in values)
+    return TaskVector(x=x, y=y, z=z, alpha=alpha, beta=beta, gamma=gamma)
+
+
+def stamp_to_step(sec: int, nanosec: int, period_s: float) -> int:
+    """Control step index of a stamp (time = step * period)."""
+    return int(round((sec + nanosec * 1e-9) / period_s))
+
+
+def step_to_stamp(step: int, period_s: float) -> tuple[int, int]:
+    """(sec, nanosec) of control step ``step``, computed in integer nanoseconds (no drift)."""
+    period_ns = int(round(period_s * 1e9))
+    total = int(step) * period_ns
+    return total // 1_000_000_000, total % 1_000_000_000
+
+
+def readings_mm_from_joint_positions(positions_m) -> np.ndarray:
+    """Scale readings in mm from JointState positions in metres: back to whole micrometre counts
+    first, so the readings are exactly count * 0.001 mm, as ``scales.quantise_mm`` makes them."""
+    counts = np.rint(np.asarray(positions_m, dtype=float) * SCALE_COUNTS_PER_METRE)
+    return counts * 1e-3
+
+
+def finite(values) -> bool:
+    return all(math.isfinite(float(v)) for v in values)

@@ -1,0 +1,191 @@
+"""`ros2 run hybrid_mt_control ik_splitter`: motion allocation and inverse kinematics (Eq. 24-26).
+
+For each /hmt/motion_command it asks the /hmt/allocate_motion service for (mu_x, mu_y) for the
+planned step, splits the command between base and platform and maps the platform part to the
+legs (``control_law.split_motion``, the function the in-process simulator calls), then
+publishes /hmt/axis_command.
+
+If the service is missing or does not answer within ``allocation_budget_s`` (wall time), the
+command goes out with mu = (1, 1) (the paper's "without allocation") in the same cycle, marked
+ALLOCATION_FALLBACK and counted in /diagnostics. A step with no x-y part is marked
+ALLOCATION_IRRELEVANT. With ``use_allocation`` false no service is asked.
+
+Limits enforced here (the card driver enforces its own, independently): every leg command and
+every base command must be finite and within ``max_leg_command`` / ``max_base_command`` card
+units per period; a command beyond them is not sent (logged, counted in /diagnostics).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from hybrid_mt_control.control_law import split_motion
+from hybrid_mt_control.graph_interface import (
+    JOINT_NAMES,
+    SERVICE_ALLOCATE,
+    STREAM_QOS,
+    TOPIC_AXIS_COMMAND,
+    TOPIC_MOTION_COMMAND,
+    vector_to_array,
+)
+from hybrid_mt_control.kinematics import PlatformGeometry
+from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
+from hybrid_mt_msgs.srv import AllocateMotion
+
+#: Below this |dx|, |dy| (mm) a step has no x-y part and the allocation is irrelevant.
+XY_STEP_EPS_MM = 1e-12
+
+
+class IkSplitter(Node):
+    def __init__(self):
+        super().__init__("ik_splitter")
+        p = self.declare_parameter
+        self.use_allocation = p("use_allocation", True, ParameterDescriptor(
+            description="ask the allocation service; false: mu = (1, 1) always")).value
+        self.strategy = p("allocation_strategy", "", ParameterDescriptor(
+            description="strategy asked of the service: '' (its default), ga, exact or fixed")).value
+        self.budget_s = p("allocation_budget_s", 0.005, ParameterDescriptor(
+            description="wall time the service may take before the fallback mu = (1, 1) is used, s")).value
+        self.max_leg = p("max_leg_command", 5000.0, ParameterDescriptor(
+            description="largest |leg command| per period, card units")).value
+        self.max_base = p("max_base_command", 5000.0, ParameterDescriptor(
+            description="largest |base command| per period, card units")).value
+        self.geometry = PlatformGeometry()
+        self.client = self.create_client(AllocateMotion, SERVICE_ALLOCATE)
+        self.axis_pub = self.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, STREAM_QOS)
+        self.queue: list[MotionCommand] = []
+        self.in_flight = None  # (command, future, deadline)
+        self.sent: dict[int, AxisCommand] = {}
+        self.fallbacks = self.served = self.irrelevant = self.refused = 0
+        self.last_refusal = ""
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        # One-shot deadline: reset when a request goes out, cancelled when it is answered.
+        self.deadline_timer = self.create_timer(self.budget_s, self.check_deadline, clock=wall)
+        self.deadline_timer.cancel()
+        self.create_timer(1.0, self.publish_diagnostics, clock=wall)
+
+    def on_command(self, msg: MotionCommand) -> None:
+        if msg.step_index in self.sent:  # re-sent by the controller while the driver waits
+            self.axis_pub.publish(self.sent[msg.step_index])
+            return
+        if self.in_flight is not None and self.in_flight[0].step_index == msg.step_index:
+            return
+        self.queue.append(msg)
+        self.start_next()
+
+    def start_next(self) -> None:
+        if self.in_flight is not None or not self.queue:
+            return
+        msg = self.queue.pop(0)
+        delta = vector_to_array(msg.reference_increment)
+        if abs(delta[0]) <= XY_STEP_EPS_MM and abs(delta[1]) <= XY_STEP_EPS_MM:
+            self.irrelevant += 1
+            self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_IRRELEVANT)
+            return
+        if not self.use_allocation:
+            self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_IRRELEVANT)
+            return
+        if not self.client.service_is_ready():
+            self.fallbacks += 1
+            self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
+            return
+        request = AllocateMotion.Request(step_index=msg.step_index, delta_pose=msg.reference_increment,
+                                         platform_pose=msg.platform_pose, strategy=self.strategy)
+        future = self.client.call_async(request)
+        self.in_flight = (msg, future, time.monotonic() + self.budget_s)
+        self.deadline_timer.reset()
+        future.add_done_callback(lambda f, m=msg: self.on_response(m, f))
+
+    def on_response(self, msg: MotionCommand, future) -> None:
+        if self.in_flight is None or self.in_flight[0] is not msg:
+            return  # already sent with the fallback
+        self.in_flight = None
+        self.deadline_timer.cancel()
+        response = future.result()
+        if response is None or not response.success or not (
+                0.0 <= response.mu_x <= 1.0 and 0.0 <= response.mu_y <= 1.0):
+            self.fallbacks += 1
+            why = "no response" if response is None else (response.message or "mu outside [0, 1]")
+            self.get_logger().warning(f"allocation for step {msg.step_index} refused ({why}): mu = (1, 1)")
+            self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
+        else:
+            self.served += 1
+            source = AxisCommand.ALLOCATION_SERVICE if response.allocation_relevant else \
+                AxisCommand.ALLOCATION_IRRELEVANT
+            self.finish(msg, (response.mu_x, response.mu_y), source)
+        self.start_next()
+
+    def check_deadline(self) -> None:
+        self.deadline_timer.cancel()
+        if self.in_flight is not None:
+            msg = self.in_flight[0]
+            self.in_flight = None
+            self.fallbacks += 1
+            self.get_logger().warning(f"allocation for step {msg.step_index} late (> {self.budget_s * 1e3:g} ms): "
+                                      "mu = (1, 1)", throttle_duration_sec=1.0)
+            self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
+            self.start_next()
+
+    def finish(self, msg: MotionCommand, mu, source: int) -> None:
+        command = vector_to_array(msg.delta_pose)
+        platform = vector_to_array(msg.platform_pose)
+        legs, base = split_motion(command, np.array(mu, dtype=float), platform, self.geometry)
+        values = list(legs) + list(base)
+        limits = [self.max_leg] * 6 + [self.max_base] * 2
+        for name, v, limit in zip(JOINT_NAMES, values, limits):
+            if not (math.isfinite(v) and abs(v) <= limit):
+                self.refused += 1
+                self.last_refusal = f"step {msg.step_index}: {name} command {v:.6g} beyond limit {limit:g}"
+                self.get_logger().error(f"not sent: {self.last_refusal}")
+                return
+        out = AxisCommand()
+        out.header = msg.header
+        out.step_index = msg.step_index
+        out.leg_command = [float(v) for v in legs]
+        out.base_command = [float(v) for v in base]
+        out.mu_x, out.mu_y = float(mu[0]), float(mu[1])
+        out.allocation_source = source
+        self.axis_pub.publish(out)
+        self.sent[out.step_index] = out
+        self.sent.pop(out.step_index - 5, None)
+
+    def publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name="hmt: ik_splitter", hardware_id="ik_splitter")
+        status.level = DiagnosticStatus.WARN if (self.fallbacks or self.refused) else DiagnosticStatus.OK
+        status.message = self.last_refusal or ("allocation fallbacks" if self.fallbacks else "ok")
+        status.values = [KeyValue(key="allocations_served", value=str(self.served)),
+                         KeyValue(key="allocation_fallbacks", value=str(self.fallbacks)),
+                         KeyValue(key="allocation_irrelevant", value=str(self.irrelevant)),
+                         KeyValue(key="commands_refused", value=str(self.refused))]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = IkSplitter()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""`ros2 run hybrid_mt_control trajectory_generator`: the reference trajectory, one sample per period.
+
+Publishes /hmt/reference (TaskSpaceReference: pose, rate, acceleration and the coming increment of
+sample n, stamped nT) and, once at start, /hmt/planned_path (nav_msgs/Path, latched, positions
+in metres, orientation of Eq. 2 as quaternions).
+
+Parameters: ``trajectory`` (one, two, three, or a CSV path with columns
+t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad), ``control_period_s``, ``duration_s`` (paper
+trajectories), ``clock_mode``. The trajectory is checked sample by sample at start
+(trajectories.check_feasibility); an unreachable one is refused with the first bad sample.
+
+Lockstep: sample n is published when /clock reaches nT (a repeated /clock re-sends it: the graph
+is waiting). Realtime: a control-period wall timer publishes the next sample; the first one waits
+until the reference has a subscriber.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from hybrid_mt_control.ccpm_controller_node import pose_stamped
+from hybrid_mt_control.graph_interface import (
+    CLOCK_QOS,
+    FRAME_BASE,
+    LATCHED_QOS,
+    STREAM_QOS,
+    TOPIC_PLANNED_PATH,
+    TOPIC_REFERENCE,
+    array_to_vector,
+    stamp_to_step,
+    step_to_stamp,
+)
+from hybrid_mt_control.kinematics import PlatformGeometry
+from hybrid_mt_control.trajectories import (
+    PAPER_TRAJECTORIES,
+    Trajectory,
+    check_feasibility,
+    paper_trajectory,
+    trajectory_from_csv,
+)
+from hybrid_mt_msgs.msg import TaskSpaceReference
+
+
+def load_trajectory(spec: str, period_s: float, duration_s: float) -> Trajectory:
+    if spec in PAPER_TRAJECTORIES:
+        return paper_trajectory(spec, period_s=period_s, duration_s=duration_s)
+    return trajectory_from_csv(spec)
+
+
+def reference_message(trajectory: Trajectory, n: int) -> TaskSpaceReference:
+    msg = TaskSpaceReference()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = step_to_stamp(n, trajectory.period_s)
+    msg.header.frame_id = FRAME_BASE
+    msg.step_index = n
+    msg.total_steps = trajectory.n_samples
+    msg.trajectory = trajectory.name
+    msg.pose = array_to_vector(trajectory.pose[n])
+    msg.velocity = array_to_vector(trajectory.rate[n])
+    msg.acceleration = array_to_vector(trajectory.accel[n])
+    msg.next_increment = array_to_vector(trajectory.increments[n])
+    msg.final = n == trajectory.n_samples - 1
+    return msg
+
+
+class TrajectoryGenerator(Node):
+    def __init__(self):
+        super().__init__("trajectory_generator")
+        p = self.declare_parameter
+        spec = p("trajectory", "three", ParameterDescriptor(
+            description="one, two, three (paper, Sec. 4.4) or a CSV path", read_only=True)).value
+        period = p("control_period_s", 0.02, ParameterDescriptor(description="sample period T, s",
+                                                                  read_only=True)).value
+        duration = p("duration_s", 10.0, ParameterDescriptor(description="duration of a paper trajectory, s",
+                                                              read_only=True)).value
+        self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
+            description="lockstep (follow /clock) or realtime (wall timer)", read_only=True)).value
+        self.trajectory = load_trajectory(spec, period, duration)
+        if abs(self.trajectory.period_s - period) > 1e-9:
+            raise ValueError(f"trajectory {spec!r} is sampled every {self.trajectory.period_s} s, "
+                             f"control_period_s is {period} s")
+        check_feasibility(self.trajectory, PlatformGeometry())
+        self.period_s = period
+        self.published = -1
+        self.ref_pub = self.create_publisher(TaskSpaceReference, TOPIC_REFERENCE, STREAM_QOS)
+        self.path_pub = self.create_publisher(Path, TOPIC_PLANNED_PATH, LATCHED_QOS)
+        self.publish_path()
+        if self.clock_mode == "lockstep":
+            self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS)
+        else:
+            self.create_timer(period, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"trajectory {self.trajectory.name}: {self.trajectory.description}, "
+                               f"{self.trajectory.n_samples} samples, {self.clock_mode}")
+
+    def publish_path(self) -> None:
+        path = Path()
+        path.header.frame_id = FRAME_BASE
+        path.poses = [pose_stamped(pose, reference_message(self.trajectory, n).header.stamp)
+                      for n, pose in enumerate(self.trajectory.pose)]
+        self.path_pub.publish(path)
+
+    def publish_sample(self, n: int) -> None:
+        self.ref_pub.publish(reference_message(self.trajectory, n))
+        self.published = max(self.published, n)
+
+    def on_clock(self, msg: ClockMsg) -> None:
+        n = stamp_to_step(msg.clock.sec, msg.clock.nanosec, self.period_s)
+        last = self.trajectory.n_samples - 1
+        if n <= self.published:
+            if n <= last:
+                self.publish_sample(n)  # the graph is waiting at n: re-send
+            return
+        for k in range(self.published + 1, min(n, last) + 1):
+            self.publish_sample(k)
+
+    def realtime_tick(self) -> None:
+        if self.published < 0 and self.ref_pub.get_subscription_count() == 0:
+            return
+        if self.published + 1 < self.trajectory.n_samples:
+            self.publish_sample(self.published + 1)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrajectoryGenerator()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

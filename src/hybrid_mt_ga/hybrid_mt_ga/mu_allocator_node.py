@@ -1,0 +1,119 @@
+"""`ros2 run hybrid_mt_ga mu_allocator`: the motion allocation service (Sec. 3.3, Eq. 8-14).
+
+Serves /hmt/allocate_motion (hybrid_mt_msgs/AllocateMotion): for a planned step and the current
+platform pose it returns (mu_x, mu_y) minimising the platform's leg motion, computed by
+``allocation.allocate`` (the function the in-process simulator's allocator calls).
+
+Parameters: ``strategy`` (ga, exact, fixed; a request may name another), ``seed`` (with the
+request's step index it fixes the GA's random stream, so answers do not depend on call order),
+``fixed_mu`` (the constant of "fixed"). A malformed request (non-finite numbers, unknown
+strategy) is answered with success = false and the reason; the node keeps serving.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from hybrid_mt_control.graph_interface import SERVICE_ALLOCATE, vector_to_array
+from hybrid_mt_control.kinematics import PlatformGeometry
+from hybrid_mt_ga.allocation import STRATEGIES, allocate
+from hybrid_mt_msgs.srv import AllocateMotion
+
+
+class MuAllocator(Node):
+    def __init__(self):
+        super().__init__("mu_allocator")
+        p = self.declare_parameter
+        self.strategy = p("strategy", "ga", ParameterDescriptor(
+            description=f"default allocation strategy: one of {STRATEGIES}")).value
+        self.seed = p("seed", 1, ParameterDescriptor(
+            description="seed of the GA's per-step random streams",
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)])).value
+        self.fixed_mu = list(p("fixed_mu", [1.0, 1.0], ParameterDescriptor(
+            description="(mu_x, mu_y) of the fixed strategy, each in [0, 1]")).value)
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}")
+        self.geometry = PlatformGeometry()
+        self.served = self.rejected = 0
+        self.solve_times: list[float] = []
+        self.last_reject = ""
+        self.create_service(AllocateMotion, SERVICE_ALLOCATE, self.on_request)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"mu_allocator ready: strategy {self.strategy}, seed {self.seed}")
+
+    def on_request(self, request: AllocateMotion.Request, response: AllocateMotion.Response):
+        strategy = request.strategy or self.strategy
+        delta = vector_to_array(request.delta_pose)
+        pose = vector_to_array(request.platform_pose)
+        try:
+            if strategy not in STRATEGIES:
+                raise ValueError(f"strategy must be one of {STRATEGIES} or '', got {strategy!r}")
+            for field, values in (("delta_pose", delta), ("platform_pose", pose)):
+                bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
+                if bad:
+                    raise ValueError(f"{field} has non-finite values at {bad}")
+            result = allocate(strategy, delta, pose, self.geometry, seed=self.seed,
+                              step_index=request.step_index, fixed_mu=self.fixed_mu)
+        except ValueError as exc:
+            self.rejected += 1
+            self.last_reject = str(exc)
+            self.get_logger().warning(f"rejected allocation request for step {request.step_index}: {exc}")
+            response.success = False
+            response.message = str(exc)
+            response.mu_x = response.mu_y = 1.0
+            response.strategy = strategy
+            return response
+        self.served += 1
+        self.solve_times.append(result.solve_time_s)
+        response.success = True
+        response.message = result.message
+        response.mu_x, response.mu_y = float(result.mu_x), float(result.mu_y)
+        response.objective_mm2 = float(result.objective_mm2)
+        response.objective_without_allocation_mm2 = float(result.objective_without_allocation_mm2)
+        response.allocation_relevant = bool(result.relevant)
+        response.strategy = result.strategy
+        response.evaluations = int(result.evaluations)
+        response.solve_time_s = float(result.solve_time_s)
+        return response
+
+    def publish_diagnostics(self) -> None:
+        times = np.array(self.solve_times[-1000:]) * 1e3
+        status = DiagnosticStatus(name="hmt: mu_allocator", hardware_id="mu_allocator")
+        status.level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
+        status.message = f"last rejected: {self.last_reject}" if self.rejected else "ok"
+        status.values = [KeyValue(key="strategy", value=self.strategy),
+                         KeyValue(key="requests_served", value=str(self.served)),
+                         KeyValue(key="requests_rejected", value=str(self.rejected))]
+        if times.size:
+            status.values += [KeyValue(key="solve_time_median_ms", value=f"{np.median(times):.4f}"),
+                              KeyValue(key="solve_time_max_ms", value=f"{times.max():.4f}")]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MuAllocator()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

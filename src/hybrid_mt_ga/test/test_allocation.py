@@ -1,0 +1,430 @@
+"""Tests of hybrid_mt_ga.allocation: online motion allocation (Chin & Chen 2007, Sec. 3.3, 4.3,
+Eq. 8-14 and 24-26). No ROS needed; fixed seeds; no timing asserts."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybrid_mt_control.control_law import Gains
+from hybrid_mt_control.kinematics import PlatformGeometry, check_pose, inverse_kinematics
+from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_ga import allocation
+from hybrid_mt_ga.allocation import (
+    XY_STEP_THRESHOLD_MM,
+    AllocationResult,
+    allocate,
+    allocation_objective,
+    base_step,
+    exact_mu,
+    ga_rng,
+    make_allocator,
+    platform_step,
+    prepare,
+)
+from hybrid_mt_ga.closed_loop import simulate
+from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, run_ga
+
+GEOMETRY = PlatformGeometry()
+HOME = GEOMETRY.home_pose()
+PROPERTY = settings(database=None, deadline=None, max_examples=150)
+
+# Trajectory-three-sized step (per 20 ms period: up to ~0.2 mm in x-y, 0.02 mm in z,
+# ~0.0035 rad in alpha/beta) and a pose off-centre and tilted.
+STEP = np.array([0.2, -0.25, 0.02, 0.004, -0.003, 0.001])
+POSE = HOME + np.array([3.0, -2.0, 5.0, 0.02, -0.03, 0.01])
+
+GRID = np.linspace(0.0, 1.0, 201)
+GRID_MU = np.stack(np.meshgrid(GRID, GRID, indexing="ij"), axis=-1).reshape(-1, 2)
+
+
+def independent_objective(delta, pose, mu):
+    """Eq. 14 straight from the definition: platform step of Eq. 9, two IK calls (Eq. 1-4)."""
+    mu = np.atleast_2d(mu)
+    out = []
+    for m in mu:
+        step = np.array(delta, dtype=float)
+        step[0] *= 1.0 - m[0]
+        step[1] *= 1.0 - m[1]
+        dl = inverse_kinematics(pose + step, GEOMETRY) - inverse_kinematics(pose, GEOMETRY)
+        out.append(float(np.sum(dl**2)))
+    return np.array(out)
+
+
+def random_reachable_poses(rng, n):
+    """Poses in the stroke and well conditioned (kinematics.check_pose), by rejection."""
+    spread = np.array([15.0, 15.0, 12.0, math.radians(6), math.radians(6), math.radians(6)])
+    poses = []
+    while len(poses) < n:
+        pose = HOME + rng.uniform(-1.0, 1.0, 6) * spread
+        try:
+            check_pose(pose, GEOMETRY)
+        except ValueError:
+            continue
+        poses.append(pose)
+    return np.array(poses)
+
+
+def random_steps(rng, n, xy_mm, z_mm, angle_rad):
+    scale = np.array([xy_mm, xy_mm, z_mm, angle_rad, angle_rad, angle_rad])
+    return rng.uniform(-1.0, 1.0, (n, 6)) * scale
+
+
+def grid_min(delta, pose):
+    return float(allocation_objective(delta, pose, GRID_MU, GEOMETRY).min())
+
+
+def on_lattice(mu):
+    code = np.asarray(mu) * 1023.0
+    return np.all(np.abs(code - np.rint(code)) < 1e-9)
+
+
+# ------------------------------------------------------------------------------------------
+# Eq. 9-10 and the objective (Eq. 14)
+# ------------------------------------------------------------------------------------------
+
+finite = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
+poses = st.tuples(finite(-10, 10), finite(-10, 10), finite(-8, 8), finite(-0.08, 0.08),
+                  finite(-0.08, 0.08), finite(-0.08, 0.08)).map(lambda v: HOME + np.array(v))
+steps = st.tuples(finite(-3, 3), finite(-3, 3), finite(-1, 1), finite(-0.02, 0.02),
+                  finite(-0.02, 0.02), finite(-0.02, 0.02)).map(np.array)
+mus = st.lists(st.tuples(finite(0, 1), finite(0, 1)), min_size=1, max_size=6).map(np.array)
+
+
+@PROPERTY
+@given(delta=steps, pose=poses, mu=mus)
+def test_objective_is_sum_of_squared_ik_differences(delta, pose, mu):
+    expected = independent_objective(delta, pose, mu)
+    got = allocation_objective(delta, pose, mu, GEOMETRY)
+    assert got.shape == (len(mu),)
+    # the reference subtracts two ~280 mm lengths: its own round-off is ~1e-13 mm per leg
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_objective_batches_and_shapes():
+    rng = np.random.default_rng(1)
+    deltas = random_steps(rng, 4, 0.3, 0.05, 0.005)
+    pose_batch = random_reachable_poses(rng, 4)
+    mu = rng.random((4, 5, 2))
+    batched = allocation_objective(deltas, pose_batch, mu, GEOMETRY)
+    assert batched.shape == (4, 5)
+    for k in range(4):
+        np.testing.assert_allclose(batched[k], independent_objective(deltas[k], pose_batch[k], mu[k]),
+                                   rtol=1e-9, atol=1e-12)
+        # a single mu [2] gives one value per request
+        assert allocation_objective(deltas[k], pose_batch[k], mu[k, 0]).shape == ()
+    # shared candidates [K, 2] broadcast against a request batch [N]
+    shared = allocation_objective(deltas, pose_batch, mu[0], GEOMETRY)
+    assert shared.shape == (4, 5)
+    np.testing.assert_allclose(shared[2], allocation_objective(deltas[2], pose_batch[2], mu[0]))
+
+
+def test_objective_keeps_precision_for_tiny_steps():
+    # Dl is computed without subtracting two ~280 mm lengths: a 1 nm step still has f ~ 1e-18
+    # with full relative precision (linear scaling: f(s delta) ~ s^2 f(delta) for small s).
+    f1 = allocation_objective(STEP * 1e-6, POSE, np.array([0.3, 0.6]))
+    f2 = allocation_objective(STEP * 1e-7, POSE, np.array([0.3, 0.6]))
+    assert f1 > 0.0
+    assert f1 / f2 == pytest.approx(100.0, rel=1e-5)
+
+
+def test_platform_and_base_steps_add_up_to_the_step():
+    mu = np.array([0.3, 0.8])
+    ps, xy = platform_step(STEP, mu), base_step(STEP, mu)
+    np.testing.assert_allclose(ps[2:], STEP[2:])
+    np.testing.assert_allclose(ps[:2] + xy, STEP[:2], rtol=1e-15)  # Eq. 13
+    np.testing.assert_allclose(xy, mu * STEP[:2])
+
+
+def test_scalar_and_vectorised_coefficients_agree():
+    rng = np.random.default_rng(2)
+    for pose, delta in zip(random_reachable_poses(rng, 20), random_steps(rng, 20, 3.0, 1.0, 0.05)):
+        problem = prepare(delta, pose, GEOMETRY)
+        legs = np.array(allocation._scalar_legs(delta.tolist(), pose.tolist(), GEOMETRY))
+        for j, name in enumerate(("lsq", "length", "a", "b", "c")):
+            np.testing.assert_allclose(legs[:, j], getattr(problem, name), rtol=1e-12, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------
+# The exact minimiser
+# ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("size", ["trajectory_three", "large"])
+def test_exact_is_never_worse_than_a_dense_grid(size):
+    rng = np.random.default_rng(10 if size == "large" else 11)
+    if size == "large":
+        n, scale = 100, (5.0, 2.0, 0.05)
+    else:
+        n, scale = 200, (0.3, 0.05, 0.005)
+    pose_batch = random_reachable_poses(rng, n)
+    deltas = random_steps(rng, n, *scale)
+    off_one = 0
+    for delta, pose in zip(deltas, pose_batch):
+        result = allocate("exact", delta, pose, GEOMETRY)
+        assert 0.0 <= result.mu_x <= 1.0 and 0.0 <= result.mu_y <= 1.0
+        f_exact = float(allocation_objective(delta, pose, result.mu, GEOMETRY))
+        best_grid = grid_min(delta, pose)
+        assert f_exact <= best_grid * (1.0 + 1e-12), (delta, pose, result)
+        # the reported objectives are f(mu) and f(1, 1)
+        assert result.objective_mm2 == pytest.approx(f_exact, rel=1e-12)
+        assert result.objective_without_allocation_mm2 == pytest.approx(
+            float(allocation_objective(delta, pose, np.ones(2))), rel=1e-12)
+        assert result.objective_mm2 <= result.objective_without_allocation_mm2
+        off_one += bool(np.any(result.mu < 1.0 - 1e-9))
+    assert off_one > n // 4  # the test is not trivial: many optima are away from (1, 1)
+
+
+def test_exact_handles_steps_on_one_axis_only():
+    for delta in (np.array([0.0, 0.25, 0.02, 0.004, -0.003, 0.0]),
+                  np.array([0.3, 0.0, -0.01, -0.002, 0.004, 0.001])):
+        result = allocate("exact", delta, POSE, GEOMETRY)
+        frozen = 0 if delta[0] == 0.0 else 1
+        assert result.mu[frozen] == 1.0
+        assert "no step on that axis" in result.message
+        assert result.objective_mm2 <= grid_min(delta, POSE) * (1.0 + 1e-12)
+
+
+@PROPERTY
+@given(dx=finite(-10, 10), dy=finite(-10, 10), dz=finite(-5, 5), z=finite(-10, 10))
+def test_exact_is_one_one_for_translation_of_centred_level_platform(dx, dy, dz, z):
+    # Why (1, 1): at a centred level pose every leg has the same length L and the same vertical
+    # component, so the platform's own step (0, 0, dz) changes every leg by the same g. The
+    # gradient of f with respect to a horizontal platform shift s at s = 0 is
+    # 2 g sum_i u_i,xy = (2 g / L) sum_i (E_i - B_i)_xy = 0, because the joint sets are 3-fold
+    # symmetric (sum of E_i = sum of B_i = 0): the cross terms between the x-y part and the z
+    # part vanish exactly. The Hessian is positive definite (the x-y block of sum u_i u_i^T is
+    # isotropic, 3 (h/L)^2 I), so s = 0, i.e. mu = (1, 1), is the minimum: the base takes all
+    # x-y motion. Trajectory one (no rotation) therefore gains nothing from allocation while the
+    # platform stays centred and level.
+    pose = HOME + np.array([0.0, 0.0, z, 0.0, 0.0, 0.0])
+    delta = np.array([dx, dy, dz, 0.0, 0.0, 0.0])
+    result = allocate("exact", delta, pose, GEOMETRY)
+    if abs(dx) > XY_STEP_THRESHOLD_MM or abs(dy) > XY_STEP_THRESHOLD_MM:
+        assert result.relevant
+    np.testing.assert_allclose(result.mu, [1.0, 1.0], atol=1e-9)
+    assert result.objective_mm2 <= result.objective_without_allocation_mm2 * (1 + 1e-12) + 1e-300
+
+
+def test_rotation_moves_the_optimum_away_from_one_one():
+    # In contrast, a tilt couples with the platform's own x-y motion: at the home pose the leg
+    # motion of a tilt d_alpha is best offset by a platform y shift of about -26.7 mm/rad *
+    # d_alpha (J_y.J_alpha / J_y.J_y). mu in [0, 1] only lets the platform move along the step,
+    # so the optimum leaves (1, 1) only when dy has that sign.
+    helped = allocate("exact", np.array([0.2, -0.2, 0.0, 0.005, 0.0, 0.0]), HOME, GEOMETRY)
+    assert helped.mu_y == pytest.approx(1.0 - 26.67 * 0.005 / 0.2, abs=0.01)
+    assert helped.objective_mm2 < helped.objective_without_allocation_mm2
+    blocked = allocate("exact", np.array([0.2, 0.2, 0.0, 0.005, 0.0, 0.0]), HOME, GEOMETRY)
+    assert blocked.mu_y == 1.0
+
+
+def test_exact_batch_equals_single_requests():
+    rng = np.random.default_rng(3)
+    pose_batch = random_reachable_poses(rng, 12)
+    deltas = random_steps(rng, 12, 0.3, 0.05, 0.005)
+    deltas[3, :2] = 0.0  # an irrelevant member gives (1, 1)
+    mu = exact_mu(deltas, pose_batch, GEOMETRY)
+    assert mu.shape == (12, 2)
+    for k in range(12):
+        np.testing.assert_array_equal(mu[k], allocate("exact", deltas[k], pose_batch[k]).mu)
+    np.testing.assert_array_equal(mu[3], [1.0, 1.0])
+    assert exact_mu(deltas[0], pose_batch[0]).shape == (2,)
+
+
+# ------------------------------------------------------------------------------------------
+# The GA (Table 8, engine.run_ga)
+# ------------------------------------------------------------------------------------------
+
+
+def test_allocation_ga_settings_are_table_8():
+    s = ALLOCATION_SETTINGS
+    assert (s.population, s.generations, s.pc, s.pm, s.elitism) == (20, 10, 0.85, 0.006, 0)
+    assert s.scaling_c is not None  # linear scaling on
+    assert ALLOCATION_LAYOUT.names == ("mu_x", "mu_y") and ALLOCATION_LAYOUT.bits == (10, 10)
+    np.testing.assert_array_equal(ALLOCATION_LAYOUT.lower, [0.0, 0.0])
+    np.testing.assert_array_equal(ALLOCATION_LAYOUT.upper, [1.0, 1.0])
+
+
+def test_ga_results_on_lattice_in_box_and_not_better_than_exact():
+    rng = np.random.default_rng(4)
+    pose_batch = random_reachable_poses(rng, 40)
+    deltas = random_steps(rng, 40, 0.3, 0.05, 0.005)
+    for k, (delta, pose) in enumerate(zip(deltas, pose_batch)):
+        ga = allocate("ga", delta, pose, GEOMETRY, seed=5, step_index=k)
+        ex = allocate("exact", delta, pose, GEOMETRY)
+        assert 0.0 <= ga.mu_x <= 1.0 and 0.0 <= ga.mu_y <= 1.0
+        assert on_lattice(ga.mu)
+        assert ga.evaluations == ALLOCATION_SETTINGS.population * ALLOCATION_SETTINGS.generations
+        assert ga.objective_mm2 >= ex.objective_mm2 * (1.0 - 1e-12)
+        assert ga.objective_mm2 == pytest.approx(float(allocation_objective(delta, pose, ga.mu)),
+                                                 rel=1e-12)
+
+
+def test_ga_is_the_engine_run_with_the_step_stream(monkeypatch):
+    calls = []
+
+    def spy(cost_fn, layout, settings_, rng=None, callback=None):
+        calls.append((layout, settings_, rng.bit_generator.state))
+        return run_ga(cost_fn, layout, settings_, rng=rng, callback=callback)
+
+    monkeypatch.setattr(allocation, "run_ga", spy)
+    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42)
+    assert len(calls) == 1
+    layout, settings_, state = calls[0]
+    assert layout is ALLOCATION_LAYOUT and settings_ is ALLOCATION_SETTINGS
+    assert state == np.random.default_rng([7, 42]).bit_generator.state == ga_rng(7, 42).bit_generator.state
+    # and the answer is what run_ga gives on the objective computed the plain way
+    direct = run_ga(lambda mu: allocation_objective(STEP, POSE, mu, GEOMETRY), ALLOCATION_LAYOUT,
+                    ALLOCATION_SETTINGS, rng=np.random.default_rng([7, 42]))
+    np.testing.assert_array_equal(result.mu, direct.best_values)
+    assert result.objective_mm2 == pytest.approx(direct.best_cost, rel=1e-12)
+
+
+def test_ga_repeats_bit_identically_in_any_order_and_differs_across_steps():
+    forward = [allocate("ga", STEP, POSE, GEOMETRY, seed=3, step_index=k) for k in range(8)]
+    backward = [allocate("ga", STEP, POSE, GEOMETRY, seed=3, step_index=k) for k in reversed(range(8))]
+    for a, b in zip(forward, reversed(backward)):
+        assert (a.mu_x, a.mu_y, a.objective_mm2) == (b.mu_x, b.mu_y, b.objective_mm2)
+    assert len({(r.mu_x, r.mu_y) for r in forward}) > 1  # step index changes the stream
+    other_seed = [allocate("ga", STEP, POSE, GEOMETRY, seed=4, step_index=k) for k in range(8)]
+    assert [(r.mu_x, r.mu_y) for r in other_seed] != [(r.mu_x, r.mu_y) for r in forward]
+
+
+def test_ga_reports_mu_one_on_an_axis_without_step():
+    delta = np.array([0.0, 0.25, 0.02, 0.004, -0.003, 0.0])
+    result = allocate("ga", delta, POSE, GEOMETRY, seed=1, step_index=9)
+    assert result.relevant and result.mu_x == 1.0 and on_lattice(result.mu)
+
+
+# ------------------------------------------------------------------------------------------
+# Irrelevant steps, fixed strategy, validation
+# ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("strategy", ["ga", "exact"])
+@pytest.mark.parametrize("xy", [(0.0, 0.0), (1e-13, -1e-13)])
+def test_irrelevant_step_returns_at_once(monkeypatch, strategy, xy):
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("run_ga must not be called for an irrelevant step")
+
+    monkeypatch.setattr(allocation, "run_ga", must_not_run)
+    delta = np.array([xy[0], xy[1], 0.0, 0.002, -0.001, 0.0])  # trajectory two: orientation only
+    result = allocate(strategy, delta, POSE, GEOMETRY, seed=1, step_index=3)
+    assert isinstance(result, AllocationResult)
+    assert (result.mu_x, result.mu_y) == (1.0, 1.0)
+    assert not result.relevant and result.evaluations == 0
+    assert "irrelevant" in result.message
+    assert result.objective_mm2 == result.objective_without_allocation_mm2
+    assert result.objective_mm2 == pytest.approx(float(allocation_objective(delta, POSE, np.ones(2))),
+                                                 rel=1e-12)
+    mu = make_allocator(strategy, GEOMETRY, seed=1)(3, delta, np.stack([POSE, HOME]))
+    np.testing.assert_array_equal(mu, np.ones((2, 2)))
+
+
+def test_trajectory_two_is_irrelevant_at_every_step():
+    traj = paper_trajectory("two")
+    platform = traj.pose.copy()
+    for n in range(0, traj.n_samples, 25):
+        assert not allocate("exact", traj.increments[n], platform[n], GEOMETRY).relevant
+
+
+def test_fixed_strategy_returns_its_constant():
+    result = allocate("fixed", STEP, POSE, GEOMETRY)
+    assert (result.mu_x, result.mu_y) == (1.0, 1.0)
+    assert result.objective_mm2 == result.objective_without_allocation_mm2
+    half = allocate("fixed", STEP, POSE, GEOMETRY, fixed_mu=(0.5, 0.25))
+    assert (half.mu_x, half.mu_y, half.evaluations) == (0.5, 0.25, 0)
+    assert half.objective_mm2 == pytest.approx(float(allocation_objective(STEP, POSE, [0.5, 0.25])),
+                                               rel=1e-12)
+    still = allocate("fixed", np.array([0, 0, 0.02, 0.001, 0, 0]), POSE, fixed_mu=(0.5, 0.25))
+    assert (still.mu_x, still.mu_y, still.relevant) == (0.5, 0.25, False)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(delta=[0.1, np.nan, 0, 0, 0, 0]), "delta"),
+    (dict(delta=[0.1, 0.2, 0.0]), "delta"),
+    (dict(delta="abc"), "delta"),
+    (dict(platform_pose=[0, 0, np.inf, 0, 0, 0]), "platform_pose"),
+    (dict(platform_pose=np.zeros((2, 6))), "platform_pose"),
+    (dict(strategy="random"), "strategy"),
+    (dict(strategy="fixed", fixed_mu=(1.5, 0.0)), "fixed_mu"),
+    (dict(strategy="fixed", fixed_mu=(np.nan, 0.0)), "fixed_mu"),
+    (dict(seed=-1), "seed"),
+    (dict(step_index=1.5), "step_index"),
+    (dict(step_index=True), "step_index"),
+    (dict(geometry="default"), "geometry"),
+])
+def test_invalid_requests_raise_value_error_naming_the_field(kwargs, field):
+    args = dict(strategy="ga", delta=STEP, platform_pose=POSE, geometry=GEOMETRY)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=field):
+        allocate(args.pop("strategy"), args.pop("delta"), args.pop("platform_pose"),
+                 args.pop("geometry"), **args)
+
+
+def test_invalid_inputs_of_the_other_entry_points():
+    with pytest.raises(ValueError, match="mu"):
+        allocation_objective(STEP, POSE, [np.nan, 0.5])
+    with pytest.raises(ValueError, match="platform_pose"):
+        allocation_objective(STEP, POSE[:5], [0.5, 0.5])
+    with pytest.raises(ValueError, match="delta"):
+        exact_mu([np.inf] * 6, POSE)
+    with pytest.raises(ValueError, match="strategy"):
+        make_allocator("best")
+    with pytest.raises(ValueError, match="fixed_mu"):
+        make_allocator("fixed", fixed_mu=(0.5,))
+    allocator = make_allocator("exact")
+    with pytest.raises(ValueError, match="platform_pose"):
+        allocator(0, STEP, POSE)  # [6], not [P, 6]
+    with pytest.raises(ValueError, match="reference_increment"):
+        allocator(0, STEP[:3], POSE[None])
+    with pytest.raises(ValueError, match="step_index"):
+        allocator(-2, STEP, POSE[None])
+
+
+# ------------------------------------------------------------------------------------------
+# make_allocator in the closed loop
+# ------------------------------------------------------------------------------------------
+
+#: Stable gains in this model (kc, ke, kv on x, y, z; alpha, beta; gamma unused), and a second,
+#: slightly different member, so the population axis P = 2 is exercised.
+GAINS = Gains(kc=np.array([[1.0, 1.0, 1.0, 1.0, 1.0, 0.0]] * 2),
+              ke=np.array([[20.0, 20.0, 20.0, 20.0, 20.0, 0.0]] * 2),
+              kv=np.array([[250.0, 250.0, 250.0, 180.0, 180.0, 0.0],
+                           [240.0, 240.0, 240.0, 170.0, 170.0, 0.0]]))
+
+
+@pytest.fixture(scope="module")
+def short_three():
+    return paper_trajectory("three", duration_s=1.0)
+
+
+@pytest.mark.parametrize("strategy", ["fixed", "exact", "ga"])
+def test_make_allocator_in_closed_loop(short_three, strategy):
+    inner = make_allocator(strategy, GEOMETRY, seed=11)
+    returned = {}
+
+    def recording(step_index, increment, platform_pose):
+        mu = inner(step_index, increment, platform_pose)
+        returned[step_index] = (np.array(mu), np.array(increment), np.array(platform_pose))
+        return mu
+
+    result = simulate(short_three, GAINS, allocator=recording)
+    assert np.all(result.diverged_at == -1), result.reason
+    assert sorted(returned) == list(range(short_three.n_samples))
+    for n, (mu, increment, platform_pose) in returned.items():
+        assert mu.shape == (2, 2)
+        np.testing.assert_array_equal(result.mu[:, n], mu)  # the history is what we returned
+        # each member got what a single allocate() call (e.g. a ROS node) returns
+        for k in range(2):
+            single = allocate(strategy, increment, platform_pose[k], GEOMETRY, seed=11,
+                              step_index=n)
+            np.testing.assert_array_equal(mu[k], single.mu)
+    if strategy == "fixed":
+        np.testing.assert_array_equal(result.mu, 1.0)
+    else:
+        assert np.any(result.mu < 1.0)  # trajectory three moves the optimum off (1, 1)
+    if strategy == "ga":
+        assert on_lattice(result.mu)

@@ -1,0 +1,221 @@
+"""`ros2 run hybrid_mt_sim pci8134_sim`: the simulated PCI-8134 card and 1 um optical scales.
+
+A thin shell over hybrid_mt_sim.card / plants / scales (the same functions the in-process
+closed-loop simulator calls). It implements the card-driver contract of
+docs/card-driver-contract.md:
+
+* subscribes /hmt/axis_command (hybrid_mt_msgs/AxisCommand): the 8 axis commands of a period;
+* publishes /hmt/joint_states (sensor_msgs/JointState): names leg_1..leg_6, base_x, base_y;
+  position = scale reading in metres (whole micrometre counts); stamp = the reading's instant;
+* publishes /diagnostics (diagnostic_msgs/DiagnosticArray) once per second of machine time.
+
+Clock modes (parameter ``clock_mode``):
+* ``realtime``: a wall timer at the simulation step (10 ms) ticks the card and the plants; the
+  scales are published every control period (20 ms); a command is submitted on arrival.
+* ``lockstep``: the node owns /clock. It publishes the readings of instant n with /clock = nT,
+  then waits for the axis command of step n, submits it, advances the plants one control
+  period and publishes instant n + 1. While it waits it re-sends instant n every
+  ``lockstep_resend_s`` of wall time, so a sample lost while the graph starts up is recovered.
+
+The driver enforces its own limits, as a card would, independently of the splitter: a command
+with a non-finite value, the wrong step, or an axis beyond ``max_command`` is rejected (logged,
+counted in /diagnostics) and the card keeps its previous command.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from hybrid_mt_control.graph_interface import (
+    CLOCK_QOS,
+    JOINT_NAMES,
+    STREAM_QOS,
+    TOPIC_AXIS_COMMAND,
+    TOPIC_JOINT_STATES,
+    step_to_stamp,
+)
+from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
+from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
+from hybrid_mt_msgs.msg import AxisCommand
+from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
+from hybrid_mt_sim.plants import DiscretePlantBank
+from hybrid_mt_sim.scales import OpticalScales
+
+
+def _descriptor(text: str, lo: float | None = None, hi: float | None = None) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text)
+    if lo is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeometry):
+    """(leg lengths [6], base xy [2]) where the machine starts: at a paper trajectory's first
+    sample (platform centred under the tool, the base carrying x-y), or at the given pose."""
+    if trajectory:
+        pose = paper_trajectory(trajectory).pose[0].copy()
+        base = pose[:2].copy()
+        pose[:2] = 0.0
+    else:
+        pose, base = np.asarray(platform_pose, float), np.asarray(base_xy_mm, float)
+    return inverse_kinematics(pose, geometry), base
+
+
+class Pci8134Sim(Node):
+    def __init__(self):
+        super().__init__("pci8134_sim")
+        p = self.declare_parameter
+        self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
+            description="lockstep (this node owns /clock) or realtime (wall timers)")).value
+        period = p("control_period_s", 0.02, _descriptor("control period T, s", 0.001, 1.0)).value
+        cycle = p("card_cycle_s", 0.05, _descriptor("PCI-8134 pulse cycle, s", 0.001, 1.0)).value
+        resolution = p("scale_resolution_mm", 0.001, _descriptor("optical scale resolution, mm", 1e-6, 0.1)).value
+        self.max_command = p("max_command", 1e4, _descriptor(
+            "largest |command| per axis the card accepts, card units", 0.0, 1e9)).value
+        trajectory = p("start_trajectory", "three", ParameterDescriptor(
+            description=f"start at the first sample of this paper trajectory {PAPER_TRAJECTORIES}, "
+                        "or '' to start at initial_platform_pose / initial_base_xy_mm")).value
+        pose = p("initial_platform_pose", PlatformGeometry().home_pose().tolist(), ParameterDescriptor(
+            description="platform pose at power-up when start_trajectory is '': x, y, z mm, "
+                        "alpha, beta, gamma rad")).value
+        base = p("initial_base_xy_mm", [0.0, 0.0], ParameterDescriptor(
+            description="base position at power-up when start_trajectory is '', mm")).value
+        self.resend_s = p("lockstep_resend_s", 0.2, _descriptor(
+            "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0)).value
+        if self.clock_mode not in ("lockstep", "realtime"):
+            raise ValueError(f"clock_mode must be 'lockstep' or 'realtime', got {self.clock_mode!r}")
+        if trajectory and trajectory not in PAPER_TRAJECTORIES:
+            raise ValueError(f"start_trajectory must be one of {PAPER_TRAJECTORIES} or '', got {trajectory!r}")
+
+        self.timing = CardTiming(control_period_s=period, card_cycle_s=cycle)
+        self.bank = DiscretePlantBank.from_paper(self.timing.sim_step_s)
+        legs0, base0 = start_axes(trajectory, pose, base, PlatformGeometry())
+        self.scales = OpticalScales.for_machine(legs0, base0, resolution)
+        self.resolution_m = resolution * 1e-3
+        self.plant_state = self.bank.initial_state(1)
+        self.card = initial_card_state(1, len(JOINT_NAMES))
+        self.displacement = np.zeros((1, len(JOINT_NAMES)))
+        self.sim_step = 0          # simulation steps done (integer time)
+        self.control_step = 0      # instant whose readings were published last
+        self.rejected = 0
+        self.accepted = 0
+        self.last_reject = ""
+
+        self.joint_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STREAM_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND, self.on_command, STREAM_QOS)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.clock_mode == "lockstep":
+            self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
+            self.create_timer(self.resend_s, self.publish_instant, clock=wall)
+            self.publish_instant()
+        else:
+            self.create_timer(self.timing.sim_step_s, self.realtime_tick, clock=wall)
+        self.create_timer(1.0, self.publish_diagnostics, clock=wall)
+        self.get_logger().info(f"pci8134_sim ready: {self.clock_mode}, control {period * 1e3:g} ms, "
+                               f"card {cycle * 1e3:g} ms, sim step {self.timing.sim_step_s * 1e3:g} ms")
+
+    # -- commands -------------------------------------------------------------------------------
+    def validate(self, msg: AxisCommand) -> str:
+        values = list(msg.leg_command) + list(msg.base_command)
+        if len(values) != len(JOINT_NAMES):
+            return f"axis command has {len(values)} values, expected {len(JOINT_NAMES)}"
+        for name, v in zip(JOINT_NAMES, values):
+            if not math.isfinite(v):
+                return f"axis command {name} is not finite ({v})"
+            if abs(v) > self.max_command:
+                return f"axis command {name} = {v:.6g} exceeds max_command {self.max_command:.6g}"
+        return ""
+
+    def reject(self, why: str) -> None:
+        self.rejected += 1
+        self.last_reject = why
+        self.get_logger().warning(f"rejected: {why}")
+
+    def on_command(self, msg: AxisCommand) -> None:
+        why = self.validate(msg)
+        if self.clock_mode == "lockstep" and not why and msg.step_index != self.control_step:
+            if msg.step_index < self.control_step:
+                return  # a re-sent command for a step already done
+            why = f"axis command for step {msg.step_index} while waiting for step {self.control_step}"
+        if why:
+            self.reject(why)
+            return
+        self.accepted += 1
+        command = np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float)
+        if self.clock_mode == "realtime":
+            self.card = card_submit(self.card, command)
+            return
+        self.card = card_submit(self.card, command)
+        for _ in range(self.timing.steps_per_control_period):
+            self.step_plants()
+        self.control_step += 1
+        self.publish_instant()
+
+    # -- plants and scales ------------------------------------------------------------------------
+    def step_plants(self) -> None:
+        self.card, applied = card_tick(self.card, self.timing, self.sim_step)
+        self.plant_state, self.displacement = self.bank.step(self.plant_state, applied)
+        self.sim_step += 1
+
+    def realtime_tick(self) -> None:
+        self.step_plants()
+        if self.sim_step % self.timing.steps_per_control_period == 0:
+            self.control_step = self.sim_step // self.timing.steps_per_control_period
+            self.publish_readings(self.get_clock().now().to_msg())
+
+    def publish_instant(self) -> None:
+        """Lockstep: /clock = nT, then the scale readings of instant n."""
+        sec, nanosec = step_to_stamp(self.control_step, self.timing.control_period_s)
+        clock = ClockMsg()
+        clock.clock.sec, clock.clock.nanosec = sec, nanosec
+        self.clock_pub.publish(clock)
+        self.publish_readings(clock.clock)
+
+    def publish_readings(self, stamp) -> None:
+        counts = self.scales.read_counts(self.displacement)[0]
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = list(JOINT_NAMES)
+        msg.position = [float(c) * self.resolution_m for c in counts]
+        self.joint_pub.publish(msg)
+
+    def publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name="hmt: pci8134_sim", hardware_id="pci8134_sim")
+        status.level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
+        status.message = f"last rejected: {self.last_reject}" if self.rejected else "ok"
+        status.values = [KeyValue(key="clock_mode", value=self.clock_mode),
+                         KeyValue(key="control_step", value=str(self.control_step)),
+                         KeyValue(key="commands_accepted", value=str(self.accepted)),
+                         KeyValue(key="commands_rejected", value=str(self.rejected))]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = Pci8134Sim()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
