@@ -19,5 +19,7 @@ setup(
     entry_points={"console_scripts": [
         "tune_offline = hybrid_mt_ga.tuner_cli:main",
         "mu_allocator = hybrid_mt_ga.mu_allocator_node:main",
+        "gain_tuner = hybrid_mt_ga.gain_tuner_node:main",
+        "tune_gains = hybrid_mt_ga.tune_gains_cli:main",
     ]},
 )

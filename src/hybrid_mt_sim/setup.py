@@ -18,5 +18,6 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [
         "pci8134_sim = hybrid_mt_sim.pci8134_sim_node:main",
+        "pci8134_sim_ideal = hybrid_mt_sim.ideal_card_node:main",
     ]},
 )

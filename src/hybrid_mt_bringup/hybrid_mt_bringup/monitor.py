@@ -15,7 +15,7 @@ import rclpy
 from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import (
-    STREAM_QOS,
+    OBSERVER_QOS,
     TOPIC_AXIS_COMMAND,
     TOPIC_CONTROLLER_STATE,
     TOPIC_MOTION_COMMAND,
@@ -39,6 +39,14 @@ class RunRecord:
     hold_reason: str = ""
     dead: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
+    #: Wall times (monotonic, s) at which the first and the last controller state arrived.
+    first_state_at: float = 0.0
+    last_state_at: float = 0.0
+
+    def speed_vs_realtime(self, period_s: float = 0.02) -> float:
+        """Machine time covered per wall second between the first and the last state."""
+        span = self.last_state_at - self.first_state_at
+        return (len(self.states) - 1) * period_s / span if span > 0 and len(self.states) > 1 else 0.0
 
     @property
     def last(self) -> ControllerState | None:
@@ -67,7 +75,8 @@ class RunRecord:
             return "no controller state received" + (f"; dead: {self.dead}" if self.dead else "")
         outcome = "FINISHED" if self.finished else ("HOLD: " + self.hold_reason if self.held else
                                                     MODE_NAMES.get(last.mode, "?"))
-        text = (f"{outcome} at step {last.step_index} after {self.wall_time_s:.2f} s: "
+        text = (f"{outcome} at step {last.step_index} after {self.wall_time_s:.2f} s "
+                f"({self.speed_vs_realtime():.1f}x real time once running): "
                 f"IAE {last.iae_position_mm:.4f} mm / {last.iae_orientation_rad:.5f} rad, "
                 f"Er,max {last.er_max_position_mm:.4f} mm / {last.er_max_orientation_rad:.5f} rad")
         return text + (f"; dead: {self.dead}" if self.dead else "")
@@ -77,13 +86,17 @@ class GraphMonitor(Node):
     def __init__(self, record: RunRecord):
         super().__init__("hmt_monitor")
         self.record = record
-        self.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, self.on_state, STREAM_QOS)
+        self.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, self.on_state, OBSERVER_QOS)
         self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND,
-                                 lambda m: record.motion.__setitem__(m.step_index, m), STREAM_QOS)
+                                 lambda m: record.motion.__setitem__(m.step_index, m), OBSERVER_QOS)
         self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND,
-                                 lambda m: record.axis.__setitem__(m.step_index, m), STREAM_QOS)
+                                 lambda m: record.axis.__setitem__(m.step_index, m), OBSERVER_QOS)
 
     def on_state(self, msg: ControllerState) -> None:
+        now = time.monotonic()
+        if not self.record.states:
+            self.record.first_state_at = now
+        self.record.last_state_at = now
         self.record.states[msg.step_index] = msg
         if msg.mode == ControllerState.MODE_FINISHED:
             self.record.finished = True

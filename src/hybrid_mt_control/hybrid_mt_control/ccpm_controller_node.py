@@ -14,8 +14,11 @@ validated (6 finite values in [0, max_gain]); load the tuner's YAML with --param
 
 Lockstep: sample n is processed once both the reference n and the readings of instant n are in.
 A duplicate of an instant already processed (the driver re-sends while it waits) makes the node
-re-send its motion command for it. Realtime: a control-period wall timer processes the newest
-reference with the newest readings.
+re-send its motion command for it. Realtime: every new reading of the scales (one per control
+period, from the driver) is processed at once with the next reference sample, so the loop runs
+on the driver's period; the first reading after the first reference is step 0. The motion
+command carries the stamp of the readings it was computed from, which is how the driver tells
+the command of its current instant from a late one.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from hybrid_mt_control.graph_interface import (
     FRAME_BASE,
     JOINT_NAMES,
     LATCHED_QOS,
+    LOOP_QOS,
     STREAM_QOS,
     TOPIC_CONTROLLER_STATE,
     TOPIC_JOINT_STATES,
@@ -129,12 +133,10 @@ class CcpmController(Node):
         self.state_pub = self.create_publisher(ControllerState, TOPIC_CONTROLLER_STATE, STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, TOPIC_PLATFORM_POSE, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, STREAM_QOS)
-        self.create_subscription(JointState, TOPIC_JOINT_STATES, self.on_readings, STREAM_QOS)
+        self.create_subscription(TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, LOOP_QOS)
+        self.create_subscription(JointState, TOPIC_JOINT_STATES, self.on_readings, LOOP_QOS)
         self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, LATCHED_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.clock_mode == "realtime":
-            self.create_timer(self.period_s, self.realtime_tick, clock=wall)
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
 
     # -- parameters -----------------------------------------------------------------------------
@@ -181,8 +183,13 @@ class CcpmController(Node):
         if list(msg.name) != list(JOINT_NAMES) or len(msg.position) != len(JOINT_NAMES):
             self.reject(f"joint_states must name {list(JOINT_NAMES)} with {len(JOINT_NAMES)} positions")
             return
+        if self.clock_mode == "realtime":
+            if self.next_step in self.references:
+                self.process(self.references.pop(self.next_step), msg)
+                self.next_step += 1
+            return
         step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.period_s)
-        if self.clock_mode == "lockstep" and step < self.next_step:
+        if step < self.next_step:
             if step in self.sent:  # the driver is waiting for this step's command: re-send it
                 self.command_pub.publish(self.sent[step])
             return
@@ -202,17 +209,6 @@ class CcpmController(Node):
             self.process(self.references.pop(n), self.readings.pop(n))
             self.next_step += 1
 
-    def realtime_tick(self) -> None:
-        if not self.references or not self.readings:
-            return
-        ref = self.references[max(self.references)]
-        reading = self.readings[max(self.readings)]
-        self.references.clear()
-        self.readings.clear()
-        if ref.step_index >= self.next_step:
-            self.process(ref, reading)
-            self.next_step = ref.step_index + 1
-
     def process(self, ref_msg: TaskSpaceReference, reading: JointState) -> None:
         if self.mode in (ControllerState.MODE_FINISHED, ControllerState.MODE_HOLD):
             return
@@ -220,6 +216,7 @@ class CcpmController(Node):
             self.gains = self.current_gains()
             self._pending_gain_update = False
         ref = reference_sample(ref_msg, self.period_s)
+        self.last_stamp = reading.header.stamp
         counts = np.rint(np.asarray(reading.position, dtype=float) / (self.resolution_mm * 1e-3))
         readings_mm = counts * self.resolution_mm
         legs, base_xy = readings_mm[:6], readings_mm[6:]
@@ -229,7 +226,7 @@ class CcpmController(Node):
             self.state = initial_control_state(warm)
         new_state, out = controller_step(self.gains, self.state, ref, legs, base_xy, self.geometry,
                                          self.curvature_term)
-        stamp = ref_msg.header.stamp
+        stamp = reading.header.stamp
         if not bool(out.fk_converged):
             self.mode = ControllerState.MODE_HOLD
             self.hold_reason = f"forward kinematics did not converge at step {ref_msg.step_index}"
@@ -268,7 +265,7 @@ class CcpmController(Node):
 
     def publish_state(self, ref_msg, ref: ReferenceSample, out) -> None:
         st = ControllerState()
-        st.header.stamp = ref_msg.header.stamp
+        st.header.stamp = self.last_stamp
         st.header.frame_id = FRAME_BASE
         st.step_index = ref_msg.step_index
         st.mode = self.mode

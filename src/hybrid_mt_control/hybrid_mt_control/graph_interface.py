@@ -6,9 +6,12 @@ for each, the joint names and units of the card driver's JointState.
 
 QoS choices:
 * Control-loop streams (reference, motion command, axis command, joint states, controller
-  state) are RELIABLE, VOLATILE, KEEP_LAST 100: in lockstep mode every sample must arrive (the
-  graph only advances when it does), and 100 samples (2 s at 20 ms) of slack absorb a slow
-  subscriber without unbounded growth. A late joiner does not need old samples.
+  state, platform pose) are published RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 100
+  (``STREAM_QOS``): in lockstep mode every sample must arrive (the graph only advances when it
+  does), 100 samples (2 s at 20 ms) of slack absorb a slow subscriber without unbounded growth,
+  and an observer that joins a little late (a recorder, a monitor: ``OBSERVER_QOS``) still gets
+  the first samples of a run. The nodes of the loop subscribe VOLATILE (``LOOP_QOS``): after a
+  restart they must not act on stale samples.
 * The planned path is RELIABLE, TRANSIENT_LOCAL, depth 1 ("latched"): a subscriber that
   starts later (a recorder, a viewer) still gets it.
 * /clock follows ROS convention (rclpy's own clock QoS is best effort; we publish reliable
@@ -42,7 +45,11 @@ METRES_PER_MM = 1e-3
 SCALE_COUNTS_PER_METRE = 1e6
 
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+OBSERVER_QOS = STREAM_QOS
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

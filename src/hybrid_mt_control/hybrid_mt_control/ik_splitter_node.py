@@ -32,6 +32,7 @@ from hybrid_mt_control.control_law import split_motion
 from hybrid_mt_control.graph_interface import (
     JOINT_NAMES,
     SERVICE_ALLOCATE,
+    LOOP_QOS,
     STREAM_QOS,
     TOPIC_AXIS_COMMAND,
     TOPIC_MOTION_COMMAND,
@@ -63,7 +64,7 @@ class IkSplitter(Node):
         self.client = self.create_client(AllocateMotion, SERVICE_ALLOCATE)
         self.axis_pub = self.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, STREAM_QOS)
+        self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, LOOP_QOS)
         self.queue: list[MotionCommand] = []
         self.in_flight = None  # (command, future, deadline)
         self.sent: dict[int, AxisCommand] = {}

@@ -9,9 +9,12 @@ t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad), ``control_period_s``, ``durati
 trajectories), ``clock_mode``. The trajectory is checked sample by sample at start
 (trajectories.check_feasibility); an unreachable one is refused with the first bad sample.
 
-Lockstep: sample n is published when /clock reaches nT (a repeated /clock re-sends it: the graph
-is waiting). Realtime: a control-period wall timer publishes the next sample; the first one waits
-until the reference has a subscriber.
+Lockstep: when /clock reaches nT the samples up to n + ``lookahead_samples`` are out (a
+repeated /clock re-sends sample n: the graph is waiting for it). Publishing a few samples ahead
+keeps this node off the critical path of a lockstep step; the controller still uses sample n at
+instant n (it matches samples to readings by step index). Realtime: a control-period wall timer
+publishes the next sample, the same lookahead ahead; the first ones wait until the reference
+has a subscriber.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import rclpy
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -81,6 +84,9 @@ class TrajectoryGenerator(Node):
                                                               read_only=True)).value
         self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
             description="lockstep (follow /clock) or realtime (wall timer)", read_only=True)).value
+        self.lookahead = p("lookahead_samples", 10, ParameterDescriptor(
+            description="samples published ahead of the current instant (0..50)", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=50, step=1)])).value
         self.trajectory = load_trajectory(spec, period, duration)
         if abs(self.trajectory.period_s - period) > 1e-9:
             raise ValueError(f"trajectory {spec!r} is sampled every {self.trajectory.period_s} s, "
@@ -88,6 +94,7 @@ class TrajectoryGenerator(Node):
         check_feasibility(self.trajectory, PlatformGeometry())
         self.period_s = period
         self.published = -1
+        self._last_clock = None
         self.ref_pub = self.create_publisher(TaskSpaceReference, TOPIC_REFERENCE, STREAM_QOS)
         self.path_pub = self.create_publisher(Path, TOPIC_PLANNED_PATH, LATCHED_QOS)
         self.publish_path()
@@ -112,18 +119,21 @@ class TrajectoryGenerator(Node):
     def on_clock(self, msg: ClockMsg) -> None:
         n = stamp_to_step(msg.clock.sec, msg.clock.nanosec, self.period_s)
         last = self.trajectory.n_samples - 1
-        if n <= self.published:
+        if n <= self.published and n == self._last_clock:
             if n <= last:
-                self.publish_sample(n)  # the graph is waiting at n: re-send
+                self.publish_sample(n)  # the same instant again: the graph is waiting at n, re-send
             return
-        for k in range(self.published + 1, min(n, last) + 1):
+        self._last_clock = n
+        for k in range(self.published + 1, min(n + self.lookahead, last) + 1):
             self.publish_sample(k)
 
     def realtime_tick(self) -> None:
         if self.published < 0 and self.ref_pub.get_subscription_count() == 0:
             return
-        if self.published + 1 < self.trajectory.n_samples:
-            self.publish_sample(self.published + 1)
+        # One new sample per period, ``lookahead_samples`` ahead of the controller's need.
+        target = self.lookahead if self.published < 0 else self.published + 1
+        for k in range(self.published + 1, min(target, self.trajectory.n_samples - 1) + 1):
+            self.publish_sample(k)
 
 
 def main(args=None):

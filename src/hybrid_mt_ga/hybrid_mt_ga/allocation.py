@@ -44,8 +44,9 @@ Strategies (``allocate``)
   step minimises the exact second-order model of f (whose Gauss-Newton part is the Jacobian
   model) over the whole box in closed form (interior stationary point, the four edges, the
   corners), with step halving if f did not decrease, until the step is below 1e-12; the best of
-  all iterates and the four corners is returned. Pure-Python scalar arithmetic: a single request
-  takes a few tens of microseconds.
+  the last iterate and the four corners is returned, except that differences of f at round-off
+  level (32 eps f(1, 1)) are resolved towards mu = 1. Pure-Python scalar arithmetic: a single
+  request takes a few tens of microseconds.
 * ``"fixed"``: a constant mu (default (1, 1)).
 
 An axis whose step is negligible (|Dx| or |Dy| <= ``XY_STEP_THRESHOLD_MM``) cannot change f;
@@ -96,7 +97,12 @@ XY_STEP_THRESHOLD_MM = 1e-12
 #: f is nearly quadratic: the next step would be ~1e-14 or smaller).
 _STEP_TOL = 1e-12
 _CONVERGED_STEP = 1e-7
+#: A step this short that does not decrease f only meets round-off: stop instead of halving.
+_ROUND_OFF_STEP = 1e-6
 _MAX_NEWTON = 12
+#: Differences of f below _TIE_ULPS * eps * f(1, 1) count as ties (round-off of f is a few eps).
+_TIE_ULPS = 32.0
+_EPS = float(np.finfo(float).eps)
 _MAX_HALVINGS = 6
 
 _DEFAULT_GEOMETRY = PlatformGeometry()
@@ -412,7 +418,10 @@ def _solve_exact(dx: float, dy: float, legs: list[Leg], ux: float,
             break
         new = model(nx, ny)
         evaluations += 1
-        if not new[0] <= f:  # fallback: halve the step towards the current point (box convex)
+        if not new[0] <= f:
+            if step <= _ROUND_OFF_STEP:
+                break  # f changes at round-off level only: converged
+            # fallback: halve the step towards the current point (the box is convex)
             for _h in range(_MAX_HALVINGS):
                 nx, ny = 0.5 * (tx + nx), 0.5 * (ty + ny)
                 evaluations += 1
@@ -434,7 +443,21 @@ def _solve_exact(dx: float, dy: float, legs: list[Leg], ux: float,
             evaluations += 1
             if fc < best[0]:
                 best = (fc, cx, cy)
-    return best[1], best[2], best[0], f_start, evaluations
+    # Ties at round-off level go to mu = 1 (the base), first on both axes, then on one: when an
+    # axis' step is so small that f does not see it (e.g. dy = 1e-9 mm next to a 3 mm dz),
+    # the minimiser on that axis is decided by the last bits of f; report the default instead
+    # of a corner chosen by noise.
+    f_best, tx, ty = best
+    tol = _TIE_ULPS * _EPS * f_start
+    if f_start <= f_best + tol:
+        return 0.0, 0.0, f_start, f_start, evaluations
+    for sx, sy in ((0.0, ty), (tx, 0.0)):
+        if (sx, sy) != (tx, ty):
+            fs = value(sx, sy)
+            evaluations += 1
+            if fs <= f_best + tol:
+                return sx, sy, fs, f_start, evaluations
+    return tx, ty, f_best, f_start, evaluations
 
 
 def _active(dx: float, dy: float) -> tuple[float, float]:
@@ -510,15 +533,20 @@ def _cost_function(dx: float, dy: float, legs: list[Leg]) -> Callable[[np.ndarra
 
 def _ga_request(delta: list[float], pose: list[float], geometry: PlatformGeometry, seed: int,
                 step_index: int, settings: GASettings):
-    """(mu_x, mu_y, cost function, GAResult) of one relevant request."""
+    """(mu_x, mu_y, f(mu), f(1, 1), GAResult) of one relevant request."""
     dx, dy = delta[0], delta[1]
-    cost = _cost_function(dx, dy, _scalar_legs(delta, pose, geometry))
+    legs = _scalar_legs(delta, pose, geometry)
+    cost = _cost_function(dx, dy, legs)
     result = run_ga(cost, ALLOCATION_LAYOUT, settings, rng=np.random.default_rng([seed, step_index]))
+    mx, my = float(result.best_values[0]), float(result.best_values[1])
+    f_mu = float(result.best_cost)
     ux, uy = _active(dx, dy)
-    # An axis without a step cannot change f; the GA's value there is noise: report the default.
-    mx = float(result.best_values[0]) if ux else 1.0
-    my = float(result.best_values[1]) if uy else 1.0
-    return mx, my, cost, result
+    if not (ux and uy):
+        # An axis without a step cannot change f; the GA's value there is noise: report the
+        # default, mu = 1, and f there.
+        mx, my = (mx if ux else 1.0), (my if uy else 1.0)
+        f_mu = float(cost(np.array([[mx, my]]))[0])
+    return mx, my, f_mu, _value_at_one(legs), result
 
 
 # --------------------------------------------------------------------------------------------
@@ -590,8 +618,7 @@ def allocate(strategy: str, delta, platform_pose, geometry: Optional[PlatformGeo
         mx, my, f_mu, f_11, evaluations = _exact_request(d, p, geometry)
         msg = "exact minimiser of f on [0, 1]^2"
     else:
-        mx, my, cost, result = _ga_request(d, p, geometry, seed, step_index, ga_settings)
-        f_mu, f_11 = cost(np.array([[mx, my], [1.0, 1.0]])).tolist()
+        mx, my, f_mu, f_11, result = _ga_request(d, p, geometry, seed, step_index, ga_settings)
         evaluations = int(result.evaluations)
         msg = (f"GA (Table 8), stream [seed {seed}, step {step_index}]: best of {evaluations} "
                f"evaluations, first seen in generation {result.best_generation}")

@@ -202,6 +202,7 @@ class GenomeLayout:
             steps.append(step)
         self.step = np.array(steps)
         self._end_fix = tuple(end_fix)
+        self._add_lower = bool(np.any(self.lower != 0.0))
         for arr in (self.lower, self.upper, self.span, self.max_code, self.step):
             arr.setflags(write=False)
 
@@ -256,7 +257,8 @@ class GenomeLayout:
         if self._end_fix:
             b = values.copy()
         values *= self.step
-        values += self.lower
+        if self._add_lower:  # skipped when every Pmin is 0 (all of Tables 2-8): x + 0 == x
+            values += self.lower
         for j in self._end_fix:
             col = np.minimum(values[:, j], self.upper[j])
             values[:, j] = np.where(b[:, j] == self.max_code[j], self.upper[j], col)
@@ -670,7 +672,8 @@ def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Gene
     if genes.shape[0] != settings.population:
         raise ValueError(f"genes has {genes.shape[0]} rows, settings.population is "
                          f"{settings.population}")
-    if not np.all(np.isfinite(fitness)) or np.any(fitness < 0.0):
+    # min >= 0 also rejects NaN; max finite rejects inf (two cheap reductions)
+    if not (float(_min_reduce(fitness)) >= 0.0 and math.isfinite(float(_max_reduce(fitness)))):
         raise ValueError("fitness must be finite and >= 0 (see cost_to_fitness)")
     return _stepper_for(genes.shape[0], genes.shape[1], settings)(genes, fitness, rng, elite)
 

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from hybrid_mt_control.control_law import Gains
@@ -29,7 +29,7 @@ from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, run_ga
 
 GEOMETRY = PlatformGeometry()
 HOME = GEOMETRY.home_pose()
-PROPERTY = settings(database=None, deadline=None, max_examples=150)
+PROPERTY = settings(database=None, deadline=None, max_examples=150, derandomize=True)
 
 # Trajectory-three-sized step (per 20 ms period: up to ~0.2 mm in x-y, 0.02 mm in z,
 # ~0.0035 rad in alpha/beta) and a pose off-centre and tilted.
@@ -189,6 +189,8 @@ def test_exact_handles_steps_on_one_axis_only():
 
 @PROPERTY
 @given(dx=finite(-10, 10), dy=finite(-10, 10), dz=finite(-5, 5), z=finite(-10, 10))
+@example(dx=0.5, dy=1e-9, dz=3.0, z=0.5)  # dy invisible in f: a round-off tie, resolved to 1
+@example(dx=0.0, dy=1e-9, dz=3.0, z=0.5)
 def test_exact_is_one_one_for_translation_of_centred_level_platform(dx, dy, dz, z):
     # Why (1, 1): at a centred level pose every leg has the same length L and the same vertical
     # component, so the platform's own step (0, 0, dz) changes every leg by the same g. The

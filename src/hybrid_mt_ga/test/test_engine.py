@@ -472,6 +472,17 @@ def test_bookkeeping_step_selection_only_and_elitism():
     np.testing.assert_array_equal(out[:3], genes[[39, 38, 37]])
 
 
+@pytest.mark.parametrize("bad", [-1.0, math.nan, math.inf])
+def test_bookkeeping_step_rejects_bad_fitness(bad):
+    genes = np.zeros((40, 60), dtype=bool)
+    fitness = np.ones(40)
+    fitness[7] = bad
+    with pytest.raises(ValueError):
+        bookkeeping_step(genes, fitness, np.random.default_rng(0))
+    with pytest.raises(ValueError):
+        bookkeeping_step(genes[:39], fitness[:39], np.random.default_rng(0))  # not population
+
+
 def test_bookkeeping_step_mutation_rate_when_all_equal():
     genes = np.zeros((40, 60), dtype=bool)
     rng = np.random.default_rng(77)

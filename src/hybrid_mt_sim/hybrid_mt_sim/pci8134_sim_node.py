@@ -10,8 +10,12 @@ docs/card-driver-contract.md:
 * publishes /diagnostics (diagnostic_msgs/DiagnosticArray) once per second of machine time.
 
 Clock modes (parameter ``clock_mode``):
-* ``realtime``: a wall timer at the simulation step (10 ms) ticks the card and the plants; the
-  scales are published every control period (20 ms); a command is submitted on arrival.
+* ``realtime``: a wall timer at the simulation step (10 ms) ticks the card and the plants. At
+  each control instant (every 20 ms) the scales are published and the tick of that instant
+  waits up to ``command_wait_s`` of wall time for the command computed from those readings
+  (recognised by carrying their stamp), as a servo cycle gives the controller a compute window;
+  a command that misses the window is still taken (last write wins) but acts one card cycle
+  later, and is counted as late in /diagnostics.
 * ``lockstep``: the node owns /clock. It publishes the readings of instant n with /clock = nT,
   then waits for the axis command of step n, submits it, advances the plants one control
   period and publishes instant n + 1. While it waits it re-sends instant n every
@@ -20,11 +24,18 @@ Clock modes (parameter ``clock_mode``):
 The driver enforces its own limits, as a card would, independently of the splitter: a command
 with a non-finite value, the wrong step, or an axis beyond ``max_command`` is rejected (logged,
 counted in /diagnostics) and the card keeps its previous command.
+
+Command watchdog (realtime only, parameter ``command_timeout_s``, 0 disables it): when no command
+has been accepted for that long (wall time) since the last accepted one, the node writes a zero
+command to the card, as a real driver must (the card then latches zero at its next boundary); it
+logs this, counts it in /diagnostics (``command_timeouts``) and re-arms on the next accepted
+command. In lockstep, time does not advance without a command, so there is nothing to time out.
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import rclpy
@@ -39,6 +50,7 @@ from sensor_msgs.msg import JointState
 from hybrid_mt_control.graph_interface import (
     CLOCK_QOS,
     JOINT_NAMES,
+    LOOP_QOS,
     STREAM_QOS,
     TOPIC_AXIS_COMMAND,
     TOPIC_JOINT_STATES,
@@ -92,6 +104,11 @@ class Pci8134Sim(Node):
             description="base position at power-up when start_trajectory is '', mm")).value
         self.resend_s = p("lockstep_resend_s", 0.2, _descriptor(
             "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0)).value
+        self.command_wait_s = p("command_wait_s", 0.008, _descriptor(
+            "realtime: wall time the tick of a control instant waits for its command, s", 0.0, 0.1)).value
+        self.command_timeout_s = p("command_timeout_s", 0.2, _descriptor(
+            "realtime: write a zero command to the card when no command has been accepted for "
+            "this long, s (0: never; ignored in lockstep)", 0.0, 10.0)).value
         if self.clock_mode not in ("lockstep", "realtime"):
             raise ValueError(f"clock_mode must be 'lockstep' or 'realtime', got {self.clock_mode!r}")
         if trajectory and trajectory not in PAPER_TRAJECTORIES:
@@ -109,18 +126,30 @@ class Pci8134Sim(Node):
         self.control_step = 0      # instant whose readings were published last
         self.rejected = 0
         self.accepted = 0
+        self.late = 0
+        self.waiting = False       # realtime: readings out, command of this instant not yet in
+        self.readings_stamp = None
         self.last_reject = ""
+        self.last_accept_wall: float | None = None  # time.monotonic() of the last accepted command
+        self.timed_out = False
+        self.timeouts = 0
 
         self.joint_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND, self.on_command, STREAM_QOS)
+        self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND, self.on_command, LOOP_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.clock_mode == "lockstep":
             self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
             self.create_timer(self.resend_s, self.publish_instant, clock=wall)
             self.publish_instant()
         else:
+            if self.command_wait_s >= self.timing.sim_step_s:
+                raise ValueError(f"command_wait_s {self.command_wait_s} s must be shorter than the "
+                                 f"simulation step {self.timing.sim_step_s} s")
             self.create_timer(self.timing.sim_step_s, self.realtime_tick, clock=wall)
+            self.wait_timer = self.create_timer(max(self.command_wait_s, 1e-4), self.on_wait_expired,
+                                                clock=wall)
+            self.wait_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
         self.get_logger().info(f"pci8134_sim ready: {self.clock_mode}, control {period * 1e3:g} ms, "
                                f"card {cycle * 1e3:g} ms, sim step {self.timing.sim_step_s * 1e3:g} ms")
@@ -155,6 +184,11 @@ class Pci8134Sim(Node):
         command = np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float)
         if self.clock_mode == "realtime":
             self.card = card_submit(self.card, command)
+            self.last_accept_wall = time.monotonic()
+            self.timed_out = False
+            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            if self.waiting and stamp == self.readings_stamp:
+                self.finish_wait()
             return
         self.card = card_submit(self.card, command)
         for _ in range(self.timing.steps_per_control_period):
@@ -168,11 +202,44 @@ class Pci8134Sim(Node):
         self.plant_state, self.displacement = self.bank.step(self.plant_state, applied)
         self.sim_step += 1
 
+    def check_command_timeout(self) -> None:
+        """Realtime watchdog: zero the card command once commands have stopped arriving."""
+        if self.command_timeout_s <= 0.0 or self.last_accept_wall is None or self.timed_out:
+            return
+        silent_s = time.monotonic() - self.last_accept_wall
+        if silent_s > self.command_timeout_s:
+            self.timed_out = True
+            self.timeouts += 1
+            self.card = card_submit(self.card, np.zeros_like(self.card.pending))
+            self.get_logger().warning(f"no axis command accepted for {silent_s:.3f} s "
+                                      f"(command_timeout_s {self.command_timeout_s:g}): zero command "
+                                      "written to the card")
+
     def realtime_tick(self) -> None:
-        self.step_plants()
+        self.check_command_timeout()
+        if self.waiting:  # the window of the last instant is still open a whole tick later
+            self.late += 1
+            self.finish_wait()
         if self.sim_step % self.timing.steps_per_control_period == 0:
             self.control_step = self.sim_step // self.timing.steps_per_control_period
-            self.publish_readings(self.get_clock().now().to_msg())
+            stamp = self.get_clock().now().to_msg()
+            self.readings_stamp = (stamp.sec, stamp.nanosec)
+            self.publish_readings(stamp)
+            self.waiting = True
+            self.wait_timer.reset()
+            return
+        self.step_plants()
+
+    def finish_wait(self) -> None:
+        """Close the command window of the current instant and run its tick."""
+        self.waiting = False
+        self.wait_timer.cancel()
+        self.step_plants()
+
+    def on_wait_expired(self) -> None:
+        if self.waiting:
+            self.late += 1
+            self.finish_wait()
 
     def publish_instant(self) -> None:
         """Lockstep: /clock = nT, then the scale readings of instant n."""
@@ -192,12 +259,17 @@ class Pci8134Sim(Node):
 
     def publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name="hmt: pci8134_sim", hardware_id="pci8134_sim")
-        status.level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
-        status.message = f"last rejected: {self.last_reject}" if self.rejected else "ok"
+        status.level = DiagnosticStatus.WARN if self.rejected or self.timed_out else DiagnosticStatus.OK
+        problems = ["command timeout: card command zeroed"] if self.timed_out else []
+        if self.rejected:
+            problems.append(f"last rejected: {self.last_reject}")
+        status.message = "; ".join(problems) or "ok"
         status.values = [KeyValue(key="clock_mode", value=self.clock_mode),
                          KeyValue(key="control_step", value=str(self.control_step)),
                          KeyValue(key="commands_accepted", value=str(self.accepted)),
-                         KeyValue(key="commands_rejected", value=str(self.rejected))]
+                         KeyValue(key="commands_rejected", value=str(self.rejected)),
+                         KeyValue(key="command_timeouts", value=str(self.timeouts)),
+                         KeyValue(key="commands_late", value=str(self.late))]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)

@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Start the hybrid machine tool graph node by node with `ros2 run`, the way a user scripts it.
+#
+#   run_graph.sh [trajectory] [allocation_strategy] [clock_mode]
+#   e.g. run_graph.sh three ga lockstep      (defaults)
+#
+# Needs a sourced ROS 2 Jazzy environment with this workspace (source install/setup.bash).
+# Ctrl-C (or SIGTERM) stops every node it started. The same graph as
+# `ros2 launch hybrid_mt_bringup hybrid_mt.launch.yaml`; swap the card driver with
+# HMT_DRIVER_PACKAGE / HMT_DRIVER_EXECUTABLE.
+set -euo pipefail
+
+TRAJECTORY="${1:-three}"
+STRATEGY="${2:-ga}"
+CLOCK_MODE="${3:-lockstep}"
+CONFIG="${HMT_CONFIG_DIR:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../config" && pwd)}"
+GAINS="${HMT_GAINS_FILE:-$CONFIG/gains_$TRAJECTORY.yaml}"
+[ -f "$GAINS" ] || GAINS="$CONFIG/gains_three.yaml"
+DRIVER_PACKAGE="${HMT_DRIVER_PACKAGE:-hybrid_mt_sim}"
+DRIVER_EXECUTABLE="${HMT_DRIVER_EXECUTABLE:-pci8134_sim}"
+if [ "$CLOCK_MODE" = lockstep ]; then SIM_TIME=true; BUDGET=2.0; else SIM_TIME=false; BUDGET=0.005; fi
+
+pids=()
+stop() {
+  trap - INT TERM EXIT
+  [ ${#pids[@]} -gt 0 ] && kill -INT "${pids[@]}" 2>/dev/null || true
+  wait || true
+}
+trap stop INT TERM EXIT
+
+ros2 run "$DRIVER_PACKAGE" "$DRIVER_EXECUTABLE" --ros-args -r __node:=pci8134_sim \
+  --params-file "$CONFIG/machine.yaml" -p clock_mode:="$CLOCK_MODE" -p start_trajectory:="$TRAJECTORY" &
+pids+=($!)
+ros2 run hybrid_mt_control trajectory_generator --ros-args --params-file "$CONFIG/machine.yaml" \
+  -p trajectory:="$TRAJECTORY" -p clock_mode:="$CLOCK_MODE" -p use_sim_time:=$SIM_TIME &
+pids+=($!)
+ros2 run hybrid_mt_control ccpm_controller --ros-args --params-file "$CONFIG/machine.yaml" \
+  --params-file "$GAINS" -p clock_mode:="$CLOCK_MODE" -p use_sim_time:=$SIM_TIME &
+pids+=($!)
+ros2 run hybrid_mt_control ik_splitter --ros-args --params-file "$CONFIG/machine.yaml" \
+  -p allocation_strategy:="$STRATEGY" -p allocation_budget_s:=$BUDGET -p use_sim_time:=$SIM_TIME &
+pids+=($!)
+ros2 run hybrid_mt_ga mu_allocator --ros-args -p strategy:="$STRATEGY" -p use_sim_time:=$SIM_TIME &
+pids+=($!)
+
+echo "run_graph: started ${#pids[@]} nodes (trajectory $TRAJECTORY, $STRATEGY allocation, $CLOCK_MODE)"
+wait

@@ -1,0 +1,285 @@
+"""`ros2 run hybrid_mt_ga gain_tuner`: the offline loop-wise gain tuner as a ROS 2 action server.
+
+Serves /hmt/tune_gains (hybrid_mt_msgs/TuneGains): a goal names a trajectory (one, two, three
+or a CSV path on this machine) and the GA settings; the server runs ``tune_loopwise`` (the batch
+closed-loop simulator, the same call as ``tune_offline``) and publishes one feedback per
+evaluated generation. docs/tuning-action.md is the contract.
+
+* Goals are validated in the goal callback by ``tuning_goal.resolve_goal`` (the client runs the
+  same function first, since a rejection carries no reason); an invalid goal is REJECTED, the
+  reason logged and published on /diagnostics (``last_rejection``). One goal at a time: a goal
+  arriving while one runs is rejected the same way.
+* Cancel: the GA's callback returns False at the next generation, the tuner returns the best so
+  far, and the goal ends CANCELED with success = false, message "cancelled", the best-so-far
+  gains and the levels tuned so far.
+* Parameter ``orientation_weight_mm_per_rad`` (0 = the platform radius, tune_loopwise's
+  default) weighs the orientation IAE in the cost of trajectories that move both parts.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Optional
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+
+from hybrid_mt_control.control_law import LEVEL_NAMES, Gains
+from hybrid_mt_control.graph_interface import ACTION_TUNE
+from hybrid_mt_ga.closed_loop import MachineModel
+from hybrid_mt_ga.engine import GenerationRecord
+from hybrid_mt_ga.tuning import LEVEL_GAIN, LevelOutcome, TuningOutcome, tuned_axes
+from hybrid_mt_ga.tuning_goal import FAMILIES, GoalError, TuningJob, resolve_goal
+from hybrid_mt_msgs.action import TuneGains
+from hybrid_mt_msgs.msg import GainSet, LevelResult
+
+#: Feedback comes once per generation, possibly fast (small populations, short trajectories);
+#: a deep reliable history keeps a briefly slow client from losing any (clients use the same).
+FEEDBACK_QOS = QoSProfile(depth=1000)
+MESSAGE_CANCELLED = "cancelled"
+
+
+# -- conversions (also used by tune_gains) -----------------------------------------------------
+
+
+def gains_to_msg(gains: Gains) -> GainSet:
+    return GainSet(kc=[float(v) for v in gains.kc], ke=[float(v) for v in gains.ke],
+                   kv=[float(v) for v in gains.kv])
+
+
+def msg_to_gains(msg: GainSet) -> Gains:
+    return Gains(kc=np.array(msg.kc, dtype=float), ke=np.array(msg.ke, dtype=float),
+                 kv=np.array(msg.kv, dtype=float))
+
+
+def level_to_msg(level: LevelOutcome) -> LevelResult:
+    return LevelResult(
+        control_level=level.level, gains=gains_to_msg(level.gains),
+        iae_position_mm=float(level.iae_position_mm),
+        iae_orientation_rad=float(level.iae_orientation_rad),
+        er_max_position_mm=float(level.er_max_position_mm),
+        er_max_orientation_rad=float(level.er_max_orientation_rad),
+        best_cost=float(level.best_cost), evaluations=int(level.evaluations),
+        wall_time_s=float(level.wall_time_s), gains_on_bound=list(level.gains_on_bound))
+
+
+def outcome_to_result(outcome: TuningOutcome, wall_time_s: float) -> TuneGains.Result:
+    result = TuneGains.Result()
+    if outcome.levels:
+        result.gains = gains_to_msg(outcome.gains)
+    result.levels = [level_to_msg(level) for level in outcome.levels]
+    result.evaluations = int(outcome.evaluations)
+    result.wall_time_s = float(wall_time_s)
+    result.gains_on_bound = [name for level in outcome.levels for name in level.gains_on_bound]
+    return result
+
+
+class BestSoFar:
+    """The full gain set of the best individual seen so far in the level being tuned, rebuilt
+    from the GA's generation records exactly as tune_level builds it (the family of the level
+    on the trajectory's tuned axes, the other gains from the levels before)."""
+
+    def __init__(self, job: TuningJob):
+        self.axes = tuned_axes(job.trajectory)
+        self.previous = job.fixed if job.fixed is not None else Gains.zeros()
+        self.level: Optional[int] = None
+        self.cost = np.inf
+        self.gains: Optional[Gains] = None
+
+    def update(self, level: int, record: GenerationRecord) -> Gains:
+        if level != self.level:
+            if self.gains is not None:
+                self.previous = self.gains  # the finished level's best = its outcome's gains
+            self.level, self.gains = level, None
+        if self.gains is None or record.best_cost < self.cost:  # run_ga's rule for the best
+            base = self.previous.at_level(level)
+            arrays = {name: getattr(base, name).copy() for name in FAMILIES}
+            arrays[LEVEL_GAIN[level]][self.axes] = record.best_values
+            self.cost, self.gains = record.best_cost, Gains(**arrays)
+        return self.gains
+
+
+# -- the node ------------------------------------------------------------------------------------
+
+
+class GainTuner(Node):
+    def __init__(self):
+        super().__init__("gain_tuner")
+        weight = self.declare_parameter("orientation_weight_mm_per_rad", 0.0, ParameterDescriptor(
+            description="weight of the orientation IAE (mm per rad) in the cost of trajectories "
+                        "moving position and orientation; 0 = the platform radius",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)],
+            read_only=True)).value
+        self.orientation_weight = float(weight) if weight > 0.0 else None
+        self.machine = MachineModel()
+        self._lock = threading.Lock()
+        self._stopping = threading.Event()
+        self._job: Optional[TuningJob] = None  # the accepted goal, until its execution ends
+        self._progress = ""
+        self.counts = dict.fromkeys(("accepted", "rejected", "succeeded", "cancelled", "aborted"), 0)
+        self.last_rejection = ""
+        self._last_event_rejected = False
+        group = ReentrantCallbackGroup()
+        self._server = ActionServer(
+            self, TuneGains, ACTION_TUNE, execute_callback=self.execute,
+            goal_callback=self.on_goal, cancel_callback=self.on_cancel,
+            callback_group=group, feedback_pub_qos_profile=FEEDBACK_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self.publish_diagnostics, callback_group=group,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"gain_tuner ready on {ACTION_TUNE}")
+
+    def stop(self) -> None:
+        """Make a running tuning return its best so far (at shutdown)."""
+        self._stopping.set()
+
+    # -- goal, cancel ------------------------------------------------------------------------
+
+    def on_goal(self, goal: TuneGains.Goal) -> GoalResponse:
+        with self._lock:
+            try:
+                if self._job is not None:
+                    raise GoalError(f"busy: one goal at a time, and a goal is running "
+                                    f"({self._progress or self._job.describe()})")
+                job = resolve_goal(goal, self.machine)
+            except GoalError as exc:
+                self.counts["rejected"] += 1
+                self.last_rejection = str(exc)
+                self._last_event_rejected = True
+                reason = str(exc)
+            else:
+                self._job = job
+                self.counts["accepted"] += 1
+                self._last_event_rejected = False
+                reason = None
+        if reason is not None:
+            self.get_logger().warning(f"rejected goal (trajectory {goal.trajectory!r}): {reason}")
+            self.publish_diagnostics()
+            return GoalResponse.REJECT
+        self.get_logger().info(f"accepted goal: {job.describe()}")
+        return GoalResponse.ACCEPT
+
+    def on_cancel(self, _goal_handle) -> CancelResponse:
+        self.get_logger().info("cancel requested: stopping after the current generation")
+        return CancelResponse.ACCEPT
+
+    # -- execution -----------------------------------------------------------------------------
+
+    def execute(self, goal_handle) -> TuneGains.Result:
+        job = self._job
+        try:
+            return self._execute(goal_handle, job)
+        finally:
+            with self._lock:
+                self._job = None
+                self._progress = ""
+
+    def _execute(self, goal_handle, job: TuningJob) -> TuneGains.Result:
+        best = BestSoFar(job)
+        generations = job.settings.generations
+
+        def on_generation(level: int, generation: int, record: GenerationRecord):
+            feedback = TuneGains.Feedback(
+                control_level=level, generation=generation + 1, generations=generations,
+                best_cost=float(record.best_cost), mean_cost=float(record.mean_cost),
+                best_cost_so_far=float(record.best_cost_so_far),
+                best_gains=gains_to_msg(best.update(level, record)),
+                evaluations=int(record.evaluations))
+            goal_handle.publish_feedback(feedback)
+            self._progress = (f"trajectory {job.trajectory.name}, {LEVEL_NAMES[level]} generation "
+                              f"{generation + 1}/{generations}, best cost so far "
+                              f"{record.best_cost_so_far:.6g}")
+            if goal_handle.is_cancel_requested or self._stopping.is_set():
+                return False
+            return None
+
+        started = time.perf_counter()
+        try:
+            outcome = job.run(self.machine, self.orientation_weight, on_generation)
+        except Exception as exc:  # noqa: BLE001 - report any failure as an aborted goal
+            self.get_logger().error(f"tuning failed: {exc!r}")
+            self.counts["aborted"] += 1
+            goal_handle.abort()
+            return TuneGains.Result(success=False, message=f"failed: {exc}")
+        wall = time.perf_counter() - started
+        result = outcome_to_result(outcome, wall)
+        levels = ", ".join(LEVEL_NAMES[lv.level] for lv in outcome.levels)
+        if outcome.cancelled and goal_handle.is_cancel_requested:
+            result.success, result.message = False, MESSAGE_CANCELLED
+            self.counts["cancelled"] += 1
+            goal_handle.canceled()
+            self.get_logger().info(f"goal cancelled after {outcome.evaluations} evaluations "
+                                   f"({wall:.1f} s); returned the best so far ({levels})")
+        elif outcome.cancelled:  # the server is shutting down
+            result.success, result.message = False, "aborted: gain_tuner is shutting down"
+            self.counts["aborted"] += 1
+            goal_handle.abort()
+        else:
+            result.success = True
+            result.message = f"tuned trajectory {job.trajectory.name}: {levels}"
+            self.counts["succeeded"] += 1
+            goal_handle.succeed()
+            self.get_logger().info(f"{result.message} ({outcome.evaluations} evaluations, "
+                                   f"{wall:.1f} s)")
+        return result
+
+    # -- diagnostics ---------------------------------------------------------------------------
+
+    def publish_diagnostics(self) -> None:
+        if not rclpy.ok():
+            return
+        with self._lock:
+            running = self._job is not None
+            progress = self._progress or (self._job.describe() if running else "")
+            counts = dict(self.counts)
+            last_rejection, rejected_last = self.last_rejection, self._last_event_rejected
+        status = DiagnosticStatus(name="hmt: gain_tuner", hardware_id="gain_tuner")
+        if rejected_last:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"last goal rejected: {last_rejection}"
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = f"tuning: {progress}" if running else "idle"
+        status.values = [KeyValue(key="state", value="tuning" if running else "idle"),
+                         KeyValue(key="progress", value=progress)]
+        status.values += [KeyValue(key=f"goals_{k}", value=str(v)) for k, v in counts.items()]
+        status.values.append(KeyValue(key="last_rejection", value=last_rejection))
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        try:
+            self.diag_pub.publish(msg)
+        except Exception:  # noqa: BLE001 - the context may be shutting down
+            pass
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=4)
+    try:
+        node = GainTuner()
+        rclpy.get_default_context().on_shutdown(node.stop)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+        executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""The node graph in real processes over Fast DDS, against the in-process simulator.
+
+In lockstep mode the graph must reproduce `closed_loop.simulate` for the same gains, allocation
+strategy and seed sample by sample: this ties the node shells to the core (no second
+implementation of any law).
+"""
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from rclpy.node import Node
+
+from hybrid_mt_bringup.monitor import GraphMonitor, RunRecord, wait_until_finished
+from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
+from hybrid_mt_control.control_law import LEVELS, Gains
+from hybrid_mt_control.graph_interface import (
+    TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE, TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND,
+    TOPIC_PLANNED_PATH, TOPIC_PLATFORM_POSE, TOPIC_REFERENCE)
+from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_ga.allocation import make_allocator
+from hybrid_mt_ga.closed_loop import MachineModel, simulate
+
+pytestmark = pytest.mark.graph
+
+ROOT = Path(__file__).resolve().parents[1]
+EXPECTED_TOPICS = {
+    TOPIC_REFERENCE: "hybrid_mt_msgs/msg/TaskSpaceReference",
+    TOPIC_PLANNED_PATH: "nav_msgs/msg/Path",
+    TOPIC_JOINT_STATES: "sensor_msgs/msg/JointState",
+    TOPIC_MOTION_COMMAND: "hybrid_mt_msgs/msg/MotionCommand",
+    TOPIC_AXIS_COMMAND: "hybrid_mt_msgs/msg/AxisCommand",
+    TOPIC_CONTROLLER_STATE: "hybrid_mt_msgs/msg/ControllerState",
+    TOPIC_PLATFORM_POSE: "geometry_msgs/msg/PoseStamped",
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+
+@pytest.fixture
+def isolated_domain(ros_env, monkeypatch):
+    """The test process joins the same isolated domain as the graph it starts."""
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(key, ros_env[key])
+    return ros_env
+
+
+def gains_of(path: str) -> Gains:
+    params = yaml.safe_load(Path(path).read_text())["ccpm_controller"]["ros__parameters"]
+    gains = Gains(np.array(params["kc"]), np.array(params["ke"]), np.array(params["kv"]))
+    return gains.at_level(LEVELS[params.get("control_level", "CCPM")])
+
+
+def run_graph(env, tmp_path, **arguments) -> tuple[dict, RunRecord, dict]:
+    variables, nodes = parse_launch(default_launch_file(), {k: str(v) for k, v in arguments.items()})
+    graph = Graph(nodes, env=env, log_dir=tmp_path / "logs")
+    graph.start()
+    topics = {}
+    try:
+        record = wait_until_finished(graph, timeout_s=240)
+        topics = graph_topics()
+    finally:
+        codes = graph.stop()
+    logs = {p.name: p.read_text()[-2000:] for p in (tmp_path / "logs").glob("*.log")}
+    assert record.finished, f"{record.summary()}\n{logs}"
+    assert all(code == 0 for code in codes.values()), (codes, logs)
+    return variables, record, topics
+
+
+def graph_topics() -> dict:
+    """Topic -> (types, publisher count, reliable?) as `ros2 topic list -t` / `info -v` show them."""
+    rclpy.init(args=[])
+    node = Node("hmt_graph_probe")
+    try:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            if all(node.count_publishers(t) > 0 for t in EXPECTED_TOPICS):
+                break
+            rclpy.spin_once(node, timeout_sec=0.1)
+        out = {}
+        for name, types in node.get_topic_names_and_types():
+            pubs = node.get_publishers_info_by_topic(name)
+            out[name] = (types, len(pubs), [p.qos_profile for p in pubs])
+        return out
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize("trajectory, strategy", [("one", "ga"), ("two", "ga"), ("three", "ga")])
+def test_lockstep_graph_reproduces_the_in_process_simulator(trajectory, strategy, isolated_domain, tmp_path):
+    gains_file = ROOT / "src/hybrid_mt_bringup/config" / f"gains_{trajectory}.yaml"
+    variables, record, topics = run_graph(isolated_domain, tmp_path, trajectory=trajectory,
+                                          allocation_strategy=strategy, gains_file=gains_file)
+    expected = simulate(paper_trajectory(trajectory), gains_of(gains_file), MachineModel(),
+                        make_allocator(strategy, seed=int(variables["allocation_seed"])))
+    n = paper_trajectory(trajectory).n_samples
+    assert sorted(record.states) == list(range(n))
+    np.testing.assert_allclose(record.tool_pose(), expected.tool_pose[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(record.platform_pose(), expected.platform_pose[0], rtol=0, atol=1e-9)
+    pos, ori = record.contour_errors()
+    assert len(pos) == n - 1  # no motion command after the final sample
+    np.testing.assert_allclose(pos, expected.position_contour_error[0, :-1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ori, expected.orientation_contour_error[0, :-1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(record.mu(), expected.mu[0, :-1], rtol=0, atol=0)
+    last = record.last
+    assert abs(last.iae_position_mm - expected.iae_position[0]) <= 1e-9
+    assert abs(last.er_max_orientation_rad - expected.er_max_orientation[0]) <= 1e-9
+    # The graph's topics and types as documented (docs/graph.md), seen through the graph API.
+    for topic, kind in EXPECTED_TOPICS.items():
+        assert topic in topics and kind in topics[topic][0], (topic, topics.get(topic))
+        assert topics[topic][1] >= 1, f"{topic} has no publisher"
+
+
+def _rate_hz(stamps: list[float]) -> float:
+    return (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
+
+
+def test_realtime_graph_runs_at_the_control_period(isolated_domain, tmp_path):
+    _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "clock_mode": "realtime",
+                                                    "allocation_strategy": "exact"})
+    graph = Graph(nodes, env=isolated_domain, log_dir=tmp_path / "logs").start()
+    arrivals = {TOPIC_REFERENCE: [], TOPIC_JOINT_STATES: [], TOPIC_MOTION_COMMAND: [], TOPIC_AXIS_COMMAND: []}
+    rclpy.init(args=[])
+    record = RunRecord()
+    node = GraphMonitor(record)
+    from hybrid_mt_msgs.msg import TaskSpaceReference
+    from sensor_msgs.msg import JointState
+    from hybrid_mt_control.graph_interface import LOOP_QOS as STREAM_QOS
+    node.create_subscription(TaskSpaceReference, TOPIC_REFERENCE,
+                             lambda m: arrivals[TOPIC_REFERENCE].append(time.monotonic()), STREAM_QOS)
+    node.create_subscription(JointState, TOPIC_JOINT_STATES,
+                             lambda m: arrivals[TOPIC_JOINT_STATES].append(time.monotonic()), STREAM_QOS)
+    try:
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and len(record.states) < 150:
+            rclpy.spin_once(node, timeout_sec=0.01)
+            assert not graph.dead(), graph.dead()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        graph.stop()
+    assert len(record.states) >= 150, record.summary()
+    for topic in (TOPIC_REFERENCE, TOPIC_JOINT_STATES):
+        rate = _rate_hz(arrivals[topic][-100:])
+        assert 40.0 <= rate <= 60.0, (topic, rate)  # 50 Hz, generous: shared CI machines
+    assert record.last.mode == record.last.MODE_RUNNING
+    assert record.last.iae_position_mm < 1.0
+
+
+def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path):
+    """The shipped run_graph.sh, with a `ros2 run` stand-in resolving executables as ros2run does."""
+    from ament_index_python.packages import get_package_share_directory
+    script = Path(get_package_share_directory("hybrid_mt_bringup")) / "scripts" / "run_graph.sh"
+    env = dict(isolated_domain)
+    env["PATH"] = f"{ROOT / 'test/programs/bin'}{os.pathsep}{env['PATH']}"
+    log = open(tmp_path / "run_graph.log", "w")
+    process = subprocess.Popen(["bash", str(script), "two", "exact", "lockstep"], env=env,
+                               stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    class ScriptGraph:
+        def dead(self):
+            return {} if process.poll() is None else {"run_graph.sh": process.returncode}
+
+    try:
+        record = wait_until_finished(ScriptGraph(), timeout_s=120)
+    finally:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            raise
+    text = (tmp_path / "run_graph.log").read_text()
+    assert record.finished, f"{record.summary()}\n{text[-3000:]}"
+    assert "started 5 nodes" in text
+    assert len(record.states) == paper_trajectory("two").n_samples
+    # Every node the script started is gone after its SIGINT.
+    leftover = subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True, text=True)
+    assert leftover.stdout.strip() == "", leftover.stdout
