@@ -1,26 +1,28 @@
-# CCPM gains tuned by tune_offline on trajectory one, seed 1.
+# Shipped default: written by 'tune_offline --paper-tables --seed 1' (paper GA settings,
+# Tables 2/4/6; search ranges of hybrid_mt_ga.tuning.DEFAULT_RANGES). Re-tune with tune_offline
+# or the tune_gains action; pass your file with gains_file:=... .
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
     control_level: CCPM
     kc:
-    - 8.538483179553204
-    - 9.425029206303794
-    - 1.0952483131869442
+    - 6.246019598025892
+    - 14.19202250673533
+    - 0.7253796819493121
     - 0.0
     - 0.0
     - 0.0
     ke:
-    - 75.03001692773526
-    - 40.67081515389934
-    - 131.10688315094293
+    - 98.59952793076317
+    - 39.676417995851516
+    - 111.24096988770474
     - 0.0
     - 0.0
     - 0.0
     kv:
-    - 214.76098514650835
-    - 292.91657725961426
-    - 274.3962043726009
+    - 186.3147605083089
+    - 234.88353241303673
+    - 225.09119519347686
     - 0.0
     - 0.0
     - 0.0

@@ -1,26 +1,28 @@
-# CCPM gains tuned by tune_offline on trajectory three, seed 1.
+# Shipped default: written by 'tune_offline --paper-tables --seed 1' (paper GA settings,
+# Tables 2/4/6; search ranges of hybrid_mt_ga.tuning.DEFAULT_RANGES). Re-tune with tune_offline
+# or the tune_gains action; pass your file with gains_file:=... .
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
     control_level: CCPM
     kc:
-    - 9.745454545454546
-    - 9.901971723529552
-    - 1.3422692702000334
-    - 1.9933528836754644
-    - 2.4600529289750375
+    - 10.638380659466419
+    - 16.80047683761295
+    - 1.035705600457764
+    - 1.9265527024771714
+    - 2.4701952650025034
     - 0.0
     ke:
-    - 87.93858331545192
-    - 6.446844527096298
-    - 68.09279259948025
-    - 199.10678778342034
-    - 4.012111675368953
+    - 131.55310778914242
+    - 1.7377869966382948
+    - 31.89471425506044
+    - 241.62391817466562
+    - 18.75602603533367
     - 0.0
     kv:
-    - 245.5522971652004
-    - 281.6469971151324
-    - 332.2642634050974
-    - 195.910640631333
-    - 180.4391674415278
+    - 5.470281095772835
+    - 510.33545526071094
+    - 294.8916386524569
+    - 254.72188446224638
+    - 164.07791526595616
     - 0.0

@@ -1,4 +1,6 @@
-# CCPM gains tuned by tune_offline on trajectory two, seed 1.
+# Shipped default: written by 'tune_offline --paper-tables --seed 1' (paper GA settings,
+# Tables 2/4/6; search ranges of hybrid_mt_ga.tuning.DEFAULT_RANGES). Re-tune with tune_offline
+# or the tune_gains action; pass your file with gains_file:=... .
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
@@ -7,20 +9,20 @@ ccpm_controller:
     - 0.0
     - 0.0
     - 0.0
-    - 1.8520849724626278
-    - 1.359330519991417
+    - 2.830469923467563
+    - 1.257153756288296
     - 0.0
     ke:
     - 0.0
     - 0.0
     - 0.0
-    - 30.504827980831127
-    - 199.714469637365
+    - 16.438595236392246
+    - 192.7498748301266
     - 0.0
     kv:
     - 0.0
     - 0.0
     - 0.0
-    - 172.0487328040436
-    - 204.48227356173854
+    - 152.79689101876355
+    - 195.99551772643827
     - 0.0

@@ -1,41 +1,113 @@
-"""`make demo`: the main job of the stack.
+"""`make demo`: the main job of the stack, on the simulated machine.
 
-At this stage of the project it builds the workspace (done by make) and reports the
-graph's interfaces as the ROS 2 type support sees them: every message, service and action
-of hybrid_mt_msgs with its fields and types. No simulation results are printed until the
-node graph exists.
+1. Gains: out/tuning/gains_three.yaml, tuned offline by the GA (Sec. 3.2, loop-wise US -> CCS ->
+   CCPM) if it does not exist yet (about two minutes on two cores).
+2. The whole node graph in lockstep on trajectory three at the CCPM level, three times: without
+   motion allocation (mu = (1, 1)), with the paper's online GA allocation, and with the exact
+   optimum, each as separate processes talking over Fast DDS.
+3. The results in the form of the paper's Tables 7, 10 and 11, printed and written to
+   out/demo/results.md and out/demo/results.json.
 """
 
-import importlib
+from __future__ import annotations
 
-INTERFACES = {
-    "msg": ["TaskVector", "TaskSpaceReference", "MotionCommand", "AxisCommand", "GainSet",
-            "ControllerState", "LevelResult"],
-    "srv": ["AllocateMotion"],
-    "action": ["TuneGains"],
-}
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from hybrid_mt_bringup.monitor import wait_until_finished
+from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
+
+STRATEGIES = (("fixed", "CCPM (mu = 1, 1)"), ("ga", "CCPM (GA)"), ("exact", "CCPM (exact)"))
 
 
-def _fields(cls) -> str:
-    return ", ".join(f"{name}: {kind}" for name, kind in cls.get_fields_and_field_types().items())
+def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
+    """Tune if ``path`` is missing; return the tuner's JSON summary when there is one."""
+    summary = path.with_name(f"tuning_{trajectory}.json")
+    if not path.exists():
+        print(f"demo: no gains file {path}: tuning trajectory {trajectory} with the GA first")
+        from hybrid_mt_ga import tuner_cli
+        rc = tuner_cli.main(["--trajectory", trajectory, "--seed", str(seed), "--output-dir", str(path.parent)])
+        if rc != 0:
+            raise SystemExit(f"demo: tuning failed ({rc})")
+    else:
+        print(f"demo: using gains {path} (delete it to tune again)")
+    return json.loads(summary.read_text()) if summary.exists() else None
 
 
-def main() -> int:
-    print("hybrid_mt_msgs interfaces (from the generated type support):")
-    for kind, names in INTERFACES.items():
-        module = importlib.import_module(f"hybrid_mt_msgs.{kind}")
-        for name in names:
-            cls = getattr(module, name)
-            if kind == "msg":
-                print(f"  msg/{name}\n      {_fields(cls)}")
-            elif kind == "srv":
-                print(f"  srv/{name}\n      request:  {_fields(cls.Request)}"
-                      f"\n      response: {_fields(cls.Response)}")
-            else:
-                print(f"  action/{name}\n      goal:     {_fields(cls.Goal)}"
-                      f"\n      result:   {_fields(cls.Result)}\n      feedback: {_fields(cls.Feedback)}")
-    print("The node graph and its results come with the graph issue; nothing is simulated yet.")
-    return 0
+def run_graph(trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float):
+    _, nodes = parse_launch(default_launch_file(), {
+        "trajectory": trajectory, "allocation_strategy": strategy, "clock_mode": "lockstep",
+        "control_level": "CCPM", "gains_file": str(gains.resolve())})
+    graph = Graph(nodes, log_dir=log_dir).start()
+    try:
+        record = wait_until_finished(graph, timeout_s)
+    finally:
+        graph.stop()
+    return record
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--trajectory", default="three", choices=["one", "two", "three"])
+    parser.add_argument("--out", type=Path, default=Path("out"))
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--timeout", type=float, default=300.0)
+    args = parser.parse_args(argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    gains = args.out / "tuning" / f"gains_{args.trajectory}.yaml"
+    tuning = ensure_gains(gains, args.trajectory, args.seed)
+
+    rows = []
+    for strategy, label in STRATEGIES:
+        print(f"demo: running the graph (lockstep, trajectory {args.trajectory}, {label}) ...", flush=True)
+        record = run_graph(args.trajectory, strategy, gains, args.out / "logs" / f"demo_{strategy}",
+                           args.timeout)
+        if not record.finished:
+            print(f"demo: the graph did not finish: {record.summary()} (logs in {args.out / 'logs'})",
+                  file=sys.stderr)
+            return 1
+        last = record.last
+        rows.append({"run": label, "strategy": strategy, "steps": len(record.states),
+                     "iae_position_mm": last.iae_position_mm, "er_max_position_mm": last.er_max_position_mm,
+                     "iae_orientation_rad": last.iae_orientation_rad,
+                     "er_max_orientation_rad": last.er_max_orientation_rad,
+                     "wall_time_s": record.wall_time_s, "speed_vs_realtime": record.speed_vs_realtime()})
+        print(f"demo:   {record.summary()}")
+
+    lines = [f"# Demo: trajectory {args.trajectory} through the node graph (lockstep)", ""]
+    if tuning:
+        lines += ["## Off-line tuned levels (in-process simulator, form of Table 7)", "",
+                  "| level | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) |",
+                  "|---|---|---|---|---|"]
+        for lv in tuning["levels"]:
+            lines.append(f"| {lv['level']} | {lv['iae_position_mm']:.4f} | {lv['er_max_position_mm']:.4f} | "
+                         f"{lv['iae_orientation_rad']:.5f} | {lv['er_max_orientation_rad']:.5f} |")
+        lines.append("")
+    lines += ["## Motion allocation through the graph (form of Tables 10 and 11)", "",
+              "| run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) | x real time |",
+              "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['run']} | {r['iae_position_mm']:.4f} | {r['er_max_position_mm']:.4f} | "
+                     f"{r['iae_orientation_rad']:.5f} | {r['er_max_orientation_rad']:.5f} | "
+                     f"{r['speed_vs_realtime']:.1f} |")
+    text = "\n".join(lines) + "\n"
+    out_dir = args.out / "demo"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "results.md").write_text(text)
+    (out_dir / "results.json").write_text(json.dumps({"trajectory": args.trajectory, "gains_file": str(gains),
+                                                      "tuning": tuning, "graph_runs": rows}, indent=2))
+    print()
+    print(text)
+    print(f"demo: wrote {out_dir / 'results.md'} and {out_dir / 'results.json'}")
+    try:
+        from hybrid_mt_bringup import report
+    except ImportError:
+        return 0
+    return report.main(["--out", str(args.out)])
 
 
 if __name__ == "__main__":

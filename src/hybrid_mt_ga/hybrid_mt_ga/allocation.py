@@ -124,8 +124,10 @@ def _as_array(name: str, value, trailing: int) -> np.ndarray:
         raise ValueError(f"{name} must be a numeric array [..., {trailing}]: {exc}") from None
     if arr.ndim == 0 or arr.shape[-1] != trailing:
         raise ValueError(f"{name} must have shape [..., {trailing}], got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    finite = np.isfinite(arr)
+    if not finite.all():
+        where = tuple(int(i) for i in np.argwhere(~finite)[0])
+        raise ValueError(f"{name} must be finite, got {arr[where]} at index {where}")
     return arr
 
 

@@ -1,7 +1,8 @@
 """Benchmark figures of the online motion allocation (``hybrid_mt_ga.allocation``), ROS-free.
 
-Every function measures in this process and returns a plain dict (seconds, mm^2, ratios); none
-writes files. The ``make bench`` runner turns them into figures.
+Every function measures in this process and returns plain dicts (seconds, mm^2, ratios); none
+writes files. ``figures()`` returns the list of entries that ``make bench``
+(hybrid_mt_bringup.bench) records: name, value, unit, target, met.
 
 * ``ga_per_call``, ``exact_per_call``: wall time of one ``allocate`` call (validation and result
   included) over trajectory-three steps (``trajectory_three_requests``), median and p99.
@@ -56,7 +57,6 @@ random stream                  default_rng([seed, step])              random_see
 
 from __future__ import annotations
 
-import statistics
 import time
 from typing import Optional
 
@@ -73,7 +73,9 @@ from hybrid_mt_ga.allocation import (
 from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS
 
 __all__ = [
+    "all_figures",
     "exact_per_call",
+    "figures",
     "ga_per_call",
     "ga_vs_pygad",
     "objective_ratio_trajectory_three",
@@ -352,7 +354,7 @@ def platform_drift_trajectory_three(strategy: str = "exact", seed: int = 0,
 
 
 def all_figures(quick: bool = False) -> dict:
-    """Every figure above (``quick``: fewer calls, for a smoke run)."""
+    """Every measurement above as nested dicts (``quick``: fewer calls, for a smoke run)."""
     n_ga, n_pygad = (200, 20) if quick else (2000, 200)
     return {
         "exact_per_call": exact_per_call(n_ga),
@@ -363,3 +365,54 @@ def all_figures(quick: bool = False) -> dict:
         "platform_drift_exact": platform_drift_trajectory_three("exact"),
         "platform_drift_ga": platform_drift_trajectory_three("ga"),
     }
+
+
+def _figure(name: str, value: float, unit: str, target: Optional[str] = None,
+            met: Optional[bool] = None, **extra) -> dict:
+    """One entry in the ``make bench`` format: name, value, unit, target (text), met."""
+    return {"name": name, "value": float(value), "unit": unit, "target": target, "met": met, **extra}
+
+
+def figures(quick: bool = False) -> list[dict]:
+    """The allocation figures for ``make bench`` (hybrid_mt_bringup.bench), measured now.
+
+    Targets: exact median <= 0.05 ms per call; GA p99 inside the paper's 20 ms period; GA
+    >= 15x faster than the same GA in PyGAD (interleaved timing, ratio of medians).
+    """
+    n_ga, n_pygad = (200, 20) if quick else (2000, 200)
+    ms = 1e3
+    exact = exact_per_call(n_ga)
+    versus = ga_vs_pygad(n_ga, n_pygad)
+    ga, pg = versus["ga"], versus["pygad"]
+    quality = pygad_per_call(max(10, n_pygad // 4))
+    ratio = objective_ratio_trajectory_three()
+    drift = platform_drift_trajectory_three("exact")
+    drift_xy = max(abs(v) for v in drift["platform_x_range_mm"] + drift["platform_y_range_mm"])
+    note3 = "trajectory three, platform at x = y = 0 (mu = 1 motion), every relevant step"
+    return [
+        _figure("allocation.exact_per_call_median", exact["median_s"] * ms, "ms", "<= 0.05 ms",
+                exact["median_s"] <= 5e-5, n_calls=exact["n_calls"]),
+        _figure("allocation.exact_per_call_p99", exact["p99_s"] * ms, "ms"),
+        _figure("allocation.ga_per_call_median", ga["median_s"] * ms, "ms",
+                note="Table 8 GA (engine.run_ga), 200 evaluations, allocate() call"),
+        _figure("allocation.ga_per_call_p99", ga["p99_s"] * ms, "ms", "<= 20 ms (control period)",
+                ga["p99_s"] <= 0.02),
+        _figure("allocation.pygad_per_call_median", pg["median_s"] * ms, "ms",
+                note="same GA in PyGAD 3.9.2, see allocation_bench docstring"),
+        _figure("allocation.ga_speedup_vs_pygad", versus["speedup_median"], "x", ">= 15x",
+                versus["speedup_median"] >= 15.0, p99_ratio=versus["speedup_p99"]),
+        _figure("allocation.pygad_over_exact_objective_median", quality["objective_ratio_median"],
+                "ratio"),
+        _figure("allocation.ga_over_exact_objective_median", ratio["ga_over_exact_median"], "ratio",
+                note=note3),
+        _figure("allocation.ga_over_exact_objective_p95", ratio["ga_over_exact_p95"], "ratio"),
+        _figure("allocation.ga_over_exact_objective_worst", ratio["ga_over_exact_worst"], "ratio"),
+        _figure("allocation.exact_over_without_allocation_min", ratio["exact_over_without_min"], "ratio",
+                note="best gain of allocation at all: f(exact) / f(1, 1), smallest over the steps"),
+        _figure("allocation.ga_worse_than_without_fraction", ratio["ga_worse_than_without_fraction"],
+                "fraction", note="steps where f(GA) > f(1, 1)"),
+        _figure("allocation.exact_off_one_one_fraction", ratio["exact_off_one_one_fraction"],
+                "fraction"),
+        _figure("allocation.exact_platform_drift_max_xy", drift_xy, "mm",
+                note="platform x-y excursion following exact allocation kinematically, trajectory three"),
+    ]

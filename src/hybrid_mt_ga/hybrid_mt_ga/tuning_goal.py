@@ -65,6 +65,7 @@ DEFAULTS = {"population": _PAPER.population, "generations": _PAPER.generations,
 #: Largest population accepted: the simulator holds the whole population's histories at once,
 #: so an unbounded population would let one goal exhaust the server's memory.
 MAX_POPULATION = 10_000
+_SYMBOL = {"crossover_rate": "Pc", "mutation_rate": "Pm"}
 _UINT32_MAX = 2**32 - 1
 _UINT64_MAX = 2**64 - 1
 
@@ -158,7 +159,7 @@ def _probability(goal, name: str) -> float:
     except (TypeError, ValueError):
         raise GoalError(f"{name} must be a number, got {value!r}") from None
     if not 0.0 <= p <= 1.0:  # also false for NaN
-        raise GoalError(f"{name} must be a probability in [0, 1] (0 = paper default "
+        raise GoalError(f"{name} ({_SYMBOL[name]}) must be a probability in [0, 1] (0 = paper default "
                         f"{DEFAULTS[name]:g}), got {p!r}")
     return p if p != 0.0 else DEFAULTS[name]
 

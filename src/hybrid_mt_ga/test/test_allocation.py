@@ -430,3 +430,46 @@ def test_make_allocator_in_closed_loop(short_three, strategy):
         assert np.any(result.mu < 1.0)  # trajectory three moves the optimum off (1, 1)
     if strategy == "ga":
         assert on_lattice(result.mu)
+
+
+# ------------------------------------------------------------------------------------------
+# allocation_bench (smoke: the figures are produced and consistent; no timing asserts)
+# ------------------------------------------------------------------------------------------
+
+
+def test_bench_requests_are_trajectory_three_at_the_reference_following_pose():
+    from hybrid_mt_ga.allocation_bench import trajectory_three_requests
+
+    traj = paper_trajectory("three")
+    index, deltas, pose_batch = trajectory_three_requests(GEOMETRY)
+    assert len(index) == traj.n_samples - 1  # the last sample has no increment
+    np.testing.assert_array_equal(deltas, traj.increments[index])
+    np.testing.assert_array_equal(pose_batch[:, :2], 0.0)
+    np.testing.assert_array_equal(pose_batch[:, 2:], traj.pose[index, 2:])
+
+
+def test_bench_per_call_figures_and_quality():
+    from hybrid_mt_ga import allocation_bench as bench
+
+    for fig in (bench.exact_per_call(20), bench.ga_per_call(5)):
+        assert 0.0 < fig["median_s"] <= fig["p99_s"] <= fig["max_s"]
+    ratio = bench.objective_ratio_trajectory_three(seed=0)
+    assert ratio["n_steps"] == 500
+    assert 1.0 - 1e-12 <= ratio["ga_over_exact_median"] <= ratio["ga_over_exact_p95"] <= ratio["ga_over_exact_worst"]
+    assert ratio["exact_over_without_min"] <= 1.0
+    drift = bench.platform_drift_trajectory_three("exact")
+    assert drift["stroke_mm"][0] <= drift["leg_range_mm"][0] <= drift["leg_range_mm"][1] <= drift["stroke_mm"][1]
+
+
+def test_pygad_configuration_searches_the_same_lattice():
+    pytest.importorskip("pygad")
+    from hybrid_mt_ga.allocation_bench import pygad_allocation
+
+    out = pygad_allocation(STEP, POSE, GEOMETRY, seed=2, step_index=5)
+    assert out["evaluations"] == ALLOCATION_SETTINGS.population * ALLOCATION_SETTINGS.generations
+    assert on_lattice(out["mu"]) and np.all((0.0 <= out["mu"]) & (out["mu"] <= 1.0))
+    assert out["objective_mm2"] == pytest.approx(float(allocation_objective(STEP, POSE, out["mu"])),
+                                                 rel=1e-12)
+    assert out["objective_mm2"] >= allocate("exact", STEP, POSE, GEOMETRY).objective_mm2 * (1 - 1e-12)
+    again = pygad_allocation(STEP, POSE, GEOMETRY, seed=2, step_index=5)
+    np.testing.assert_array_equal(again["mu"], out["mu"])

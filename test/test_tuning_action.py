@@ -1,0 +1,312 @@
+"""The TuneGains action (/hmt/tune_gains): the gain_tuner server and the tune_gains CLI, run as
+their installed executables in real processes over Fast DDS (docs/tuning-action.md).
+
+Every tuning here runs on trajectory one cut to 2 s (a CSV written in tmp_path) with a tiny GA
+(population 6, 3 generations unless a test needs a longer run), so a whole run takes well
+under a second; most of each test's time is process start-up.
+"""
+
+import json
+import math
+import signal
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from action_msgs.msg import GoalStatus
+from ament_index_python.packages import get_package_prefix
+
+from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_US
+from hybrid_mt_control.trajectories import CSV_COLUMNS, paper_trajectory, trajectory_from_csv
+from hybrid_mt_ga import tuner_cli
+from hybrid_mt_ga.closed_loop import MachineModel
+from hybrid_mt_ga.engine import GASettings
+from hybrid_mt_ga.tuning import DEFAULT_RANGES, tune_loopwise
+from hybrid_mt_ga.tuning_goal import GainArrays, GoalError, GoalFields, resolve_goal
+
+SEED = 3  # all three levels of the 6 x 3 run stay finite (some seeds diverge in CCS)
+SMALL = {"population": 6, "generations": 3, "seed": SEED}
+LIB = Path(get_package_prefix("hybrid_mt_ga")) / "lib" / "hybrid_mt_ga"
+
+
+def write_csv(path: Path, trajectory) -> Path:
+    lines = [",".join(CSV_COLUMNS)]
+    lines += [",".join(repr(float(v)) for v in (t, *pose))
+              for t, pose in zip(trajectory.time_s, trajectory.pose)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture
+def short_csv(tmp_path) -> Path:
+    return write_csv(tmp_path / "one_2s.csv", paper_trajectory("one", duration_s=2.0))
+
+
+class Server:
+    def __init__(self, env, log_path: Path):
+        self.log_path = log_path
+        self._log = log_path.open("w")
+        self.process = subprocess.Popen([str(LIB / "gain_tuner")], env=env, stdout=self._log,
+                                        stderr=subprocess.STDOUT)
+
+    def log(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text()
+
+    def stop(self):
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self._log.close()
+
+
+@pytest.fixture
+def gain_tuner(ros_env, tmp_path):
+    server = Server(ros_env, tmp_path / "gain_tuner.log")
+    yield server
+    server.stop()
+
+
+def run_cli(env, *args, timeout_s=60.0):
+    return subprocess.run([str(LIB / "tune_gains"), *map(str, args)], env=env, text=True,
+                          capture_output=True, timeout=timeout_s)
+
+
+def small_cli_args(csv: Path, out: Path):
+    return ["--trajectory", csv, "--population", 6, "--generations", 3, "--seed", SEED,
+            "--output-dir", out]
+
+
+def by_kind(records, kind):
+    return [r for r in records if r["kind"] == kind]
+
+
+def as_lists(gains):
+    return {name: [float(v) for v in getattr(gains, name)] for name in ("kc", "ke", "kv")}
+
+
+# -- goal, feedback, result --------------------------------------------------------------------
+
+
+@pytest.mark.graph
+def test_goal_feedback_and_result_equal_the_in_process_tuner(gain_tuner, start_peer, short_csv):
+    goal = {"trajectory": str(short_csv), "control_level": 255, **SMALL}
+    rc, records, err = start_peer("tuning_client.py", json.dumps(goal)).finish()
+    assert rc == 0, err + gain_tuner.log()
+    assert by_kind(records, "accepted") == [{"kind": "accepted", "accepted": True}]
+
+    expected = tune_loopwise(trajectory_from_csv(short_csv), LEVEL_CCPM, DEFAULT_RANGES,
+                             GASettings(population=6, generations=3, seed=SEED), MachineModel(), 20)
+    feedback = by_kind(records, "feedback")
+    assert [(f["level"], f["generation"]) for f in feedback] == [
+        (level, g) for level in (0, 1, 2) for g in (1, 2, 3)]  # exactly one per generation
+    assert {f["generations"] for f in feedback} == {3}
+    for level in expected.levels:
+        mine = [f for f in feedback if f["level"] == level.level]
+        assert [f["best_cost"] for f in mine] == [r.best_cost for r in level.history]
+        assert [f["mean_cost"] for f in mine] == [r.mean_cost for r in level.history]
+        assert [f["best_cost_so_far"] for f in mine] == [r.best_cost_so_far for r in level.history]
+        assert [f["evaluations"] for f in mine] == [6, 12, 18]
+        assert mine[-1]["best_gains"] == as_lists(level.gains)  # best so far = the level's result
+
+    (result,) = by_kind(records, "result")
+    assert result["status"] == GoalStatus.STATUS_SUCCEEDED
+    assert result["success"] and result["message"] == "tuned trajectory one_2s: US, CCS, CCPM"
+    assert result["gains"] == as_lists(expected.gains)  # exactly equal
+    assert [lv["control_level"] for lv in result["levels"]] == [0, 1, 2]
+    for got, want in zip(result["levels"], expected.levels):
+        assert got["gains"] == as_lists(want.gains)
+        assert got["iae_position_mm"] == want.iae_position_mm
+        assert got["iae_orientation_rad"] == want.iae_orientation_rad
+        assert got["er_max_position_mm"] == want.er_max_position_mm
+        assert got["best_cost"] == want.best_cost
+        assert got["evaluations"] == want.evaluations == 19
+        assert got["gains_on_bound"] == want.gains_on_bound
+        assert math.isfinite(got["iae_position_mm"])
+    assert result["evaluations"] == expected.evaluations == 57
+    assert result["gains_on_bound"] == [g for lv in expected.levels for g in lv.gains_on_bound]
+    assert result["wall_time_s"] > 0.0
+
+
+# -- cancel ------------------------------------------------------------------------------------
+
+
+@pytest.mark.graph
+def test_cancel_returns_the_best_so_far_and_a_second_goal_is_rejected(gain_tuner, start_peer,
+                                                                     short_csv):
+    n = 20  # generations per level: CCS has 18 left when the cancel is sent
+    goal = {"trajectory": str(short_csv), "control_level": 255, "population": 6,
+            "generations": n, "seed": SEED}
+    client = start_peer("tuning_client.py", json.dumps(goal), "--cancel-at", 1, 2, "--second-goal")
+    rc, records, err = client.finish()
+    assert rc == 0, err + gain_tuner.log()
+    assert by_kind(records, "second_accepted") == [{"kind": "second_accepted", "accepted": False}]
+    (result,) = by_kind(records, "result")
+    assert result["status"] == GoalStatus.STATUS_CANCELED
+    assert not result["success"] and result["message"] == "cancelled"
+    levels = result["levels"]
+    assert [lv["control_level"] for lv in levels] == [0, 1]  # US done, CCS cut short
+    assert levels[0]["evaluations"] == 6 * n + 1
+    assert 6 * 2 + 1 <= levels[1]["evaluations"] < 6 * n + 1
+    assert result["evaluations"] == levels[0]["evaluations"] + levels[1]["evaluations"]
+    assert result["gains"] == levels[1]["gains"]
+    assert all(math.isfinite(v) for family in result["gains"].values() for v in family)
+    assert any(v != 0.0 for v in result["gains"]["ke"])  # CCS's best so far, not zeros
+    feedback = by_kind(records, "feedback")
+    assert feedback[-1]["level"] == 1 and feedback[-1]["best_gains"] == result["gains"]
+    assert len(feedback) == n + (levels[1]["evaluations"] - 1) // 6
+    log = gain_tuner.log()
+    assert "rejected goal" in log and "busy: one goal at a time" in log
+
+
+# -- invalid goals -----------------------------------------------------------------------------
+
+
+def fields(csv: Path, **changes) -> GoalFields:
+    return GoalFields(**{"trajectory": str(csv), **SMALL, **changes})
+
+
+def test_zero_fields_mean_the_paper_defaults(short_csv):
+    job = resolve_goal(GoalFields(trajectory=str(short_csv)))
+    s = job.settings
+    assert (s.population, s.generations, s.pc, s.pm, s.elitism, s.seed) == (40, 60, 0.85, 0.006, 0, 0)
+    assert job.bits_per_gain == 20 and job.ranges == DEFAULT_RANGES
+    assert (job.start_level, job.up_to_level, job.fixed) == (LEVEL_US, LEVEL_CCPM, None)
+    assert resolve_goal(fields(short_csv, control_level=1)).levels == [0, 1]
+    assert resolve_goal(fields(short_csv, control_level=0)).levels == [0]
+    held = resolve_goal(fields(short_csv, fixed_gains=GainArrays(kc=[5.0, 5.0, 2.0, 0, 0, 0])))
+    assert held.levels == [1, 2] and list(held.fixed.kc) == [5.0, 5.0, 2.0, 0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("changes, reason", [
+    ({"trajectory": "four"}, "unknown trajectory 'four'"),
+    ({"trajectory": "/no/such/path.csv"}, "no such CSV file"),
+    ({"trajectory": ""}, "trajectory must be one of"),
+    ({"population": 1}, "population must be >= 2"),
+    ({"crossover_rate": 1.5}, "crossover_rate (Pc) must be a probability in [0, 1]"),
+    ({"crossover_rate": math.nan}, "crossover_rate (Pc) must be a probability"),
+    ({"mutation_rate": -0.1}, "mutation_rate (Pm) must be a probability"),
+    ({"control_level": 3}, "control_level must be 0 (US), 1 (CCS), 2 (CCPM) or 255"),
+    ({"bits_per_gain": 53}, "bits_per_gain must be in 1..40"),
+    ({"elitism": 6}, "elitism must be smaller than the population"),
+    ({"range_min": GainArrays(kc=[30.0] * 6)}, "range_min.kc > range_max.kc for x, y, z"),
+    ({"range_max": GainArrays(ke=[math.inf] * 6)}, "range_max.ke is not finite"),
+    ({"range_min": GainArrays(kv=[5.0] * 6), "range_max": GainArrays(kv=[5.0] * 6)},
+     "search range of kv: kv_x: need lower < upper"),
+    ({"fixed_gains": GainArrays(ke=[1.0] * 6)}, "fixed_gains must give Kc, or Kc and Ke"),
+    ({"fixed_gains": GainArrays(kc=[1.0] * 6), "control_level": 0}, "nothing to tune"),
+])
+def test_invalid_goals_are_refused_with_a_reason(short_csv, changes, reason):
+    with pytest.raises(GoalError) as error:
+        resolve_goal(fields(short_csv, **changes))
+    assert reason in str(error.value)
+
+
+def test_unreachable_and_off_period_trajectories_are_refused(tmp_path):
+    high = paper_trajectory("one", duration_s=2.0, z_datum_mm=60.0)  # legs beyond the stroke
+    with pytest.raises(GoalError, match="is not reachable: .*exceeds stroke max"):
+        resolve_goal(fields(write_csv(tmp_path / "high.csv", high)))
+    slow = paper_trajectory("one", period_s=0.04, duration_s=2.0)
+    with pytest.raises(GoalError, match="sampled every 0.04 s, the control period is 0.02 s"):
+        resolve_goal(fields(write_csv(tmp_path / "slow.csv", slow)))
+
+
+@pytest.mark.graph
+def test_invalid_goal_is_refused_by_the_cli_and_rejected_by_the_server(gain_tuner, start_peer,
+                                                                      ros_env, short_csv, tmp_path):
+    out = tmp_path / "out"
+    cli = run_cli(ros_env, *small_cli_args(short_csv, out), "--pc", 1.5)
+    assert cli.returncode == 2
+    assert "invalid goal: crossover_rate (Pc) must be a probability in [0, 1]" in cli.stderr
+    assert "1.5" in cli.stderr and not out.exists()
+
+    # Sent anyway (the test client does not validate), the server rejects it with the reason
+    # in its log and on /diagnostics.
+    goal = {"trajectory": str(short_csv), "crossover_rate": 1.5, **SMALL}
+    rc, records, err = start_peer("tuning_client.py", json.dumps(goal)).finish()
+    assert rc == 0, err + gain_tuner.log()
+    assert by_kind(records, "accepted") == [{"kind": "accepted", "accepted": False}]
+    (diag,) = by_kind(records, "diagnostics")
+    assert diag["last_rejection"].startswith("crossover_rate (Pc) must be a probability")
+    assert diag["goals_rejected"] == 1 and diag["level"] == 1  # WARN
+    assert "rejected goal" in gain_tuner.log() and "crossover_rate (Pc)" in gain_tuner.log()
+
+
+def test_cli_without_a_server_exits_2_after_the_timeout(ros_env, short_csv, tmp_path):
+    cli = run_cli(ros_env, *small_cli_args(short_csv, tmp_path / "out"), "--timeout", 0.5)
+    assert cli.returncode == 2
+    assert "no action server on /hmt/tune_gains within 0.5 s" in cli.stderr
+
+
+# -- the tune_gains CLI ------------------------------------------------------------------------
+
+
+@pytest.mark.graph
+def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(gain_tuner, ros_env, short_csv,
+                                                              tmp_path):
+    cli = run_cli(ros_env, *small_cli_args(short_csv, tmp_path / "action"))
+    assert cli.returncode == 0, cli.stderr + gain_tuner.log()
+    assert cli.stderr.count("generation") == 9  # one progress line per generation (not a tty)
+    document = yaml.safe_load((tmp_path / "action" / "gains_one_2s.yaml").read_text())
+    assert list(document) == ["ccpm_controller"]
+    assert list(document["ccpm_controller"]) == ["ros__parameters"]
+    params = document["ccpm_controller"]["ros__parameters"]
+    assert set(params) == {"control_level", "kc", "ke", "kv"}
+    assert params["control_level"] == "CCPM"
+    assert all(len(params[k]) == 6 and all(math.isfinite(v) for v in params[k])
+               for k in ("kc", "ke", "kv"))
+
+    assert tuner_cli.main(["--trajectory", str(short_csv), "--population", "6", "--generations",
+                           "3", "--seed", str(SEED), "--output-dir", str(tmp_path / "offline"),
+                           "--quiet"]) == 0
+    offline = yaml.safe_load((tmp_path / "offline" / "gains_one_2s.yaml").read_text())
+    assert document == offline
+
+    mine = json.loads((tmp_path / "action" / "tuning_one_2s.json").read_text())
+    theirs = json.loads((tmp_path / "offline" / "tuning_one_2s.json").read_text())
+    for doc in (mine, theirs):
+        for level in doc["levels"]:
+            level.pop("wall_time_s")
+        doc.pop("wall_time_s")
+    assert mine["status"] == "succeeded" and mine["success"] and not mine["cancelled"]
+    assert {k: v for k, v in mine.items() if k in theirs} == theirs
+
+
+@pytest.mark.graph
+def test_cli_ctrl_c_cancels_and_still_writes_the_best_so_far(gain_tuner, ros_env, short_csv,
+                                                             tmp_path):
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [str(LIB / "tune_gains"), "--trajectory", str(short_csv), "--population", "6",
+         "--generations", "200", "--seed", str(SEED), "--output-dir", str(out)],
+        env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        lines = []
+        for line in process.stderr:  # progress lines, one per generation
+            lines.append(line)
+            if "generation   3/200" in line:
+                process.send_signal(signal.SIGINT)
+                break
+        stdout, rest = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    stderr = "".join(lines) + rest
+    assert process.returncode == 1, stderr + gain_tuner.log()
+    assert "cancelling; waiting for the best gains so far" in stderr
+    assert "goal cancelled: cancelled (best gains so far written, US reached)" in stderr
+    text = (out / "gains_one_2s.yaml").read_text()
+    assert "CANCELLED in US" in text
+    params = yaml.safe_load(text)["ccpm_controller"]["ros__parameters"]
+    assert params["control_level"] == "US" and any(v > 0.0 for v in params["kc"])
+    summary = json.loads((out / "tuning_one_2s.json").read_text())
+    assert summary["cancelled"] and summary["status"] == "cancelled"
+    assert [lv["level"] for lv in summary["levels"]] == ["US"]
+    assert summary["levels"][0]["stop_reason"] == "cancelled"
+    assert 3 <= len(summary["levels"][0]["history_best_cost"]) < 200
