@@ -30,6 +30,7 @@ watchdog test starts its own driver, at rest.
 
 from __future__ import annotations
 
+import fcntl
 import itertools
 import json
 import math
@@ -72,10 +73,39 @@ OBSERVER_QOS = getattr(gi, "OBSERVER_QOS", gi.STREAM_QOS)
 _domain_counter = itertools.count()
 
 
-def next_domain_id() -> int:
-    """A ROS domain in 1..100 for one driver under test (spread by pid like test/conftest.py,
-    offset so that the two counters of one pytest process rarely meet)."""
-    return 1 + (os.getpid() * 7 + 50 + next(_domain_counter)) % 100
+def _candidate_domains():
+    """ROS domains 1..100, starting at one spread by pid like test/conftest.py (offset so that
+    the two counters of one pytest process rarely meet), then every other one in turn."""
+    first = (os.getpid() * 7 + 50 + next(_domain_counter)) % 100
+    return [1 + (first + k) % 100 for k in range(100)]
+
+
+def _try_lock(domain_id: int):
+    """An exclusive lock on the domain among the processes that use this suite, or None."""
+    handle = open(f"/tmp/hmt-ros-domain-{domain_id}.lock", "w")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.close()
+        return None
+    return handle
+
+
+def open_isolated_probe(listen_s: float = 0.5) -> "Probe":
+    """A probe in a ROS domain that no other test of this suite holds and where no node is
+    seen for ``listen_s``: two graphs in one domain see each other's traffic, and a crowded
+    localhost domain can leave late participants undiscovered. Other sessions on the machine run
+    graph tests at the same time, so this matters."""
+    for domain_id in _candidate_domains():
+        lock = _try_lock(domain_id)
+        if lock is None:
+            continue
+        probe = Probe(domain_id, lock)
+        probe.spin_for(listen_s)
+        if not probe.foreign_nodes():
+            return probe
+        probe.close()
+    raise RuntimeError("no free ROS domain in 1..100")
 
 
 def _param_text(value) -> str:
@@ -162,13 +192,15 @@ def _stamp_ns(stamp) -> int:
 class Probe:
     """The test side: one rclpy context in the driver's domain, recording what it receives."""
 
-    def __init__(self, domain_id: int):
+    def __init__(self, domain_id: int, lock=None):
+        self.domain_id = domain_id
+        self._lock = lock  # released by close()
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("hmt_conformance_probe", context=self.context)
+        self.node = rclpy.create_node(f"hmt_conformance_probe_{domain_id}", context=self.context)
         # A node that follows /clock as any use_sim_time node does (rclpy's own /clock QoS).
         self.sim_time_node = rclpy.create_node(
-            "hmt_conformance_sim_time", context=self.context,
+            f"hmt_conformance_sim_time_{domain_id}", context=self.context,
             parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -251,11 +283,18 @@ class Probe:
         return {name: (None if v.type == ParameterType.PARAMETER_NOT_SET else parameter_value_to_python(v))
                 for name, v in zip(names, values)}
 
+    def foreign_nodes(self) -> list[str]:
+        own = {self.node.get_name(), self.sim_time_node.get_name()}
+        return [n for n in self.node.get_node_names() if n not in own]
+
     def close(self) -> None:
         self.executor.shutdown()
         self.sim_time_node.destroy_node()
         self.node.destroy_node()
         self.context.try_shutdown()
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
 
 
 class DriverProcess:
@@ -302,9 +341,9 @@ class DriverSession:
     def __init__(self, spec: DriverSpec, clock_mode: str, log_dir: Path):
         self.spec = spec
         self.clock_mode = clock_mode
-        self.domain_id = next_domain_id()
         log_dir.mkdir(parents=True, exist_ok=True)
-        self.probe = Probe(self.domain_id)
+        self.probe = open_isolated_probe()
+        self.domain_id = self.probe.domain_id
         try:
             self.process = DriverProcess(spec, clock_mode, self.domain_id,
                                          log_dir / f"{spec.executable}_{clock_mode}.log")
@@ -317,7 +356,8 @@ class DriverSession:
         p = self.probe
         if not p.spin_until(lambda: p.readings, self.spec.startup_timeout_s, self.process.check_alive):
             raise AssertionError(f"no {gi.TOPIC_JOINT_STATES} from {self.spec.label()} within "
-                                 f"{self.spec.startup_timeout_s} s:\n{self.process.log_tail()}")
+                                 f"{self.spec.startup_timeout_s} s (ROS domain {self.domain_id}, nodes "
+                                 f"seen: {p.node.get_node_names()}):\n{self.process.log_tail()}")
         if self.clock_mode == "lockstep" and not p.spin_until(lambda: p.clocks, 10.0, self.process.check_alive):
             raise AssertionError(f"no /clock from {self.spec.label()} in lockstep")
         if not p.spin_until(lambda: p.command_pub.get_subscription_count() > 0, 10.0, self.process.check_alive):
@@ -469,8 +509,9 @@ class LockstepConformance:
     SPEC: DriverSpec
 
     @pytest.fixture(scope="class")
-    def driver(self, tmp_path_factory):
-        yield from _running_session(self.SPEC, "lockstep", tmp_path_factory)
+    @classmethod
+    def driver(cls, tmp_path_factory):
+        yield from _running_session(cls.SPEC, "lockstep", tmp_path_factory)
 
     def test_declares_the_contract_parameters(self, driver):
         check_parameters(driver, "lockstep")
@@ -604,8 +645,9 @@ class RealtimeConformance:
     SPEC: DriverSpec
 
     @pytest.fixture(scope="class")
-    def driver(self, tmp_path_factory):
-        yield from _running_session(self.SPEC, "realtime", tmp_path_factory)
+    @classmethod
+    def driver(cls, tmp_path_factory):
+        yield from _running_session(cls.SPEC, "realtime", tmp_path_factory)
 
     @pytest.fixture
     def fresh_driver(self, tmp_path_factory):
@@ -686,12 +728,15 @@ class RealtimeConformance:
 
         def rate(lo_ns, hi_ns):
             window = [r for r in p.readings if lo_ns <= r.stamp_ns <= hi_ns]
-            assert len(window) >= 5, f"only {len(window)} readings in a window"
+            assert len(window) >= 5, (f"only {len(window)} readings stamped in [{lo_ns}, {hi_ns}] ns; "
+                                      f"{len(p.readings)} readings from {p.readings[0].stamp_ns} to "
+                                      f"{p.readings[-1].stamp_ns} ns:\n{driver.process.log_tail()}")
             dt = (window[-1].stamp_ns - window[0].stamp_ns) * 1e-9
             return (driver.counts(window[-1]) - driver.counts(window[0])) * signs / dt
 
         settle_ns = int((timeout + driver.params["card_cycle_s"] + 0.8) * 1e9)
-        p.spin_until(lambda: p.readings[-1].stamp_ns > stop_ns + settle_ns + 300_000_000, 5.0)
+        assert driver.spin_until(lambda: p.readings[-1].stamp_ns > stop_ns + settle_ns + 300_000_000, 10.0), \
+            f"readings stopped after the commands stopped:\n{driver.process.log_tail()}"
         commanded = rate(stop_ns - 250_000_000, stop_ns)
         after = rate(stop_ns + settle_ns, stop_ns + settle_ns + 300_000_000)
         assert np.all(commanded > 0), f"axes did not move while commanded: {commanded} counts/s"

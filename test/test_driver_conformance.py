@@ -16,7 +16,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from driver_conformance import (  # noqa: E402
-    DriverSpec, LockstepConformance, Probe, RealtimeConformance, check_joint_states_format)
+    DriverSpec, LockstepConformance, RealtimeConformance, open_isolated_probe)
 
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch  # noqa: E402
 from hybrid_mt_control.kinematics import PlatformGeometry  # noqa: E402
@@ -56,7 +56,7 @@ class TestIdealCardRealtime(RealtimeConformance):
     SPEC = DriverSpec("hybrid_mt_sim", "pci8134_sim_ideal", expect_card_cycle_s=0.02)
 
 
-def test_launch_argument_driver_executable_swaps_the_driver(ros_env, tmp_path):
+def test_launch_argument_driver_executable_swaps_the_driver(tmp_path):
     _, default_nodes = parse_launch(default_launch_file(), {})
     _, nodes = parse_launch(default_launch_file(), {"driver_executable": "pci8134_sim_ideal"})
     (default_driver,) = [n for n in default_nodes if n.name == "pci8134_sim"]
@@ -72,12 +72,9 @@ def test_launch_argument_driver_executable_swaps_the_driver(ros_env, tmp_path):
     assert [(n.package, n.executable) for n in nodes if n is not driver] == \
         [(n.package, n.executable) for n in default_nodes if n is not default_driver]
 
-    env = dict(ros_env)  # the probe in this process must use the same discovery settings
-    if "ROS_AUTOMATIC_DISCOVERY_RANGE" in os.environ:
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
-    else:
-        env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-    probe = Probe(int(env["ROS_DOMAIN_ID"]))
+    probe = open_isolated_probe()  # its own domain; discovery settings from os.environ, as ours
+    env = dict(os.environ, ROS_DOMAIN_ID=str(probe.domain_id), PYTHONUNBUFFERED="1")
+    env.pop("ROS_STATIC_PEERS", None)
     graph = Graph([driver], env=env, log_dir=tmp_path)
     try:
         graph.start()

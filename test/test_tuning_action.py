@@ -279,8 +279,8 @@ def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(gain_tuner, ros_en
 
 
 @pytest.mark.graph
-def test_cli_ctrl_c_cancels_and_still_writes_the_best_so_far(gain_tuner, ros_env, short_csv,
-                                                             tmp_path):
+def test_cli_ctrl_c_cancels_writes_the_best_so_far_and_a_busy_server_says_why(
+        gain_tuner, ros_env, short_csv, tmp_path):
     out = tmp_path / "out"
     process = subprocess.Popen(
         [str(LIB / "tune_gains"), "--trajectory", str(short_csv), "--population", "6",
@@ -291,13 +291,17 @@ def test_cli_ctrl_c_cancels_and_still_writes_the_best_so_far(gain_tuner, ros_env
         for line in process.stderr:  # progress lines, one per generation
             lines.append(line)
             if "generation   3/200" in line:
-                process.send_signal(signal.SIGINT)
                 break
+        # While it runs, a second goal is rejected; the CLI shows the reason from /diagnostics.
+        busy = run_cli(ros_env, *small_cli_args(short_csv, tmp_path / "busy"))
+        process.send_signal(signal.SIGINT)
         stdout, rest = process.communicate(timeout=30)
     finally:
         if process.poll() is None:
             process.kill()
     stderr = "".join(lines) + rest
+    assert busy.returncode == 2, busy.stderr
+    assert "goal rejected by the server: busy: one goal at a time" in busy.stderr
     assert process.returncode == 1, stderr + gain_tuner.log()
     assert "cancelling; waiting for the best gains so far" in stderr
     assert "goal cancelled: cancelled (best gains so far written, US reached)" in stderr

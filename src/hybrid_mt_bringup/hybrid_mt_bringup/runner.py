@@ -4,7 +4,8 @@
 (launch/hybrid_mt.launch.yaml) and starts the same executables the way `ros2 run` resolves
 them: the package prefix from the ament index, then lib/<package>/<executable>. It supports
 the subset of the YAML launch format the project uses: ``arg`` (name, default), ``node`` (pkg,
-exec, name, param entries ``{name, value}`` and ``{from: file}``), and the substitutions
+exec, name, param entries ``{name, value}`` and ``{from: file}``, conditions ``if`` / ``unless``
+as launch evaluates them: "true"/"1" or "false"/"0", any case), and the substitutions
 ``$(var NAME)``, ``$(find-pkg-share PKG)`` and ``$(eval 'EXPR')`` (a Python expression of
 literals, as launch evaluates it). Anything else is refused with a clear message.
 
@@ -72,6 +73,30 @@ def substitute(text: str, variables: dict[str, str]) -> str:
     return text
 
 
+_TRUE_VALUES = ("true", "1")
+_FALSE_VALUES = ("false", "0")
+
+
+def condition_value(text: str) -> bool:
+    """Truth of a launch condition after substitution, as launch's IfCondition reads it."""
+    value = str(text).strip().lower()
+    if value in _TRUE_VALUES:
+        return True
+    if value in _FALSE_VALUES:
+        return False
+    raise LaunchError(f"condition must be true/1 or false/0 (any case), got {text!r}")
+
+
+def _node_enabled(body: dict, variables: dict[str, str]) -> bool:
+    """A node entry's ``if`` / ``unless`` attributes (both must allow it)."""
+    enabled = True
+    if "if" in body:
+        enabled = enabled and condition_value(substitute(str(body["if"]), variables))
+    if "unless" in body:
+        enabled = enabled and not condition_value(substitute(str(body["unless"]), variables))
+    return enabled
+
+
 @dataclass
 class NodeSpec:
     package: str
@@ -117,6 +142,8 @@ def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str],
             else:
                 raise LaunchError(f"launch argument {name!r} has no default and was not given")
         elif kind == "node":
+            if not _node_enabled(body, variables):
+                continue
             spec = NodeSpec(substitute(body["pkg"], variables), substitute(body["exec"], variables),
                             substitute(body.get("name", body["exec"]), variables))
             for param in body.get("param", []):

@@ -1,8 +1,10 @@
 # The whole hybrid machine tool graph. On a ROS 2 Jazzy install:
 #   ros2 launch hybrid_mt_bringup hybrid_mt.launch.yaml trajectory:=three clock_mode:=lockstep
 # Here (no ros2 launch): python -m hybrid_mt_bringup.runner trajectory:=three ...
-# Both read this file; the runner supports the subset used here (arg, node, param name/value and
-# from, $(var), $(find-pkg-share), $(eval) of simple comparisons).
+# Both read this file; the runner supports the subset used here (arg, node with if/unless, param
+# name/value and from, $(var), $(find-pkg-share), $(eval) of simple comparisons).
+# Recording: record:=true bag_path:=out/bags/my_run writes a rosbag2 bag (MCAP) of every /hmt
+# topic, /clock and /diagnostics (docs/recording-and-report.md).
 launch:
 - arg: {name: trajectory, default: "three", description: "one, two, three or a trajectory CSV path"}
 - arg: {name: control_level, default: "CCPM", description: "US, CCS or CCPM (Table 1)"}
@@ -15,6 +17,27 @@ launch:
 - arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/machine.yaml",
         description: "ROS parameter YAML of the machine (periods, limits, scales)"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
+- arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)"}
+- arg: {name: bag_path, default: "",
+        description: "bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"}
+
+# The recorder first, so it subscribes before the graph's first sample (the streams are
+# transient-local depth 100 as well, for a recorder that joins a little late).
+- node:
+    pkg: hybrid_mt_bringup
+    exec: recorder
+    name: recorder
+    if: "$(var record)"
+    param:
+    - {name: output, value: "$(var bag_path)"}
+    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}
+    - {name: metadata.trajectory, value: "$(var trajectory)"}
+    - {name: metadata.control_level, value: "$(var control_level)"}
+    - {name: metadata.allocation_strategy, value: "$(var allocation_strategy)"}
+    - {name: metadata.allocation_seed, value: "$(var allocation_seed)"}
+    - {name: metadata.clock_mode, value: "$(var clock_mode)"}
+    - {name: metadata.gains_file, value: "$(var gains_file)"}
+    - {name: metadata.driver, value: "$(var driver_package)/$(var driver_executable)"}
 
 - node:
     pkg: "$(var driver_package)"

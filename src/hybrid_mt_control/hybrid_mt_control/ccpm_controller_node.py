@@ -32,7 +32,6 @@ from geometry_msgs.msg import PoseStamped, Vector3
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
@@ -47,6 +46,7 @@ from hybrid_mt_control.control_law import (
     initial_control_state,
 )
 from hybrid_mt_control.graph_interface import (
+    run_node,
     FRAME_BASE,
     JOINT_NAMES,
     LATCHED_QOS,
@@ -301,17 +301,7 @@ class CcpmController(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CcpmController()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(CcpmController, args)
 
 
 if __name__ == "__main__":

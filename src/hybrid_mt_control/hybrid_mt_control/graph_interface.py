@@ -89,3 +89,43 @@ def readings_mm_from_joint_positions(positions_m) -> np.ndarray:
 
 def finite(values) -> bool:
     return all(math.isfinite(float(v)) for v in values)
+
+
+def make_executor():
+    """The executor the nodes spin in: rclpy's EventsExecutor where this rclpy has it (Jazzy's
+    7.1 line does, as rclpy.experimental), which dispatches in C++ and cuts the per-message
+    overhead of the Python wait-set executor several times over; else the SingleThreadedExecutor.
+    Set HMT_EXECUTOR=single to force the latter."""
+    import os
+
+    from rclpy.executors import SingleThreadedExecutor
+    if os.environ.get("HMT_EXECUTOR", "events") != "single":
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except ImportError:
+            pass
+    return SingleThreadedExecutor()
+
+
+def run_node(node_class, args=None) -> None:
+    """main() of every node: init, build the node, spin until Ctrl-C or shutdown, clean up."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        executor = make_executor()
+        executor.add_node(node)
+        # spin_once in a loop, not spin(): the EventsExecutor of rclpy 7.1.6 never dispatches
+        # timers from spin() (measured here), while spin_once() works.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -25,11 +25,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from hybrid_mt_control.control_law import split_motion
 from hybrid_mt_control.graph_interface import (
+    run_node,
     JOINT_NAMES,
     SERVICE_ALLOCATE,
     LOOP_QOS,
@@ -175,17 +175,7 @@ class IkSplitter(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = IkSplitter()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(IkSplitter, args)
 
 
 if __name__ == "__main__":

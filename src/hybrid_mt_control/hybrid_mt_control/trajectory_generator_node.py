@@ -24,12 +24,12 @@ import rclpy
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hybrid_mt_control.ccpm_controller_node import pose_stamped
 from hybrid_mt_control.graph_interface import (
+    run_node,
     CLOCK_QOS,
     FRAME_BASE,
     LATCHED_QOS,
@@ -137,17 +137,7 @@ class TrajectoryGenerator(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrajectoryGenerator()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(TrajectoryGenerator, args)
 
 
 if __name__ == "__main__":

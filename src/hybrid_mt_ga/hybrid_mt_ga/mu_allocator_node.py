@@ -19,10 +19,9 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from hybrid_mt_control.graph_interface import SERVICE_ALLOCATE, vector_to_array
+from hybrid_mt_control.graph_interface import run_node, SERVICE_ALLOCATE, vector_to_array
 from hybrid_mt_control.kinematics import PlatformGeometry
 from hybrid_mt_ga.allocation import STRATEGIES, allocate
 from hybrid_mt_msgs.srv import AllocateMotion
@@ -102,17 +101,7 @@ class MuAllocator(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = MuAllocator()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(MuAllocator, args)
 
 
 if __name__ == "__main__":

@@ -199,8 +199,8 @@ class TuneGainsClient:
             rclpy.spin_once(self.node, timeout_sec=0.05)
             if self.interrupts and not cancel_sent:
                 cancel_sent = True
-                sys.stderr.write("\ntune_gains: cancelling; waiting for the best gains so far "
-                                 "(Ctrl-C again to stop waiting)\n")
+                sys.stderr.write(("\n" if self.tty else "") + "tune_gains: cancelling; waiting for "
+                                 "the best gains so far (Ctrl-C again to stop waiting)\n")
                 handle.cancel_goal_async()
             if self.interrupts > 1:
                 print("tune_gains: stopped waiting; the goal was cancelled, nothing written",
