@@ -21,5 +21,6 @@ setup(
         "mu_allocator = hybrid_mt_ga.mu_allocator_node:main",
         "gain_tuner = hybrid_mt_ga.gain_tuner_node:main",
         "tune_gains = hybrid_mt_ga.tune_gains_cli:main",
+        "compare_allocation = hybrid_mt_ga.allocation_cli:main",
     ]},
 )
