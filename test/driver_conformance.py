@@ -353,14 +353,14 @@ class DriverSession:
         self.params: dict = {}
 
     def start(self) -> "DriverSession":
-        p = self.probe
-        if not p.spin_until(lambda: p.readings, self.spec.startup_timeout_s, self.process.check_alive):
+        p, alive = self.probe, self.process.check_alive
+        if not p.spin_until(lambda: p.readings, self.spec.startup_timeout_s, alive):
             raise AssertionError(f"no {gi.TOPIC_JOINT_STATES} from {self.spec.label()} within "
                                  f"{self.spec.startup_timeout_s} s (ROS domain {self.domain_id}, nodes "
                                  f"seen: {p.node.get_node_names()}):\n{self.process.log_tail()}")
-        if self.clock_mode == "lockstep" and not p.spin_until(lambda: p.clocks, 10.0, self.process.check_alive):
+        if self.clock_mode == "lockstep" and not p.spin_until(lambda: p.clocks, 10.0, alive):
             raise AssertionError(f"no /clock from {self.spec.label()} in lockstep")
-        if not p.spin_until(lambda: p.command_pub.get_subscription_count() > 0, 10.0, self.process.check_alive):
+        if not p.spin_until(lambda: p.command_pub.get_subscription_count() > 0, 10.0, alive):
             raise AssertionError(f"{self.spec.label()} does not subscribe {gi.TOPIC_AXIS_COMMAND}")
         self.params = p.get_parameters(self.spec.node_name, CONTRACT_PARAMETERS + OPTIONAL_PARAMETERS)
         missing = [n for n in CONTRACT_PARAMETERS if self.params[n] is None]
@@ -622,8 +622,8 @@ class LockstepConformance:
             readings[r.stamp_ns // period] = driver.counts(r)
         signs = _signs(LEG_PATTERN + BASE_PATTERN)
         for k in range(n + 1, m):
-            np.testing.assert_array_equal(readings[k], rest,
-                                          err_msg=f"instant {k} moved before the card boundary at {boundary} ns")
+            np.testing.assert_array_equal(
+                readings[k], rest, err_msg=f"instant {k} moved before the card boundary at {boundary} ns")
         first = (readings[m] - rest) * signs
         assert np.all(first > 0), f"instant {m}: not every axis moved in the commanded direction: {first}"
         final = (readings[max(readings)] - rest) * signs

@@ -12,7 +12,6 @@ import signal
 import subprocess
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 from action_msgs.msg import GoalStatus
@@ -314,3 +313,29 @@ def test_cli_ctrl_c_cancels_writes_the_best_so_far_and_a_busy_server_says_why(
     assert [lv["level"] for lv in summary["levels"]] == ["US"]
     assert summary["levels"][0]["stop_reason"] == "cancelled"
     assert 3 <= len(summary["levels"][0]["history_best_cost"]) < 200
+
+
+@pytest.mark.graph
+def test_server_shutdown_aborts_the_goal_with_the_best_so_far(gain_tuner, ros_env, short_csv,
+                                                              tmp_path):
+    process = subprocess.Popen(
+        [str(LIB / "tune_gains"), "--trajectory", str(short_csv), "--population", "6",
+         "--generations", "200", "--seed", str(SEED), "--output-dir", str(tmp_path)],
+        env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        lines = []
+        for line in process.stderr:
+            lines.append(line)
+            if "generation   3/200" in line:
+                break
+        gain_tuner.process.send_signal(signal.SIGINT)
+        _, rest = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    stderr = "".join(lines) + rest
+    assert process.returncode == 1, stderr + gain_tuner.log()
+    assert "goal aborted: aborted: gain_tuner is shutting down (best gains so far written" in stderr
+    assert gain_tuner.process.wait(timeout=15) == 0
+    summary = json.loads((tmp_path / "tuning_one_2s.json").read_text())
+    assert summary["status"] == "aborted" and [lv["level"] for lv in summary["levels"]] == ["US"]

@@ -23,7 +23,7 @@ the command of its current instant from a late one.
 
 from __future__ import annotations
 
-import math
+import time
 
 import numpy as np
 import rclpy
@@ -35,6 +35,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
 
 from hybrid_mt_control.contour import path_distance
 from hybrid_mt_control.control_law import (
@@ -48,11 +50,13 @@ from hybrid_mt_control.control_law import (
 from hybrid_mt_control.graph_interface import (
     run_node,
     FRAME_BASE,
-    JOINT_NAMES,
     LATCHED_QOS,
     LOOP_QOS,
     STREAM_QOS,
+    SERVICE_ESTOP,
+    SERVICE_RESET,
     TOPIC_CONTROLLER_STATE,
+    TOPIC_ESTOP,
     TOPIC_JOINT_STATES,
     TOPIC_MOTION_COMMAND,
     TOPIC_PLANNED_PATH,
@@ -62,8 +66,9 @@ from hybrid_mt_control.graph_interface import (
     stamp_to_step,
     vector_to_array,
 )
-from hybrid_mt_control.kinematics import PlatformGeometry, rotation_matrix
+from hybrid_mt_control.kinematics import PlatformGeometry, forward_kinematics, rotation_matrix, tool_pose
 from hybrid_mt_control.trajectories import frenet_frame
+from hybrid_mt_control.validation import validate_gains, validate_joint_state, validate_reference
 from hybrid_mt_msgs.msg import ControllerState, MotionCommand, TaskSpaceReference
 
 GAIN_NAMES = ("kc", "ke", "kv")
@@ -116,18 +121,38 @@ class CcpmController(Node):
         self.gains = self.current_gains()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.references: dict[int, TaskSpaceReference] = {}
+        self.max_following_mm = p("max_following_error_mm", 10.0, ParameterDescriptor(
+            description="following-error trip: |P_f - P_a| position bound, mm (0 disables)")).value
+        self.max_following_rad = p("max_following_error_rad", 0.1, ParameterDescriptor(
+            description="following-error trip: orientation bound, rad (0 disables)")).value
+        self.feedback_timeout_periods = p("feedback_timeout_periods", 3, ParameterDescriptor(
+            description="realtime: HOLD when no scale reading came for this many periods")).value
+        self.lockstep_feedback_timeout_s = p("lockstep_feedback_timeout_s", 10.0, ParameterDescriptor(
+            description="lockstep: HOLD when no scale reading came for this wall time, s")).value
+        self.resume_blend_s = p("resume_blend_s", 1.0, ParameterDescriptor(
+            description="after a reset, time over which the reference blends from the actual pose "
+                        "back onto the path, s")).value
+
+        self.ref_cache: dict[int, TaskSpaceReference] = {}
         self.readings: dict[int, JointState] = {}
         self.path_xyz: np.ndarray | None = None
         self.next_step = 0
+        self.shift = 0             # reference index = step - shift (non-zero after a resume)
+        self.blend: tuple[np.ndarray, int, int] | None = None  # (offset, first step, steps)
+        self.hold_index = 0        # reference index at which HOLD began
         self.state: ControlLawState | None = None
+        self.last_tool_pose: np.ndarray | None = None
+        self.last_platform_pose: np.ndarray | None = None
         self.mode = ControllerState.MODE_IDLE
         self.hold_reason = ""
         self.sent: dict[int, MotionCommand] = {}
         self.sum_p = self.sum_o = self.max_p = self.max_o = 0.0
         self.samples = 0
         self.rejected = 0
+        self.holds = 0
         self.last_reject = ""
+        self.last_reading_wall: float | None = None
+        self.last_stamp = None
 
         self.command_pub = self.create_publisher(MotionCommand, TOPIC_MOTION_COMMAND, STREAM_QOS)
         self.state_pub = self.create_publisher(ControllerState, TOPIC_CONTROLLER_STATE, STREAM_QOS)
@@ -136,20 +161,20 @@ class CcpmController(Node):
         self.create_subscription(TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, LOOP_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self.on_readings, LOOP_QOS)
         self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, LATCHED_QOS)
+        self.create_subscription(Bool, TOPIC_ESTOP, self.on_estop_topic, LOOP_QOS)
+        self.create_service(Trigger, SERVICE_ESTOP, self.on_estop_service)
+        self.create_service(Trigger, SERVICE_RESET, self.on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
+        self.create_timer(self.period_s, self.check_feedback, clock=wall)
 
     # -- parameters -----------------------------------------------------------------------------
     def validate_gain_parameters(self, values: dict) -> str:
         for name in GAIN_NAMES:
-            if name not in values:
-                continue
-            v = list(values[name])
-            if len(v) != 6:
-                return f"parameter {name} must have 6 values (x, y, z, alpha, beta, gamma), got {len(v)}"
-            for axis, x in zip(("x", "y", "z", "alpha", "beta", "gamma"), v):
-                if not (math.isfinite(x) and 0.0 <= x <= self.max_gain):
-                    return f"parameter {name}[{axis}] = {x} is outside [0, {self.max_gain:g}]"
+            if name in values:
+                why = validate_gains(name, values[name], self.max_gain)
+                if why:
+                    return f"parameter {why}"
         level = values.get("control_level")
         if level is not None and level not in LEVELS:
             return f"parameter control_level must be one of {sorted(LEVELS)}, got {level!r}"
@@ -172,20 +197,28 @@ class CcpmController(Node):
     # -- inputs -----------------------------------------------------------------------------------
     def on_path(self, msg: Path) -> None:
         pts = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]) * 1e3
-        self.path_xyz = pts if len(pts) else None
+        self.path_xyz = pts if len(pts) and np.isfinite(pts).all() else None
 
     def on_reference(self, msg: TaskSpaceReference) -> None:
-        self.references[msg.step_index] = msg
+        why = validate_reference(msg.step_index, msg.total_steps, vector_to_array(msg.pose),
+                                 vector_to_array(msg.velocity), vector_to_array(msg.acceleration),
+                                 vector_to_array(msg.next_increment))
+        if why:
+            self.reject(f"reference: {why}")
+            return
+        self.ref_cache[msg.step_index] = msg
         if self.clock_mode == "lockstep":
             self.process_ready()
 
     def on_readings(self, msg: JointState) -> None:
-        if list(msg.name) != list(JOINT_NAMES) or len(msg.position) != len(JOINT_NAMES):
-            self.reject(f"joint_states must name {list(JOINT_NAMES)} with {len(JOINT_NAMES)} positions")
+        why = validate_joint_state(msg.name, msg.position)
+        if why:
+            self.reject(why)
             return
+        self.last_reading_wall = time.monotonic()
         if self.clock_mode == "realtime":
-            if self.next_step in self.references:
-                self.process(self.references.pop(self.next_step), msg)
+            if self.mode == ControllerState.MODE_HOLD or (self.next_step - self.shift) in self.ref_cache:
+                self.process(self.next_step, msg)
                 self.next_step += 1
             return
         step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.period_s)
@@ -194,32 +227,104 @@ class CcpmController(Node):
                 self.command_pub.publish(self.sent[step])
             return
         self.readings[step] = msg
-        if self.clock_mode == "lockstep":
-            self.process_ready()
+        self.process_ready()
 
     def reject(self, why: str) -> None:
         self.rejected += 1
         self.last_reject = why
-        self.get_logger().warning(f"rejected: {why}")
+        self.get_logger().warning(f"rejected input (no motion caused): {why}", throttle_duration_sec=1.0)
+
+    # -- faults -----------------------------------------------------------------------------------
+    def hold(self, reason: str) -> None:
+        if self.mode == ControllerState.MODE_HOLD:
+            return
+        self.mode = ControllerState.MODE_HOLD
+        self.hold_reason = reason
+        self.hold_index = self.next_step - self.shift
+        self.holds += 1
+        self.get_logger().error(f"HOLD: {reason}")
+        self.publish_hold_state()
+
+    def on_estop_topic(self, msg: Bool) -> None:
+        if msg.data:
+            self.hold("e-stop (topic)")
+
+    def on_estop_service(self, _request, response):
+        self.hold("e-stop (service)")
+        response.success, response.message = True, "holding: e-stop"
+        return response
+
+    def check_feedback(self) -> None:
+        if self.mode != ControllerState.MODE_RUNNING or self.last_reading_wall is None:
+            return
+        limit = (self.feedback_timeout_periods * self.period_s if self.clock_mode == "realtime"
+                 else self.lockstep_feedback_timeout_s)
+        silent = time.monotonic() - self.last_reading_wall
+        if silent > limit:
+            self.hold(f"feedback lost: no scale reading for {silent * 1e3:.0f} ms (limit {limit * 1e3:.0f} ms)")
+
+    def on_reset(self, _request, response):
+        if self.mode != ControllerState.MODE_HOLD:
+            response.success, response.message = False, "not in HOLD: nothing to reset"
+            return response
+        fresh = self.last_reading_wall is not None and (
+            time.monotonic() - self.last_reading_wall < max(3 * self.period_s, 0.5))
+        if not fresh or self.last_tool_pose is None or self.hold_index not in self.ref_cache:
+            response.success = False
+            response.message = "cannot resume: no fresh scale readings (is the card driver running?)"
+            return response
+        # Resume the path where it was left, from where the machine actually is: the reference
+        # starts at the actual pose and blends back onto the path over resume_blend_s; the
+        # accumulated error restarts at zero, so the command does not jump.
+        self.shift = self.next_step - self.hold_index
+        offset = self.last_tool_pose - vector_to_array(self.ref_cache[self.hold_index].pose)
+        steps = max(1, int(round(self.resume_blend_s / self.period_s)))
+        self.blend = (offset, self.next_step, steps)
+        self.state = initial_control_state(self.last_platform_pose)
+        self.mode = ControllerState.MODE_RUNNING
+        message = f"resumed from '{self.hold_reason}' at path sample {self.hold_index}, offset " \
+                  f"{np.linalg.norm(offset[:3]):.4f} mm blended out over {steps} periods"
+        self.hold_reason = ""
+        self.get_logger().info(message)
+        response.success, response.message = True, message
+        if self.clock_mode == "lockstep":
+            self.process_ready()
+        return response
 
     # -- the period -------------------------------------------------------------------------------
     def process_ready(self) -> None:
-        while self.next_step in self.references and self.next_step in self.readings:
+        while (self.mode != ControllerState.MODE_HOLD and self.next_step in self.readings
+               and (self.next_step - self.shift) in self.ref_cache):
             n = self.next_step
-            self.process(self.references.pop(n), self.readings.pop(n))
+            self.process(n, self.readings.pop(n))
             self.next_step += 1
 
-    def process(self, ref_msg: TaskSpaceReference, reading: JointState) -> None:
-        if self.mode in (ControllerState.MODE_FINISHED, ControllerState.MODE_HOLD):
+    def readings_mm(self, reading: JointState) -> tuple[np.ndarray, np.ndarray]:
+        counts = np.rint(np.asarray(reading.position, dtype=float) / (self.resolution_mm * 1e-3))
+        readings_mm = counts * self.resolution_mm
+        return readings_mm[:6], readings_mm[6:]
+
+    def process(self, n: int, reading: JointState) -> None:
+        if self.mode == ControllerState.MODE_FINISHED:
+            return
+        self.last_stamp = reading.header.stamp
+        legs, base_xy = self.readings_mm(reading)
+        if self.mode == ControllerState.MODE_HOLD:
+            self.hold_period(n, legs, base_xy, reading.header.stamp)
             return
         if getattr(self, "_pending_gain_update", False):
             self.gains = self.current_gains()
             self._pending_gain_update = False
+        ref_msg = self.ref_cache[n - self.shift]
         ref = reference_sample(ref_msg, self.period_s)
-        self.last_stamp = reading.header.stamp
-        counts = np.rint(np.asarray(reading.position, dtype=float) / (self.resolution_mm * 1e-3))
-        readings_mm = counts * self.resolution_mm
-        legs, base_xy = readings_mm[:6], readings_mm[6:]
+        if self.blend is not None:
+            offset, first, steps = self.blend
+            j = n - first
+            if j >= steps:
+                self.blend = None
+            else:
+                ref = ref._replace(pose=ref.pose + offset * (1.0 - j / steps),
+                                   increment=ref.increment - offset / steps)
         if self.state is None:
             warm = ref.pose.copy()
             warm[:2] -= base_xy
@@ -228,10 +333,16 @@ class CcpmController(Node):
                                          self.curvature_term)
         stamp = reading.header.stamp
         if not bool(out.fk_converged):
-            self.mode = ControllerState.MODE_HOLD
-            self.hold_reason = f"forward kinematics did not converge at step {ref_msg.step_index}"
-            self.get_logger().error(self.hold_reason)
-            self.publish_state(ref_msg, ref, out)
+            self.hold(f"forward kinematics did not converge at step {n} (residual leg lengths)")
+            return
+        self.last_tool_pose, self.last_platform_pose = out.tool_pose, out.platform_pose
+        error = ref.pose - out.tool_pose
+        e_pos, e_ori = float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
+        if self.max_following_mm > 0 and e_pos > self.max_following_mm:
+            self.hold(f"following error {e_pos:.3f} mm exceeds {self.max_following_mm:g} mm at step {n}")
+            return
+        if self.max_following_rad > 0 and e_ori > self.max_following_rad:
+            self.hold(f"following error {e_ori:.5f} rad exceeds {self.max_following_rad:g} rad at step {n}")
             return
         self.state = new_state
         self.mode = ControllerState.MODE_FINISHED if ref_msg.final else ControllerState.MODE_RUNNING
@@ -245,7 +356,7 @@ class CcpmController(Node):
         cmd = MotionCommand()
         cmd.header.stamp = stamp
         cmd.header.frame_id = FRAME_BASE
-        cmd.step_index = ref_msg.step_index
+        cmd.step_index = n
         cmd.control_level = self.gains.level()
         cmd.delta_pose = array_to_vector(out.command)
         cmd.reference_increment = array_to_vector(ref.increment)
@@ -261,13 +372,48 @@ class CcpmController(Node):
             self.sent[cmd.step_index] = cmd
             self.sent.pop(cmd.step_index - 5, None)
         self.pose_pub.publish(pose_stamped(out.platform_pose, stamp))
-        self.publish_state(ref_msg, ref, out)
+        self.publish_state(n, ref, out)
 
-    def publish_state(self, ref_msg, ref: ReferenceSample, out) -> None:
+    def hold_period(self, n: int, legs, base_xy, stamp) -> None:
+        """A period in HOLD (realtime): track the actual pose, command zero motion."""
+        fk = forward_kinematics(legs, self.geometry, initial_pose=self.last_platform_pose
+                                if self.last_platform_pose is not None else self.geometry.home_pose())
+        if bool(fk.converged):
+            self.last_platform_pose = fk.pose
+            self.last_tool_pose = tool_pose(base_xy, fk.pose)
+        cmd = MotionCommand()
+        cmd.header.stamp = stamp
+        cmd.header.frame_id = FRAME_BASE
+        cmd.step_index = n
+        cmd.control_level = self.gains.level()
+        if self.last_platform_pose is not None:
+            cmd.platform_pose = array_to_vector(self.last_platform_pose)
+        self.command_pub.publish(cmd)  # all-zero delta_pose: no motion
+        self.publish_hold_state()
+
+    def publish_hold_state(self) -> None:
+        st = ControllerState()
+        if self.last_stamp is not None:
+            st.header.stamp = self.last_stamp
+        st.header.frame_id = FRAME_BASE
+        st.step_index = self.next_step
+        st.mode = self.mode
+        st.hold_reason = self.hold_reason
+        st.control_level = self.gains.level()
+        if self.last_tool_pose is not None:
+            st.actual_pose = array_to_vector(self.last_tool_pose)
+            st.platform_pose = array_to_vector(self.last_platform_pose)
+        if self.samples:
+            st.iae_position_mm = self.sum_p / self.samples
+            st.iae_orientation_rad = self.sum_o / self.samples
+        st.er_max_position_mm, st.er_max_orientation_rad = self.max_p, self.max_o
+        self.state_pub.publish(st)
+
+    def publish_state(self, n: int, ref: ReferenceSample, out) -> None:
         st = ControllerState()
         st.header.stamp = self.last_stamp
         st.header.frame_id = FRAME_BASE
-        st.step_index = ref_msg.step_index
+        st.step_index = n
         st.mode = self.mode
         st.hold_reason = self.hold_reason
         st.control_level = self.gains.level()
@@ -294,7 +440,9 @@ class CcpmController(Node):
         status.message = self.hold_reason or (f"last rejected: {self.last_reject}" if self.rejected else "ok")
         status.values = [KeyValue(key="mode", value=names[self.mode]),
                          KeyValue(key="step", value=str(self.next_step)),
-                         KeyValue(key="inputs_rejected", value=str(self.rejected))]
+                         KeyValue(key="inputs_rejected", value=str(self.rejected)),
+                         KeyValue(key="holds", value=str(self.holds)),
+                         KeyValue(key="reference_shift_steps", value=str(self.shift))]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)

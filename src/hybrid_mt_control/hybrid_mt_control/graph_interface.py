@@ -35,6 +35,9 @@ TOPIC_JOINT_STATES = "/hmt/joint_states"
 TOPIC_CONTROLLER_STATE = "/hmt/controller_state"
 TOPIC_PLATFORM_POSE = "/hmt/platform_pose"
 SERVICE_ALLOCATE = "/hmt/allocate_motion"
+TOPIC_ESTOP = "/hmt/estop"                   # std_msgs/Bool, true = stop
+SERVICE_ESTOP = "/hmt/emergency_stop"        # std_srvs/Trigger
+SERVICE_RESET = "/hmt/reset"                 # std_srvs/Trigger: leave HOLD
 ACTION_TUNE = "/hmt/tune_gains"
 FRAME_BASE = "hmt_base"
 

@@ -39,6 +39,7 @@ from hybrid_mt_control.graph_interface import (
     vector_to_array,
 )
 from hybrid_mt_control.kinematics import PlatformGeometry
+from hybrid_mt_control.validation import validate_motion_command
 from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
 from hybrid_mt_msgs.srv import AllocateMotion
 
@@ -77,6 +78,14 @@ class IkSplitter(Node):
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
 
     def on_command(self, msg: MotionCommand) -> None:
+        why = validate_motion_command(vector_to_array(msg.delta_pose), vector_to_array(msg.reference_increment),
+                                      vector_to_array(msg.platform_pose))
+        if why:
+            self.refused += 1
+            self.last_refusal = f"step {msg.step_index}: {why}"
+            self.get_logger().warning(f"rejected motion command (no motion caused): {why}",
+                                      throttle_duration_sec=1.0)
+            return
         if msg.step_index in self.sent:  # re-sent by the controller while the driver waits
             self.axis_pub.publish(self.sent[msg.step_index])
             return

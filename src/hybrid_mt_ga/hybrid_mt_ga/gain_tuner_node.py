@@ -12,12 +12,15 @@ evaluated generation. docs/tuning-action.md is the contract.
 * Cancel: the GA's callback returns False at the next generation, the tuner returns the best so
   far, and the goal ends CANCELED with success = false, message "cancelled", the best-so-far
   gains and the levels tuned so far.
+* SIGINT / SIGTERM: a running goal stops at its next generation and ends ABORTED with the best
+  so far (sent to the client), then the node exits.
 * Parameter ``orientation_weight_mm_per_rad`` (0 = the platform radius, tune_loopwise's
   default) weighs the orientation IAE in the cost of trajectories that move both parts.
 """
 
 from __future__ import annotations
 
+import signal
 import threading
 import time
 from typing import Optional
@@ -32,6 +35,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
 
 from hybrid_mt_control.control_law import LEVEL_NAMES, Gains
 from hybrid_mt_control.graph_interface import ACTION_TUNE
@@ -46,6 +50,8 @@ from hybrid_mt_msgs.msg import GainSet, LevelResult
 #: a deep reliable history keeps a briefly slow client from losing any (clients use the same).
 FEEDBACK_QOS = QoSProfile(depth=1000)
 MESSAGE_CANCELLED = "cancelled"
+#: At shutdown, how long to wait for a running goal to stop at its next generation.
+SHUTDOWN_GRACE_S = 10.0
 
 
 # -- conversions (also used by tune_gains) -----------------------------------------------------
@@ -138,6 +144,10 @@ class GainTuner(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"gain_tuner ready on {ACTION_TUNE}")
 
+    @property
+    def busy(self) -> bool:
+        return self._job is not None
+
     def stop(self) -> None:
         """Make a running tuning return its best so far (at shutdown)."""
         self._stopping.set()
@@ -147,6 +157,8 @@ class GainTuner(Node):
     def on_goal(self, goal: TuneGains.Goal) -> GoalResponse:
         with self._lock:
             try:
+                if self._stopping.is_set():
+                    raise GoalError("gain_tuner is shutting down")
                 if self._job is not None:
                     raise GoalError(f"busy: one goal at a time, and a goal is running "
                                     f"({self._progress or self._job.describe()})")
@@ -186,6 +198,7 @@ class GainTuner(Node):
     def _execute(self, goal_handle, job: TuningJob) -> TuneGains.Result:
         best = BestSoFar(job)
         generations = job.settings.generations
+        failure: list[str] = []
 
         def on_generation(level: int, generation: int, record: GenerationRecord):
             feedback = TuneGains.Feedback(
@@ -194,7 +207,11 @@ class GainTuner(Node):
                 best_cost_so_far=float(record.best_cost_so_far),
                 best_gains=gains_to_msg(best.update(level, record)),
                 evaluations=int(record.evaluations))
-            goal_handle.publish_feedback(feedback)
+            try:
+                goal_handle.publish_feedback(feedback)
+            except Exception as exc:  # noqa: BLE001 - e.g. the context is gone: stop tuning
+                failure.append(f"feedback could not be published: {exc}")
+                return False
             self._progress = (f"trajectory {job.trajectory.name}, {LEVEL_NAMES[level]} generation "
                               f"{generation + 1}/{generations}, best cost so far "
                               f"{record.best_cost_so_far:.6g}")
@@ -219,10 +236,12 @@ class GainTuner(Node):
             goal_handle.canceled()
             self.get_logger().info(f"goal cancelled after {outcome.evaluations} evaluations "
                                    f"({wall:.1f} s); returned the best so far ({levels})")
-        elif outcome.cancelled:  # the server is shutting down
-            result.success, result.message = False, "aborted: gain_tuner is shutting down"
+        elif outcome.cancelled:  # the server is shutting down, or feedback failed
+            reason = failure[0] if failure else "gain_tuner is shutting down"
+            result.success, result.message = False, f"aborted: {reason}"
             self.counts["aborted"] += 1
             goal_handle.abort()
+            self.get_logger().warning(f"goal aborted ({reason}); returned the best so far ({levels})")
         else:
             result.success = True
             result.message = f"tuned trajectory {job.trajectory.name}: {levels}"
@@ -262,20 +281,34 @@ class GainTuner(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    # Our own SIGINT/SIGTERM handling: rclpy's would invalidate the context at once, and a
+    # running goal could then neither finish nor send its result. Here a signal stops the
+    # goal at its next generation, the client gets the best so far (ABORTED), then we exit.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     node = None
     executor = MultiThreadedExecutor(num_threads=4)
     try:
         node = GainTuner()
-        rclpy.get_default_context().on_shutdown(node.stop)
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        node.stop()
+        if node.busy:
+            deadline = time.monotonic() + SHUTDOWN_GRACE_S
+            while rclpy.ok() and node.busy and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            deadline = time.monotonic() + 0.5  # let the result response go out
+            while rclpy.ok() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.stop()
-        executor.shutdown()
+        executor.shutdown(timeout_sec=SHUTDOWN_GRACE_S)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

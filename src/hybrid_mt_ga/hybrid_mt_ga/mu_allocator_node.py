@@ -12,8 +12,6 @@ strategy) is answered with success = false and the reason; the node keeps servin
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -23,6 +21,7 @@ from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import run_node, SERVICE_ALLOCATE, vector_to_array
 from hybrid_mt_control.kinematics import PlatformGeometry
+from hybrid_mt_control.validation import validate_allocation_request
 from hybrid_mt_ga.allocation import STRATEGIES, allocate
 from hybrid_mt_msgs.srv import AllocateMotion
 
@@ -56,10 +55,9 @@ class MuAllocator(Node):
         try:
             if strategy not in STRATEGIES:
                 raise ValueError(f"strategy must be one of {STRATEGIES} or '', got {strategy!r}")
-            for field, values in (("delta_pose", delta), ("platform_pose", pose)):
-                bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
-                if bad:
-                    raise ValueError(f"{field} has non-finite values at {bad}")
+            why = validate_allocation_request(delta, pose)
+            if why:
+                raise ValueError(why)
             result = allocate(strategy, delta, pose, self.geometry, seed=self.seed,
                               step_index=request.step_index, fixed_mu=self.fixed_mu)
         except ValueError as exc:

@@ -216,11 +216,13 @@ class TuneGainsClient:
         status_name = _STATUS_NAMES.get(status, f"status {status}")
         cancelled = status == GoalStatus.STATUS_CANCELED or result.message == MESSAGE_CANCELLED
         if not result.levels:
-            print(f"tune_gains: goal {status_name}: {result.message}; no gains to write", file=sys.stderr)
+            print(f"tune_gains: goal {status_name}: {result.message}; no gains to write",
+                  file=sys.stderr)
             return EXIT_STOPPED
         outcome = outcome_from_result(result, job, cancelled, self.history)
         for lv in outcome.levels:
-            print(f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / {lv.iae_orientation_rad:.5f} rad, "
+            print(f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
+                  f"{lv.iae_orientation_rad:.5f} rad, "
                   f"Er,max {lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad, "
                   f"{lv.evaluations} evaluations, {lv.wall_time_s:.1f} s"
                   + (f", on bound: {', '.join(lv.gains_on_bound)}" if lv.gains_on_bound else ""))

@@ -27,7 +27,13 @@ from hybrid_mt_control.trajectories import (
     check_feasibility,
 )
 from hybrid_mt_ga.closed_loop import MachineModel
-from hybrid_mt_ga.engine import MAX_BITS_PER_VARIABLE, GASettings, GenerationRecord, GenomeLayout, VariableSpec
+from hybrid_mt_ga.engine import (
+    MAX_BITS_PER_VARIABLE,
+    GASettings,
+    GenerationRecord,
+    GenomeLayout,
+    VariableSpec,
+)
 from hybrid_mt_ga.tuner_cli import load_trajectory
 from hybrid_mt_ga.tuning import (
     BITS_PER_GAIN,
@@ -122,8 +128,9 @@ class TuningJob:
 
     def describe(self) -> str:
         s = self.settings
-        return (f"trajectory {self.trajectory.name} ({self.trajectory_spec}), levels "
-                f"{'..'.join(dict.fromkeys((LEVEL_NAMES[self.start_level], LEVEL_NAMES[self.up_to_level])))}, "
+        levels = "..".join(dict.fromkeys((LEVEL_NAMES[self.start_level],
+                                          LEVEL_NAMES[self.up_to_level])))
+        return (f"trajectory {self.trajectory.name} ({self.trajectory_spec}), levels {levels}, "
                 f"population {s.population}, {s.generations} generations, {self.bits_per_gain} bits, "
                 f"Pc {s.pc:g}, Pm {s.pm:g}, elitism {s.elitism}, seed {s.seed}")
 

@@ -18,10 +18,9 @@ whatever value it is given (machine.yaml sets 0.05 for the node ``pci8134_sim``)
 
 from __future__ import annotations
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 
+from hybrid_mt_control.graph_interface import run_node
 from hybrid_mt_sim.pci8134_sim_node import Pci8134Sim
 
 
@@ -44,17 +43,7 @@ class IdealCardSim(Pci8134Sim):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = IdealCardSim()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(IdealCardSim, args)  # as pci8134_sim's main runs Pci8134Sim
 
 
 if __name__ == "__main__":

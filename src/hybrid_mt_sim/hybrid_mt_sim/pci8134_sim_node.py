@@ -34,7 +34,6 @@ command. In lockstep, time does not advance without a command, so there is nothi
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -57,6 +56,7 @@ from hybrid_mt_control.graph_interface import (
     step_to_stamp,
 )
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
+from hybrid_mt_control.validation import validate_axis_command
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
@@ -156,15 +156,7 @@ class Pci8134Sim(Node):
 
     # -- commands -------------------------------------------------------------------------------
     def validate(self, msg: AxisCommand) -> str:
-        values = list(msg.leg_command) + list(msg.base_command)
-        if len(values) != len(JOINT_NAMES):
-            return f"axis command has {len(values)} values, expected {len(JOINT_NAMES)}"
-        for name, v in zip(JOINT_NAMES, values):
-            if not math.isfinite(v):
-                return f"axis command {name} is not finite ({v})"
-            if abs(v) > self.max_command:
-                return f"axis command {name} = {v:.6g} exceeds max_command {self.max_command:.6g}"
-        return ""
+        return validate_axis_command(msg.leg_command, msg.base_command, self.max_command)
 
     def reject(self, why: str) -> None:
         self.rejected += 1
