@@ -430,7 +430,7 @@ def read_bag(path: Path) -> RunData:
     states, motion, axis = {}, {}, {}
     trajectory_name, diag = None, {}
     with Reader(path) as reader:
-        custom = dict(reader.metadata.custom or {}) if hasattr(reader, "metadata") else {}
+        custom = _bag_custom(path)
         connections = [c for c in reader.connections if c.topic in wanted]
         store = bag_typestore(reader.connections)
         for conn, _stamp, raw in reader.messages(connections=connections):
@@ -460,7 +460,11 @@ def read_bag(path: Path) -> RunData:
     if len(commanded) != n - 1:
         raise ReportError(f"{path}: motion/axis commands missing for {n - 1 - len(commanded)} steps")
     trajectory = custom.get("hmt.trajectory") or trajectory_name or "?"
-    level = custom.get("hmt.control_level") or LEVEL_NAMES.get(int(motion[0].control_level), "?")
+    ran = LEVEL_NAMES.get(int(motion[0].control_level), "?")  # the level the controller applied
+    level = custom.get("hmt.control_level") or ran
+    if level != ran:
+        raise ReportError(f"{path}: recorded as level {level} but the controller ran {ran} "
+                          "(its gains file's control_level won over the launch argument)")
     mu = np.array([[axis[s].mu_x, axis[s].mu_y] for s in commanded])
     strategy = custom.get("hmt.allocation_strategy") or ("fixed" if np.all(mu == 1.0) else "unknown")
     if "hmt.gains" in custom:
@@ -547,16 +551,18 @@ def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = D
             source = tuning.get(spec.trajectory)
             if source is None:
                 raise ReportError(f"no tuned gains for trajectory {spec.trajectory}")
+            # One file per level, with the level inside: the runner passes a -p control_level after
+            # two --params-file, and this rcl lets the second file's value win over the -p.
+            gains = source.gains[spec.level]
             gains_file = write_gains_yaml(
-                bags_dir / "gains" / f"gains_{spec.trajectory}.yaml", source.gains["CCPM"], "CCPM",
-                f"Gains of trajectory {spec.trajectory} for the report's graph runs, from {source.path}.\n"
-                "The launch argument control_level zeroes what a level does not use (Table 1).")
+                bags_dir / "gains" / f"gains_{spec.trajectory}_{spec.level}.yaml", gains, spec.level,
+                f"{spec.level} gains of trajectory {spec.trajectory} for the report's graph runs, from "
+                f"{source.path}.")
+            expected = {"control_level": spec.level, **gains_lists(gains)}
             bag = bags_dir / (spec.bag_name + suffix)
             if bag.exists():
                 stored = _bag_custom(bag).get("hmt.gains")
-                same = stored is not None and json.loads(stored).get("kc") == gains_lists(source.gains["CCPM"])["kc"] \
-                    and json.loads(stored).get("ke") == gains_lists(source.gains["CCPM"])["ke"] \
-                    and json.loads(stored).get("kv") == gains_lists(source.gains["CCPM"])["kv"]
+                same = stored is not None and json.loads(stored) == expected
                 if _bag_complete(bag) and same and not force:
                     log(f"report: keeping {bag} (same gains; --force-record to record again)")
                     written.append(bag)

@@ -12,8 +12,9 @@ launch:
 - arg: {name: clock_mode, default: "lockstep", description: "lockstep (sim driver owns /clock) or realtime"}
 - arg: {name: driver_package, default: "hybrid_mt_sim", description: "package of the card driver"}
 - arg: {name: driver_executable, default: "pci8134_sim", description: "card driver executable"}
-- arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_three.yaml",
-        description: "ROS parameter YAML with the ccpm_controller gains (tune_offline writes it)"}
+- arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_$(var trajectory).yaml",
+        description: "ROS parameter YAML with the ccpm_controller gains (tune_offline writes it); the
+          default is the shipped file of a paper trajectory: give one for a CSV trajectory"}
 - arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/machine.yaml",
         description: "ROS parameter YAML of the machine (periods, limits, scales)"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}

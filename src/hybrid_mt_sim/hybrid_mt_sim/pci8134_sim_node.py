@@ -57,7 +57,7 @@ from hybrid_mt_control.graph_interface import (
 )
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.validation import validate_axis_command
-from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
+from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory, trajectory_from_csv
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
 from hybrid_mt_sim.plants import DiscretePlantBank
@@ -75,7 +75,8 @@ def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeo
     """(leg lengths [6], base xy [2]) where the machine starts: at a paper trajectory's first
     sample (platform centred under the tool, the base carrying x-y), or at the given pose."""
     if trajectory:
-        pose = paper_trajectory(trajectory).pose[0].copy()
+        source = paper_trajectory(trajectory) if trajectory in PAPER_TRAJECTORIES else trajectory_from_csv(trajectory)
+        pose = source.pose[0].copy()
         base = pose[:2].copy()
         pose[:2] = 0.0
     else:
@@ -95,8 +96,8 @@ class Pci8134Sim(Node):
         self.max_command = p("max_command", 1e4, _descriptor(
             "largest |command| per axis the card accepts, card units", 0.0, 1e9)).value
         trajectory = p("start_trajectory", "three", ParameterDescriptor(
-            description=f"start at the first sample of this paper trajectory {PAPER_TRAJECTORIES}, "
-                        "or '' to start at initial_platform_pose / initial_base_xy_mm")).value
+            description=f"start at the first sample of this trajectory (one of {PAPER_TRAJECTORIES} or "
+                        "a trajectory CSV path), or '' to start at initial_platform_pose / initial_base_xy_mm")).value
         pose = p("initial_platform_pose", PlatformGeometry().home_pose().tolist(), ParameterDescriptor(
             description="platform pose at power-up when start_trajectory is '': x, y, z mm, "
                         "alpha, beta, gamma rad")).value
@@ -111,8 +112,6 @@ class Pci8134Sim(Node):
             "this long, s (0: never; ignored in lockstep)", 0.0, 10.0)).value
         if self.clock_mode not in ("lockstep", "realtime"):
             raise ValueError(f"clock_mode must be 'lockstep' or 'realtime', got {self.clock_mode!r}")
-        if trajectory and trajectory not in PAPER_TRAJECTORIES:
-            raise ValueError(f"start_trajectory must be one of {PAPER_TRAJECTORIES} or '', got {trajectory!r}")
 
         self.timing = CardTiming(control_period_s=period, card_cycle_s=cycle)
         self.bank = DiscretePlantBank.from_paper(self.timing.sim_step_s)
