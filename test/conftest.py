@@ -4,6 +4,7 @@ Each test gets its own ROS_DOMAIN_ID and localhost-only discovery, so parallel r
 other sessions on the machine never see each other's traffic.
 """
 
+import fcntl
 import itertools
 import json
 import os
@@ -17,20 +18,36 @@ PROGRAMS = Path(__file__).parent / "programs"
 _domain_counter = itertools.count()
 
 
-def _next_domain_id() -> int:
-    # 1..100 are valid on every platform; spread runs by pid so two sessions rarely collide.
-    return 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
+def _lock_free_domain():
+    """(domain id, lock handle): a ROS domain in 1..100 that no other test process holds.
+
+    Two graphs in one domain hear each other, so a domain is taken with an exclusive lock file
+    (the same files test/driver_conformance.py uses) for as long as the test runs; the search
+    starts at a pid-dependent place so parallel pytest sessions spread out.
+    """
+    first = os.getpid() * 7 + next(_domain_counter)
+    for k in range(100):
+        domain_id = 1 + (first + k) % 100
+        handle = open(f"/tmp/hmt-ros-domain-{domain_id}.lock", "w")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return domain_id, handle
+        except OSError:
+            handle.close()
+    raise RuntimeError("no free ROS domain in 1..100")
 
 
 @pytest.fixture
 def ros_env():
     """Environment for child processes: the current one plus an isolated ROS domain."""
+    domain_id, lock = _lock_free_domain()
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(_next_domain_id())
+    env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     env.pop("ROS_STATIC_PEERS", None)
-    return env
+    yield env
+    lock.close()
 
 
 class Peer:

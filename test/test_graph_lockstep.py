@@ -60,10 +60,9 @@ def gains_of(path: str) -> Gains:
 def run_graph(env, tmp_path, **arguments) -> tuple[dict, RunRecord, dict]:
     variables, nodes = parse_launch(default_launch_file(), {k: str(v) for k, v in arguments.items()})
     graph = Graph(nodes, env=env, log_dir=tmp_path / "logs")
-    graph.start()
     topics = {}
     try:
-        record = wait_until_finished(graph, timeout_s=240)
+        record = wait_until_finished(graph, timeout_s=240, start=graph.start)
         topics = graph_topics()
     finally:
         codes = graph.stop()
@@ -163,16 +162,24 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
     env = dict(isolated_domain)
     env["PATH"] = f"{ROOT / 'test/programs/bin'}{os.pathsep}{env['PATH']}"
     log = open(tmp_path / "run_graph.log", "w")
-    process = subprocess.Popen(["bash", str(script), "two", "exact", "lockstep"], env=env,
-                               stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
     class ScriptGraph:
-        def dead(self):
-            return {} if process.poll() is None else {"run_graph.sh": process.returncode}
+        process = None
 
+        def start(self):
+            self.process = subprocess.Popen(["bash", str(script), "two", "exact", "lockstep"], env=env,
+                                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+        def dead(self):
+            code = self.process.poll()
+            return {} if code is None else {"run_graph.sh": code}
+
+    script_graph = ScriptGraph()
     try:
-        record = wait_until_finished(ScriptGraph(), timeout_s=120)
+        record = wait_until_finished(script_graph, timeout_s=120, start=script_graph.start)
+        process = script_graph.process
     finally:
+        process = script_graph.process
         process.send_signal(signal.SIGINT)
         try:
             process.wait(timeout=20)

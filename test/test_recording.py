@@ -182,7 +182,9 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     # Type hashes and offered QoS as the publishers have them.
     for topic, infos in observer.publisher_info.items():
         assert infos, topic
-        assert topics[topic]["topic_metadata"]["type_description_hash"] == infos[0].topic_type_hash, topic
+        published = infos[0].topic_type_hash
+        assert topics[topic]["topic_metadata"]["type_description_hash"] == \
+            f"RIHS{published.version:02d}_{published.value.hex()}", topic
         offered = topics[topic]["topic_metadata"]["offered_qos_profiles"]
         assert offered and offered[0]["reliability"] == "reliable"
         assert offered[0]["durability"] == ("volatile" if topic == "/clock" else "transient_local"), topic

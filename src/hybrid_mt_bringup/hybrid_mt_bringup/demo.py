@@ -42,9 +42,9 @@ def run_graph(trajectory: str, strategy: str, gains: Path, log_dir: Path, timeou
     _, nodes = parse_launch(default_launch_file(), {
         "trajectory": trajectory, "allocation_strategy": strategy, "clock_mode": "lockstep",
         "control_level": "CCPM", "gains_file": str(gains.resolve())})
-    graph = Graph(nodes, log_dir=log_dir).start()
+    graph = Graph(nodes, log_dir=log_dir)
     try:
-        record = wait_until_finished(graph, timeout_s)
+        record = wait_until_finished(graph, timeout_s, start=graph.start)
     finally:
         graph.stop()
     return record

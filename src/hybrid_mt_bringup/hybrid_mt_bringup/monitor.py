@@ -16,6 +16,7 @@ from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import (
     OBSERVER_QOS,
+    make_executor,
     TOPIC_AXIS_COMMAND,
     TOPIC_CONTROLLER_STATE,
     TOPIC_MOTION_COMMAND,
@@ -105,22 +106,30 @@ class GraphMonitor(Node):
             self.record.hold_reason = msg.hold_reason
 
 
-def wait_until_finished(graph, timeout_s: float, stop: dict | None = None) -> RunRecord:
+def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start=None) -> RunRecord:
     """Spin a monitor until the controller finishes or holds, a node dies, or time runs out.
 
-    ``graph`` needs ``start()``ed processes and a ``dead()`` method (runner.Graph). Call it right
-    after starting the graph: the monitor subscribes before the first sample flows in lockstep,
-    because the driver re-sends the waiting instant.
+    ``graph`` needs a ``dead()`` method (runner.Graph). Pass ``start`` (e.g. ``graph.start``) to
+    have the graph started once the monitor's subscriptions exist, so that it sees a lockstep
+    run from its first sample; a graph started earlier is still seen from up to 100 samples back
+    (the streams are transient-local).
     """
     own_context = not rclpy.ok()
     if own_context:
         rclpy.init(args=[])  # not sys.argv: those are the runner's own arguments
     record = RunRecord()
     node = GraphMonitor(record)
+    executor = make_executor()  # the C++ events executor keeps up with a lockstep graph
+    executor.add_node(node)
+    if start is not None:
+        settle = time.monotonic()
+        while time.monotonic() - settle < 0.3:  # announce the subscriptions first
+            executor.spin_once(timeout_sec=0.02)
+        start()
     started = time.monotonic()
     try:
         while time.monotonic() - started < timeout_s:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
             if record.finished or record.held or (stop or {}).get("now"):
                 break
             dead = graph.dead()
@@ -130,7 +139,7 @@ def wait_until_finished(graph, timeout_s: float, stop: dict | None = None) -> Ru
         # Let the last messages of the final step arrive.
         settle = time.monotonic()
         while time.monotonic() - settle < 0.2:
-            rclpy.spin_once(node, timeout_sec=0.02)
+            executor.spin_once(timeout_sec=0.02)
     finally:
         record.wall_time_s = time.monotonic() - started
         node.destroy_node()

@@ -1124,9 +1124,12 @@ def markdown(report: dict, runs: dict) -> str:
              "Sources of the runs:", ""]
     for key, run in report["runs"].items():
         lines.append(f"- `{key}`: {run['source']}")
-    lines += ["", "Gains (never re-tuned by the report):", ""]
+    lines += ["", "Gains (never re-tuned by the report): a bag's run shows the gains the bag ran with (its "
+              "custom_data `hmt.gains`); the simulator and the GA tuning statistics use:", ""]
     for traj, src in report["gains_sources"].items():
         lines.append(f"- trajectory {traj}: {src}")
+    for warning in report.get("warnings", []):
+        lines.append(f"- warning: {warning}")
     lines += ["", PAPER_NOTE, "",
               "Contour error: the Koren-style estimate at the reference point, IAE = mean |E|, "
               "Er,max = max |E| over the run (docs/control-law.md). Levels without allocation run with mu = (1, 1).",
@@ -1262,6 +1265,10 @@ def build_report(args) -> dict:
                 if run.spec.key in bag_runs:
                     warnings.append(f"{run.spec.key}: using the newer bag {path}")
                 bag_runs[run.spec.key] = run  # newest last
+    for key, run in bag_runs.items():
+        source = tuning.get(run.spec.trajectory)
+        if source is not None and run.gains and run.gains != gains_lists(source.gains[run.spec.level]):
+            warnings.append(f"{key}: the bag ran with other gains than {source.path} (the tables show the bag's)")
     runs: dict[str, RunData] = {}
     sim_runs: dict[str, RunData] = {}
     for spec in specs:

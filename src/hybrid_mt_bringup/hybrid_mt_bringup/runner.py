@@ -238,14 +238,16 @@ def main(argv=None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    graph.start()
-    print("runner: started " + ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in nodes))
+    started = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in nodes)
     try:
         if args.until_finished:
             from hybrid_mt_bringup.monitor import wait_until_finished
-            outcome = wait_until_finished(graph, args.timeout, stop)
+            outcome = wait_until_finished(graph, args.timeout, stop,
+                                          start=lambda: (graph.start(), print(f"runner: started {started}")))
             print(f"runner: {outcome.summary()}")
             return 0 if outcome.finished else 1
+        graph.start()
+        print(f"runner: started {started}")
         deadline = time.monotonic() + args.timeout
         while not stop["now"] and time.monotonic() < deadline:
             if graph.dead():

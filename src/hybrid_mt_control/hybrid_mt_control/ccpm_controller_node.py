@@ -72,6 +72,8 @@ from hybrid_mt_control.validation import validate_gains, validate_joint_state, v
 from hybrid_mt_msgs.msg import ControllerState, MotionCommand, TaskSpaceReference
 
 GAIN_NAMES = ("kc", "ke", "kv")
+#: The feedback watchdog is armed after this many processed periods.
+WATCHDOG_ARM_SAMPLES = 25
 
 
 def reference_sample(msg: TaskSpaceReference, period_s: float) -> ReferenceSample:
@@ -255,7 +257,10 @@ class CcpmController(Node):
         return response
 
     def check_feedback(self) -> None:
-        if self.mode != ControllerState.MODE_RUNNING or self.last_reading_wall is None:
+        # Armed once the loop is established (25 periods processed): start-up, while the other
+        # processes are still loading, has gaps that are not a fault.
+        if (self.mode != ControllerState.MODE_RUNNING or self.last_reading_wall is None
+                or self.samples < WATCHDOG_ARM_SAMPLES):
             return
         limit = (self.feedback_timeout_periods * self.period_s if self.clock_mode == "realtime"
                  else self.lockstep_feedback_timeout_s)
