@@ -287,3 +287,37 @@ def test_estop_holds_and_reset_resumes_from_the_actual_pose_without_a_jump(domai
     finally:
         probe.destroy_node()
         graph.stop()
+
+
+def test_the_card_driver_enforces_its_own_soft_limits(domain, tmp_path):
+    """Commands that would drive the legs past the stroke end are stopped by the driver itself,
+    with no splitter in between (as a card would)."""
+    from hybrid_mt_bringup.runner import NodeSpec
+    from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
+    geometry = PlatformGeometry()
+    pose = geometry.home_pose()
+    pose[2] += 25.0  # legs start about 2 mm below the 308 mm stroke end
+    start_legs = inverse_kinematics(pose, geometry)
+    assert 305.0 < start_legs.max() < 307.0
+    spec = NodeSpec("hybrid_mt_sim", "pci8134_sim", "pci8134_sim", params=[
+        ("clock_mode", "lockstep"), ("start_trajectory", "''"),
+        ("initial_platform_pose", "[" + ",".join(f"{v:.9f}" for v in pose) + "]")])
+    graph = Graph([spec], env=domain, log_dir=tmp_path / "logs").start()
+    probe = Probe()
+    pub = probe.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)
+    try:
+        for step in range(60):
+            assert probe.spin_until(lambda: any(
+                m.header.stamp.nanosec + m.header.stamp.sec * 10**9 == step * 20_000_000
+                for _, m in probe.readings[-3:]), 30, graph), f"no readings for step {step}"
+            cmd = AxisCommand(step_index=step, leg_command=[300.0] * 6, base_command=[0.0, 0.0])
+            pub.publish(cmd)
+        probe.spin_until(lambda: False, 0.3)
+        legs_mm = np.array([m.position[:6] for _, m in probe.readings]) * 1e3
+        assert legs_mm.max() <= geometry.stroke_max_mm, legs_mm.max()
+        assert legs_mm.max() > start_legs.max()  # it did move outward until the limit
+        assert probe.spin_until(lambda: int(probe.diagnostics.get("hmt: pci8134_sim", {}).get(
+            "soft_limit_stops", "0")) > 0, 3)
+    finally:
+        probe.destroy_node()
+        graph.stop()

@@ -110,10 +110,21 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
         if node.name == "trajectory_generator":
             node.params.append(("duration_s", repr(duration_s)))
     n = int(round(duration_s / 0.02)) + 1
-    graph = Graph(nodes, env=isolated_domain, log_dir=tmp_path / "logs").start()
+    assert nodes[0].name == "recorder"
+    # The recorder and the observer first, and subscribed, then the rest of the graph: in lockstep
+    # the graph does not wait for observers, and on a loaded machine discovery can take longer
+    # than the 100 samples a stream keeps for a late joiner.
+    recorder = Graph(nodes[:1], env=isolated_domain, log_dir=tmp_path / "logs").start()
     rclpy.init(args=[])
     observer = Observer()
+    graph = Graph(nodes[1:], env=isolated_domain, log_dir=tmp_path / "logs")
+    codes = {}
     try:
+        deadline = time.monotonic() + 30
+        while observer.count_subscribers(TOPIC_CONTROLLER_STATE) < 2 and time.monotonic() < deadline:
+            rclpy.spin_once(observer, timeout_sec=0.05)  # the observer's and the recorder's
+            assert not recorder.dead(), (tmp_path / "logs/recorder.log").read_text()
+        graph.start()
         deadline = time.monotonic() + 120
         while not observer.finished and time.monotonic() < deadline:
             rclpy.spin_once(observer, timeout_sec=0.05)
@@ -126,7 +137,8 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     finally:
         observer.destroy_node()
         rclpy.try_shutdown()
-        codes = graph.stop()
+        codes.update(graph.stop())  # the graph first, then the recorder: it drains the last steps
+        codes.update(recorder.stop())
     logs = {p.name: p.read_text()[-1500:] for p in (tmp_path / "logs").glob("*.log")}
     assert observer.finished, logs
     assert codes["recorder"] == 0, logs["recorder.log"]

@@ -523,6 +523,60 @@ def _bag_custom(path: Path) -> dict:
         return {}
 
 
+def wait_for_subscribers(topics, timeout_s: float = 30.0, dead=None) -> bool:
+    """Spin a probe node until every topic in ``topics`` has a subscriber in the graph (the
+    recorder is up and announced), or the timeout; ``dead()`` -> dict stops early."""
+    import rclpy
+    from rclpy.node import Node
+
+    own = not rclpy.ok()
+    if own:
+        rclpy.init(args=[])
+    node = Node("hmt_report_probe")
+    try:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(node.count_subscribers(t) > 0 for t in topics):
+                return True
+            if dead is not None and dead():
+                return False
+            rclpy.spin_once(node, timeout_sec=0.05)
+        return False
+    finally:
+        node.destroy_node()
+        if own:
+            rclpy.try_shutdown()
+
+
+def run_recorded_graph(nodes, env: dict, log_dir: Path, timeout_s: float):
+    """Start the recorder of ``nodes`` alone, wait until it has subscribed, then the rest of the
+    graph; wait until the controller finishes; stop the graph, then the recorder (so it drains the
+    last messages). Returns (monitor record, exit codes). Starting the recorder first and waiting
+    makes the bag complete even on a loaded machine, where discovery can take longer than the 100
+    samples the streams keep for a late joiner."""
+    from hybrid_mt_bringup.monitor import wait_until_finished
+    from hybrid_mt_bringup.recorder_node import DEFAULT_TOPICS
+    from hybrid_mt_bringup.runner import Graph
+
+    recorder = [n for n in nodes if n.name == "recorder"]
+    others = [n for n in nodes if n.name != "recorder"]
+    rec_graph = Graph(recorder, env=env, log_dir=log_dir).start()
+    graph = None
+    codes = {}
+    try:
+        if recorder and not wait_for_subscribers(DEFAULT_TOPICS, 30.0, rec_graph.dead):
+            raise ReportError(f"the recorder did not come up: {rec_graph.dead() or 'no subscriptions after 30 s'} "
+                              f"(log in {log_dir})")
+        graph = Graph(others, env=env, log_dir=log_dir)
+        # The monitor subscribes first, then starts the graph (monitor.py's start hook).
+        record = wait_until_finished(graph, timeout_s, start=graph.start)
+    finally:
+        if graph is not None:
+            codes.update(graph.stop())
+        codes.update(rec_graph.stop())
+    return record, codes
+
+
 def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = DEFAULT_DURATION_S,
                       seed: int = 1, timeout_s: float = 300.0, env: dict | None = None,
                       force: bool = False, log=print) -> list[Path]:
@@ -534,8 +588,7 @@ def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = D
     (default: this process's environment; if unset there, a domain derived from the process id,
     so the graph does not mix with another graph on the default domain 0).
     """
-    from hybrid_mt_bringup.monitor import wait_until_finished
-    from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
+    from hybrid_mt_bringup.runner import default_launch_file, parse_launch
 
     env = dict(os.environ if env is None else env)
     env.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -583,17 +636,25 @@ def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = D
                     node.params.append(("metadata.tuning_source", source.path))
             log(f"report: recording the graph: trajectory {spec.trajectory}, {spec.level}, "
                 f"{STRATEGY_SHORT[spec.strategy]} -> {bag}", )
-            started = time.monotonic()
-            graph = Graph(nodes, env=env, log_dir=bags_dir / "logs" / (spec.bag_name + suffix)).start()
-            try:
-                record = wait_until_finished(graph, timeout_s)
-            finally:
-                codes = graph.stop()
-            if not record.finished:
-                raise ReportError(f"graph run {spec.key} did not finish: {record.summary()} "
-                                  f"(logs in {bags_dir / 'logs'})")
-            if codes.get("recorder") != 0 or not _bag_complete(bag):
-                raise ReportError(f"recorder of {spec.key} exited with {codes.get('recorder')}; bag {bag} incomplete")
+            for attempt in (1, 2):
+                started = time.monotonic()
+                record, codes = run_recorded_graph(nodes, env, bags_dir / "logs" / (spec.bag_name + suffix),
+                                                   timeout_s)
+                if not record.finished:
+                    raise ReportError(f"graph run {spec.key} did not finish: {record.summary()} "
+                                      f"(logs in {bags_dir / 'logs'})")
+                if codes.get("recorder") != 0 or not _bag_complete(bag):
+                    raise ReportError(f"recorder of {spec.key} exited with {codes.get('recorder')}; "
+                                      f"bag {bag} incomplete")
+                try:
+                    read_bag(bag)  # every step recorded?
+                    break
+                except ReportError as exc:
+                    if attempt == 2:
+                        raise
+                    import shutil
+                    log(f"report:   bag incomplete ({exc}); recording once more")
+                    shutil.rmtree(bag)
             log(f"report:   {record.summary()} ({time.monotonic() - started:.1f} s)")
             written.append(bag)
     finally:

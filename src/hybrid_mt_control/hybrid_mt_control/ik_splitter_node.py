@@ -12,7 +12,9 @@ ALLOCATION_IRRELEVANT. With ``use_allocation`` false no service is asked.
 
 Limits enforced here (the card driver enforces its own, independently): every leg command and
 every base command must be finite and within ``max_leg_command`` / ``max_base_command`` card
-units per period; a command beyond them is not sent (logged, counted in /diagnostics).
+units per period (a per-step speed limit), and no leg at a stroke end (258..308 mm, from the
+platform pose) may be driven further out; a command beyond them is not sent (logged, counted
+in /diagnostics).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_MOTION_COMMAND,
     vector_to_array,
 )
-from hybrid_mt_control.kinematics import PlatformGeometry
+from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.validation import validate_motion_command
 from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
 from hybrid_mt_msgs.srv import AllocateMotion
@@ -153,6 +155,15 @@ class IkSplitter(Node):
         legs, base = split_motion(command, np.array(mu, dtype=float), platform, self.geometry)
         values = list(legs) + list(base)
         limits = [self.max_leg] * 6 + [self.max_base] * 2
+        lengths = inverse_kinematics(platform, self.geometry)
+        for name, length, v in zip(JOINT_NAMES, lengths, legs):
+            if (length >= self.geometry.stroke_max_mm and v > 0) or (length <= self.geometry.stroke_min_mm and v < 0):
+                self.refused += 1
+                self.last_refusal = (f"step {msg.step_index}: {name} at {length:.3f} mm is at its stroke end "
+                                     f"[{self.geometry.stroke_min_mm:g}, {self.geometry.stroke_max_mm:g}] mm "
+                                     f"and the command {v:.6g} drives it further")
+                self.get_logger().error(f"not sent: {self.last_refusal}")
+                return
         for name, v, limit in zip(JOINT_NAMES, values, limits):
             if not (math.isfinite(v) and abs(v) <= limit):
                 self.refused += 1

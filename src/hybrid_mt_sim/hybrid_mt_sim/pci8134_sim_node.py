@@ -84,6 +84,15 @@ def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeo
     return inverse_kinematics(pose, geometry), base
 
 
+#: Simulation steps the soft-limit prediction follows an axis after its command is zeroed
+#: (0.4 s at 10 ms: the slowest decay of the identified axis models, at 18 rad/s, is over).
+STOPPING_STEPS = 40
+#: Bounds used to skip that prediction far from the limits: mm/s per command unit (the legs'
+#: 0.27, X 0.18, Y 0.17, with margin) and seconds of hold plus stopping.
+SOFT_LIMIT_RATE_BOUND = 0.3
+SOFT_LIMIT_TIME_BOUND_S = 0.6
+
+
 class Pci8134Sim(Node):
     def __init__(self):
         super().__init__("pci8134_sim")
@@ -105,6 +114,12 @@ class Pci8134Sim(Node):
             description="base position at power-up when start_trajectory is '', mm")).value
         self.resend_s = p("lockstep_resend_s", 0.2, _descriptor(
             "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0)).value
+        geometry = PlatformGeometry()
+        self.leg_limits_mm = (geometry.stroke_min_mm, geometry.stroke_max_mm)
+        self.base_travel_mm = p("base_travel_mm", 100.0, _descriptor(
+            "soft limit: base travel either side of its start, mm", 0.0, 1e4)).value
+        self.soft_margin_mm = p("soft_limit_margin_mm", 0.5, _descriptor(
+            "soft limits act this far inside the stroke ends and the base travel, mm", 0.0, 10.0)).value
         self.command_wait_s = p("command_wait_s", 0.008, _descriptor(
             "realtime: wall time the tick of a control instant waits for its command, s", 0.0, 0.1)).value
         self.command_timeout_s = p("command_timeout_s", 0.2, _descriptor(
@@ -126,6 +141,7 @@ class Pci8134Sim(Node):
         self.rejected = 0
         self.accepted = 0
         self.late = 0
+        self.soft_stops = 0
         self.waiting = False       # realtime: readings out, command of this instant not yet in
         self.readings_stamp = None
         self.last_reject = ""
@@ -172,7 +188,7 @@ class Pci8134Sim(Node):
             self.reject(why)
             return
         self.accepted += 1
-        command = np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float)
+        command = self.soft_limited(np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float))
         if self.clock_mode == "realtime":
             self.card = card_submit(self.card, command)
             self.last_accept_wall = time.monotonic()
@@ -186,6 +202,43 @@ class Pci8134Sim(Node):
             self.step_plants()
         self.control_step += 1
         self.publish_instant()
+
+    def soft_limited(self, command: np.ndarray) -> np.ndarray:
+        """The card's own soft limits, from its model of the axes: an axis takes a command only
+        if, held until the earliest card boundary at which a later zero command could act and
+        then followed by zero, it keeps the axis inside its stroke (legs) or travel (base) less
+        ``soft_limit_margin_mm``. An axis that would leave gets zero; the others keep theirs."""
+        low = np.concatenate([np.full(6, self.leg_limits_mm[0]),
+                              self.scales.zero_offsets_mm[6:] - self.base_travel_mm]) + self.soft_margin_mm
+        high = np.concatenate([np.full(6, self.leg_limits_mm[1]),
+                               self.scales.zero_offsets_mm[6:] + self.base_travel_mm]) - self.soft_margin_mm
+        now = self.displacement[0] + self.scales.zero_offsets_mm
+        # Cheap bound first: no axis gets within (|command| x 0.3 mm/s per unit x 0.6 s) of a
+        # limit, above every axis model's rate gain and hold + stopping time: nothing to check.
+        reach = np.abs(command[0]) * SOFT_LIMIT_RATE_BOUND * SOFT_LIMIT_TIME_BOUND_S
+        if np.all((now - reach > low) & (now + reach < high)):
+            return command
+        spc, spk, phase = (self.timing.steps_per_control_period, self.timing.steps_per_card_cycle,
+                           self.timing.card_phase_steps)
+        next_instant = self.sim_step + spc
+        boundary = phase + -(-(next_instant - phase) // spk) * spk  # first boundary >= next instant
+        held_steps = max(boundary - self.sim_step, 0) + spk          # it then holds a cycle
+        state = self.plant_state
+        lo = hi = now
+        zero = np.zeros_like(command)
+        for k in range(held_steps + STOPPING_STEPS):
+            state, disp = self.bank.step(state, command if k < held_steps else zero)
+            position = disp[0] + self.scales.zero_offsets_mm
+            lo, hi = np.minimum(lo, position), np.maximum(hi, position)
+        outward = ((hi > high) & (command[0] > 0)) | ((lo < low) & (command[0] < 0))
+        if outward.any():
+            self.soft_stops += 1
+            names = [JOINT_NAMES[i] for i in np.flatnonzero(outward)]
+            self.get_logger().warning(f"soft limit: no outward command for {', '.join(names)}",
+                                      throttle_duration_sec=1.0)
+            command = command.copy()
+            command[0, outward] = 0.0
+        return command
 
     # -- plants and scales ------------------------------------------------------------------------
     def step_plants(self) -> None:
@@ -260,7 +313,8 @@ class Pci8134Sim(Node):
                          KeyValue(key="commands_accepted", value=str(self.accepted)),
                          KeyValue(key="commands_rejected", value=str(self.rejected)),
                          KeyValue(key="command_timeouts", value=str(self.timeouts)),
-                         KeyValue(key="commands_late", value=str(self.late))]
+                         KeyValue(key="commands_late", value=str(self.late)),
+                         KeyValue(key="soft_limit_stops", value=str(self.soft_stops))]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(msg)
