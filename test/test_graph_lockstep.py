@@ -193,3 +193,25 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
     # Every node the script started is gone after its SIGINT.
     leftover = subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True, text=True)
     assert leftover.stdout.strip() == "", leftover.stdout
+
+
+def test_launch_arguments_override_values_of_the_gains_file(isolated_domain, tmp_path):
+    """control_level:=US must win over the gains file's control_level (as with ros2 launch)."""
+    from rcl_interfaces.srv import GetParameters
+    _, nodes = parse_launch(default_launch_file(), {"control_level": "US"})
+    spec = next(n for n in nodes if n.name == "ccpm_controller")
+    graph = Graph([spec], env=isolated_domain, log_dir=tmp_path / "logs").start()
+    rclpy.init(args=[])
+    node = Node("hmt_param_probe")
+    try:
+        client = node.create_client(GetParameters, "/ccpm_controller/get_parameters")
+        assert client.wait_for_service(timeout_sec=60)
+        future = client.call_async(GetParameters.Request(names=["control_level", "kc"]))
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        level, kc = future.result().values
+        assert level.string_value == "US"
+        assert len(kc.double_array_value) == 6 and any(kc.double_array_value)  # from the gains file
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        graph.stop()

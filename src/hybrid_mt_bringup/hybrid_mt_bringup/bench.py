@@ -126,7 +126,140 @@ def bench_allocation() -> list[Figure]:
     return allocation_bench.figures()
 
 
-BENCHES = {"kinematics": bench_kinematics, "tuning": bench_tuning, "allocation": bench_allocation}
+def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
+    """A closed 10 s circle (x-y 8 mm radius, small z and tilt waves) repeated for duration_s."""
+    t = np.arange(int(round(duration_s / period_s)) + 1) * period_s
+    w = 2 * np.pi / 10.0
+    deg = np.pi / 180
+    rows = np.column_stack([t, 8 * (np.cos(w * t) - 1), 8 * np.sin(w * t), 265 + 2 * np.sin(w * t),
+                            2 * deg * np.sin(w * t), 2 * deg * (np.cos(w * t) - 1), 0 * t])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(path, rows, delimiter=",", header="t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad",
+               comments="", fmt="%.9f")
+    return path
+
+
+def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
+    """Lockstep speed, the allocation service's round trip, realtime jitter with a busy core."""
+    import subprocess
+
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from hybrid_mt_bringup.monitor import wait_until_finished
+    from hybrid_mt_bringup.runner import Graph, NodeSpec, default_launch_file, parse_launch
+    from hybrid_mt_control.graph_interface import (LOOP_QOS, SERVICE_ALLOCATE, TOPIC_JOINT_STATES,
+                                                   array_to_vector, make_executor)
+    from hybrid_mt_msgs.srv import AllocateMotion
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    figures = []
+    # 1. Lockstep: machine time per wall second through the whole graph, trajectory three.
+    _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "allocation_strategy": "ga"})
+    graph = Graph(nodes, log_dir=Path("out/logs/bench_lockstep"))
+    try:
+        record = wait_until_finished(graph, 300, start=graph.start)
+    finally:
+        graph.stop()
+    speed = record.speed_vs_realtime()
+    figures.append(figure("graph.lockstep_speed_vs_realtime", speed, "x", ">= 10x", speed >= 10,
+                          note="trajectory three (10 s), CCPM, GA allocation, five processes over DDS",
+                          finished=record.finished))
+
+    # 2. The allocation service's round trip over DDS, from a client in this process.
+    server = Graph([NodeSpec("hybrid_mt_ga", "mu_allocator", "mu_allocator",
+                             params=[("strategy", "ga")])], log_dir=Path("out/logs/bench_service")).start()
+    rclpy.init(args=[])
+    node = Node("hmt_bench_client")
+    executor = make_executor()
+    executor.add_node(node)
+    client = node.create_client(AllocateMotion, SERVICE_ALLOCATE)
+    traj = paper_trajectory("three")
+    try:
+        deadline = time.monotonic() + 60
+        while not client.service_is_ready() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        for strategy in ("ga", "exact"):
+            rtts = []
+            for n in range(1, 501):
+                platform = traj.pose[n].copy()
+                platform[:2] = 0.0
+                request = AllocateMotion.Request(step_index=n, strategy=strategy,
+                                                 delta_pose=array_to_vector(traj.increments[n]),
+                                                 platform_pose=array_to_vector(platform))
+                started = time.perf_counter()
+                future = client.call_async(request)
+                while not future.done():
+                    executor.spin_once(timeout_sec=0.01)
+                rtts.append(time.perf_counter() - started)
+            rtts_ms = np.array(rtts[20:]) * 1e3  # the first calls warm up discovery and caches
+            p99 = float(np.percentile(rtts_ms, 99))
+            figures.append(figure(f"graph.allocation_service_rtt_{strategy}_median", np.median(rtts_ms), "ms"))
+            figures.append(figure(f"graph.allocation_service_rtt_{strategy}_p99", p99, "ms", "< 2 ms", p99 < 2.0))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        server.stop()
+
+    # 3. Realtime: the control period's jitter over realtime_s, with the other core kept busy.
+    csv = _circle_csv(Path("out/bench/circle.csv"), realtime_s + 5.0)
+    _, nodes = parse_launch(default_launch_file(), {
+        "trajectory": str(csv.resolve()), "clock_mode": "realtime", "allocation_strategy": "exact",
+        "gains_file": str(Path(get_share("hybrid_mt_bringup")) / "config" / "gains_three.yaml")})
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    graph = Graph(nodes, log_dir=Path("out/logs/bench_realtime")).start()
+    rclpy.init(args=[])
+    node = Node("hmt_bench_probe")
+    executor = make_executor()
+    executor.add_node(node)
+    stamps, diag = [], {}
+    node.create_subscription(JointState, TOPIC_JOINT_STATES,
+                             lambda m: stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9), LOOP_QOS)
+    from diagnostic_msgs.msg import DiagnosticArray
+    from hybrid_mt_msgs.msg import ControllerState
+    from hybrid_mt_control.graph_interface import OBSERVER_QOS, TOPIC_CONTROLLER_STATE
+    states = []
+    node.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, states.append, OBSERVER_QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diag.update(
+        {s.name: {kv.key: kv.value for kv in s.values} for s in m.status}), 50)
+    try:
+        deadline = time.monotonic() + 60
+        while not states and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        first = len(stamps)
+        end = time.monotonic() + realtime_s
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        late = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "-1"))
+        holds = int(diag.get("hmt: ccpm_controller", {}).get("holds", "-1"))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        graph.stop()
+        busy.kill()
+    intervals_ms = np.diff(np.array(stamps[first:])) * 1e3
+    jitter = np.abs(intervals_ms - 20.0)
+    figures += [
+        figure("graph.realtime_period_jitter_median", np.median(jitter), "ms", note=f"{realtime_s:g} s, other core busy"),
+        figure("graph.realtime_period_jitter_p99", np.percentile(jitter, 99), "ms", "< 2 ms",
+               bool(np.percentile(jitter, 99) < 2.0)),
+        figure("graph.realtime_period_jitter_max", jitter.max(), "ms"),
+        figure("graph.realtime_late_commands", late, "commands", "0 overruns", late == 0,
+               note="axis commands that missed their instant's window (driver's count)"),
+        figure("graph.realtime_holds", holds, "holds", "0", holds == 0),
+        figure("graph.realtime_periods", len(intervals_ms), "periods"),
+    ]
+    return figures
+
+
+def get_share(package: str) -> str:
+    from ament_index_python.packages import get_package_share_directory
+    return get_package_share_directory(package)
+
+
+BENCHES = {"kinematics": bench_kinematics, "tuning": bench_tuning, "allocation": bench_allocation,
+           "graph": bench_graph}
 
 
 def machine_info() -> dict:

@@ -21,6 +21,7 @@ import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,11 +114,21 @@ class NodeSpec:
         return path
 
     def command(self) -> list[str]:
+        """The node's command line. As launch_ros does, the name/value parameters go into a
+        parameter file of their own, after the ``from`` files: later files win, so a launch
+        argument such as control_level overrides a value in a gains file (rcl would let a
+        --params-file win over -p)."""
         cmd = [str(self.executable_path()), "--ros-args", "-r", f"__node:={self.name}"]
         for file in self.params_files:
             cmd += ["--params-file", file]
-        for key, value in self.params:
-            cmd += ["-p", f"{key}:={value}"]
+        if self.params:
+            values = {key: yaml.safe_load(value) if value != "" else "" for key, value in self.params}
+            directory = Path(tempfile.gettempdir()) / "hmt-launch-params"
+            directory.mkdir(parents=True, exist_ok=True)
+            handle, path = tempfile.mkstemp(prefix=f"{self.name}-", suffix=".yaml", dir=directory)
+            with os.fdopen(handle, "w") as f:
+                yaml.safe_dump({"/**": {"ros__parameters": values}}, f)
+            cmd += ["--params-file", path]
         return cmd
 
 
