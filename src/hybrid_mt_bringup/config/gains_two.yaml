@@ -1,10 +1,10 @@
 # Shipped default: written by 'tune_offline --paper-tables --seed 1' (paper GA settings,
 # Tables 2/4/6; search ranges of hybrid_mt_ga.tuning.DEFAULT_RANGES). Re-tune with tune_offline
-# or the tune_gains action; pass your file with gains_file:=... .
+# or the tune_gains action; pass your file with gains_file:=... . No control_level here: the
+# level is the launch argument control_level (US, CCS or CCPM, default CCPM).
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
-    control_level: CCPM
     kc:
     - 0.0
     - 0.0

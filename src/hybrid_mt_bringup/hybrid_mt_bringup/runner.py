@@ -127,7 +127,9 @@ class NodeSpec:
             directory.mkdir(parents=True, exist_ok=True)
             handle, path = tempfile.mkstemp(prefix=f"{self.name}-", suffix=".yaml", dir=directory)
             with os.fdopen(handle, "w") as f:
-                yaml.safe_dump({"/**": {"ros__parameters": values}}, f)
+                # Keyed by the node name, not "/**": rclpy lets a name-specific entry win over a
+                # wildcard one whatever the file order.
+                yaml.safe_dump({self.name: {"ros__parameters": values}}, f)
             cmd += ["--params-file", path]
         return cmd
 
