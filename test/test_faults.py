@@ -6,7 +6,6 @@ messages on every input topic, a flood, an e-stop followed by a reset.
 """
 
 import math
-import os
 import signal
 import time
 

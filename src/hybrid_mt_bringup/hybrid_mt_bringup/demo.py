@@ -15,7 +15,6 @@ import argparse
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
 from hybrid_mt_bringup.monitor import wait_until_finished

@@ -26,8 +26,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Vector3
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
@@ -48,6 +47,7 @@ from hybrid_mt_control.control_law import (
     initial_control_state,
 )
 from hybrid_mt_control.graph_interface import (
+    diagnostic_array,
     run_node,
     FRAME_BASE,
     LATCHED_QOS,
@@ -72,6 +72,8 @@ from hybrid_mt_control.validation import validate_gains, validate_joint_state, v
 from hybrid_mt_msgs.msg import ControllerState, MotionCommand, TaskSpaceReference
 
 GAIN_NAMES = ("kc", "ke", "kv")
+#: Reference samples kept before old ones are dropped (samples behind the one in use).
+REFERENCE_CACHE_LIMIT = 2000
 #: The feedback watchdog is armed after this many processed periods.
 WATCHDOG_ARM_SAMPLES = 25
 
@@ -209,6 +211,11 @@ class CcpmController(Node):
             self.reject(f"reference: {why}")
             return
         self.ref_cache[msg.step_index] = msg
+        if len(self.ref_cache) > REFERENCE_CACHE_LIMIT:
+            # Keep what a resume can still need: from the held sample (or the current one) on.
+            keep_from = min(self.hold_index, self.next_step - self.shift) - 1
+            for k in [k for k in self.ref_cache if k < keep_from]:
+                del self.ref_cache[k]
         if self.clock_mode == "lockstep":
             self.process_ready()
 
@@ -443,14 +450,13 @@ class CcpmController(Node):
         status.level = DiagnosticStatus.ERROR if self.mode == ControllerState.MODE_HOLD else (
             DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK)
         status.message = self.hold_reason or (f"last rejected: {self.last_reject}" if self.rejected else "ok")
-        status.values = [KeyValue(key="mode", value=names[self.mode]),
-                         KeyValue(key="step", value=str(self.next_step)),
-                         KeyValue(key="inputs_rejected", value=str(self.rejected)),
-                         KeyValue(key="holds", value=str(self.holds)),
-                         KeyValue(key="reference_shift_steps", value=str(self.shift))]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(diagnostic_array(self, status, {
+            "mode": names[self.mode],
+            "step": str(self.next_step),
+            "inputs_rejected": str(self.rejected),
+            "holds": str(self.holds),
+            "reference_shift_steps": str(self.shift),
+        }))
 
 
 def main(args=None):

@@ -135,3 +135,15 @@ def run_node(node_class, args=None) -> None:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def diagnostic_array(node, status, values: dict | None = None):
+    """A /diagnostics message of one status, stamped with the node's clock; ``values`` (key ->
+    anything printable) are appended to the status's key-value pairs."""
+    from diagnostic_msgs.msg import DiagnosticArray, KeyValue
+
+    if values:
+        status.values = list(status.values) + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg

@@ -23,14 +23,14 @@ import math
 import time
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hybrid_mt_control.control_law import split_motion
 from hybrid_mt_control.graph_interface import (
+    diagnostic_array,
     run_node,
     JOINT_NAMES,
     SERVICE_ALLOCATE,
@@ -185,13 +185,12 @@ class IkSplitter(Node):
         status = DiagnosticStatus(name="hmt: ik_splitter", hardware_id="ik_splitter")
         status.level = DiagnosticStatus.WARN if (self.fallbacks or self.refused) else DiagnosticStatus.OK
         status.message = self.last_refusal or ("allocation fallbacks" if self.fallbacks else "ok")
-        status.values = [KeyValue(key="allocations_served", value=str(self.served)),
-                         KeyValue(key="allocation_fallbacks", value=str(self.fallbacks)),
-                         KeyValue(key="allocation_irrelevant", value=str(self.irrelevant)),
-                         KeyValue(key="commands_refused", value=str(self.refused))]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(diagnostic_array(self, status, {
+            "allocations_served": str(self.served),
+            "allocation_fallbacks": str(self.fallbacks),
+            "allocation_irrelevant": str(self.irrelevant),
+            "commands_refused": str(self.refused),
+        }))
 
 
 def main(args=None):

@@ -19,8 +19,6 @@ has a subscriber.
 
 from __future__ import annotations
 
-import numpy as np
-import rclpy
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType

@@ -13,13 +13,12 @@ strategy) is answered with success = false and the reason; the node keeps servin
 from __future__ import annotations
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from hybrid_mt_control.graph_interface import run_node, SERVICE_ALLOCATE, vector_to_array
+from hybrid_mt_control.graph_interface import diagnostic_array, run_node, SERVICE_ALLOCATE, vector_to_array
 from hybrid_mt_control.kinematics import PlatformGeometry
 from hybrid_mt_control.validation import validate_allocation_request
 from hybrid_mt_ga.allocation import STRATEGIES, allocate
@@ -71,6 +70,7 @@ class MuAllocator(Node):
             return response
         self.served += 1
         self.solve_times.append(result.solve_time_s)
+        del self.solve_times[:-1000]  # bounded: the last 1000 solves for /diagnostics
         response.success = True
         response.message = result.message
         response.mu_x, response.mu_y = float(result.mu_x), float(result.mu_y)
@@ -87,15 +87,14 @@ class MuAllocator(Node):
         status = DiagnosticStatus(name="hmt: mu_allocator", hardware_id="mu_allocator")
         status.level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
         status.message = f"last rejected: {self.last_reject}" if self.rejected else "ok"
-        status.values = [KeyValue(key="strategy", value=self.strategy),
-                         KeyValue(key="requests_served", value=str(self.served)),
-                         KeyValue(key="requests_rejected", value=str(self.rejected))]
         if times.size:
             status.values += [KeyValue(key="solve_time_median_ms", value=f"{np.median(times):.4f}"),
                               KeyValue(key="solve_time_max_ms", value=f"{times.max():.4f}")]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(diagnostic_array(self, status, {
+            "strategy": self.strategy,
+            "requests_served": str(self.served),
+            "requests_rejected": str(self.rejected),
+        }))
 
 
 def main(args=None):

@@ -37,8 +37,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -46,6 +45,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from hybrid_mt_control.graph_interface import (
+    diagnostic_array,
     run_node,
     CLOCK_QOS,
     JOINT_NAMES,
@@ -308,16 +308,15 @@ class Pci8134Sim(Node):
         if self.rejected:
             problems.append(f"last rejected: {self.last_reject}")
         status.message = "; ".join(problems) or "ok"
-        status.values = [KeyValue(key="clock_mode", value=self.clock_mode),
-                         KeyValue(key="control_step", value=str(self.control_step)),
-                         KeyValue(key="commands_accepted", value=str(self.accepted)),
-                         KeyValue(key="commands_rejected", value=str(self.rejected)),
-                         KeyValue(key="command_timeouts", value=str(self.timeouts)),
-                         KeyValue(key="commands_late", value=str(self.late)),
-                         KeyValue(key="soft_limit_stops", value=str(self.soft_stops))]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(diagnostic_array(self, status, {
+            "clock_mode": self.clock_mode,
+            "control_step": str(self.control_step),
+            "commands_accepted": str(self.accepted),
+            "commands_rejected": str(self.rejected),
+            "command_timeouts": str(self.timeouts),
+            "commands_late": str(self.late),
+            "soft_limit_stops": str(self.soft_stops),
+        }))
 
 
 def main(args=None):

@@ -1,0 +1,99 @@
+"""Soak test (not part of `make test`): the realtime graph for minutes on a looping path.
+
+    python -m hybrid_mt_bringup.soak --minutes 10 [--output out/soak/soak.json]
+
+The path is a closed 10 s loop (an 8 mm circle in x-y with small z and tilt waves, the shape of
+trajectory three's motion but periodic, so it can repeat without a jump), repeated for the
+whole run. Reported every 30 s and at the end: control periods, overruns (commands that missed
+their instant's window, the driver's count), HOLDs, IAE and Er,max so far, and the resident
+memory of every node (growth = leaks or unbounded caches).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import psutil
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+from hybrid_mt_bringup.bench import _circle_csv, get_share
+from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
+from hybrid_mt_control.graph_interface import OBSERVER_QOS, TOPIC_CONTROLLER_STATE, make_executor
+from hybrid_mt_msgs.msg import ControllerState
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="soak", description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=10.0)
+    parser.add_argument("--output", type=Path, default=Path("out/soak/soak.json"))
+    parser.add_argument("--allocation", default="exact", choices=["exact", "ga", "fixed"])
+    args = parser.parse_args(argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    duration_s = args.minutes * 60.0
+    csv = _circle_csv(args.output.parent / "loop.csv", duration_s + 30.0)
+    _, nodes = parse_launch(default_launch_file(), {
+        "trajectory": str(csv.resolve()), "clock_mode": "realtime", "allocation_strategy": args.allocation,
+        "gains_file": str(Path(get_share("hybrid_mt_bringup")) / "config" / "gains_three.yaml")})
+    graph = Graph(nodes, log_dir=args.output.parent / "logs").start()
+    rclpy.init(args=[])
+    node = Node("hmt_soak_probe")
+    executor = make_executor()
+    executor.add_node(node)
+    last = {"state": None}
+    diag: dict = {}
+    node.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, lambda m: last.update(state=m), OBSERVER_QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diag.update(
+        {s.name: {kv.key: kv.value for kv in s.values} for s in m.status}), 50)
+    samples = []
+    try:
+        start = time.monotonic()
+        next_report = start
+        while time.monotonic() - start < duration_s:
+            executor.spin_once(timeout_sec=0.05)
+            if graph.dead():
+                print(f"soak: node(s) died: {graph.dead()}")
+                break
+            if time.monotonic() >= next_report:
+                next_report += 30.0
+                rss = {name: psutil.Process(p.pid).memory_info().rss / 2**20
+                       for name, p in graph.processes.items() if p.poll() is None}
+                st = last["state"]
+                sample = {
+                    "t_s": round(time.monotonic() - start, 1),
+                    "steps": st.step_index if st else 0,
+                    "mode": st.mode if st else -1,
+                    "hold_reason": st.hold_reason if st else "",
+                    "iae_position_mm": st.iae_position_mm if st else None,
+                    "er_max_position_mm": st.er_max_position_mm if st else None,
+                    "commands_late": int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "0")),
+                    "holds": int(diag.get("hmt: ccpm_controller", {}).get("holds", "0")),
+                    "allocation_fallbacks": int(diag.get("hmt: ik_splitter", {}).get("allocation_fallbacks", "0")),
+                    "rss_mb": {k: round(v, 1) for k, v in rss.items()},
+                }
+                samples.append(sample)
+                print(f"soak: {json.dumps(sample)}", flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        graph.stop()
+    growth = {}
+    if len(samples) >= 3:
+        first, final = samples[1]["rss_mb"], samples[-1]["rss_mb"]  # after start-up settles
+        growth = {k: round(final[k] - first[k], 1) for k in final if k in first}
+    result = {"minutes": args.minutes, "allocation": args.allocation, "samples": samples,
+              "rss_growth_mb_after_first_30s": growth,
+              "final": samples[-1] if samples else None}
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(result, indent=2))
+    print(f"soak: wrote {args.output}; memory growth after the first 30 s (MB): {growth}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
