@@ -58,11 +58,12 @@ def gains_of(path: str) -> Gains:
 
 
 def run_graph(env, tmp_path, **arguments) -> tuple[dict, RunRecord, dict]:
-    variables, nodes = parse_launch(default_launch_file(), {k: str(v) for k, v in arguments.items()})
+    arguments = {"lockstep_autostart": "false", **{k: str(v) for k, v in arguments.items()}}
+    variables, nodes = parse_launch(default_launch_file(), arguments)
     graph = Graph(nodes, env=env, log_dir=tmp_path / "logs")
     topics = {}
     try:
-        record = wait_until_finished(graph, timeout_s=240, start=graph.start)
+        record = wait_until_finished(graph, timeout_s=240, start=graph.start, start_lockstep=True)
         topics = graph_topics()
     finally:
         codes = graph.stop()

@@ -40,10 +40,10 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
 def run_graph(trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float):
     _, nodes = parse_launch(default_launch_file(), {
         "trajectory": trajectory, "allocation_strategy": strategy, "clock_mode": "lockstep",
-        "control_level": "CCPM", "gains_file": str(gains.resolve())})
+        "control_level": "CCPM", "gains_file": str(gains.resolve()), "lockstep_autostart": "false"})
     graph = Graph(nodes, log_dir=log_dir)
     try:
-        record = wait_until_finished(graph, timeout_s, start=graph.start)
+        record = wait_until_finished(graph, timeout_s, start=graph.start, start_lockstep=True)
     finally:
         graph.stop()
     return record

@@ -106,13 +106,33 @@ class GraphMonitor(Node):
             self.record.hold_reason = msg.hold_reason
 
 
-def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start=None) -> RunRecord:
+def _start_lockstep(node, executor, timeout_s: float = 60.0) -> None:
+    """Once this monitor has found the publishers it records, call the driver's /hmt/start."""
+    from std_srvs.srv import Trigger
+
+    from hybrid_mt_control.graph_interface import SERVICE_START
+    client = node.create_client(Trigger, SERVICE_START)
+    deadline = time.monotonic() + timeout_s
+    topics = (TOPIC_CONTROLLER_STATE, TOPIC_MOTION_COMMAND, TOPIC_AXIS_COMMAND)
+    while time.monotonic() < deadline and not (
+            client.service_is_ready() and all(node.count_publishers(t) > 0 for t in topics)):
+        executor.spin_once(timeout_sec=0.05)
+    future = client.call_async(Trigger.Request())
+    while time.monotonic() < deadline and not future.done():
+        executor.spin_once(timeout_sec=0.05)
+    node.destroy_client(client)
+
+
+def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start=None,
+                        start_lockstep: bool = False) -> RunRecord:
     """Spin a monitor until the controller finishes or holds, a node dies, or time runs out.
 
     ``graph`` needs a ``dead()`` method (runner.Graph). Pass ``start`` (e.g. ``graph.start``) to
     have the graph started once the monitor's subscriptions exist, so that it sees a lockstep
     run from its first sample; a graph started earlier is still seen from up to 100 samples back
-    (the streams are transient-local).
+    (the streams are transient-local). With ``start_lockstep`` (a lockstep graph launched with
+    lockstep_autostart:=false) the monitor starts the run itself through /hmt/start once it has
+    found every publisher it records, so no sample can be missed however slow discovery is.
     """
     own_context = not rclpy.ok()
     if own_context:
@@ -126,6 +146,8 @@ def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start
         while time.monotonic() - settle < 0.3:  # announce the subscriptions first
             executor.spin_once(timeout_sec=0.02)
         start()
+    if start_lockstep:
+        _start_lockstep(node, executor)
     started = time.monotonic()
     try:
         while time.monotonic() - started < timeout_s:

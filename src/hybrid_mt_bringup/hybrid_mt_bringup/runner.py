@@ -237,8 +237,12 @@ def main(argv=None) -> int:
     parser.add_argument("--log-dir", type=Path, default=Path("out/logs"))
     args = parser.parse_args(argv)
     try:
-        variables, nodes = parse_launch(args.launch_file or default_launch_file(),
-                                        parse_overrides(args.arguments))
+        overrides = parse_overrides(args.arguments)
+        gated = args.until_finished and overrides.get("clock_mode", "lockstep") == "lockstep" \
+            and "lockstep_autostart" not in overrides
+        if gated:  # the monitor starts the run once it sees every publisher: nothing is missed
+            overrides["lockstep_autostart"] = "false"
+        variables, nodes = parse_launch(args.launch_file or default_launch_file(), overrides)
     except (LaunchError, OSError, KeyError) as exc:
         print(f"runner: error: {exc}", file=sys.stderr)
         return 2
@@ -256,7 +260,8 @@ def main(argv=None) -> int:
         if args.until_finished:
             from hybrid_mt_bringup.monitor import wait_until_finished
             outcome = wait_until_finished(graph, args.timeout, stop,
-                                          start=lambda: (graph.start(), print(f"runner: started {started}")))
+                                          start=lambda: (graph.start(), print(f"runner: started {started}")),
+                                          start_lockstep=gated)
             print(f"runner: {outcome.summary()}")
             return 0 if outcome.finished else 1
         graph.start()

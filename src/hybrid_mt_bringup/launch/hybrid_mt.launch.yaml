@@ -18,6 +18,8 @@ launch:
 - arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/machine.yaml",
         description: "ROS parameter YAML of the machine (periods, limits, scales)"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
+- arg: {name: lockstep_autostart, default: "true",
+        description: "lockstep: start at once; false: the driver waits for a /hmt/start call"}
 - arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)"}
 - arg: {name: bag_path, default: "",
         description: "bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"}
@@ -48,6 +50,7 @@ launch:
     - {from: "$(var machine_file)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
     - {name: start_trajectory, value: "$(var trajectory)"}
+    - {name: lockstep_autostart, value: "$(var lockstep_autostart)"}
 
 - node:
     pkg: hybrid_mt_control

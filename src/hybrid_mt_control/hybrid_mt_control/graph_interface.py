@@ -38,6 +38,7 @@ SERVICE_ALLOCATE = "/hmt/allocate_motion"
 TOPIC_ESTOP = "/hmt/estop"                   # std_msgs/Bool, true = stop
 SERVICE_ESTOP = "/hmt/emergency_stop"        # std_srvs/Trigger
 SERVICE_RESET = "/hmt/reset"                 # std_srvs/Trigger: leave HOLD
+SERVICE_START = "/hmt/start"                 # std_srvs/Trigger: start a lockstep run (driver)
 ACTION_TUNE = "/hmt/tune_gains"
 FRAME_BASE = "hmt_base"
 

@@ -43,12 +43,14 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from hybrid_mt_control.graph_interface import (
     diagnostic_array,
     run_node,
     CLOCK_QOS,
     JOINT_NAMES,
+    SERVICE_START,
     LOOP_QOS,
     STREAM_QOS,
     TOPIC_AXIS_COMMAND,
@@ -120,6 +122,9 @@ class Pci8134Sim(Node):
             "soft limit: base travel either side of its start, mm", 0.0, 1e4)).value
         self.soft_margin_mm = p("soft_limit_margin_mm", 0.5, _descriptor(
             "soft limits act this far inside the stroke ends and the base travel, mm", 0.0, 10.0)).value
+        self.started = p("lockstep_autostart", True, ParameterDescriptor(
+            description="lockstep: start at once; false: wait for a call of the /hmt/start service "
+                        "(std_srvs/Trigger), so observers can connect before instant 0")).value
         self.command_wait_s = p("command_wait_s", 0.008, _descriptor(
             "realtime: wall time the tick of a control instant waits for its command, s", 0.0, 0.1)).value
         self.command_timeout_s = p("command_timeout_s", 0.2, _descriptor(
@@ -156,7 +161,10 @@ class Pci8134Sim(Node):
         if self.clock_mode == "lockstep":
             self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
             self.create_timer(self.resend_s, self.publish_instant, clock=wall)
-            self.publish_instant()
+            if self.started:
+                self.publish_instant()
+            else:
+                self.create_service(Trigger, SERVICE_START, self.on_start)
         else:
             if self.command_wait_s >= self.timing.sim_step_s:
                 raise ValueError(f"command_wait_s {self.command_wait_s} s must be shorter than the "
@@ -285,8 +293,17 @@ class Pci8134Sim(Node):
             self.late += 1
             self.finish_wait()
 
+    def on_start(self, _request, response):
+        response.success, response.message = True, ("already running" if self.started else "started")
+        if not self.started:
+            self.started = True
+            self.publish_instant()
+        return response
+
     def publish_instant(self) -> None:
         """Lockstep: /clock = nT, then the scale readings of instant n."""
+        if not self.started:
+            return
         sec, nanosec = step_to_stamp(self.control_step, self.timing.control_period_s)
         clock = ClockMsg()
         clock.clock.sec, clock.clock.nanosec = sec, nanosec
