@@ -684,7 +684,9 @@ class RealtimeConformance:
         p = driver.probe
         before = driver.counts(p.readings[-1])
         over = driver.params["max_command"] * 1.5
-        legs, base = np.array(LEG_PATTERN) * 2, np.array(BASE_PATTERN)
+        # Half the pattern: slow enough that about 1.3 s of commanding keeps every axis well
+        # inside its stroke, where the driver's own soft limits do not act.
+        legs, base = np.array(LEG_PATTERN) * 0.5, np.array(BASE_PATTERN)
         t_end = time.monotonic() + 0.5
         k = 0
         while time.monotonic() < t_end:
@@ -713,7 +715,9 @@ class RealtimeConformance:
             pytest.skip("the driver declares no command_timeout_s (the contract requires one of a "
                         "real driver)")
         p = driver.probe
-        legs, base = np.array(LEG_PATTERN) * 2, np.array(BASE_PATTERN)
+        # Half the pattern: slow enough that about 1.3 s of commanding keeps every axis well
+        # inside its stroke, where the driver's own soft limits do not act.
+        legs, base = np.array(LEG_PATTERN) * 0.5, np.array(BASE_PATTERN)
         signs = _signs(list(legs) + list(base))
         t0 = time.monotonic()
         baseline = None
