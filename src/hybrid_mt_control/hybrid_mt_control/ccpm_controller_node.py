@@ -24,6 +24,7 @@ the command of its current instant from a late one.
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -78,13 +79,26 @@ REFERENCE_CACHE_LIMIT = 2000
 WATCHDOG_ARM_SAMPLES = 25
 
 
-def reference_sample(msg: TaskSpaceReference, period_s: float) -> ReferenceSample:
-    """The law's view of a reference message (Frenet frames from its rate and acceleration),
+class StoredReference(NamedTuple):
+    """A reference sample as the controller keeps it: [4, 6] = pose, rate, acceleration, next
+    increment (mm, rad, s), and whether it is the last one; ~0.3 KB instead of a message."""
+
+    data: np.ndarray
+    final: bool
+
+
+def stored_reference(msg: TaskSpaceReference) -> StoredReference:
+    data = np.array([vector_to_array(v) for v in (msg.pose, msg.velocity, msg.acceleration, msg.next_increment)])
+    return StoredReference(data, bool(msg.final))
+
+
+def reference_sample(stored: StoredReference, period_s: float) -> ReferenceSample:
+    """The law's view of a reference sample (Frenet frames from its rate and acceleration),
     computed exactly as ``Trajectory.position_frame`` / ``orientation_frame`` do."""
-    pose, rate, accel = (vector_to_array(v) for v in (msg.pose, msg.velocity, msg.acceleration))
+    pose, rate, accel, increment = stored.data
     tp, np_, kp = frenet_frame(rate[:3], accel[:3], period_s=period_s)
     to, no, ko = frenet_frame(rate[3:], accel[3:], period_s=period_s)
-    return ReferenceSample(pose, vector_to_array(msg.next_increment), tp, np_, float(kp), to, no, float(ko))
+    return ReferenceSample(pose.copy(), increment.copy(), tp, np_, float(kp), to, no, float(ko))
 
 
 def pose_stamped(pose: np.ndarray, stamp) -> PoseStamped:
@@ -137,7 +151,7 @@ class CcpmController(Node):
             description="after a reset, time over which the reference blends from the actual pose "
                         "back onto the path, s")).value
 
-        self.ref_cache: dict[int, TaskSpaceReference] = {}
+        self.ref_cache: dict[int, StoredReference] = {}
         self.readings: dict[int, JointState] = {}
         self.path_xyz: np.ndarray | None = None
         self.next_step = 0
@@ -210,7 +224,7 @@ class CcpmController(Node):
         if why:
             self.reject(f"reference: {why}")
             return
-        self.ref_cache[msg.step_index] = msg
+        self.ref_cache[msg.step_index] = stored_reference(msg)
         if len(self.ref_cache) > REFERENCE_CACHE_LIMIT:
             # Keep what a resume can still need: from the held sample (or the current one) on.
             keep_from = min(self.hold_index, self.next_step - self.shift) - 1
@@ -289,7 +303,7 @@ class CcpmController(Node):
         # starts at the actual pose and blends back onto the path over resume_blend_s; the
         # accumulated error restarts at zero, so the command does not jump.
         self.shift = self.next_step - self.hold_index
-        offset = self.last_tool_pose - vector_to_array(self.ref_cache[self.hold_index].pose)
+        offset = self.last_tool_pose - self.ref_cache[self.hold_index].data[0]
         steps = max(1, int(round(self.resume_blend_s / self.period_s)))
         self.blend = (offset, self.next_step, steps)
         self.state = initial_control_state(self.last_platform_pose)
