@@ -82,7 +82,8 @@ def test_killed_driver_holds_within_three_periods_and_commands_stop(domain, tmp_
     graph = start(domain, tmp_path, trajectory="one", clock_mode="realtime", allocation_strategy="fixed")
     probe = Probe()
     try:
-        assert probe.spin_until(lambda: len(probe.states) > 50, 60, graph), "graph did not start"
+        # The watchdog arms once 100 periods have run (start-up gaps are not a fault).
+        assert probe.spin_until(lambda: len(probe.states) > 130, 60, graph), "graph did not start"
         graph.processes["pci8134_sim"].send_signal(signal.SIGKILL)
         assert probe.spin_until(lambda: probe.mode() == ControllerState.MODE_HOLD, 10), "no HOLD"
         hold_at, hold = next((t, m) for t, m in probe.states if m.mode == ControllerState.MODE_HOLD)
@@ -171,7 +172,7 @@ def _bad_axis(kind: str) -> AxisCommand:
 
 
 def test_malformed_messages_on_every_input_are_rejected_and_the_graph_keeps_running(domain, tmp_path):
-    graph = start(domain, tmp_path, trajectory="one", clock_mode="realtime", allocation_strategy="exact")
+    graph = start(domain, tmp_path, trajectory="one", clock_mode="realtime", allocation_strategy="fixed")
     probe = Probe()
     pubs = {
         "reference": probe.create_publisher(TaskSpaceReference, TOPIC_REFERENCE, STREAM_QOS),

@@ -76,7 +76,7 @@ GAIN_NAMES = ("kc", "ke", "kv")
 #: Reference samples kept before old ones are dropped (samples behind the one in use).
 REFERENCE_CACHE_LIMIT = 2000
 #: The feedback watchdog is armed after this many processed periods.
-WATCHDOG_ARM_SAMPLES = 25
+WATCHDOG_ARM_SAMPLES = 100
 
 
 class StoredReference(NamedTuple):
@@ -278,7 +278,7 @@ class CcpmController(Node):
         return response
 
     def check_feedback(self) -> None:
-        # Armed once the loop is established (25 periods processed): start-up, while the other
+        # Armed once the loop is established (100 periods, 2 s, processed): start-up, while the other
         # processes are still loading, has gaps that are not a fault.
         if (self.mode != ControllerState.MODE_RUNNING or self.last_reading_wall is None
                 or self.samples < WATCHDOG_ARM_SAMPLES):

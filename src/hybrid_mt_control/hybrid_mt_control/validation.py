@@ -65,7 +65,7 @@ def _vector(field: str, values, size: int) -> tuple[list[float] | None, str]:
         x = _number(v)
         if x is None or not math.isfinite(x):
             name = AXES[i] if size == 6 else (JOINTS[i] if size == 8 else str(i))
-            return None, f"{field}.{name} is not a finite number ({v!r})"
+            return None, f"{field}.{name} is not a finite number ({v!r})".replace("np.float64(", "(")
         numbers.append(x)
     return numbers, ""
 
