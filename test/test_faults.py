@@ -253,7 +253,9 @@ def test_estop_holds_and_reset_resumes_from_the_actual_pose_without_a_jump(domai
         return future.result()
 
     try:
-        assert probe.spin_until(lambda: len(probe.states) > 60, 60, graph), "graph did not start"
+        # States may arrive as transient-local history; wait for live motion commands too.
+        assert probe.spin_until(lambda: len(probe.states) > 60 and len(probe.motion) > 40, 60, graph), \
+            "graph did not start"
         not_held = call(reset)
         assert not not_held.success and "not in HOLD" in not_held.message
         assert call(estop).success

@@ -130,6 +130,9 @@ def test_realtime_graph_runs_at_the_control_period(isolated_domain, tmp_path):
     rclpy.init(args=[])
     record = RunRecord()
     node = GraphMonitor(record)
+    from hybrid_mt_control.graph_interface import make_executor
+    executor = make_executor()  # an executor of this context (not rclpy's global one)
+    executor.add_node(node)
     from hybrid_mt_msgs.msg import TaskSpaceReference
     from sensor_msgs.msg import JointState
     from hybrid_mt_control.graph_interface import LOOP_QOS as STREAM_QOS
@@ -140,9 +143,10 @@ def test_realtime_graph_runs_at_the_control_period(isolated_domain, tmp_path):
     try:
         deadline = time.monotonic() + 30.0
         while time.monotonic() < deadline and len(record.states) < 150:
-            rclpy.spin_once(node, timeout_sec=0.01)
+            executor.spin_once(timeout_sec=0.01)
             assert not graph.dead(), graph.dead()
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
         graph.stop()
@@ -162,6 +166,7 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
     script = Path(get_package_share_directory("hybrid_mt_bringup")) / "scripts" / "run_graph.sh"
     env = dict(isolated_domain)
     env["PATH"] = f"{ROOT / 'test/programs/bin'}{os.pathsep}{env['PATH']}"
+    env["HMT_LOCKSTEP_AUTOSTART"] = "false"  # the monitor starts the run once it sees the graph
     log = open(tmp_path / "run_graph.log", "w")
 
     class ScriptGraph:
@@ -177,7 +182,8 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
 
     script_graph = ScriptGraph()
     try:
-        record = wait_until_finished(script_graph, timeout_s=120, start=script_graph.start)
+        record = wait_until_finished(script_graph, timeout_s=120, start=script_graph.start,
+                                     start_lockstep=True)
         process = script_graph.process
     finally:
         process = script_graph.process

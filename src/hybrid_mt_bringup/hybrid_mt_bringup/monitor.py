@@ -164,6 +164,7 @@ def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start
             executor.spin_once(timeout_sec=0.02)
     finally:
         record.wall_time_s = time.monotonic() - started
+        executor.shutdown()  # an executor left alive keeps the context's handles
         node.destroy_node()
         if own_context:
             rclpy.try_shutdown()

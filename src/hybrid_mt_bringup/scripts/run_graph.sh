@@ -18,6 +18,9 @@ GAINS="${HMT_GAINS_FILE:-$CONFIG/gains_$TRAJECTORY.yaml}"
 [ -f "$GAINS" ] || GAINS="$CONFIG/gains_three.yaml"
 DRIVER_PACKAGE="${HMT_DRIVER_PACKAGE:-hybrid_mt_sim}"
 DRIVER_EXECUTABLE="${HMT_DRIVER_EXECUTABLE:-pci8134_sim}"
+# false: in lockstep the driver waits for `ros2 service call /hmt/start std_srvs/srv/Trigger`,
+# e.g. to start `ros2 bag record` first.
+AUTOSTART="${HMT_LOCKSTEP_AUTOSTART:-true}"
 if [ "$CLOCK_MODE" = lockstep ]; then SIM_TIME=true; BUDGET=2.0; else SIM_TIME=false; BUDGET=0.005; fi
 
 pids=()
@@ -29,7 +32,8 @@ stop() {
 trap stop INT TERM EXIT
 
 ros2 run "$DRIVER_PACKAGE" "$DRIVER_EXECUTABLE" --ros-args -r __node:=pci8134_sim \
-  --params-file "$CONFIG/machine.yaml" -p clock_mode:="$CLOCK_MODE" -p start_trajectory:="$TRAJECTORY" &
+  --params-file "$CONFIG/machine.yaml" -p clock_mode:="$CLOCK_MODE" -p start_trajectory:="$TRAJECTORY" \
+  -p lockstep_autostart:="$AUTOSTART" &
 pids+=($!)
 ros2 run hybrid_mt_control trajectory_generator --ros-args --params-file "$CONFIG/machine.yaml" \
   -p trajectory:="$TRAJECTORY" -p clock_mode:="$CLOCK_MODE" -p use_sim_time:=$SIM_TIME &
