@@ -17,7 +17,7 @@ import rclpy
 import yaml
 from rclpy.node import Node
 
-from hybrid_mt_bringup.monitor import GraphMonitor, RunRecord, wait_until_finished
+from hybrid_mt_bringup.monitor import RunRecord, wait_until_finished
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.control_law import LEVELS, Gains
 from hybrid_mt_control.graph_interface import (
@@ -123,41 +123,22 @@ def _rate_hz(stamps: list[float]) -> float:
 
 
 def test_realtime_graph_runs_at_the_control_period(isolated_domain, tmp_path):
-    _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "clock_mode": "realtime",
-                                                    "allocation_strategy": "exact"})
-    graph = Graph(nodes, env=isolated_domain, log_dir=tmp_path / "logs").start()
-    arrivals = {TOPIC_REFERENCE: [], TOPIC_JOINT_STATES: [], TOPIC_MOTION_COMMAND: [], TOPIC_AXIS_COMMAND: []}
-    rclpy.init(args=[])
-    record = RunRecord()
-    node = GraphMonitor(record)
-    from hybrid_mt_control.graph_interface import make_executor
-    executor = make_executor()  # an executor of this context (not rclpy's global one)
-    executor.add_node(node)
-    from hybrid_mt_msgs.msg import TaskSpaceReference
-    from sensor_msgs.msg import JointState
-    from hybrid_mt_control.graph_interface import LOOP_QOS as STREAM_QOS
-    node.create_subscription(TaskSpaceReference, TOPIC_REFERENCE,
-                             lambda m: arrivals[TOPIC_REFERENCE].append(time.monotonic()), STREAM_QOS)
-    node.create_subscription(JointState, TOPIC_JOINT_STATES,
-                             lambda m: arrivals[TOPIC_JOINT_STATES].append(time.monotonic()), STREAM_QOS)
-    try:
-        deadline = time.monotonic() + 30.0
-        while time.monotonic() < deadline and len(record.states) < 150:
-            executor.spin_once(timeout_sec=0.01)
-            assert not graph.dead(), graph.dead()
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-        graph.stop()
-    assert len(record.states) >= 150, record.summary()
-    for topic in (TOPIC_REFERENCE, TOPIC_JOINT_STATES):
-        rate = _rate_hz(arrivals[topic][-100:])
-        assert 40.0 <= rate <= 60.0, (topic, rate)  # 50 Hz, generous: shared CI machines
-    assert record.last.mode == record.last.MODE_RUNNING
+    """The graph in realtime mode, observed from a program of its own (a fresh process)."""
+    import json
+    import sys
+    run = subprocess.run([sys.executable, str(ROOT / "test/programs/realtime_probe.py"), str(tmp_path / "logs")],
+                         env=isolated_domain, capture_output=True, text=True, timeout=180)
+    lines = [line for line in run.stdout.splitlines() if line.startswith("{")]
+    assert run.returncode == 0 and lines, run.stderr[-3000:]
+    result = json.loads(lines[-1])
+    assert not result["dead"], result
+    assert result["states"] >= 150, result
+    for topic, value in result["rates_hz"].items():
+        assert 40.0 <= value <= 60.0, (topic, value)  # 50 Hz, generous: shared CI machines
     # Tracking quality in realtime depends on the machine's load (a command that misses its
     # window acts a card cycle late); make bench reports it. Here: the loop runs and is finite.
-    assert np.isfinite(record.last.iae_position_mm)
+    assert result["mode"] == 1, result  # MODE_RUNNING
+    assert np.isfinite(result["iae_position_mm"])
 
 
 def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path):

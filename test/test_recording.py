@@ -105,6 +105,7 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     duration_s = 4.0  # 201 samples: more than the streams' transient-local depth of 100
     _, nodes = parse_launch(default_launch_file(), {
         "trajectory": "three", "allocation_strategy": "exact", "record": "true", "bag_path": str(bag),
+        "lockstep_autostart": "false",
         "gains_file": str(ROOT / "src/hybrid_mt_bringup/config/gains_three.yaml")})
     for node in nodes:
         if node.name == "trajectory_generator":
@@ -125,6 +126,20 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
             rclpy.spin_once(observer, timeout_sec=0.05)  # the observer's and the recorder's
             assert not recorder.dead(), (tmp_path / "logs/recorder.log").read_text()
         graph.start()
+        # Start the run (the driver waits for /hmt/start) once every publisher is up and the
+        # recorder has had time to match them: nothing can then be published before it listens.
+        from std_srvs.srv import Trigger
+        start = observer.create_client(Trigger, "/hmt/start")
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (start.service_is_ready() and all(
+                observer.count_publishers(t) > 0 for t in STREAMS)):
+            rclpy.spin_once(observer, timeout_sec=0.05)
+        settle = time.monotonic()
+        while time.monotonic() - settle < 1.5:
+            rclpy.spin_once(observer, timeout_sec=0.05)
+        future = start.call_async(Trigger.Request())
+        while not future.done() and time.monotonic() < deadline:
+            rclpy.spin_once(observer, timeout_sec=0.05)
         deadline = time.monotonic() + 120
         while not observer.finished and time.monotonic() < deadline:
             rclpy.spin_once(observer, timeout_sec=0.05)
