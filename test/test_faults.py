@@ -92,7 +92,7 @@ def test_killed_driver_holds_within_three_periods_and_commands_stop(domain, tmp_
         # periods, and at most 3 periods plus one check period, plus scheduling slack on a
         # shared 2-core machine running six ROS processes.
         silent_ms = float(hold.hold_reason.split("no scale reading for ")[1].split(" ms")[0])
-        assert 3 * PERIOD_S * 1e3 < silent_ms <= (4 * PERIOD_S + 0.04) * 1e3, hold.hold_reason
+        assert 3 * PERIOD_S * 1e3 <= silent_ms <= (4 * PERIOD_S + 0.04) * 1e3, hold.hold_reason
         probe.spin_until(lambda: False, 0.5)
         after = [m for t, m in probe.motion if t > hold_at]
         assert all(vector_to_array(m.delta_pose).any() == 0 for m in after), "motion after HOLD"

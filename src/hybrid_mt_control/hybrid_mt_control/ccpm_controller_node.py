@@ -287,7 +287,7 @@ class CcpmController(Node):
                  else self.lockstep_feedback_timeout_s)
         silent = time.monotonic() - self.last_reading_wall
         if silent > limit:
-            self.hold(f"feedback lost: no scale reading for {silent * 1e3:.0f} ms (limit {limit * 1e3:.0f} ms)")
+            self.hold(f"feedback lost: no scale reading for {silent * 1e3:.1f} ms (limit {limit * 1e3:.0f} ms)")
 
     def on_reset(self, _request, response):
         if self.mode != ControllerState.MODE_HOLD:
