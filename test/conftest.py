@@ -50,6 +50,14 @@ def ros_env():
     lock.close()
 
 
+@pytest.fixture
+def isolated_domain(ros_env, monkeypatch):
+    """The test process joins the same isolated domain as the processes it starts."""
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        monkeypatch.setenv(key, ros_env[key])
+    return ros_env
+
+
 class Peer:
     """A test program in its own process; its stdout carries one JSON object per line."""
 

@@ -30,11 +30,9 @@ PERIOD_S = 0.02
 
 
 @pytest.fixture
-def domain(ros_env, monkeypatch):
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(key, ros_env[key])
+def domain(isolated_domain):
     rclpy.init(args=[])
-    yield ros_env
+    yield isolated_domain
     rclpy.try_shutdown()
 
 

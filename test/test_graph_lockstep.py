@@ -14,17 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-import yaml
 from rclpy.node import Node
 
 from hybrid_mt_bringup.monitor import RunRecord, wait_until_finished
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
-from hybrid_mt_control.control_law import LEVELS, Gains
 from hybrid_mt_control.graph_interface import (
     TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE, TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND,
     TOPIC_PLANNED_PATH, TOPIC_PLATFORM_POSE, TOPIC_REFERENCE)
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.allocation import make_allocator
+from hybrid_mt_ga.allocation_cli import load_gains
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 
 pytestmark = pytest.mark.graph
@@ -41,20 +40,6 @@ EXPECTED_TOPICS = {
     "/clock": "rosgraph_msgs/msg/Clock",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
-
-
-@pytest.fixture
-def isolated_domain(ros_env, monkeypatch):
-    """The test process joins the same isolated domain as the graph it starts."""
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(key, ros_env[key])
-    return ros_env
-
-
-def gains_of(path: str) -> Gains:
-    params = yaml.safe_load(Path(path).read_text())["ccpm_controller"]["ros__parameters"]
-    gains = Gains(np.array(params["kc"]), np.array(params["ke"]), np.array(params["kv"]))
-    return gains.at_level(LEVELS[params.get("control_level", "CCPM")])
 
 
 def run_graph(env, tmp_path, **arguments) -> tuple[dict, RunRecord, dict]:
@@ -98,7 +83,7 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(trajectory, strategy
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / f"gains_{trajectory}.yaml"
     variables, record, topics = run_graph(isolated_domain, tmp_path, trajectory=trajectory,
                                           allocation_strategy=strategy, gains_file=gains_file)
-    expected = simulate(paper_trajectory(trajectory), gains_of(gains_file), MachineModel(),
+    expected = simulate(paper_trajectory(trajectory), load_gains(gains_file), MachineModel(),
                         make_allocator(strategy, seed=int(variables["allocation_seed"])))
     n = paper_trajectory(trajectory).n_samples
     assert sorted(record.states) == list(range(n))

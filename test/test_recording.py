@@ -40,14 +40,6 @@ STREAMS = {
 }
 
 
-@pytest.fixture
-def isolated_domain(ros_env, monkeypatch):
-    """The test process joins the same isolated domain as the processes it starts."""
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(key, ros_env[key])
-    return ros_env
-
-
 def read_bag(path: Path) -> dict:
     """topic -> [(log time ns, raw CDR bytes)], plus the connections, with rosbags' Reader."""
     from rosbags.rosbag2 import Reader
