@@ -20,8 +20,8 @@ from std_srvs.srv import Trigger
 
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.graph_interface import (
-    LOOP_QOS, OBSERVER_QOS, SERVICE_ESTOP, SERVICE_RESET, STREAM_QOS, TOPIC_AXIS_COMMAND,
-    TOPIC_CONTROLLER_STATE, TOPIC_ESTOP, TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND, TOPIC_REFERENCE,
+    LOOP_QOS, OBSERVER_QOS, SERVICE_ESTOP, SERVICE_RESET, SERVICE_START, STREAM_QOS,
+    TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE, TOPIC_ESTOP, TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND, TOPIC_REFERENCE,
     vector_to_array)
 from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand, TaskSpaceReference
 
@@ -70,6 +70,19 @@ class Probe(Node):
     def mode(self):
         return self.states[-1][1].mode if self.states else None
 
+    def start_lockstep(self, graph, timeout_s: float) -> bool:
+        """Start a graph launched with lockstep_autostart:=false once this probe has found the
+        publishers it records, so it sees the run from its first step."""
+        client = self.create_client(Trigger, SERVICE_START)
+        try:
+            ready = self.spin_until(lambda: client.service_is_ready() and all(
+                self.count_publishers(t) > 0 for t in (TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE)),
+                timeout_s, graph)
+            future = client.call_async(Trigger.Request())
+            return ready and self.spin_until(future.done, 10, graph) and future.result().success
+        finally:
+            self.destroy_client(client)
+
 
 def start(env, tmp_path, **arguments):
     _, nodes = parse_launch(default_launch_file(), {k: str(v) for k, v in arguments.items()})
@@ -101,10 +114,12 @@ def test_killed_driver_holds_within_three_periods_and_commands_stop(domain, tmp_
 
 
 def test_stopped_allocation_service_falls_back_without_missing_a_cycle(domain, tmp_path):
-    graph = start(domain, tmp_path, trajectory="three", allocation_strategy="ga")
+    graph = start(domain, tmp_path, trajectory="three", allocation_strategy="ga",
+                  lockstep_autostart="false")
     probe = Probe()
     try:
-        assert probe.spin_until(lambda: len(probe.axis) > 100, 120, graph), "graph did not start"
+        assert probe.start_lockstep(graph, 120), "graph did not start"
+        assert probe.spin_until(lambda: len(probe.axis) > 100, 60, graph), "graph did not run"
         graph.processes["mu_allocator"].send_signal(signal.SIGKILL)
         killed_at = time.monotonic()
         assert probe.spin_until(lambda: probe.mode() == ControllerState.MODE_FINISHED, 180), \

@@ -38,6 +38,11 @@ def write_csv(path: Path, trajectory) -> Path:
     return path
 
 
+#: Generations of a run that must still be going when the test acts on it (each generation of
+#: population 6 on the 2 s trajectory takes a few milliseconds with the compiled simulator).
+LONG_RUN = 100000
+
+
 @pytest.fixture
 def short_csv(tmp_path) -> Path:
     return write_csv(tmp_path / "one_2s.csv", paper_trajectory("one", duration_s=2.0))
@@ -283,13 +288,13 @@ def test_cli_ctrl_c_cancels_writes_the_best_so_far_and_a_busy_server_says_why(
     out = tmp_path / "out"
     process = subprocess.Popen(
         [str(LIB / "tune_gains"), "--trajectory", str(short_csv), "--population", "6",
-         "--generations", "200", "--seed", str(SEED), "--output-dir", str(out)],
+         "--generations", str(LONG_RUN), "--seed", str(SEED), "--output-dir", str(out)],
         env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         lines = []
         for line in process.stderr:  # progress lines, one per generation
             lines.append(line)
-            if "generation   3/200" in line:
+            if f"generation   3/{LONG_RUN}" in line:
                 break
         # While it runs, a second goal is rejected; the CLI shows the reason from /diagnostics.
         busy = run_cli(ros_env, *small_cli_args(short_csv, tmp_path / "busy"))
@@ -312,7 +317,7 @@ def test_cli_ctrl_c_cancels_writes_the_best_so_far_and_a_busy_server_says_why(
     assert summary["cancelled"] and summary["status"] == "cancelled"
     assert [lv["level"] for lv in summary["levels"]] == ["US"]
     assert summary["levels"][0]["stop_reason"] == "cancelled"
-    assert 3 <= len(summary["levels"][0]["history_best_cost"]) < 200
+    assert 3 <= len(summary["levels"][0]["history_best_cost"]) < LONG_RUN
 
 
 @pytest.mark.graph
@@ -320,13 +325,13 @@ def test_server_shutdown_aborts_the_goal_with_the_best_so_far(gain_tuner, ros_en
                                                               tmp_path):
     process = subprocess.Popen(
         [str(LIB / "tune_gains"), "--trajectory", str(short_csv), "--population", "6",
-         "--generations", "200", "--seed", str(SEED), "--output-dir", str(tmp_path)],
+         "--generations", str(LONG_RUN), "--seed", str(SEED), "--output-dir", str(tmp_path)],
         env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         lines = []
         for line in process.stderr:
             lines.append(line)
-            if "generation   3/200" in line:
+            if f"generation   3/{LONG_RUN}" in line:
                 break
         gain_tuner.process.send_signal(signal.SIGINT)
         _, rest = process.communicate(timeout=30)

@@ -25,8 +25,14 @@ for dir in src/*/; do
   fi
 done
 
+warm_kernels() {
+  # shellcheck disable=SC1091
+  (set +u; source tools/env.sh && python -m hybrid_mt_ga.warm_kernels)
+}
+
 if [ ${#changed[@]} -eq 0 ]; then
   echo "build: all packages up to date"
+  [ -d build/numba-cache ] || warm_kernels
   exit 0
 fi
 
@@ -34,6 +40,9 @@ echo "build: colcon build ${changed[*]}"
 colcon --log-base log build --symlink-install --event-handlers console_direct- \
   --packages-select "${changed[@]}" \
   --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF
+# numba keys its cache on each kernel's own file only: start afresh after any change.
+rm -rf build/numba-cache
+warm_kernels
 for pkg in "${changed[@]}"; do
   source_hash "$pkg" > "build/$pkg/.source_hash"
 done

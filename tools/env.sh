@@ -4,5 +4,8 @@ _hmt_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PATH="$_hmt_root/.venv/bin:$PATH"
 # shellcheck disable=SC1091
 source "$_hmt_root/install/setup.bash"
+# numba's compiled kernels, kept with the build: a rebuild clears them (numba's own cache does not
+# notice when a kernel's callee in another file changes).
+export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$_hmt_root/build/numba-cache}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 unset _hmt_root

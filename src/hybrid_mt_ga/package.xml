@@ -14,6 +14,7 @@
   <exec_depend>hybrid_mt_control</exec_depend>
   <exec_depend>hybrid_mt_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

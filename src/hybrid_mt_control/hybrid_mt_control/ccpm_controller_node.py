@@ -44,6 +44,7 @@ from hybrid_mt_control.control_law import (
     ControlLawState,
     Gains,
     ReferenceSample,
+    compile_kernels,
     controller_step,
     initial_control_state,
 )
@@ -132,6 +133,7 @@ class CcpmController(Node):
         self.resolution_mm = p("scale_resolution_mm", 0.001, ParameterDescriptor(
             description="optical scale resolution, mm (readings are whole counts of it)")).value
         self.geometry = PlatformGeometry()
+        compile_kernels(self.geometry)
         error = self.validate_gain_parameters({n: self.get_parameter(n).value for n in
                                                GAIN_NAMES + ("control_level",)})
         if error:

@@ -25,9 +25,32 @@ The paper does not define its contour error. This module implements (see docs/co
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-__all__ = ["contour_error_estimate", "er_max", "iae", "path_distance"]
+__all__ = ["contour_error_3", "contour_error_estimate", "er_max", "iae", "path_distance"]
+
+
+@numba.njit(cache=True)
+def contour_error_3(reference, actual, tangent, normal, curvature, curvature_term, out):
+    """The estimate for one point: ``reference``, ``actual``, ``tangent``, ``normal`` [3],
+    ``curvature`` scalar; writes ``out`` [3]. The one implementation, compiled, called by
+    :func:`contour_error_estimate` and by the control law."""
+    e0, e1, e2 = reference[0] - actual[0], reference[1] - actual[1], reference[2] - actual[2]
+    along = e0 * tangent[0] + e1 * tangent[1] + e2 * tangent[2]
+    out[0] = e0 - along * tangent[0]
+    out[1] = e1 - along * tangent[1]
+    out[2] = e2 - along * tangent[2]
+    if curvature_term:
+        bend = 0.5 * curvature * along**2
+        for i in range(3):
+            out[i] = out[i] + bend * normal[i]
+
+
+@numba.njit(cache=True)
+def _contour_batch(reference, actual, tangent, normal, curvature, curvature_term, out):
+    for k in range(out.shape[0]):
+        contour_error_3(reference[k], actual[k], tangent[k], normal[k], curvature[k], curvature_term, out[k])
 
 
 def contour_error_estimate(
@@ -44,15 +67,20 @@ def contour_error_estimate(
     still); with ``curvature_term`` also ``normal`` [..., 3] (unit principal normal) and
     ``curvature`` [...] (1/unit length). Units follow the inputs (mm, or rad for orientation).
     """
-    error = np.asarray(reference, dtype=float) - np.asarray(actual, dtype=float)
-    tangent = np.asarray(tangent, dtype=float)
-    along = np.sum(error * tangent, axis=-1, keepdims=True)
-    eps = error - along * tangent
-    if curvature_term:
-        if normal is None or curvature is None:
-            raise ValueError("curvature_term needs normal and curvature")
-        eps = eps + 0.5 * np.asarray(curvature, dtype=float)[..., None] * along**2 * np.asarray(normal, dtype=float)
-    return eps
+    if curvature_term and (normal is None or curvature is None):
+        raise ValueError("curvature_term needs normal and curvature")
+    vectors = [np.asarray(v, dtype=float) for v in (reference, actual, tangent)]
+    vectors.append(np.zeros(3) if normal is None else np.asarray(normal, dtype=float))
+    kappa = np.asarray(0.0 if curvature is None else curvature, dtype=float)
+    for name, v in zip(("reference", "actual", "tangent", "normal"), vectors):
+        if v.shape[-1:] != (3,):
+            raise ValueError(f"{name} must have shape [..., 3], got {v.shape}")
+    batch = np.broadcast_shapes(*(v.shape[:-1] for v in vectors), kappa.shape)
+    flat = [np.ascontiguousarray(np.broadcast_to(v, batch + (3,)).reshape(-1, 3)) for v in vectors]
+    out = np.empty((flat[0].shape[0], 3))
+    _contour_batch(*flat, np.ascontiguousarray(np.broadcast_to(kappa, batch).reshape(-1)),
+                   bool(curvature_term), out)
+    return out.reshape(batch + (3,))
 
 
 def path_distance(points, path, chunk: int = 256) -> np.ndarray:

@@ -28,14 +28,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
-from hybrid_mt_control.contour import contour_error_estimate
+from hybrid_mt_control.contour import contour_error_3
 from hybrid_mt_control.kinematics import (
     PlatformGeometry,
     forward_kinematics,
-    leg_jacobian,
-    tool_pose,
+    inverse_kinematics,
+    pose_forward_kinematics,
+    pose_kinematics,
 )
 
 __all__ = [
@@ -49,9 +51,13 @@ __all__ = [
     "Gains",
     "ReferenceSample",
     "ccpm_command",
+    "ccpm_law",
+    "compile_kernels",
+    "control_period",
     "controller_step",
     "initial_control_state",
     "split_motion",
+    "split_period",
 ]
 
 LEVEL_US, LEVEL_CCS, LEVEL_CCPM = 0, 1, 2
@@ -179,9 +185,67 @@ def initial_control_state(platform_pose, batch_shape: tuple[int, ...] = ()) -> C
     return ControlLawState(np.zeros(batch_shape + (6,)), pose)
 
 
+@numba.vectorize(["float64(float64, float64, float64, float64, float64, float64)"], cache=True)
+def ccpm_law(kc, ke, kv, accumulated_error, contour_error, increment):
+    """Dp(n+1) = Kc E(n) + Ke eps(n) + Kv [P_f(n+1) - P_f(n)] for one coordinate (a ufunc; compiled
+    code calls it on scalars, numpy on arrays: one implementation)."""
+    return kc * accumulated_error + ke * contour_error + kv * increment
+
+
 def ccpm_command(gains: Gains, accumulated_error, contour_error, increment) -> np.ndarray:
     """Dp(n+1) = Kc E(n) + Ke eps(n) + Kv [P_f(n+1) - P_f(n)], element by element, [..., 6]."""
-    return gains.kc * accumulated_error + gains.ke * contour_error + gains.kv * increment
+    return ccpm_law(gains.kc, gains.ke, gains.kv, np.asarray(accumulated_error, dtype=float),
+                    np.asarray(contour_error, dtype=float), np.asarray(increment, dtype=float))
+
+
+@numba.njit(cache=True)
+def control_period(kc, ke, kv, accumulated, warm_pose, ref_pose, increment,
+                   position_tangent, position_normal, position_curvature,
+                   orientation_tangent, orientation_normal, orientation_curvature,
+                   leg_lengths_mm, base_xy_mm, base_joints, platform_joints, curvature_term,
+                   fk_max_iterations, command, tool, platform, eps_p, eps_o):
+    """One controller period of one machine, compiled: the one implementation of the law, called
+    by :func:`controller_step` (the ccpm_controller node) and by the closed-loop simulator.
+
+    Updates ``accumulated`` (E, Eq. 20-21) and ``warm_pose`` (the FK warm start, kept when FK
+    fails) in place and writes ``command`` [6] (Dp(n+1)), ``tool`` and ``platform`` [6],
+    ``eps_p`` and ``eps_o`` [3]. Returns (fk converged, fk iterations).
+    """
+    converged, iterations, _residual = pose_forward_kinematics(
+        leg_lengths_mm, warm_pose, base_joints, platform_joints, 1e-9, fk_max_iterations, platform)
+    for j in range(6):
+        tool[j] = platform[j]
+    tool[0] = platform[0] + base_xy_mm[0]  # Eq. 13
+    tool[1] = platform[1] + base_xy_mm[1]
+    contour_error_3(ref_pose[:3], tool[:3], position_tangent, position_normal, position_curvature,
+                    curvature_term, eps_p)
+    contour_error_3(ref_pose[3:], tool[3:], orientation_tangent, orientation_normal,
+                    orientation_curvature, curvature_term, eps_o)
+    for j in range(6):
+        accumulated[j] = accumulated[j] + (ref_pose[j] - tool[j])
+        contour = eps_p[j] if j < 3 else eps_o[j - 3]
+        command[j] = ccpm_law(kc[j], ke[j], kv[j], accumulated[j], contour, increment[j])
+    if converged:
+        for j in range(6):
+            warm_pose[j] = platform[j]
+    return converged, iterations
+
+
+@numba.njit(cache=True)
+def _control_batch(kc, ke, kv, accumulated, warm_pose, ref_pose, increment, tp, np_, kp, to, no, ko,
+                   legs, base_xy, base_joints, platform_joints, curvature_term, fk_max_iterations,
+                   command, tool, platform, eps_p, eps_o, converged, iterations):
+    for k in range(legs.shape[0]):
+        converged[k], iterations[k] = control_period(
+            kc[k], ke[k], kv[k], accumulated[k], warm_pose[k], ref_pose[k], increment[k], tp[k],
+            np_[k], kp[k], to[k], no[k], ko[k], legs[k], base_xy[k], base_joints, platform_joints,
+            curvature_term, fk_max_iterations, command[k], tool[k], platform[k], eps_p[k], eps_o[k])
+
+
+def _flat(value, batch: tuple[int, ...], tail: tuple[int, ...]) -> np.ndarray:
+    """``value`` broadcast to ``batch + tail``, flattened to [members, *tail], C-contiguous, a copy."""
+    arr = np.broadcast_to(np.asarray(value, dtype=float), batch + tail)
+    return np.array(arr.reshape((-1,) + tail), dtype=float, order="C")
 
 
 def controller_step(
@@ -199,25 +263,68 @@ def controller_step(
     ``leg_lengths_mm`` [..., 6] and ``base_xy_mm`` [..., 2] are the optical-scale readings at
     instant n. Members whose forward kinematics does not converge keep their previous platform
     pose in the state (the caller must treat them as faulted: their command is not valid).
+    The inputs are not modified.
     """
-    fk = forward_kinematics(leg_lengths_mm, geometry, initial_pose=state.platform_pose,
-                            max_iterations=fk_max_iterations)
-    platform = fk.pose
-    actual = tool_pose(base_xy_mm, platform)
-    ref = np.asarray(reference.pose, dtype=float)
-    eps_p = contour_error_estimate(ref[:3], actual[..., :3], reference.position_tangent,
-                                   reference.position_normal, reference.position_curvature,
-                                   curvature_term)
-    eps_o = contour_error_estimate(ref[3:], actual[..., 3:], reference.orientation_tangent,
-                                   reference.orientation_normal, reference.orientation_curvature,
-                                   curvature_term)
-    accumulated = state.accumulated_error + (ref - actual)
-    contour = np.concatenate([eps_p, eps_o], axis=-1)
-    command = ccpm_command(gains, accumulated, contour, reference.increment)
-    warm = np.where(fk.converged[..., None], platform, state.platform_pose)
-    new_state = ControlLawState(accumulated, warm)
-    return new_state, ControllerOutput(command, actual, platform, eps_p, eps_o, fk.converged,
-                                       fk.iterations)
+    legs = np.asarray(leg_lengths_mm, dtype=float)
+    base_xy = np.asarray(base_xy_mm, dtype=float)
+    if legs.shape[-1:] != (6,) or base_xy.shape[-1:] != (2,):
+        raise ValueError(f"leg_lengths_mm must be [..., 6] and base_xy_mm [..., 2], got {legs.shape} "
+                         f"and {base_xy.shape}")
+    batch = np.broadcast_shapes(legs.shape[:-1], base_xy.shape[:-1], gains.batch_shape,
+                                np.shape(state.accumulated_error)[:-1], np.shape(state.platform_pose)[:-1])
+    six, three, one = (6,), (3,), ()
+    accumulated = _flat(state.accumulated_error, batch, six)
+    warm = _flat(state.platform_pose, batch, six)
+    members = accumulated.shape[0]
+    command, tool, platform = (np.empty((members, 6)) for _ in range(3))
+    eps_p, eps_o = np.empty((members, 3)), np.empty((members, 3))
+    converged = np.zeros(members, dtype=np.bool_)
+    iterations = np.zeros(members, dtype=np.int64)
+    _control_batch(
+        _flat(gains.kc, batch, six), _flat(gains.ke, batch, six), _flat(gains.kv, batch, six),
+        accumulated, warm, _flat(reference.pose, batch, six), _flat(reference.increment, batch, six),
+        _flat(reference.position_tangent, batch, three), _flat(reference.position_normal, batch, three),
+        _flat(reference.position_curvature, batch, one),
+        _flat(reference.orientation_tangent, batch, three), _flat(reference.orientation_normal, batch, three),
+        _flat(reference.orientation_curvature, batch, one),
+        _flat(legs, batch, six), _flat(base_xy, batch, (2,)), geometry.base_joints,
+        geometry.platform_joints, bool(curvature_term), int(fk_max_iterations),
+        command, tool, platform, eps_p, eps_o, converged, iterations)
+
+    def shaped(arr: np.ndarray) -> np.ndarray:
+        return arr.reshape(batch + arr.shape[1:])
+
+    new_state = ControlLawState(shaped(accumulated), shaped(warm))
+    return new_state, ControllerOutput(shaped(command), shaped(tool), shaped(platform), shaped(eps_p),
+                                       shaped(eps_o), shaped(converged), shaped(iterations))
+
+
+@numba.njit(cache=True)
+def split_period(command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command):
+    """Eq. 24-26 for one machine, compiled: base (mu_x Dx, mu_y Dy) into ``base_command`` [2],
+    legs J(P_a,PS) Dp_PS into ``leg_command`` [6] (card units). The one implementation, called by
+    :func:`split_motion` (the ik_splitter node) and by the closed-loop simulator."""
+    part = np.empty(6)
+    for j in range(6):
+        part[j] = command[j]
+    for j in range(2):
+        base_command[j] = mu[j] * command[j]
+        part[j] = command[j] - base_command[j]
+    lengths = np.empty(6)
+    jac = np.empty((6, 6))
+    pose_kinematics(platform_pose, base_joints, platform_joints, lengths, jac)
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += jac[i, j] * part[j]
+        leg_command[i] = acc
+
+
+@numba.njit(cache=True)
+def _split_batch(command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command):
+    for k in range(command.shape[0]):
+        split_period(command[k], mu[k], platform_pose[k], base_joints, platform_joints,
+                     leg_command[k], base_command[k])
 
 
 def split_motion(command, mu, platform_pose, geometry: PlatformGeometry) -> tuple[np.ndarray, np.ndarray]:
@@ -228,9 +335,27 @@ def split_motion(command, mu, platform_pose, geometry: PlatformGeometry) -> tupl
     """
     command = np.asarray(command, dtype=float)
     mu = np.asarray(mu, dtype=float)
-    base = mu * command[..., :2]
-    platform_part = command.copy()
-    platform_part[..., :2] = command[..., :2] - base
-    jac = leg_jacobian(platform_pose, geometry)
-    legs = np.einsum("...ij,...j->...i", jac, platform_part)
-    return legs, base
+    platform_pose = np.asarray(platform_pose, dtype=float)
+    if command.shape[-1:] != (6,) or mu.shape[-1:] != (2,) or platform_pose.shape[-1:] != (6,):
+        raise ValueError(f"command [..., 6], mu [..., 2] and platform_pose [..., 6] expected, got "
+                         f"{command.shape}, {mu.shape}, {platform_pose.shape}")
+    batch = np.broadcast_shapes(command.shape[:-1], mu.shape[:-1], platform_pose.shape[:-1])
+    flat_command = _flat(command, batch, (6,))
+    legs = np.empty_like(flat_command)
+    base = np.empty((flat_command.shape[0], 2))
+    _split_batch(flat_command, _flat(mu, batch, (2,)), _flat(platform_pose, batch, (6,)),
+                 geometry.base_joints, geometry.platform_joints, legs, base)
+    return legs.reshape(batch + (6,)), base.reshape(batch + (2,))
+
+
+def compile_kernels(geometry: PlatformGeometry) -> None:
+    """Run the compiled laws once on the home pose, so that a node pays numba's compilation (or
+    its cache load) before its first control period, not inside it."""
+    home = geometry.home_pose()
+    legs = inverse_kinematics(home, geometry)
+    forward_kinematics(legs, geometry, initial_pose=home)
+    zero3 = np.zeros(3)
+    reference = ReferenceSample(home, np.zeros(6), zero3, zero3, 0.0, zero3, zero3, 0.0)
+    _state, out = controller_step(Gains.zeros(), initial_control_state(home), reference, legs,
+                                  np.zeros(2), geometry)
+    split_motion(out.command, np.ones(2), out.platform_pose, geometry)

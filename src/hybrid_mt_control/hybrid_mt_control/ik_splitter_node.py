@@ -28,7 +28,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from hybrid_mt_control.control_law import split_motion
+from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
     diagnostic_array,
     run_node,
@@ -64,6 +64,7 @@ class IkSplitter(Node):
         self.max_base = p("max_base_command", 5000.0, ParameterDescriptor(
             description="largest |base command| per period, card units")).value
         self.geometry = PlatformGeometry()
+        compile_kernels(self.geometry)
         self.client = self.create_client(AllocateMotion, SERVICE_ALLOCATE)
         self.axis_pub = self.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)

@@ -1,6 +1,7 @@
 """Kinematics of the hybrid machine tool's 6-leg parallel platform (Chin & Chen 2007, Sec. 2).
 
-ROS-free, plain numpy. Every function accepts a leading batch axis ``...``.
+ROS-free: numpy arrays in and out, the per-pose laws compiled with numba. Every public
+function accepts a leading batch axis ``...``.
 
 Conventions
 -----------
@@ -41,6 +42,7 @@ import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 __all__ = [
@@ -249,83 +251,76 @@ def _as_pose(pose) -> np.ndarray:
     return pose
 
 
-def _dot3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Dot product over the last axis (length 3), written out so every element is computed by the
-    same sequence of operations whatever the batch shape (batch and single results are bit-equal)."""
-    return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1] + u[..., 2] * v[..., 2]
+# The per-pose laws below are compiled (numba, nopython) and written pose by pose: they are the
+# one implementation of Eq. 1-7, called by the numpy functions of this module (any batch shape)
+# and, member by member, by the closed-loop simulator of the offline tuner. At six legs the
+# interpreter and call overhead of whole-array numpy dominated the tuner's run time.
 
 
-def _joint_combination(mat: np.ndarray, geometry: PlatformGeometry) -> np.ndarray:
-    """mat @ eE_i for all six platform joints: [..., 3, 3] -> [..., 6, 3].
+@numba.njit(cache=True)
+def pose_kinematics(pose, base_joints, platform_joints, lengths, jac):
+    """Leg lengths (mm) of one pose [6] into ``lengths`` [6] and, if ``jac`` has six rows, the
+    analytic Jacobian dL/dpose into ``jac`` [6, 6] (pass a [0, 6] array to skip it).
 
-    eE_i has z = 0 (Eq. 1), so mat @ eE_i = eE_x,i * mat[:, 0] + eE_y,i * mat[:, 1] (as in Eq. 5).
-    """
-    joints = geometry.platform_joints
-    ex = joints[:, 0, None]  # [6, 1]
-    ey = joints[:, 1, None]
-    return ex * mat[..., None, :, 0] + ey * mat[..., None, :, 1]
-
-
-def _rotated_joints(pose: np.ndarray, geometry: PlatformGeometry):
-    """(r_i = R eE_i [..., 6, 3], cos and sin of the angles [..., 3] each), R of Eq. 2.
-
-    Only the n and o columns of Eq. 2 are formed: eE_i has no z component (Eq. 1). This is the
-    hot path of forward kinematics, so it is written with few, whole-array operations; every
-    element is still computed by the same sequence of operations whatever the batch shape.
-    """
-    angles = pose[..., 3:]
-    c, s = np.cos(angles), np.sin(angles)
-    ca, cb, cg = c[..., 0], c[..., 1], c[..., 2]
-    sa, sb, sg = s[..., 0], s[..., 1], s[..., 2]
-    sb_cg, sb_sg = sb * cg, sb * sg
-    n = np.stack((cb * cg, -sa * sb_cg + ca * sg, ca * sb_cg + sa * sg), axis=-1)  # column n of Eq. 2
-    o = np.stack((-cb * sg, sa * sb_sg + ca * cg, -ca * sb_sg + sa * cg), axis=-1)  # column o of Eq. 2
-    ex, ey = geometry.platform_joints[:, 0, None], geometry.platform_joints[:, 1, None]  # [6, 1]
-    n6, o6 = n[..., None, :], o[..., None, :]
-    return ex * n6 + ey * o6, (-ey) * n6 + ex * o6, c, s
-
-
-def _leg_vectors(pose: np.ndarray, geometry: PlatformGeometry) -> np.ndarray:
-    """Leg vectors bE_i - bB_i [..., 6, 3] in mm (Eq. 1, 3, 5)."""
-    return _rotated_joints(pose, geometry)[0] + (pose[..., None, :3] - geometry.base_joints)
-
-
-def inverse_kinematics(pose, geometry: PlatformGeometry | None = None) -> np.ndarray:
-    """Leg lengths [..., 6] in mm of platform pose(s) [..., 6] (Eq. 1-4)."""
-    geometry = geometry or PlatformGeometry()
-    legs = _leg_vectors(_as_pose(pose), geometry)
-    return np.sqrt(_dot3(legs, legs))
-
-
-def _legs_lengths_jacobian(pose: np.ndarray, geometry: PlatformGeometry):
-    """(leg vectors [..., 6, 3], lengths [..., 6] mm, analytic dL/dpose [..., 6, 6]).
-
-    dL_i/dp = u_i (unit leg vector). For the angles, with r_i = R eE_i, the derivatives of Eq. 2
-    satisfy dR/dalpha = [x]_x R, dR/dbeta = -[Rx(alpha) y]_x R and dR/dgamma = R [z]_x (Eq. 2 is
-    Rx(alpha) Ry(-beta) Rz(gamma)), so
+    Leg vector i: bE_i - bB_i = R eE_i + p - bB_i (Eq. 1-5); R eE_i = eE_x,i n + eE_y,i o, the n
+    and o columns of Eq. 2 (eE_i has no z component). dL_i/dp = u_i (unit leg vector). For the
+    angles, with r_i = R eE_i, dR/dalpha = [x]_x R, dR/dbeta = -[Rx(alpha) y]_x R and
+    dR/dgamma = R [z]_x (Eq. 2 is Rx(alpha) Ry(-beta) Rz(gamma)), so
         dL_i/dalpha = u_i . (x cross r_i)
         dL_i/dbeta  = -u_i . ((0, cos alpha, sin alpha) cross r_i)
         dL_i/dgamma = u_i . (R (z cross eE_i))
     (checked against the element-wise derivatives of Eq. 2 and finite differences in the tests).
     """
-    r, r_perp, c, _s = _rotated_joints(pose, geometry)
-    legs = r + (pose[..., None, :3] - geometry.base_joints)
-    lengths = np.sqrt(_dot3(legs, legs))
-    u = legs / lengths[..., None]
-    ux, uy, uz = u[..., 0], u[..., 1], u[..., 2]
-    rx, ry, rz = r[..., 0], r[..., 1], r[..., 2]
-    ca, sa = c[..., 0, None], np.sin(pose[..., 3, None])
-    d_alpha = uz * ry - uy * rz
-    d_beta = -(ux * (ca * rz - sa * ry) + (uy * sa - uz * ca) * rx)
-    d_gamma = _dot3(u, r_perp)
-    jac = np.concatenate((u, d_alpha[..., None], d_beta[..., None], d_gamma[..., None]), axis=-1)
-    return legs, lengths, jac
+    ca, sa = np.cos(pose[3]), np.sin(pose[3])
+    cb, sb = np.cos(pose[4]), np.sin(pose[4])
+    cg, sg = np.cos(pose[5]), np.sin(pose[5])
+    sb_cg, sb_sg = sb * cg, sb * sg
+    n0, n1, n2 = cb * cg, -sa * sb_cg + ca * sg, ca * sb_cg + sa * sg  # column n of Eq. 2
+    o0, o1, o2 = -cb * sg, sa * sb_sg + ca * cg, -ca * sb_sg + sa * cg  # column o of Eq. 2
+    want_jac = jac.shape[0] == 6
+    for i in range(6):
+        ex, ey = platform_joints[i, 0], platform_joints[i, 1]
+        rx, ry, rz = ex * n0 + ey * o0, ex * n1 + ey * o1, ex * n2 + ey * o2
+        lx = rx + (pose[0] - base_joints[i, 0])
+        ly = ry + (pose[1] - base_joints[i, 1])
+        lz = rz + (pose[2] - base_joints[i, 2])
+        length = np.sqrt(lx * lx + ly * ly + lz * lz)
+        lengths[i] = length
+        if want_jac:
+            ux, uy, uz = lx / length, ly / length, lz / length
+            jac[i, 0], jac[i, 1], jac[i, 2] = ux, uy, uz
+            jac[i, 3] = uz * ry - uy * rz
+            jac[i, 4] = -(ux * (ca * rz - sa * ry) + (uy * sa - uz * ca) * rx)
+            # R (z cross eE_i) = -eE_y,i n + eE_x,i o
+            jac[i, 5] = (ux * (-ey * n0 + ex * o0) + uy * (-ey * n1 + ex * o1)
+                         + uz * (-ey * n2 + ex * o2))
+
+
+@numba.njit(cache=True)
+def _kinematics_batch(poses, base_joints, platform_joints, lengths, jacs):
+    no_jac = np.empty((0, 6))
+    for k in range(poses.shape[0]):
+        pose_kinematics(poses[k], base_joints, platform_joints, lengths[k],
+                        jacs[k] if jacs.shape[0] else no_jac)
+
+
+def _flat_kinematics(pose: np.ndarray, geometry: PlatformGeometry, with_jacobian: bool):
+    flat = np.ascontiguousarray(pose.reshape(-1, 6))
+    lengths = np.empty((flat.shape[0], 6))
+    jacs = np.empty((flat.shape[0] if with_jacobian else 0, 6, 6))
+    _kinematics_batch(flat, geometry.base_joints, geometry.platform_joints, lengths, jacs)
+    return lengths.reshape(pose.shape), jacs.reshape(pose.shape + (6,)) if with_jacobian else None
+
+
+def inverse_kinematics(pose, geometry: PlatformGeometry | None = None) -> np.ndarray:
+    """Leg lengths [..., 6] in mm of platform pose(s) [..., 6] (Eq. 1-4)."""
+    geometry = geometry or PlatformGeometry()
+    return _flat_kinematics(_as_pose(pose), geometry, False)[0]
 
 
 def _lengths_and_jacobian(pose: np.ndarray, geometry: PlatformGeometry) -> tuple[np.ndarray, np.ndarray]:
     """Leg lengths [..., 6] (mm) and analytic Jacobian dL/dpose [..., 6, 6]."""
-    _legs, lengths, jac = _legs_lengths_jacobian(pose, geometry)
-    return lengths, jac
+    return _flat_kinematics(pose, geometry, True)
 
 
 def leg_jacobian(pose, geometry: PlatformGeometry | None = None) -> np.ndarray:
@@ -435,6 +430,98 @@ class FKResult(NamedTuple):
     residual_mm: np.ndarray
 
 
+@numba.njit(cache=True)
+def solve_linear_6(a, b, x) -> bool:
+    """Solve a x = b for one small dense system by Gaussian elimination with partial pivoting
+    (as LAPACK's gesv); ``a`` and ``b`` are overwritten. False if a pivot is exactly zero or the
+    solution is not finite. Written out because a LAPACK call costs more than the 6 x 6 solve."""
+    n = b.shape[0]
+    for col in range(n):
+        pivot, best = col, abs(a[col, col])
+        for row in range(col + 1, n):
+            if abs(a[row, col]) > best:
+                pivot, best = row, abs(a[row, col])
+        if best == 0.0:
+            return False
+        if pivot != col:
+            for j in range(col, n):
+                a[col, j], a[pivot, j] = a[pivot, j], a[col, j]
+            b[col], b[pivot] = b[pivot], b[col]
+        for row in range(col + 1, n):
+            factor = a[row, col] / a[col, col]
+            if factor != 0.0:
+                for j in range(col + 1, n):
+                    a[row, j] -= factor * a[col, j]
+                b[row] -= factor * b[col]
+    for row in range(n - 1, -1, -1):
+        acc = b[row]
+        for j in range(row + 1, n):
+            acc -= a[row, j] * x[j]
+        x[row] = acc / a[row, row]
+        if not np.isfinite(x[row]):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def pose_forward_kinematics(target, start, base_joints, platform_joints, tol_mm, max_iterations, pose):
+    """Newton iteration on Eq. 5-7 for one set of leg lengths ``target`` [6] (mm) from ``start``
+    [6]; the solution (or the last finite iterate) goes into ``pose`` [6].
+
+    Returns (converged, iterations, residual_mm): F = L(P)^2 - L^2, dF/dP = 2 L(P) dL/dP,
+    J_F dP = -F, P <- P + dP until max_i |L(P)_i - L_i| <= tol_mm. Fails (converged False) on
+    non-finite input, a singular Jacobian, a non-finite iterate or too many steps.
+    """
+    for j in range(6):
+        pose[j] = start[j]
+    residual = np.inf
+    for j in range(6):
+        if not (np.isfinite(target[j]) and np.isfinite(start[j])):
+            return False, 0, residual
+    lengths = np.empty(6)
+    jac = np.empty((6, 6))
+    jac_f = np.empty((6, 6))
+    rhs = np.empty(6)
+    delta = np.empty(6)
+    iterations = 0
+    for step in range(max_iterations + 1):
+        pose_kinematics(pose, base_joints, platform_joints, lengths, jac)
+        res = 0.0
+        for i in range(6):
+            d = abs(lengths[i] - target[i])
+            if not d <= res:  # also catches NaN
+                res = d
+        if not np.isfinite(res):
+            return False, iterations, residual
+        residual = res
+        if res <= tol_mm:
+            return True, iterations, residual
+        if step == max_iterations:
+            break
+        for i in range(6):
+            rhs[i] = -(lengths[i] ** 2 - target[i] ** 2)
+            two_l = 2.0 * lengths[i]
+            for j in range(6):
+                jac_f[i, j] = two_l * jac[i, j]
+        if not solve_linear_6(jac_f, rhs, delta):
+            return False, iterations, residual
+        for j in range(6):
+            if not np.isfinite(pose[j] + delta[j]):
+                return False, iterations, residual
+        for j in range(6):
+            pose[j] += delta[j]
+        iterations += 1
+    return False, iterations, residual
+
+
+@numba.njit(cache=True)
+def _forward_kinematics_batch(targets, starts, base_joints, platform_joints, tol_mm, max_iterations,
+                              poses, converged, iterations, residual):
+    for k in range(targets.shape[0]):
+        converged[k], iterations[k], residual[k] = pose_forward_kinematics(
+            targets[k], starts[k], base_joints, platform_joints, tol_mm, max_iterations, poses[k])
+
+
 def forward_kinematics(
     leg_lengths,
     geometry: PlatformGeometry | None = None,
@@ -446,13 +533,13 @@ def forward_kinematics(
 
     Solves F_i(P) = |bE_i(P) - bB_i|^2 - L_i^2 = 0 with J_F = 2 diag(L(P)) dL/dP (analytic),
     J_F dP = -F, P <- P + dP, warm-started from ``initial_pose`` ([..., 6] or [6], normally the
-    previous pose; default the home pose). All batch members iterate together; a member is frozen
-    as soon as its leg-length residual max|IK(P) - L| <= tol_mm. Members that do not converge
-    within ``max_iterations`` steps, whose Jacobian is singular or whose iterate becomes non-finite
-    are returned with converged=False and their last finite iterate (which, after a divergence
-    near a singularity, can be far from any meaningful pose: always check ``converged``); this
-    function does not raise for unreachable leg lengths. The FK solution is not unique (paper Sec. 2.2): Newton returns
-    the assembly mode nearest the start, which is why a warm start matters.
+    previous pose; default the home pose). Each member stops as soon as its leg-length residual
+    max|IK(P) - L| <= tol_mm. Members that do not converge within ``max_iterations`` steps, whose
+    Jacobian is singular or whose iterate becomes non-finite are returned with converged=False and
+    their last finite iterate (which, after a divergence near a singularity, can be far from any
+    meaningful pose: always check ``converged``); this function does not raise for unreachable leg
+    lengths. The FK solution is not unique (paper Sec. 2.2): Newton returns the assembly mode
+    nearest the start, which is why a warm start matters.
     """
     geometry = geometry or PlatformGeometry()
     lengths = np.asarray(leg_lengths, dtype=float)
@@ -460,74 +547,21 @@ def forward_kinematics(
         raise ValueError(f"leg_lengths must have shape [..., 6], got {lengths.shape}")
     start = geometry.home_pose() if initial_pose is None else _as_pose(initial_pose)
     batch_shape = np.broadcast_shapes(lengths.shape[:-1], start.shape[:-1])
-    target = np.broadcast_to(lengths, batch_shape + (6,)).reshape(-1, 6)
-    pose = np.array(np.broadcast_to(start, batch_shape + (6,)), dtype=float).reshape(-1, 6)
-
-    n = pose.shape[0]
-    converged = np.zeros(n, dtype=bool)
+    target = np.ascontiguousarray(np.broadcast_to(lengths, batch_shape + (6,)).reshape(-1, 6))
+    starts = np.ascontiguousarray(np.broadcast_to(start, batch_shape + (6,)).reshape(-1, 6))
+    n = target.shape[0]
+    pose = np.empty((n, 6))
+    converged = np.zeros(n, dtype=np.bool_)
     iterations = np.zeros(n, dtype=np.int64)
     residual = np.full(n, np.inf)
-    # Members still being iterated: finite inputs, not yet converged, not failed.
-    active = np.flatnonzero(np.isfinite(target).all(axis=-1) & np.isfinite(pose).all(axis=-1))
-
-    for step in range(max_iterations + 1):
-        if active.size == 0:
-            break
-        everyone = active.size == n  # skip the gather/scatter while all members iterate
-        p = pose if everyone else pose[active]
-        tgt = target if everyone else target[active]
-        _legs, current, jac = _legs_lengths_jacobian(p, geometry)
-        res = np.max(np.abs(current - tgt), axis=-1)
-        ok = np.isfinite(res)
-        done = ok & (res <= tol_mm)
-        if everyone and ok.all():
-            residual[:] = res
-        else:
-            residual[active[ok]] = res[ok]
-        converged[active[done]] = True
-        keep = ok & ~done
-        if step == max_iterations or not keep.any():
-            break
-        if not keep.all():
-            active, p, tgt, current, jac = active[keep], p[keep], tgt[keep], current[keep], jac[keep]
-        # Eq. 5-7: F = L(P)^2 - L^2, dF/dP = 2 L(P) dL/dP.
-        f = current**2 - tgt**2
-        jac_f = 2.0 * current[..., None] * jac
-        delta, solved = _solve_stack(jac_f, -f)
-        new = p + delta
-        good = solved & np.isfinite(new).all(axis=-1)
-        if good.all():
-            pose[active] = new
-            iterations[active] += 1
-        else:
-            pose[active[good]] = new[good]
-            iterations[active[good]] += 1
-            active = active[good]
-
+    _forward_kinematics_batch(target, starts, geometry.base_joints, geometry.platform_joints,
+                              float(tol_mm), int(max_iterations), pose, converged, iterations, residual)
     return FKResult(
         pose=pose.reshape(batch_shape + (6,)),
         converged=converged.reshape(batch_shape),
         iterations=iterations.reshape(batch_shape),
         residual_mm=residual.reshape(batch_shape),
     )
-
-
-def _solve_stack(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Solve a[k] x[k] = b[k] for a stack; returns (x, solved mask). Singular members: solved=False."""
-    try:
-        x = np.linalg.solve(a, b[..., None])[..., 0]
-        return x, np.isfinite(x).all(axis=-1)
-    except np.linalg.LinAlgError:
-        # Rare path: at least one member is exactly singular; solve the members one by one.
-        x = np.zeros_like(b)
-        solved = np.zeros(b.shape[0], dtype=bool)
-        for k in range(b.shape[0]):
-            try:
-                x[k] = np.linalg.solve(a[k], b[k])
-                solved[k] = np.isfinite(x[k]).all()
-            except np.linalg.LinAlgError:
-                pass
-        return x, solved
 
 
 # --------------------------------------------------------------------------------------------

@@ -363,13 +363,31 @@ def test_fk_singular_jacobian_is_reported_not_raised():
     assert np.all(np.isfinite(result.pose))  # last finite iterate, no exception, no NaN
 
 
-def test_exactly_singular_member_of_a_stack_is_flagged():
-    from hybrid_mt_control.kinematics import _solve_stack
+def test_the_6x6_solver_is_flagged_on_exactly_singular_systems():
+    from hybrid_mt_control.kinematics import solve_linear_6
 
-    a = np.stack([np.eye(6), np.zeros((6, 6)), 2 * np.eye(6)])
-    x, solved = _solve_stack(a, np.ones((3, 6)))
-    np.testing.assert_array_equal(solved, [True, False, True])
-    np.testing.assert_array_equal(x[[0, 2]], [[1.0] * 6, [0.5] * 6])
+    x = np.empty(6)
+    assert solve_linear_6(np.eye(6) * 2.0, np.ones(6), x)
+    np.testing.assert_array_equal(x, [0.5] * 6)
+    assert not solve_linear_6(np.zeros((6, 6)), np.ones(6), x)
+    rank_5 = np.eye(6)
+    rank_5[4] = rank_5[3]
+    assert not solve_linear_6(rank_5, np.ones(6), x)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_6x6_solver_matches_lapack(seed):
+    from hybrid_mt_control.kinematics import solve_linear_6
+
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(6, 6)) * rng.uniform(0.1, 10.0, size=6)  # columns of unequal scale
+    b = rng.normal(size=6)
+    expected = np.linalg.solve(a, b)
+    x = np.empty(6)
+    assert solve_linear_6(a.copy(), b.copy(), x)
+    scale = np.linalg.cond(a) * np.abs(expected).max()
+    np.testing.assert_allclose(x, expected, rtol=0, atol=1e-14 * scale)
 
 
 def test_warm_start_along_spiral_path():

@@ -67,6 +67,7 @@ import math
 import time
 from typing import Callable, NamedTuple, Optional
 
+import numba
 import numpy as np
 
 from hybrid_mt_control.kinematics import PlatformGeometry, rotation_matrix
@@ -508,27 +509,31 @@ def ga_rng(seed: int, step_index: int) -> np.random.Generator:
     return np.random.default_rng([_as_index("seed", seed), _as_index("step_index", step_index)])
 
 
+@numba.njit(cache=True)
+def _population_objective(mu, dx, dy, lsq, length, a, b, c, out):
+    """f for candidates mu [K, 2] of one request into out [K] (same arithmetic as
+    _problem_objective, compiled: the GA calls it once per generation, and numpy's per-call
+    overhead on [20, 6] arrays was most of the allocation's time)."""
+    for k in range(mu.shape[0]):
+        u = (1.0 - mu[k, 0]) * dx
+        w = (1.0 - mu[k, 1]) * dy
+        quad = u * u + w * w
+        f = 0.0
+        for i in range(lsq.shape[0]):
+            num = b[i] * u + c[i] * w + quad + a[i]
+            g = num / (np.sqrt(lsq[i] + num) + length[i])  # Dl_i, exact
+            f += g * g
+        out[k] = f
+
+
 def _cost_function(dx: float, dy: float, legs: list[Leg]) -> Callable[[np.ndarray], np.ndarray]:
-    """f for a population mu [K, 2] of one request (same arithmetic as _problem_objective)."""
-    cols = np.array(legs).T  # [5, 6]
-    lsq, length, a, b, c = (np.ascontiguousarray(cols[j])[None, :] for j in range(5))
-    dxy = np.array([dx, dy])
-    sqrt, add_reduce = np.sqrt, np.add.reduce
+    """f for a population mu [K, 2] of one request."""
+    lsq, length, a, b, c = (np.ascontiguousarray(col) for col in np.array(legs).T)
 
     def cost(values: np.ndarray) -> np.ndarray:
-        uw = 1.0 - values
-        uw *= dxy
-        u, w = uw[:, :1], uw[:, 1:]
-        num = b * u
-        num += c * w
-        num += u * u + w * w
-        num += a
-        den = lsq + num
-        sqrt(den, out=den)
-        den += length
-        num /= den
-        num *= num
-        return add_reduce(num, axis=1)
+        out = np.empty(values.shape[0])
+        _population_objective(np.ascontiguousarray(values, dtype=float), dx, dy, lsq, length, a, b, c, out)
+        return out
 
     return cost
 

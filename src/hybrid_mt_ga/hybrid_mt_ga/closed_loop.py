@@ -3,17 +3,20 @@ gain sets at once (leading population axis) or for one. ROS-free.
 
 Each control period n (instant n T):
     optical scales (1 um) -> forward kinematics + base scales -> tool pose (Eq. 13)
-    -> contour errors and the CCPM law (hybrid_mt_control.control_law.controller_step)
+    -> contour errors and the CCPM law (hybrid_mt_control.control_law.control_period)
     -> motion allocation mu (fixed (1, 1) unless an allocator is given; Eq. 24-25)
-    -> split and differential inverse kinematics to 8 axis commands (split_motion, Eq. 26)
+    -> split and differential inverse kinematics to 8 axis commands (split_period, Eq. 26)
     -> PCI-8134 card (latches on its 50 ms cycle) -> axis plants (Eq. 15-17) for one period.
-The nodes of the ROS graph call the same functions in the same order; this module only adds the
-loop, the bookkeeping and the divergence guard.
+The nodes of the ROS graph call the same compiled functions in the same order (through
+controller_step, split_motion and DiscretePlantBank.step); this module only adds the loop, the
+bookkeeping and the divergence guard, compiled too. Members are independent: with a fixed
+allocation each runs its whole trajectory in one compiled loop, the population spread over the
+cores; with an allocator (a Python callable) the loop returns to Python once per sample.
 
 A member diverges when its state becomes non-finite, its forward kinematics fails, a leg leaves
 the stroke or the base its travel, or its tracking error exceeds the runaway bounds. From then
 on it is frozen (no further commands, no further samples) and its indices are +inf, the worst
-possible cost for the GA; the run ends early when every member has diverged. No exception.
+possible cost for the GA. No exception.
 """
 
 from __future__ import annotations
@@ -21,21 +24,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, NamedTuple, Optional
 
+import numba
 import numpy as np
 
-from hybrid_mt_control.control_law import (
-    ControlLawState,
-    Gains,
-    ReferenceSample,
-    controller_step,
-    initial_control_state,
-    split_motion,
-)
+from hybrid_mt_control.control_law import Gains, control_period, split_period
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.trajectories import Trajectory
-from hybrid_mt_sim.card import CardTiming, advance_one_control_period, initial_card_state
-from hybrid_mt_sim.plants import AXIS_NAMES, DiscretePlantBank
-from hybrid_mt_sim.scales import SCALE_RESOLUTION_MM, OpticalScales
+from hybrid_mt_sim.card import CardTiming
+from hybrid_mt_sim.plants import AXIS_NAMES, DiscretePlantBank, plant_step
+from hybrid_mt_sim.scales import SCALE_RESOLUTION_MM, OpticalScales, quantised_reading_mm
 
 __all__ = ["Allocator", "MachineModel", "SimulationResult", "fixed_allocator", "simulate"]
 
@@ -43,14 +40,15 @@ __all__ = ["Allocator", "MachineModel", "SimulationResult", "fixed_allocator", "
 Allocator = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 
 
-def fixed_allocator(mu_x: float = 1.0, mu_y: float = 1.0) -> Allocator:
-    """Constant allocation; (1, 1) is the paper's "without allocation" (Sec. 4.4)."""
-    mu = np.array([mu_x, mu_y], dtype=float)
+class fixed_allocator:  # noqa: N801 - used like the factory functions of the other allocators
+    """Constant allocation; (1, 1) is the paper's "without allocation" (Sec. 4.4). The simulator
+    recognises it and runs the whole trajectory in one compiled call."""
 
-    def allocate(step_index: int, increment: np.ndarray, platform_pose: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(mu, platform_pose.shape[:-1] + (2,))
+    def __init__(self, mu_x: float = 1.0, mu_y: float = 1.0) -> None:
+        self.mu = np.array([mu_x, mu_y], dtype=float)
 
-    return allocate
+    def __call__(self, step_index: int, increment: np.ndarray, platform_pose: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.mu, platform_pose.shape[:-1] + (2,))
 
 
 @dataclass(frozen=True)
@@ -100,15 +98,6 @@ class SimulationResult(NamedTuple):
     reason: tuple
 
 
-def reference_samples(trajectory: Trajectory) -> list[ReferenceSample]:
-    """The law's view of every sample of ``trajectory`` (pose, increment, Frenet frames)."""
-    tp, np_, kp = trajectory.position_frame()
-    to, no, ko = trajectory.orientation_frame()
-    inc = trajectory.increments
-    return [ReferenceSample(trajectory.pose[n], inc[n], tp[n], np_[n], float(kp[n]),
-                            to[n], no[n], float(ko[n])) for n in range(trajectory.n_samples)]
-
-
 def start_configuration(trajectory: Trajectory, geometry: PlatformGeometry):
     """(platform pose [6], base xy [2], leg lengths [6]) at the first sample: the platform centred
     in x-y under the tool, the base carrying the start's x-y (mu = 1 convention)."""
@@ -116,6 +105,123 @@ def start_configuration(trajectory: Trajectory, geometry: PlatformGeometry):
     base_xy = platform[:2].copy()
     platform[:2] = 0.0
     return platform, base_xy, inverse_kinematics(platform, geometry)
+
+
+#: Why a member stopped (index = reason code of the compiled loop; 0: it did not).
+DIVERGENCE_REASONS = ("", "non-finite scale reading", "leg left the stroke", "base beyond travel",
+                      "forward kinematics did not converge",
+                      "tracking error beyond the runaway bound", "non-finite command")
+
+
+@numba.njit(cache=True)
+def _sense_and_control(m, n, machine, reference, gains, state, scratch):
+    """Scales -> FK -> contour errors -> law for member m at instant n; 0 or a reason code."""
+    (base_joints, platform_joints, stroke_min, stroke_max, base0, base_travel, runaway_p,
+     runaway_o, offsets, resolution, curvature_term, fk_max_iterations) = machine[:12]
+    ref_pose, increment, tp, np_, kp, to, no, ko = reference
+    displacement, accumulated, warm = state[0], state[4], state[5]
+    readings, command, tool, platform, eps_p, eps_o, fk_iterations = scratch[:7]
+    for a in range(8):
+        readings[m, a] = quantised_reading_mm(displacement[m, a] + offsets[a], resolution)
+        if not np.isfinite(readings[m, a]):
+            return 1
+    for i in range(6):
+        if readings[m, i] < stroke_min or readings[m, i] > stroke_max:
+            return 2
+    for j in range(2):
+        if abs(readings[m, 6 + j] - base0[j]) > base_travel:
+            return 3
+    converged, fk_iterations[m] = control_period(
+        gains[0][m], gains[1][m], gains[2][m], accumulated[m], warm[m], ref_pose[n], increment[n],
+        tp[n], np_[n], kp[n], to[n], no[n], ko[n], readings[m, :6], readings[m, 6:], base_joints,
+        platform_joints, curvature_term, fk_max_iterations, command[m], tool[m], platform[m],
+        eps_p[m], eps_o[m])
+    if not converged:
+        return 4
+    err_p = err_o = 0.0
+    for j in range(3):
+        err_p += (ref_pose[n, j] - tool[m, j]) ** 2
+        err_o += (ref_pose[n, 3 + j] - tool[m, 3 + j]) ** 2
+    if np.sqrt(err_p) > runaway_p or np.sqrt(err_o) > runaway_o:
+        return 5
+    return 0
+
+
+@numba.njit(cache=True)
+def _actuate(m, n, mu, machine, state, scratch, history):
+    """Split and card/plants for member m over control period n; 0 or a reason code."""
+    base_joints, platform_joints = machine[0], machine[1]
+    ad, bd, cd, dd, card_boundary, steps_per_period = machine[12:]
+    displacement, plant_state, latched, pending = state[:4]
+    readings, command, tool, platform, eps_p, eps_o, fk_iterations, axis_command = scratch
+    split_period(command[m], mu, platform[m], base_joints, platform_joints, axis_command[m, :6],
+                 axis_command[m, 6:])
+    for a in range(8):
+        if not np.isfinite(axis_command[m, a]):
+            return 6
+    h_tool, h_platform, h_base, h_eps_p, h_eps_o, h_command, h_mu, h_fk = history
+    for j in range(6):
+        h_tool[m, n, j] = tool[m, j]
+        h_platform[m, n, j] = platform[m, j]
+    for j in range(3):
+        h_eps_p[m, n, j] = eps_p[m, j]
+        h_eps_o[m, n, j] = eps_o[m, j]
+    for j in range(2):
+        h_base[m, n, j] = readings[m, 6 + j]
+        h_mu[m, n, j] = mu[j]
+    for a in range(8):
+        h_command[m, n, a] = axis_command[m, a]
+        pending[m, a] = axis_command[m, a]  # the card keeps the newest command (card.card_submit)
+    h_fk[m, n] = fk_iterations[m]
+    for k in range(n * steps_per_period, (n + 1) * steps_per_period):
+        if card_boundary[k]:  # card.card_tick
+            for a in range(8):
+                latched[m, a] = pending[m, a]
+        plant_step(ad, bd, cd, dd, plant_state[m], latched[m], displacement[m])
+    return 0
+
+
+@numba.njit(cache=True, parallel=True)
+def _run_fixed(n_stop, mu, machine, reference, gains, state, scratch, history, diverged_at, reason):
+    """Every member over samples 0..n_stop-1 with a constant allocation mu [P, 2]; members are
+    independent, so they run on all cores (each writes only its own rows)."""
+    for m in numba.prange(mu.shape[0]):
+        for n in range(n_stop):
+            why = _sense_and_control(m, n, machine, reference, gains, state, scratch)
+            if why == 0:
+                why = _actuate(m, n, mu[m], machine, state, scratch, history)
+            if why != 0:
+                diverged_at[m], reason[m] = n, why
+                break
+
+
+@numba.njit(cache=True)
+def _sense_all(n, machine, reference, gains, state, scratch, platform0, diverged_at, reason):
+    platform = scratch[3]
+    for m in range(platform.shape[0]):
+        if diverged_at[m] < 0:
+            why = _sense_and_control(m, n, machine, reference, gains, state, scratch)
+            if why != 0:
+                diverged_at[m], reason[m] = n, why
+        if diverged_at[m] >= 0:  # a frozen member shows the allocator its start pose
+            for j in range(6):
+                platform[m, j] = platform0[j]
+
+
+@numba.njit(cache=True)
+def _actuate_all(n, mu, machine, state, scratch, history, diverged_at, reason):
+    for m in range(mu.shape[0]):
+        if diverged_at[m] < 0:
+            why = _actuate(m, n, mu[m], machine, state, scratch, history)
+            if why != 0:
+                diverged_at[m], reason[m] = n, why
+
+
+def _reference_arrays(trajectory: Trajectory) -> tuple[np.ndarray, ...]:
+    tp, np_, kp = trajectory.position_frame()
+    to, no, ko = trajectory.orientation_frame()
+    return tuple(np.ascontiguousarray(a, dtype=float)
+                 for a in (trajectory.pose, trajectory.increments, tp, np_, kp, to, no, ko))
 
 
 def simulate(
@@ -127,6 +233,8 @@ def simulate(
     """Run the closed loop over every sample of ``trajectory`` for each gain set of ``gains``.
 
     ``gains`` has batch shape [P] (a population) or () (one gain set, returned as P = 1).
+    With a :func:`fixed_allocator` (the default) the whole run is one compiled call; any other
+    allocator is called once per sample with the platform poses of all members.
     """
     machine = machine or MachineModel()
     allocator = allocator or fixed_allocator()
@@ -140,74 +248,52 @@ def simulate(
     pop = gains.batch_shape[0]
     geometry, bank, timing = machine.geometry, machine.plant_bank, machine.card_timing
     n_samples, n_axes = trajectory.n_samples, len(AXIS_NAMES)
+    if bank.n_axes != n_axes:
+        raise ValueError(f"the plant bank has {bank.n_axes} axes, the machine {n_axes}")
+    if abs(bank.dt_s - timing.sim_step_s) > 1e-12 * timing.sim_step_s:
+        raise ValueError(f"plant step {bank.dt_s} s differs from the card's simulation step {timing.sim_step_s} s")
 
     platform0, base0, legs0 = start_configuration(trajectory, geometry)
     scales = OpticalScales.for_machine(legs0, base0, machine.scale_resolution_mm)
-    plant_state = bank.initial_state(pop)
-    card_state = initial_card_state(pop, n_axes)
-    displacement = np.zeros((pop, n_axes))
-    state = initial_control_state(platform0, (pop,))
-
+    spc = timing.steps_per_control_period
+    card_boundary = np.array([timing.is_card_boundary(k) for k in range(n_samples * spc)], dtype=np.bool_)
+    constants = (geometry.base_joints, geometry.platform_joints, float(geometry.stroke_min_mm),
+                 float(geometry.stroke_max_mm), np.ascontiguousarray(base0, dtype=float),
+                 float(machine.base_travel_mm), float(machine.runaway_position_mm),
+                 float(machine.runaway_orientation_rad), np.array(scales.zero_offsets_mm),
+                 float(scales.resolution_mm), bool(machine.curvature_term), 50,
+                 bank.ad, bank.bd, bank.cd, bank.dd, card_boundary, int(spc))
+    reference = _reference_arrays(trajectory)
+    gain_arrays = tuple(np.ascontiguousarray(getattr(gains, k), dtype=float) for k in ("kc", "ke", "kv"))
+    state = (np.zeros((pop, n_axes)), bank.initial_state(pop), np.zeros((pop, n_axes)),
+             np.zeros((pop, n_axes)), np.zeros((pop, 6)), np.tile(platform0, (pop, 1)))
+    scratch = (np.zeros((pop, n_axes)), np.zeros((pop, 6)), np.zeros((pop, 6)), np.zeros((pop, 6)),
+               np.zeros((pop, 3)), np.zeros((pop, 3)), np.zeros(pop, dtype=np.int64),
+               np.zeros((pop, n_axes)))
     nan = np.nan
-    tool_hist = np.full((pop, n_samples, 6), nan)
-    platform_hist = np.full((pop, n_samples, 6), nan)
-    base_hist = np.full((pop, n_samples, 2), nan)
-    eps_p_hist = np.full((pop, n_samples, 3), nan)
-    eps_o_hist = np.full((pop, n_samples, 3), nan)
-    cmd_hist = np.full((pop, n_samples, n_axes), nan)
-    mu_hist = np.full((pop, n_samples, 2), nan)
-    fk_iter_hist = np.zeros((pop, n_samples), dtype=np.int64)
-    alive = np.ones(pop, dtype=bool)
+    history = (np.full((pop, n_samples, 6), nan), np.full((pop, n_samples, 6), nan),
+               np.full((pop, n_samples, 2), nan), np.full((pop, n_samples, 3), nan),
+               np.full((pop, n_samples, 3), nan), np.full((pop, n_samples, n_axes), nan),
+               np.full((pop, n_samples, 2), nan), np.zeros((pop, n_samples), dtype=np.int64))
     diverged_at = np.full(pop, -1, dtype=np.int64)
-    reasons = [""] * pop
+    reason = np.zeros(pop, dtype=np.int64)
 
-    def kill(mask: np.ndarray, n: int, why: str) -> None:
-        for k in np.flatnonzero(mask & alive):
-            diverged_at[k] = n
-            reasons[k] = why
-        alive[mask] = False
+    if isinstance(allocator, fixed_allocator):
+        mu = np.array(np.broadcast_to(allocator.mu, (pop, 2)), order="C")  # a writable copy: one signature
+        _run_fixed(n_samples, mu, constants, reference, gain_arrays, state, scratch, history,
+                   diverged_at, reason)
+    else:
+        platform_now = scratch[3]
+        for n in range(n_samples):
+            _sense_all(n, constants, reference, gain_arrays, state, scratch, platform0, diverged_at, reason)
+            if (diverged_at >= 0).all():
+                break
+            mu = np.array(allocator(n, reference[1][n], platform_now.copy()), dtype=float, order="C")
+            if mu.shape != (pop, 2):
+                raise ValueError(f"the allocator returned mu of shape {mu.shape}, expected {(pop, 2)}")
+            _actuate_all(n, mu, constants, state, scratch, history, diverged_at, reason)
 
-    refs = reference_samples(trajectory)
-    for n in range(n_samples):
-        readings = scales.read_mm(displacement)
-        legs, base_xy = readings[:, :6], readings[:, 6:]
-        kill(~np.isfinite(readings).all(axis=1), n, "non-finite scale reading")
-        out_of_stroke = ((legs < geometry.stroke_min_mm) | (legs > geometry.stroke_max_mm)).any(axis=1)
-        kill(out_of_stroke, n, "leg left the stroke")
-        kill((np.abs(base_xy - base0) > machine.base_travel_mm).any(axis=1), n, "base beyond travel")
-        if not alive.any():
-            break
-        # Frozen members are fed their start readings so every batch member stays well posed.
-        legs = np.where(alive[:, None], legs, legs0)
-        base_xy = np.where(alive[:, None], base_xy, base0)
-        new_state, out = controller_step(gains, state, refs[n], legs, base_xy, geometry,
-                                         machine.curvature_term)
-        kill(~out.fk_converged, n, "forward kinematics did not converge")
-        error = refs[n].pose - out.tool_pose
-        runaway = ((np.linalg.norm(error[:, :3], axis=1) > machine.runaway_position_mm)
-                   | (np.linalg.norm(error[:, 3:], axis=1) > machine.runaway_orientation_rad))
-        kill(runaway, n, "tracking error beyond the runaway bound")
-        mu = np.asarray(allocator(n, refs[n].increment, out.platform_pose), dtype=float)
-        leg_cmd, base_cmd = split_motion(out.command, mu, out.platform_pose, geometry)
-        command = np.concatenate([leg_cmd, base_cmd], axis=1)
-        kill(~np.isfinite(command).all(axis=1), n, "non-finite command")
-        if not alive.any():
-            break
-        live = alive
-        tool_hist[live, n] = out.tool_pose[live]
-        platform_hist[live, n] = out.platform_pose[live]
-        base_hist[live, n] = base_xy[live]
-        eps_p_hist[live, n] = out.position_contour_error[live]
-        eps_o_hist[live, n] = out.orientation_contour_error[live]
-        cmd_hist[live, n] = command[live]
-        mu_hist[live, n] = mu[live]
-        fk_iter_hist[live, n] = out.fk_iterations[live]
-        state = ControlLawState(np.where(live[:, None], new_state.accumulated_error, 0.0),
-                                np.where(live[:, None], new_state.platform_pose, platform0))
-        command = np.where(live[:, None], command, 0.0)
-        plant_state, card_state, displacement = advance_one_control_period(
-            bank, timing, plant_state, card_state, command, n)
-
+    tool_hist, platform_hist, base_hist, eps_p_hist, eps_o_hist, cmd_hist, mu_hist, fk_iter_hist = history
     eps_p = np.linalg.norm(eps_p_hist, axis=-1)
     eps_o = np.linalg.norm(eps_o_hist, axis=-1)
     ok = diverged_at < 0
@@ -217,6 +303,7 @@ def simulate(
         iae_o = np.where(ok, np.mean(np.where(ok[:, None], eps_o, 0.0), axis=1), inf)
         max_p = np.where(ok, np.max(np.where(ok[:, None], eps_p, 0.0), axis=1), inf)
         max_o = np.where(ok, np.max(np.where(ok[:, None], eps_o, 0.0), axis=1), inf)
+    reasons = tuple(DIVERGENCE_REASONS[int(r)] for r in reason)
     return SimulationResult(trajectory.time_s, tool_hist, platform_hist, base_hist, eps_p_hist,
                             eps_o_hist, cmd_hist, mu_hist, fk_iter_hist, iae_p, iae_o, max_p, max_o,
-                            diverged_at, tuple(reasons))
+                            diverged_at, reasons)

@@ -141,6 +141,9 @@ class Pci8134Sim(Node):
         self.plant_state = self.bank.initial_state(1)
         self.card = initial_card_state(1, len(JOINT_NAMES))
         self.displacement = np.zeros((1, len(JOINT_NAMES)))
+        # Compile (or load from numba's cache) the plant and scale kernels before the first cycle.
+        self.bank.step(self.plant_state, np.zeros_like(self.displacement))
+        self.scales.read_mm(self.displacement)
         self.sim_step = 0          # simulation steps done (integer time)
         self.control_step = 0      # instant whose readings were published last
         self.rejected = 0

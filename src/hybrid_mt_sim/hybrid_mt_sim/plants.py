@@ -35,7 +35,9 @@ transfer function, and the discrete ``A_d`` condition number drops to 1.2 - 2.3
 Batched simulation.  :class:`DiscretePlantBank` stacks all axes, padding lower-order axes with
 zero rows/columns to a common state size, so the state array has shape
 ``[population, axis, state]``; the leading population axis lets a genetic algorithm (or a single
-machine, population 1) be simulated with one matrix product per step.
+machine, population 1) be simulated with one call per step. The update itself is
+:func:`plant_step`, compiled with numba and written for one machine, so the sim driver and the
+closed-loop simulator run the same arithmetic.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from types import MappingProxyType
 from typing import Mapping, Sequence
 
 import control
+import numba
 import numpy as np
 import scipy.linalg
 
@@ -63,6 +66,8 @@ __all__ = [
     "balanced_state_space",
     "discretise_zoh",
     "DiscretePlantBank",
+    "plant_output",
+    "plant_step",
 ]
 
 LEG_AXIS_NAMES: tuple[str, ...] = ("leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6")
@@ -198,6 +203,49 @@ def discretise_zoh(model: AxisTransferFunction, dt_s: float) -> control.StateSpa
     return control.c2d(balanced_state_space(model), dt_s, method="zoh")
 
 
+@numba.njit(cache=True)
+def plant_output(cd, dd, state, command, displacement_mm):
+    """y = C_d x + D_d u for every axis of one machine: state [A, N], command [A] -> [A] (mm)."""
+    for a in range(state.shape[0]):
+        acc = 0.0
+        for j in range(state.shape[1]):
+            acc += cd[a, j] * state[a, j]
+        displacement_mm[a] = acc + dd[a] * command[a]
+
+
+@numba.njit(cache=True)
+def plant_step(ad, bd, cd, dd, state, command, displacement_mm):
+    """One ZOH step of every axis of one machine, in place: x <- A_d x + B_d u, then
+    y = C_d x + D_d u into ``displacement_mm`` [A]. The one implementation of the plant update,
+    used by :class:`DiscretePlantBank` (the sim driver) and by the closed-loop simulator."""
+    n = state.shape[1]
+    new = np.empty(n)
+    for a in range(state.shape[0]):
+        u = command[a]
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += ad[a, i, j] * state[a, j]
+            new[i] = acc + bd[a, i] * u
+        acc = 0.0
+        for i in range(n):
+            state[a, i] = new[i]
+            acc += cd[a, i] * new[i]
+        displacement_mm[a] = acc + dd[a] * u
+
+
+@numba.njit(cache=True)
+def _output_batch(cd, dd, states, commands, out):
+    for p in range(states.shape[0]):
+        plant_output(cd, dd, states[p], commands[p], out[p])
+
+
+@numba.njit(cache=True)
+def _step_batch(ad, bd, cd, dd, states, commands, out):
+    for p in range(states.shape[0]):
+        plant_step(ad, bd, cd, dd, states[p], commands[p], out[p])
+
+
 class DiscretePlantBank:
     """All axis plants, ZOH-discretised at ``dt_s``, simulated as one batched linear system.
 
@@ -207,7 +255,7 @@ class DiscretePlantBank:
     * command: ``[P, A]``, held constant over one step of ``dt_s`` seconds (zero-order hold),
     * displacement: ``[P, A]`` in mm.
 
-    Update per step ``k -> k+1`` (all axes and members at once, no Python loop over them)::
+    Update per step ``k -> k+1`` (all axes and members in one compiled call, :func:`plant_step`)::
 
         x[k+1] = A_d x[k] + B_d u[k]
         y[k+1] = C_d x[k+1] + D_d u[k]      # output at t_{k+1}, command u[k] still held
@@ -276,7 +324,9 @@ class DiscretePlantBank:
     def output(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
         """Displacement in mm, ``y = C_d x + D_d u``, shape ``[P, A]``."""
         state, command = self._check(state, command)
-        return np.einsum("an,pan->pa", self.cd, state) + self.dd * command
+        out = np.empty(command.shape)
+        _output_batch(self.cd, self.dd, np.ascontiguousarray(state), np.ascontiguousarray(command), out)
+        return out
 
     def step(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance one step of ``dt_s`` with ``command`` held (ZOH).
@@ -285,8 +335,10 @@ class DiscretePlantBank:
         output at the end of the step (``C_d x[k+1] + D_d u[k]``).  Inputs are not modified.
         """
         state, command = self._check(state, command)
-        new_state = np.matmul(self.ad, state[..., None])[..., 0] + self.bd * command[..., None]
-        displacement_mm = np.einsum("an,pan->pa", self.cd, new_state) + self.dd * command
+        new_state = np.array(state, dtype=float, order="C")  # copy: step in place on it
+        displacement_mm = np.empty(command.shape)
+        _step_batch(self.ad, self.bd, self.cd, self.dd, new_state, np.ascontiguousarray(command),
+                    displacement_mm)
         return new_state, displacement_mm
 
     def run(self, state: np.ndarray, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
+import numba
 import numpy as np
 
 from .plants import AXIS_NAMES
@@ -61,7 +62,14 @@ def quantise_mm(position_mm, resolution_mm: float = SCALE_RESOLUTION_MM):
     Same shape as the input (a NumPy float for a scalar).  NaN/inf propagate unchanged.
     """
     res = _check_resolution(resolution_mm)
-    return np.rint(np.asarray(position_mm, dtype=float) / res) * res
+    return quantised_reading_mm(np.asarray(position_mm, dtype=float), res)
+
+
+@numba.vectorize(["float64(float64, float64)"], cache=True)
+def quantised_reading_mm(position_mm, resolution_mm):
+    """``rint(position / resolution) * resolution``: the reading of one scale (mm). A numpy ufunc
+    that compiled code (the closed-loop simulator) calls on scalars: one implementation."""
+    return np.rint(position_mm / resolution_mm) * resolution_mm
 
 
 @dataclass(frozen=True)

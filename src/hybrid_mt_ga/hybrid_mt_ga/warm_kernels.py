@@ -1,0 +1,49 @@
+"""Compile every numba kernel of the stack once and store it in numba's cache, so that no node
+and no test pays the compilation (2-10 s per kernel family) at its first control period.
+
+Run by ``make build`` after colcon (``python -m hybrid_mt_ga.warm_kernels``); harmless to rerun:
+cached kernels load in milliseconds.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from hybrid_mt_control.contour import contour_error_estimate
+from hybrid_mt_control.control_law import Gains, compile_kernels
+from hybrid_mt_control.kinematics import PlatformGeometry, leg_jacobian
+from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_ga.closed_loop import MachineModel, simulate
+from hybrid_mt_sim.plants import DiscretePlantBank
+from hybrid_mt_sim.scales import quantise_mm
+
+
+def warm() -> float:
+    """Call each kernel with the argument types the nodes and the tuner use; returns seconds."""
+    started = time.perf_counter()
+    geometry = PlatformGeometry()
+    compile_kernels(geometry)
+    leg_jacobian(geometry.home_pose(), geometry)
+    contour_error_estimate(np.zeros(3), np.ones((2, 3)), np.array([1.0, 0.0, 0.0]))
+    bank = DiscretePlantBank.from_paper()
+    bank.output(*bank.step(bank.initial_state(2), np.ones((2, bank.n_axes))))
+    quantise_mm(np.ones(3))
+    machine = MachineModel()
+    trajectory = paper_trajectory("three", duration_s=0.2)
+    gains = Gains(np.full((2, 6), 0.5), np.zeros((2, 6)), np.zeros((2, 6)))
+    simulate(trajectory, gains, machine)  # the whole-run kernel (fixed allocation)
+    simulate(trajectory, gains, machine, lambda n, inc, pose: np.ones((pose.shape[0], 2)))  # per step
+    return time.perf_counter() - started
+
+
+def main() -> int:
+    seconds = warm()
+    print(f"numba kernels ready ({seconds:.1f} s)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
