@@ -121,13 +121,14 @@ def test_stopped_allocation_service_falls_back_without_missing_a_cycle(domain, t
         assert probe.start_lockstep(graph, 120), "graph did not start"
         assert probe.spin_until(lambda: len(probe.axis) > 100, 60, graph), "graph did not run"
         graph.processes["mu_allocator"].send_signal(signal.SIGKILL)
-        killed_at = time.monotonic()
+        killed_step = max(m.step_index for _, m in probe.axis)
         assert probe.spin_until(lambda: probe.mode() == ControllerState.MODE_FINISHED, 180), \
             f"did not finish: {probe.states[-1][1] if probe.states else None}"
         probe.spin_until(lambda: False, 0.3)
         steps = sorted({m.step_index for _, m in probe.axis})
         assert steps == list(range(500)), "a cycle was missed"
-        late = [m for t, m in probe.axis if t > killed_at + 3.0]
+        # Steps well after the kill (a few may still have been answered on their way): all fallback.
+        late = [m for _, m in probe.axis if m.step_index > killed_step + 20]
         assert late and all(m.allocation_source == AxisCommand.ALLOCATION_FALLBACK and
                             (m.mu_x, m.mu_y) == (1.0, 1.0) for m in late)
         assert probe.spin_until(lambda: int(probe.diagnostics.get("hmt: ik_splitter", {}).get(

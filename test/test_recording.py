@@ -127,7 +127,7 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
                 observer.count_publishers(t) > 0 for t in STREAMS)):
             rclpy.spin_once(observer, timeout_sec=0.05)
         settle = time.monotonic()
-        while time.monotonic() - settle < 1.5:
+        while time.monotonic() - settle < 2.5:  # two discovery announcement periods (1 s)
             rclpy.spin_once(observer, timeout_sec=0.05)
         future = start.call_async(Trigger.Request())
         while not future.done() and time.monotonic() < deadline:
@@ -142,9 +142,14 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
         while time.monotonic() - settle < 0.5:
             rclpy.spin_once(observer, timeout_sec=0.02)
     finally:
+        # The graph first (the driver re-sends its waiting instant until it stops), then let the
+        # observer take the last messages, then the recorder: it drains them too.
+        codes.update(graph.stop())
+        settle = time.monotonic()
+        while time.monotonic() - settle < 0.5:
+            rclpy.spin_once(observer, timeout_sec=0.02)
         observer.destroy_node()
         rclpy.try_shutdown()
-        codes.update(graph.stop())  # the graph first, then the recorder: it drains the last steps
         codes.update(recorder.stop())
     logs = {p.name: p.read_text()[-1500:] for p in (tmp_path / "logs").glob("*.log")}
     assert observer.finished, logs

@@ -7,5 +7,7 @@ source "$_hmt_root/install/setup.bash"
 # numba's compiled kernels, kept with the build: a rebuild clears them (numba's own cache does not
 # notice when a kernel's callee in another file changes).
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$_hmt_root/build/numba-cache}"
+# Faster Fast DDS discovery announcements for a graph on one host (see the file's comment).
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_hmt_root/src/hybrid_mt_bringup/config/fastdds_single_host.xml}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 unset _hmt_root

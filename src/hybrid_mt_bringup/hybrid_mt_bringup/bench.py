@@ -139,6 +139,27 @@ def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
     return path
 
 
+def circle_gains(directory: Path, seed: int = 1) -> Path:
+    """Gains tuned (loop-wise, up to CCPM, at mu = 1) on two laps of the circle path, written to
+    ``directory``/gains_circle.yaml. The realtime runs use them: gains tuned for trajectory three
+    track the circle badly even without any latency (contour error up to 25 mm in the in-process
+    simulator, which trips the 10 mm following-error HOLD), so they would measure the gains,
+    not the timing."""
+    from hybrid_mt_control.control_law import LEVEL_CCPM
+    from hybrid_mt_control.trajectories import trajectory_from_csv
+    from hybrid_mt_ga.tuner_cli import write_gains_yaml
+    from hybrid_mt_ga.tuning import tune_loopwise
+
+    laps = trajectory_from_csv(_circle_csv(directory / "circle_two_laps.csv", 20.0))
+    outcome = tune_loopwise(laps, settings=GASettings(seed=seed))
+    path = directory / "gains_circle.yaml"
+    level = outcome.levels[-1]
+    write_gains_yaml(path, level.gains, LEVEL_CCPM,
+                     f"tuned on two laps of the bench circle, seed {seed}: IAE "
+                     f"{level.iae_position_mm:.4f} mm, Er,max {level.er_max_position_mm:.4f} mm")
+    return path
+
+
 def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     """Lockstep speed, the allocation service's round trip, realtime jitter with a busy core."""
     import subprocess
@@ -206,7 +227,7 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     csv = _circle_csv(Path("out/bench/circle.csv"), realtime_s + 5.0)
     _, nodes = parse_launch(default_launch_file(), {
         "trajectory": str(csv.resolve()), "clock_mode": "realtime", "allocation_strategy": "exact",
-        "gains_file": str(Path(get_share("hybrid_mt_bringup")) / "config" / "gains_three.yaml")})
+        "gains_file": str(circle_gains(Path("out/bench")).resolve())})
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     graph = Graph(nodes, log_dir=Path("out/logs/bench_realtime")).start()
     rclpy.init(args=[])
@@ -225,13 +246,16 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
         {s.name: {kv.key: kv.value for kv in s.values} for s in m.status}), 50)
     try:
         deadline = time.monotonic() + 60
-        while not states and time.monotonic() < deadline:
+        while not (states and "hmt: pci8134_sim" in diag) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+        # The window starts once the controller runs: the driver's count so far is start-up
+        # (readings out before the other processes were up), not an overrun of the loop.
+        late_before = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "0"))
         first = len(stamps)
         end = time.monotonic() + realtime_s
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
-        late = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "-1"))
+        late = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "-1")) - late_before
         holds = int(diag.get("hmt: ccpm_controller", {}).get("holds", "-1"))
     finally:
         node.destroy_node()
@@ -246,7 +270,8 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
                bool(np.percentile(jitter, 99) < 2.0)),
         figure("graph.realtime_period_jitter_max", jitter.max(), "ms"),
         figure("graph.realtime_late_commands", late, "commands", "0 overruns", late == 0,
-               note="axis commands that missed their instant's window (driver's count)"),
+               note="axis commands that missed their instant's window (driver's count) during "
+                    "the window; start-up excluded", startup_late=late_before),
         figure("graph.realtime_holds", holds, "holds", "0", holds == 0),
         figure("graph.realtime_periods", len(intervals_ms), "periods"),
     ]

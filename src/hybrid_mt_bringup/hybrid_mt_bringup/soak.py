@@ -22,7 +22,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
-from hybrid_mt_bringup.bench import _circle_csv, get_share
+from hybrid_mt_bringup.bench import _circle_csv, circle_gains
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.graph_interface import OBSERVER_QOS, TOPIC_CONTROLLER_STATE, make_executor
 from hybrid_mt_msgs.msg import ControllerState
@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     csv = _circle_csv(args.output.parent / "loop.csv", duration_s + 30.0)
     _, nodes = parse_launch(default_launch_file(), {
         "trajectory": str(csv.resolve()), "clock_mode": "realtime", "allocation_strategy": args.allocation,
-        "gains_file": str(Path(get_share("hybrid_mt_bringup")) / "config" / "gains_three.yaml")})
+        "gains_file": str(circle_gains(args.output.parent).resolve())})
     graph = Graph(nodes, log_dir=args.output.parent / "logs").start()
     rclpy.init(args=[])
     node = Node("hmt_soak_probe")

@@ -24,6 +24,10 @@ launch:
 - arg: {name: bag_path, default: "",
         description: "bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"}
 
+# Only the recorder follows /clock through use_sim_time (its log time is machine time). The loop
+# nodes take their time from the stamps of what they process (readings, commands) and the
+# trajectory generator subscribes to /clock itself: a use_sim_time clock subscription would cost
+# each of them one more Python callback per control period for a clock they never read.
 # The recorder first, so it subscribes before the graph's first sample (the streams are
 # transient-local depth 100 as well, for a recorder that joins a little late).
 - node:
@@ -60,7 +64,6 @@ launch:
     - {from: "$(var machine_file)"}
     - {name: trajectory, value: "$(var trajectory)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
-    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}
 
 - node:
     pkg: hybrid_mt_control
@@ -71,7 +74,6 @@ launch:
     - {from: "$(var gains_file)"}
     - {name: control_level, value: "$(var control_level)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
-    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}
 
 - node:
     pkg: hybrid_mt_control
@@ -81,7 +83,6 @@ launch:
     - {from: "$(var machine_file)"}
     - {name: allocation_strategy, value: "$(var allocation_strategy)"}
     - {name: allocation_budget_s, value: "$(eval '2.0 if \"$(var clock_mode)\" == \"lockstep\" else 0.005')"}
-    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}
 
 - node:
     pkg: hybrid_mt_ga
@@ -91,4 +92,3 @@ launch:
     - {from: "$(var machine_file)"}
     - {name: strategy, value: "$(var allocation_strategy)"}
     - {name: seed, value: "$(var allocation_seed)"}
-    - {name: use_sim_time, value: "$(eval '\"$(var clock_mode)\" == \"lockstep\"')"}

@@ -33,7 +33,6 @@ from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -68,7 +67,12 @@ from hybrid_mt_control.graph_interface import (
     stamp_to_step,
     vector_to_array,
 )
-from hybrid_mt_control.kinematics import PlatformGeometry, forward_kinematics, rotation_matrix, tool_pose
+from hybrid_mt_control.kinematics import (
+    PlatformGeometry,
+    forward_kinematics,
+    orientation_quaternion,
+    tool_pose,
+)
 from hybrid_mt_control.trajectories import frenet_frame
 from hybrid_mt_control.validation import validate_gains, validate_joint_state, validate_reference
 from hybrid_mt_msgs.msg import ControllerState, MotionCommand, TaskSpaceReference
@@ -81,25 +85,32 @@ WATCHDOG_ARM_SAMPLES = 100
 
 
 class StoredReference(NamedTuple):
-    """A reference sample as the controller keeps it: [4, 6] = pose, rate, acceleration, next
-    increment (mm, rad, s), and whether it is the last one; ~0.3 KB instead of a message."""
+    """A reference sample as the controller keeps it: data [4, 6] = pose, rate, acceleration,
+    next increment (mm, rad, s); frames [14] = position tangent, normal, curvature, orientation
+    tangent, normal, curvature (computed on arrival: references come ahead of their period, so
+    this is off the critical path); and whether it is the last one. ~0.5 KB instead of a message."""
 
     data: np.ndarray
+    frames: np.ndarray
     final: bool
 
+    @property
+    def sample(self) -> ReferenceSample:
+        """The law's view of this sample (views into the arrays)."""
+        f = self.frames
+        return ReferenceSample(self.data[0], self.data[3], f[0:3], f[3:6], float(f[6]), f[7:10],
+                               f[10:13], float(f[13]))
 
-def stored_reference(msg: TaskSpaceReference) -> StoredReference:
+
+def stored_reference(msg: TaskSpaceReference, period_s: float) -> StoredReference:
+    """The compact copy of a reference message, Frenet frames computed exactly as
+    ``Trajectory.position_frame`` / ``orientation_frame`` do."""
     data = np.array([vector_to_array(v) for v in (msg.pose, msg.velocity, msg.acceleration, msg.next_increment)])
-    return StoredReference(data, bool(msg.final))
-
-
-def reference_sample(stored: StoredReference, period_s: float) -> ReferenceSample:
-    """The law's view of a reference sample (Frenet frames from its rate and acceleration),
-    computed exactly as ``Trajectory.position_frame`` / ``orientation_frame`` do."""
-    pose, rate, accel, increment = stored.data
+    _pose, rate, accel, _increment = data
     tp, np_, kp = frenet_frame(rate[:3], accel[:3], period_s=period_s)
     to, no, ko = frenet_frame(rate[3:], accel[3:], period_s=period_s)
-    return ReferenceSample(pose.copy(), increment.copy(), tp, np_, float(kp), to, no, float(ko))
+    frames = np.concatenate([tp, np_, [float(kp)], to, no, [float(ko)]])
+    return StoredReference(data, frames, bool(msg.final))
 
 
 def pose_stamped(pose: np.ndarray, stamp) -> PoseStamped:
@@ -108,7 +119,7 @@ def pose_stamped(pose: np.ndarray, stamp) -> PoseStamped:
     msg.header.stamp = stamp
     msg.header.frame_id = FRAME_BASE
     msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) * 1e-3 for v in pose[:3])
-    x, y, z, w = Rotation.from_matrix(rotation_matrix(*pose[3:])).as_quat()
+    x, y, z, w = orientation_quaternion(*(float(v) for v in pose[3:]))
     msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = x, y, z, w
     return msg
 
@@ -134,6 +145,7 @@ class CcpmController(Node):
             description="optical scale resolution, mm (readings are whole counts of it)")).value
         self.geometry = PlatformGeometry()
         compile_kernels(self.geometry)
+        path_distance(np.zeros(3), np.zeros((2, 3)))  # its kernel too, before the first period
         error = self.validate_gain_parameters({n: self.get_parameter(n).value for n in
                                                GAIN_NAMES + ("control_level",)})
         if error:
@@ -152,6 +164,13 @@ class CcpmController(Node):
         self.resume_blend_s = p("resume_blend_s", 1.0, ParameterDescriptor(
             description="after a reset, time over which the reference blends from the actual pose "
                         "back onto the path, s")).value
+        handshake = p("start_handshake", True, ParameterDescriptor(
+            description="realtime: before step 0, command zero motion until the card driver reports "
+                        "on /diagnostics (commands_accepted > 0) that commands reach it", read_only=True)).value
+        # Realtime only: the path starts once the loop is closed. Discovery between two processes
+        # can take seconds; a controller that tracked meanwhile would wind up against a machine
+        # that never got its commands (measured here: about 1 start in 4 under load).
+        self.driver_accepting = self.clock_mode != "realtime" or not handshake
 
         self.ref_cache: dict[int, StoredReference] = {}
         self.readings: dict[int, JointState] = {}
@@ -178,10 +197,14 @@ class CcpmController(Node):
         self.state_pub = self.create_publisher(ControllerState, TOPIC_CONTROLLER_STATE, STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, TOPIC_PLATFORM_POSE, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, LOOP_QOS)
+        # Transient-local like the stream: a controller that comes up after the generator has
+        # begun (it starts on its first subscriber, which may be an observer) still gets sample 0.
+        self.create_subscription(TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, STREAM_QOS)
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self.on_readings, LOOP_QOS)
         self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, LATCHED_QOS)
         self.create_subscription(Bool, TOPIC_ESTOP, self.on_estop_topic, LOOP_QOS)
+        self.handshake_sub = None if self.driver_accepting else self.create_subscription(
+            DiagnosticArray, "/diagnostics", self.on_driver_diagnostics, 50)
         self.create_service(Trigger, SERVICE_ESTOP, self.on_estop_service)
         self.create_service(Trigger, SERVICE_RESET, self.on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -226,7 +249,7 @@ class CcpmController(Node):
         if why:
             self.reject(f"reference: {why}")
             return
-        self.ref_cache[msg.step_index] = stored_reference(msg)
+        self.ref_cache[msg.step_index] = stored_reference(msg, self.period_s)
         if len(self.ref_cache) > REFERENCE_CACHE_LIMIT:
             # Keep what a resume can still need: from the held sample (or the current one) on.
             keep_from = min(self.hold_index, self.next_step - self.shift) - 1
@@ -235,12 +258,44 @@ class CcpmController(Node):
         if self.clock_mode == "lockstep":
             self.process_ready()
 
+    def on_driver_diagnostics(self, msg: DiagnosticArray) -> None:
+        """Start handshake: the card driver's ``commands_accepted`` counter (driver contract)."""
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == "commands_accepted" and kv.value.isdigit() and int(kv.value) > 0:
+                    self.driver_accepting = True
+                    self.get_logger().info(f"{status.name} accepts commands: starting the path")
+                    self.destroy_subscription(self.handshake_sub)
+                    self.handshake_sub = None
+                    return
+
+    def idle_command(self, reading: JointState) -> None:
+        """Before step 0 (start handshake): a zero-motion command at the actual pose, step 0."""
+        if 0 not in self.ref_cache:
+            return
+        legs, _base_xy = self.readings_mm(reading)
+        warm = self.ref_cache[0].data[0].copy()
+        warm[:2] = 0.0
+        fk = forward_kinematics(legs, self.geometry, initial_pose=warm)
+        if not bool(fk.converged):
+            return
+        cmd = MotionCommand()
+        cmd.header.stamp = reading.header.stamp
+        cmd.header.frame_id = FRAME_BASE
+        cmd.step_index = 0
+        cmd.control_level = self.gains.level()
+        cmd.platform_pose = array_to_vector(fk.pose)
+        self.command_pub.publish(cmd)
+
     def on_readings(self, msg: JointState) -> None:
         why = validate_joint_state(msg.name, msg.position)
         if why:
             self.reject(why)
             return
         self.last_reading_wall = time.monotonic()
+        if not self.driver_accepting:
+            self.idle_command(msg)
+            return
         if self.clock_mode == "realtime":
             if self.mode == ControllerState.MODE_HOLD or (self.next_step - self.shift) in self.ref_cache:
                 self.process(self.next_step, msg)
@@ -344,7 +399,7 @@ class CcpmController(Node):
             self.gains = self.current_gains()
             self._pending_gain_update = False
         ref_msg = self.ref_cache[n - self.shift]
-        ref = reference_sample(ref_msg, self.period_s)
+        ref = ref_msg.sample
         if self.blend is not None:
             offset, first, steps = self.blend
             j = n - first
@@ -466,6 +521,8 @@ class CcpmController(Node):
         status.level = DiagnosticStatus.ERROR if self.mode == ControllerState.MODE_HOLD else (
             DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK)
         status.message = self.hold_reason or (f"last rejected: {self.last_reject}" if self.rejected else "ok")
+        if not self.driver_accepting:
+            status.message = "start handshake: waiting for the card driver to accept commands"
         self.diag_pub.publish(diagnostic_array(self, status, {
             "mode": names[self.mode],
             "step": str(self.next_step),

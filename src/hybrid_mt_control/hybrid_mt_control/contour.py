@@ -83,29 +83,46 @@ def contour_error_estimate(
     return out.reshape(batch + (3,))
 
 
-def path_distance(points, path, chunk: int = 256) -> np.ndarray:
+@numba.njit(cache=True)
+def _path_distance_batch(points, path, out):
+    for k in range(points.shape[0]):
+        best = np.inf
+        for j in range(path.shape[0] - 1):
+            seg_len2 = 0.0
+            for i in range(3):
+                d = path[j + 1, i] - path[j, i]
+                seg_len2 += d * d
+            s = 0.0
+            if seg_len2 > 0.0:
+                for i in range(3):
+                    s += (points[k, i] - path[j, i]) * (path[j + 1, i] - path[j, i])
+                s = min(max(s / seg_len2, 0.0), 1.0)
+            dist2 = 0.0
+            for i in range(3):
+                r = points[k, i] - path[j, i] - s * (path[j + 1, i] - path[j, i])
+                dist2 += r * r
+            best = min(best, dist2)
+        if path.shape[0] == 1:
+            best = 0.0
+            for i in range(3):
+                best += (points[k, i] - path[0, i]) ** 2
+        out[k] = np.sqrt(best)
+
+
+def path_distance(points, path) -> np.ndarray:
     """Nearest distance [...] from each point [..., 3] to the polyline through ``path`` [M, 3].
 
-    Exact for the polyline (segment by segment); the sampled path is within
-    kappa * h^2 / 8 of the true curve for sample spacing h.
+    Exact for the polyline (segment by segment, compiled: the controller reports it every
+    period); the sampled path is within kappa * h^2 / 8 of the true curve for sample spacing h.
     """
     points = np.asarray(points, dtype=float)
     path = np.asarray(path, dtype=float)
-    if path.ndim != 2 or path.shape[0] < 1 or path.shape[1] != points.shape[-1]:
-        raise ValueError(f"path must have shape [M, {points.shape[-1]}], got {path.shape}")
-    flat = points.reshape(-1, points.shape[-1])
-    if path.shape[0] == 1:
-        return np.linalg.norm(flat - path[0], axis=-1).reshape(points.shape[:-1])
-    start, seg = path[:-1], np.diff(path, axis=0)
-    seg_len2 = np.sum(seg * seg, axis=-1)
-    safe_len2 = np.where(seg_len2 > 0.0, seg_len2, 1.0)
+    if path.ndim != 2 or path.shape[0] < 1 or path.shape[1] != 3 or points.shape[-1:] != (3,):
+        raise ValueError(f"path must have shape [M, 3] and points [..., 3], got {path.shape} and "
+                         f"{points.shape}")
+    flat = np.ascontiguousarray(points.reshape(-1, 3))
     out = np.empty(flat.shape[0])
-    for lo in range(0, flat.shape[0], chunk):
-        p = flat[lo:lo + chunk, None, :]  # [C, 1, 3]
-        rel = p - start  # [C, M-1, 3]
-        s = np.clip(np.sum(rel * seg, axis=-1) / safe_len2, 0.0, 1.0)
-        d = rel - s[..., None] * seg
-        out[lo:lo + chunk] = np.sqrt(np.min(np.sum(d * d, axis=-1), axis=-1))
+    _path_distance_batch(flat, np.ascontiguousarray(path), out)
     return out.reshape(points.shape[:-1])
 
 

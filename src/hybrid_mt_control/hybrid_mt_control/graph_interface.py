@@ -117,6 +117,8 @@ def make_executor():
 
 def run_node(node_class, args=None) -> None:
     """main() of every node: init, build the node, spin until Ctrl-C or shutdown, clean up."""
+    import gc
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -126,6 +128,10 @@ def run_node(node_class, args=None) -> None:
         node = node_class()
         executor = make_executor()
         executor.add_node(node)
+        # Everything built so far lives as long as the node: move it out of the collector's
+        # reach, so that a full collection during a control period scans only what came later.
+        gc.collect()
+        gc.freeze()
         # spin_once in a loop, not spin(): the EventsExecutor of rclpy 7.1.6 never dispatches
         # timers from spin() (measured here), while spin_once() works.
         while rclpy.ok():

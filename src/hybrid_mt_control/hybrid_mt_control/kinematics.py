@@ -39,6 +39,7 @@ its legs do not intersect each other at symmetric poses.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -57,6 +58,7 @@ __all__ = [
     "home_pose",
     "inverse_kinematics",
     "leg_jacobian",
+    "orientation_quaternion",
     "rotation_matrix",
     "rotation_matrix_derivatives",
     "stroke_violations",
@@ -201,6 +203,26 @@ def rotation_matrix(alpha_rad, beta_rad, gamma_rad) -> np.ndarray:
     r[..., 2, 1] = -ca * sb * sg + sa * cg
     r[..., 2, 2] = ca * cb
     return r
+
+
+def orientation_quaternion(alpha_rad: float, beta_rad: float, gamma_rad: float) -> tuple[float, float, float, float]:
+    """Unit quaternion (x, y, z, w), w >= 0, of Eq. 2's rotation for one pose.
+
+    Eq. 2 is Rx(alpha) Ry(-beta) Rz(gamma), so q = q_x(alpha) q_y(-beta) q_z(gamma) (Hamilton
+    products in that order). Written out in scalars because the controller converts one pose per
+    period, where a general matrix-to-quaternion call costs tens of microseconds (tested against
+    scipy's ``Rotation.from_matrix(rotation_matrix(...))``).
+    """
+    sa, ca = math.sin(0.5 * alpha_rad), math.cos(0.5 * alpha_rad)
+    sb, cb = -math.sin(0.5 * beta_rad), math.cos(0.5 * beta_rad)
+    sg, cg = math.sin(0.5 * gamma_rad), math.cos(0.5 * gamma_rad)
+    # q_x q_y = (sa cb, ca sb, sa sb, ca cb); then times q_z = (0, 0, sg, cg)
+    x0, y0, z0, w0 = sa * cb, ca * sb, sa * sb, ca * cb
+    x = x0 * cg + y0 * sg
+    y = y0 * cg - x0 * sg
+    z = z0 * cg + w0 * sg
+    w = w0 * cg - z0 * sg
+    return (x, y, z, w) if w >= 0.0 else (-x, -y, -z, -w)
 
 
 def rotation_matrix_derivatives(alpha_rad, beta_rad, gamma_rad) -> np.ndarray:
@@ -522,6 +544,19 @@ def _forward_kinematics_batch(targets, starts, base_joints, platform_joints, tol
             targets[k], starts[k], base_joints, platform_joints, tol_mm, max_iterations, poses[k])
 
 
+@numba.njit(cache=True, parallel=True)
+def _forward_kinematics_batch_parallel(targets, starts, base_joints, platform_joints, tol_mm,
+                                       max_iterations, poses, converged, iterations, residual):
+    for k in numba.prange(targets.shape[0]):
+        converged[k], iterations[k], residual[k] = pose_forward_kinematics(
+            targets[k], starts[k], base_joints, platform_joints, tol_mm, max_iterations, poses[k])
+
+
+#: Batches at least this large are solved on all cores (below it, starting the threads costs
+#: more than it saves; measured break-even about 100 poses).
+PARALLEL_FK_BATCH = 512
+
+
 def forward_kinematics(
     leg_lengths,
     geometry: PlatformGeometry | None = None,
@@ -554,8 +589,9 @@ def forward_kinematics(
     converged = np.zeros(n, dtype=np.bool_)
     iterations = np.zeros(n, dtype=np.int64)
     residual = np.full(n, np.inf)
-    _forward_kinematics_batch(target, starts, geometry.base_joints, geometry.platform_joints,
-                              float(tol_mm), int(max_iterations), pose, converged, iterations, residual)
+    solve = _forward_kinematics_batch_parallel if n >= PARALLEL_FK_BATCH else _forward_kinematics_batch
+    solve(target, starts, geometry.base_joints, geometry.platform_joints, float(tol_mm),
+          int(max_iterations), pose, converged, iterations, residual)
     return FKResult(
         pose=pose.reshape(batch_shape + (6,)),
         converged=converged.reshape(batch_shape),

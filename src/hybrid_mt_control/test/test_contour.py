@@ -368,10 +368,10 @@ polylines = st.lists(point3, min_size=1, max_size=8).flatmap(
 
 
 @PROPERTY
-@given(polylines, st.lists(point3, min_size=1, max_size=6), st.integers(1, 4))
-def test_path_distance_equals_brute_force(path, points, chunk):
+@given(polylines, st.lists(point3, min_size=1, max_size=6))
+def test_path_distance_equals_brute_force(path, points):
     path_arr, points_arr = np.array(path), np.array(points)
-    got = path_distance(points_arr, path_arr, chunk=chunk)
+    got = path_distance(points_arr, path_arr)
     assert got.shape == (len(points),)
     np.testing.assert_allclose(got, _brute_force(points, path), rtol=1e-9, atol=1e-9)
 

@@ -514,3 +514,19 @@ def test_tool_pose_adds_base_xy():
     np.testing.assert_array_equal(batch[:, :2], [[2.0, 4.0]] * 7)
     with pytest.raises(ValueError):
         tool_pose([1.0, 2.0, 3.0], platform)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-math.pi, math.pi), st.floats(-1.5, 1.5), st.floats(-math.pi, math.pi))
+def test_orientation_quaternion_is_the_rotation_of_eq_2(alpha, beta, gamma):
+    from scipy.spatial.transform import Rotation
+
+    from hybrid_mt_control.kinematics import orientation_quaternion, rotation_matrix
+
+    q = np.array(orientation_quaternion(alpha, beta, gamma))
+    assert abs(np.linalg.norm(q) - 1.0) < 1e-15 * 4 and q[3] >= 0.0
+    np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rotation_matrix(alpha, beta, gamma),
+                               rtol=0, atol=1e-15 * 8)
+    expected = Rotation.from_matrix(rotation_matrix(alpha, beta, gamma)).as_quat()
+    expected = expected if expected[3] >= 0 else -expected
+    np.testing.assert_allclose(q, expected, rtol=0, atol=1e-14)

@@ -39,6 +39,9 @@ class MuAllocator(Node):
         if self.strategy not in STRATEGIES:
             raise ValueError(f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}")
         self.geometry = PlatformGeometry()
+        # Compile (or load from numba's cache) the objective before the first request.
+        for strategy in STRATEGIES:
+            allocate(strategy, [0.1, 0.1, 0.0, 0.0, 0.0, 0.0], self.geometry.home_pose(), self.geometry)
         self.served = self.rejected = 0
         self.solve_times: list[float] = []
         self.last_reject = ""

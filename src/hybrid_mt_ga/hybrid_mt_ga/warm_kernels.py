@@ -12,9 +12,14 @@ import time
 
 import numpy as np
 
-from hybrid_mt_control.contour import contour_error_estimate
+from hybrid_mt_control.contour import contour_error_estimate, path_distance
 from hybrid_mt_control.control_law import Gains, compile_kernels
-from hybrid_mt_control.kinematics import PlatformGeometry, leg_jacobian
+from hybrid_mt_control.kinematics import (
+    PARALLEL_FK_BATCH,
+    PlatformGeometry,
+    forward_kinematics,
+    leg_jacobian,
+)
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_sim.plants import DiscretePlantBank
@@ -27,10 +32,16 @@ def warm() -> float:
     geometry = PlatformGeometry()
     compile_kernels(geometry)
     leg_jacobian(geometry.home_pose(), geometry)
+    forward_kinematics(np.full((PARALLEL_FK_BATCH, 6), 283.0), geometry)  # the multi-core batch
+    path_distance(np.zeros(3), np.zeros((2, 3)))
     contour_error_estimate(np.zeros(3), np.ones((2, 3)), np.array([1.0, 0.0, 0.0]))
     bank = DiscretePlantBank.from_paper()
     bank.output(*bank.step(bank.initial_state(2), np.ones((2, bank.n_axes))))
     quantise_mm(np.ones(3))
+    from hybrid_mt_ga.allocation import STRATEGIES, allocate
+
+    for strategy in STRATEGIES:
+        allocate(strategy, [0.1, 0.1, 0.0, 0.0, 0.0, 0.0], geometry.home_pose(), geometry)
     machine = MachineModel()
     trajectory = paper_trajectory("three", duration_s=0.2)
     gains = Gains(np.full((2, 6), 0.5), np.zeros((2, 6)), np.zeros((2, 6)))

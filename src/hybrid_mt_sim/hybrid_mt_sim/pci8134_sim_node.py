@@ -199,6 +199,8 @@ class Pci8134Sim(Node):
             self.reject(why)
             return
         self.accepted += 1
+        if self.accepted == 1:
+            self.publish_diagnostics()  # at once: a controller's start handshake waits for it
         command = self.soft_limited(np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float))
         if self.clock_mode == "realtime":
             self.card = card_submit(self.card, command)
