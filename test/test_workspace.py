@@ -71,3 +71,20 @@ def test_setup_says_clearly_when_the_registry_cannot_be_reached(tmp_path):
     assert run.returncode == 1
     assert "Check that the Python package registry is reachable" in run.stderr
     assert "Traceback" not in run.stderr.split("error: installing")[-1]
+
+
+def test_the_discovery_profile_is_installed_valid_and_in_use():
+    import xml.etree.ElementTree as ET
+
+    from ament_index_python.packages import get_package_share_directory
+
+    installed = Path(get_package_share_directory("hybrid_mt_bringup")) / "config" / "fastdds_single_host.xml"
+    root = ET.parse(installed).getroot()
+    ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
+    participant = root.find("d:profiles/d:participant", ns)
+    assert participant is not None and participant.get("is_default_profile") == "true"
+    config = participant.find("d:rtps/d:builtin/d:discovery_config", ns)
+    assert int(config.find("d:initialAnnouncements/d:count", ns).text) == 10
+    assert int(config.find("d:leaseAnnouncement/d:sec", ns).text) == 1
+    # tools/env.sh (sourced by make test) points Fast DDS at it, so every node of the tests uses it.
+    assert Path(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_bytes() == installed.read_bytes()

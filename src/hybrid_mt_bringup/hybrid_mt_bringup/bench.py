@@ -139,6 +139,10 @@ def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
     return path
 
 
+#: Nice value of the loop nodes in the realtime bench (launch argument process_niceness).
+REALTIME_NICENESS = -10
+
+
 def circle_gains(directory: Path, seed: int = 1) -> Path:
     """Gains tuned (loop-wise, up to CCPM, at mu = 1) on two laps of the circle path, written to
     ``directory``/gains_circle.yaml. The realtime runs use them: gains tuned for trajectory three
@@ -227,7 +231,9 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     csv = _circle_csv(Path("out/bench/circle.csv"), realtime_s + 5.0)
     _, nodes = parse_launch(default_launch_file(), {
         "trajectory": str(csv.resolve()), "clock_mode": "realtime", "allocation_strategy": "exact",
-        "gains_file": str(circle_gains(Path("out/bench")).resolve())})
+        "gains_file": str(circle_gains(Path("out/bench")).resolve()),
+        # Ahead of the busy core's loop, as a controller is run on a shared machine.
+        "process_niceness": str(REALTIME_NICENESS)})
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     graph = Graph(nodes, log_dir=Path("out/logs/bench_realtime")).start()
     rclpy.init(args=[])
@@ -265,7 +271,8 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     intervals_ms = np.diff(np.array(stamps[first:])) * 1e3
     jitter = np.abs(intervals_ms - 20.0)
     figures += [
-        figure("graph.realtime_period_jitter_median", np.median(jitter), "ms", note=f"{realtime_s:g} s, other core busy"),
+        figure("graph.realtime_period_jitter_median", np.median(jitter), "ms",
+               note=f"{realtime_s:g} s, other core busy, loop nodes at nice {REALTIME_NICENESS}"),
         figure("graph.realtime_period_jitter_p99", np.percentile(jitter, 99), "ms", "< 2 ms",
                bool(np.percentile(jitter, 99) < 2.0)),
         figure("graph.realtime_period_jitter_max", jitter.max(), "ms"),

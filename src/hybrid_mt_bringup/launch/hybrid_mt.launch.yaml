@@ -18,6 +18,8 @@ launch:
 - arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/machine.yaml",
         description: "ROS parameter YAML of the machine (periods, limits, scales)"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
+- arg: {name: process_niceness, default: "0",
+        description: "nice value of the loop nodes' processes (-20..19; below 0 needs CAP_SYS_NICE): a negative value keeps the control loop ahead of other work on the cores"}
 - arg: {name: lockstep_autostart, default: "true",
         description: "lockstep: start at once; false: the driver waits for a /hmt/start call"}
 - arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)"}
@@ -51,6 +53,7 @@ launch:
     exec: "$(var driver_executable)"
     name: pci8134_sim
     param:
+    - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
     - {name: start_trajectory, value: "$(var trajectory)"}
@@ -61,6 +64,7 @@ launch:
     exec: trajectory_generator
     name: trajectory_generator
     param:
+    - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
     - {name: trajectory, value: "$(var trajectory)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
@@ -70,6 +74,7 @@ launch:
     exec: ccpm_controller
     name: ccpm_controller
     param:
+    - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
     - {from: "$(var gains_file)"}
     - {name: control_level, value: "$(var control_level)"}
@@ -80,6 +85,7 @@ launch:
     exec: ik_splitter
     name: ik_splitter
     param:
+    - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
     - {name: allocation_strategy, value: "$(var allocation_strategy)"}
     - {name: allocation_budget_s, value: "$(eval '2.0 if \"$(var clock_mode)\" == \"lockstep\" else 0.005')"}
@@ -89,6 +95,7 @@ launch:
     exec: mu_allocator
     name: mu_allocator
     param:
+    - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
     - {name: strategy, value: "$(var allocation_strategy)"}
     - {name: seed, value: "$(var allocation_seed)"}

@@ -191,6 +191,8 @@ class CcpmController(Node):
         self.holds = 0
         self.last_reject = ""
         self.last_reading_wall: float | None = None
+        self.stale_reading_wall: float | None = None  # last reading found too old by a check
+        self.stale_found_at = 0.0                        # ... and when (time.monotonic())
         self.last_stamp = None
 
         self.command_pub = self.create_publisher(MotionCommand, TOPIC_MOTION_COMMAND, STREAM_QOS)
@@ -343,8 +345,19 @@ class CcpmController(Node):
         limit = (self.feedback_timeout_periods * self.period_s if self.clock_mode == "realtime"
                  else self.lockstep_feedback_timeout_s)
         silent = time.monotonic() - self.last_reading_wall
-        if silent > limit:
-            self.hold(f"feedback lost: no scale reading for {silent * 1e3:.1f} ms (limit {limit * 1e3:.0f} ms)")
+        if silent <= limit:
+            return
+        # Trip on a check at least one period after the one that first found the same last
+        # reading too old: when this process (or the whole VM) was held up, readings wait in its
+        # queue and are taken in between; only a driver that stays silent trips it (measured
+        # here: single 60 ms stalls under load, with the driver publishing all along).
+        now = time.monotonic()
+        if self.stale_reading_wall != self.last_reading_wall:
+            self.stale_reading_wall, self.stale_found_at = self.last_reading_wall, now
+            return
+        if now - self.stale_found_at < self.period_s:  # a late timer firing twice in a row
+            return
+        self.hold(f"feedback lost: no scale reading for {silent * 1e3:.1f} ms (limit {limit * 1e3:.0f} ms)")
 
     def on_reset(self, _request, response):
         if self.mode != ControllerState.MODE_HOLD:

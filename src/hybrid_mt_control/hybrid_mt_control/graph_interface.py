@@ -115,6 +115,37 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+def apply_process_niceness(node) -> int:
+    """Declare ``process_niceness`` (int, -20..19, default 0) on ``node`` and give every thread
+    of this process that nice value; returns the value in effect.
+
+    A control loop sharing its cores with other work runs ahead of it at a negative value, as
+    machine-tool integrators run their controllers; below 0 needs CAP_SYS_NICE (root, or a
+    raised ``ulimit -e``). Without it the node says so and runs at its present nice value.
+    """
+    import os
+
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+
+    wanted = node.declare_parameter("process_niceness", 0, ParameterDescriptor(
+        description="nice value of this node's process, all threads (-20..19; below 0 needs "
+                    "CAP_SYS_NICE)", read_only=True,
+        integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)])).value
+    current = os.getpriority(os.PRIO_PROCESS, 0)
+    if wanted == current:
+        return current
+    try:
+        for tid in os.listdir("/proc/self/task"):  # nice is per thread on Linux
+            os.setpriority(os.PRIO_PROCESS, int(tid), wanted)
+    except PermissionError:
+        node.get_logger().warning(f"process_niceness {wanted} needs CAP_SYS_NICE (root or ulimit -e); "
+                                  f"running at nice {current}")
+        return current
+    except (FileNotFoundError, ProcessLookupError):
+        os.setpriority(os.PRIO_PROCESS, 0, wanted)  # no /proc: this thread at least
+    return wanted
+
+
 def run_node(node_class, args=None) -> None:
     """main() of every node: init, build the node, spin until Ctrl-C or shutdown, clean up."""
     import gc
@@ -126,6 +157,7 @@ def run_node(node_class, args=None) -> None:
     node = None
     try:
         node = node_class()
+        apply_process_niceness(node)
         executor = make_executor()
         executor.add_node(node)
         # Everything built so far lives as long as the node: move it out of the collector's
