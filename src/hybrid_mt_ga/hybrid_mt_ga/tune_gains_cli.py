@@ -187,9 +187,12 @@ class TuneGainsClient:
             return EXIT_INVALID
         handle = send.result()
         if not handle.accepted:
-            # The reason is in the server's log and its /diagnostics (published on rejection).
-            self.spin_until(lambda: self.rejections_seen is not None and (
-                rejections_before is None or self.rejections_seen > rejections_before), 2.0)
+            # The reason is in the server's log and its /diagnostics (published on rejection and
+            # then every second; a CLI just started may match the publisher only after the first).
+            # A status counting no more rejections than before the goal was sent (or none, when
+            # no status had come before) was published before this rejection: wait for a newer one.
+            self.spin_until(lambda: self.rejections_seen is not None
+                            and self.rejections_seen > (rejections_before or 0), 5.0)
             reason = self.last_rejection or "see the gain_tuner log"
             print(f"tune_gains: goal rejected by the server: {reason}", file=sys.stderr)
             return EXIT_INVALID
