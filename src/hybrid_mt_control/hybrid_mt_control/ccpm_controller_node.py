@@ -253,8 +253,12 @@ class CcpmController(Node):
             return
         self.ref_cache[msg.step_index] = stored_reference(msg, self.period_s)
         if len(self.ref_cache) > REFERENCE_CACHE_LIMIT:
-            # Keep what a resume can still need: from the held sample (or the current one) on.
-            keep_from = min(self.hold_index, self.next_step - self.shift) - 1
+            # Keep the current sample and those ahead; in HOLD also what a resume needs: the
+            # sample where it held. (hold_index is stale outside HOLD: using it there kept
+            # every sample from 0, about 1 MB a minute, found by the 10-minute soak.)
+            current = self.next_step - self.shift
+            held = self.mode == ControllerState.MODE_HOLD
+            keep_from = (min(self.hold_index, current) if held else current) - 1
             for k in [k for k in self.ref_cache if k < keep_from]:
                 del self.ref_cache[k]
         if self.clock_mode == "lockstep":
