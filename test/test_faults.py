@@ -18,9 +18,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from hybrid_mt_bringup.monitor import start_lockstep
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.graph_interface import (
-    LOOP_QOS, OBSERVER_QOS, SERVICE_ESTOP, SERVICE_RESET, SERVICE_START, STREAM_QOS,
+    LOOP_QOS, OBSERVER_QOS, SERVICE_ESTOP, SERVICE_RESET, STREAM_QOS,
     TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE, TOPIC_ESTOP, TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND, TOPIC_REFERENCE,
     vector_to_array)
 from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand, TaskSpaceReference
@@ -70,18 +71,15 @@ class Probe(Node):
     def mode(self):
         return self.states[-1][1].mode if self.states else None
 
-    def start_lockstep(self, graph, timeout_s: float) -> bool:
+    def start_lockstep(self, timeout_s: float) -> bool:
         """Start a graph launched with lockstep_autostart:=false once this probe has found the
         publishers it records, so it sees the run from its first step."""
-        client = self.create_client(Trigger, SERVICE_START)
+        executor = rclpy.get_global_executor()  # the one rclpy.spin_once(self) uses
+        executor.add_node(self)
         try:
-            ready = self.spin_until(lambda: client.service_is_ready() and all(
-                self.count_publishers(t) > 0 for t in (TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE)),
-                timeout_s, graph)
-            future = client.call_async(Trigger.Request())
-            return ready and self.spin_until(future.done, 10, graph) and future.result().success
+            return start_lockstep(self, executor, timeout_s)
         finally:
-            self.destroy_client(client)
+            executor.remove_node(self)
 
 
 def start(env, tmp_path, **arguments):
@@ -118,7 +116,7 @@ def test_stopped_allocation_service_falls_back_without_missing_a_cycle(domain, t
                   lockstep_autostart="false")
     probe = Probe()
     try:
-        assert probe.start_lockstep(graph, 120), "graph did not start"
+        assert probe.start_lockstep(120), "graph did not start"
         assert probe.spin_until(lambda: len(probe.axis) > 100, 60, graph), "graph did not run"
         graph.processes["mu_allocator"].send_signal(signal.SIGKILL)
         killed_step = max(m.step_index for _, m in probe.axis)

@@ -106,21 +106,25 @@ class GraphMonitor(Node):
             self.record.hold_reason = msg.hold_reason
 
 
-def _start_lockstep(node, executor, timeout_s: float = 60.0) -> None:
-    """Once this monitor has found the publishers it records, call the driver's /hmt/start."""
+def start_lockstep(node, executor, timeout_s: float = 60.0) -> bool:
+    """Once ``node`` (spun by ``executor``) has found the publishers it records, call the
+    driver's /hmt/start; True when the driver answered that the run started."""
     from std_srvs.srv import Trigger
 
     from hybrid_mt_control.graph_interface import SERVICE_START
     client = node.create_client(Trigger, SERVICE_START)
     deadline = time.monotonic() + timeout_s
     topics = (TOPIC_CONTROLLER_STATE, TOPIC_MOTION_COMMAND, TOPIC_AXIS_COMMAND)
-    while time.monotonic() < deadline and not (
-            client.service_is_ready() and all(node.count_publishers(t) > 0 for t in topics)):
-        executor.spin_once(timeout_sec=0.05)
-    future = client.call_async(Trigger.Request())
-    while time.monotonic() < deadline and not future.done():
-        executor.spin_once(timeout_sec=0.05)
-    node.destroy_client(client)
+    try:
+        while time.monotonic() < deadline and not (
+                client.service_is_ready() and all(node.count_publishers(t) > 0 for t in topics)):
+            executor.spin_once(timeout_sec=0.05)
+        future = client.call_async(Trigger.Request())
+        while time.monotonic() < deadline and not future.done():
+            executor.spin_once(timeout_sec=0.05)
+        return future.done() and future.result() is not None and future.result().success
+    finally:
+        node.destroy_client(client)
 
 
 def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start=None,
@@ -147,7 +151,7 @@ def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start
             executor.spin_once(timeout_sec=0.02)
         start()
     if start_lockstep:
-        _start_lockstep(node, executor)
+        start_lockstep(node, executor)
     started = time.monotonic()
     try:
         while time.monotonic() - started < timeout_s:
