@@ -81,6 +81,7 @@ __all__ = [
     "allocate",
     "allocation_objective",
     "base_step",
+    "compile_kernels",
     "exact_mu",
     "ga_rng",
     "make_allocator",
@@ -634,6 +635,14 @@ def allocate(strategy: str, delta, platform_pose, geometry: Optional[PlatformGeo
         msg += f"; {dead[0]} = 1: no step on that axis"
     return AllocationResult(mx, my, f_mu, f_11, True, strategy, evaluations,
                             time.perf_counter() - t_start, msg)
+
+
+def compile_kernels(geometry: Optional[PlatformGeometry] = None) -> None:
+    """Answer one request with every strategy, so that the allocation service pays numba's
+    compilation (or its cache load) of the objective before its first real request."""
+    geometry = _check_geometry(geometry)
+    for strategy in STRATEGIES:
+        allocate(strategy, [0.1, 0.1, 0.0, 0.0, 0.0, 0.0], geometry.home_pose(), geometry)
 
 
 def make_allocator(strategy: str, geometry: Optional[PlatformGeometry] = None, seed: int = 0,

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from hybrid_mt_control.graph_interface import diagnostic_array, run_node, SERVICE_ALLOCATE, vector_to_array
 from hybrid_mt_control.kinematics import PlatformGeometry
 from hybrid_mt_control.validation import validate_allocation_request
-from hybrid_mt_ga.allocation import STRATEGIES, allocate
+from hybrid_mt_ga.allocation import STRATEGIES, allocate, compile_kernels
 from hybrid_mt_msgs.srv import AllocateMotion
 
 
@@ -39,9 +39,7 @@ class MuAllocator(Node):
         if self.strategy not in STRATEGIES:
             raise ValueError(f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}")
         self.geometry = PlatformGeometry()
-        # Compile (or load from numba's cache) the objective before the first request.
-        for strategy in STRATEGIES:
-            allocate(strategy, [0.1, 0.1, 0.0, 0.0, 0.0, 0.0], self.geometry.home_pose(), self.geometry)
+        compile_kernels(self.geometry)
         self.served = self.rejected = 0
         self.solve_times: list[float] = []
         self.last_reject = ""

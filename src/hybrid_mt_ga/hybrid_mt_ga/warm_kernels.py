@@ -21,6 +21,7 @@ from hybrid_mt_control.kinematics import (
     leg_jacobian,
 )
 from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_ga import allocation
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_sim.plants import DiscretePlantBank
 from hybrid_mt_sim.scales import quantise_mm
@@ -38,10 +39,7 @@ def warm() -> float:
     bank = DiscretePlantBank.from_paper()
     bank.output(*bank.step(bank.initial_state(2), np.ones((2, bank.n_axes))))
     quantise_mm(np.ones(3))
-    from hybrid_mt_ga.allocation import STRATEGIES, allocate
-
-    for strategy in STRATEGIES:
-        allocate(strategy, [0.1, 0.1, 0.0, 0.0, 0.0, 0.0], geometry.home_pose(), geometry)
+    allocation.compile_kernels(geometry)
     machine = MachineModel()
     trajectory = paper_trajectory("three", duration_s=0.2)
     gains = Gains(np.full((2, 6), 0.5), np.zeros((2, 6)), np.zeros((2, 6)))
