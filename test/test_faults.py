@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from hybrid_mt_bringup.monitor import start_lockstep
+from hybrid_mt_bringup.monitor import start_lockstep_run
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.graph_interface import (
     LOOP_QOS, OBSERVER_QOS, SERVICE_ESTOP, SERVICE_RESET, STREAM_QOS,
@@ -77,7 +77,7 @@ class Probe(Node):
         executor = rclpy.get_global_executor()  # the one rclpy.spin_once(self) uses
         executor.add_node(self)
         try:
-            return start_lockstep(self, executor, timeout_s)
+            return start_lockstep_run(self, executor, timeout_s)
         finally:
             executor.remove_node(self)
 

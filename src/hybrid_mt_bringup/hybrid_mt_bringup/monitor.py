@@ -106,7 +106,7 @@ class GraphMonitor(Node):
             self.record.hold_reason = msg.hold_reason
 
 
-def start_lockstep(node, executor, timeout_s: float = 60.0) -> bool:
+def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
     """Once ``node`` (spun by ``executor``) has found the publishers it records, call the
     driver's /hmt/start; True when the driver answered that the run started."""
     from std_srvs.srv import Trigger
@@ -151,7 +151,7 @@ def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start
             executor.spin_once(timeout_sec=0.02)
         start()
     if start_lockstep:
-        start_lockstep(node, executor)
+        start_lockstep_run(node, executor)
     started = time.monotonic()
     try:
         while time.monotonic() - started < timeout_s:
