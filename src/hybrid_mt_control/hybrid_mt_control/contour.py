@@ -28,6 +28,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hybrid_mt_control.kinematics import flat_batch
+
 __all__ = ["contour_error_3", "contour_error_estimate", "er_max", "iae", "path_distance"]
 
 
@@ -76,10 +78,9 @@ def contour_error_estimate(
         if v.shape[-1:] != (3,):
             raise ValueError(f"{name} must have shape [..., 3], got {v.shape}")
     batch = np.broadcast_shapes(*(v.shape[:-1] for v in vectors), kappa.shape)
-    flat = [np.ascontiguousarray(np.broadcast_to(v, batch + (3,)).reshape(-1, 3)) for v in vectors]
+    flat = [flat_batch(v, batch, (3,)) for v in vectors]
     out = np.empty((flat[0].shape[0], 3))
-    _contour_batch(*flat, np.ascontiguousarray(np.broadcast_to(kappa, batch).reshape(-1)),
-                   bool(curvature_term), out)
+    _contour_batch(*flat, flat_batch(kappa, batch, ()), bool(curvature_term), out)
     return out.reshape(batch + (3,))
 
 

@@ -34,6 +34,7 @@ import numpy as np
 from hybrid_mt_control.contour import contour_error_3
 from hybrid_mt_control.kinematics import (
     PlatformGeometry,
+    flat_batch,
     forward_kinematics,
     inverse_kinematics,
     pose_forward_kinematics,
@@ -242,12 +243,6 @@ def _control_batch(kc, ke, kv, accumulated, warm_pose, ref_pose, increment, tp, 
             curvature_term, fk_max_iterations, command[k], tool[k], platform[k], eps_p[k], eps_o[k])
 
 
-def _flat(value, batch: tuple[int, ...], tail: tuple[int, ...]) -> np.ndarray:
-    """``value`` broadcast to ``batch + tail``, flattened to [members, *tail], C-contiguous, a copy."""
-    arr = np.broadcast_to(np.asarray(value, dtype=float), batch + tail)
-    return np.array(arr.reshape((-1,) + tail), dtype=float, order="C")
-
-
 def controller_step(
     gains: Gains,
     state: ControlLawState,
@@ -273,21 +268,24 @@ def controller_step(
     batch = np.broadcast_shapes(legs.shape[:-1], base_xy.shape[:-1], gains.batch_shape,
                                 np.shape(state.accumulated_error)[:-1], np.shape(state.platform_pose)[:-1])
     six, three, one = (6,), (3,), ()
-    accumulated = _flat(state.accumulated_error, batch, six)
-    warm = _flat(state.platform_pose, batch, six)
+    accumulated = flat_batch(state.accumulated_error, batch, six)
+    warm = flat_batch(state.platform_pose, batch, six)
     members = accumulated.shape[0]
     command, tool, platform = (np.empty((members, 6)) for _ in range(3))
     eps_p, eps_o = np.empty((members, 3)), np.empty((members, 3))
     converged = np.zeros(members, dtype=np.bool_)
     iterations = np.zeros(members, dtype=np.int64)
     _control_batch(
-        _flat(gains.kc, batch, six), _flat(gains.ke, batch, six), _flat(gains.kv, batch, six),
-        accumulated, warm, _flat(reference.pose, batch, six), _flat(reference.increment, batch, six),
-        _flat(reference.position_tangent, batch, three), _flat(reference.position_normal, batch, three),
-        _flat(reference.position_curvature, batch, one),
-        _flat(reference.orientation_tangent, batch, three), _flat(reference.orientation_normal, batch, three),
-        _flat(reference.orientation_curvature, batch, one),
-        _flat(legs, batch, six), _flat(base_xy, batch, (2,)), geometry.base_joints,
+        flat_batch(gains.kc, batch, six), flat_batch(gains.ke, batch, six),
+        flat_batch(gains.kv, batch, six), accumulated, warm,
+        flat_batch(reference.pose, batch, six), flat_batch(reference.increment, batch, six),
+        flat_batch(reference.position_tangent, batch, three),
+        flat_batch(reference.position_normal, batch, three),
+        flat_batch(reference.position_curvature, batch, one),
+        flat_batch(reference.orientation_tangent, batch, three),
+        flat_batch(reference.orientation_normal, batch, three),
+        flat_batch(reference.orientation_curvature, batch, one),
+        flat_batch(legs, batch, six), flat_batch(base_xy, batch, (2,)), geometry.base_joints,
         geometry.platform_joints, bool(curvature_term), int(fk_max_iterations),
         command, tool, platform, eps_p, eps_o, converged, iterations)
 
@@ -340,10 +338,10 @@ def split_motion(command, mu, platform_pose, geometry: PlatformGeometry) -> tupl
         raise ValueError(f"command [..., 6], mu [..., 2] and platform_pose [..., 6] expected, got "
                          f"{command.shape}, {mu.shape}, {platform_pose.shape}")
     batch = np.broadcast_shapes(command.shape[:-1], mu.shape[:-1], platform_pose.shape[:-1])
-    flat_command = _flat(command, batch, (6,))
+    flat_command = flat_batch(command, batch, (6,))
     legs = np.empty_like(flat_command)
     base = np.empty((flat_command.shape[0], 2))
-    _split_batch(flat_command, _flat(mu, batch, (2,)), _flat(platform_pose, batch, (6,)),
+    _split_batch(flat_command, flat_batch(mu, batch, (2,)), flat_batch(platform_pose, batch, (6,)),
                  geometry.base_joints, geometry.platform_joints, legs, base)
     return legs.reshape(batch + (6,)), base.reshape(batch + (2,))
 

@@ -54,6 +54,7 @@ __all__ = [
     "PlatformGeometry",
     "check_pose",
     "condition_number",
+    "flat_batch",
     "forward_kinematics",
     "home_pose",
     "inverse_kinematics",
@@ -264,6 +265,13 @@ def rotation_matrix_derivatives(alpha_rad, beta_rad, gamma_rad) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 # Inverse kinematics and Jacobian
 # --------------------------------------------------------------------------------------------
+
+
+def flat_batch(value, batch_shape: tuple[int, ...], tail: tuple[int, ...]) -> np.ndarray:
+    """``value`` broadcast to ``batch_shape + tail`` and flattened to [members, *tail]: a
+    C-contiguous float copy, the layout the compiled batch loops take (and may write into)."""
+    arr = np.broadcast_to(np.asarray(value, dtype=float), tuple(batch_shape) + tuple(tail))
+    return np.array(arr.reshape((-1,) + tuple(tail)), dtype=float, order="C")
 
 
 def _as_pose(pose) -> np.ndarray:
@@ -582,8 +590,8 @@ def forward_kinematics(
         raise ValueError(f"leg_lengths must have shape [..., 6], got {lengths.shape}")
     start = geometry.home_pose() if initial_pose is None else _as_pose(initial_pose)
     batch_shape = np.broadcast_shapes(lengths.shape[:-1], start.shape[:-1])
-    target = np.ascontiguousarray(np.broadcast_to(lengths, batch_shape + (6,)).reshape(-1, 6))
-    starts = np.ascontiguousarray(np.broadcast_to(start, batch_shape + (6,)).reshape(-1, 6))
+    target = flat_batch(lengths, batch_shape, (6,))
+    starts = flat_batch(start, batch_shape, (6,))
     n = target.shape[0]
     pose = np.empty((n, 6))
     converged = np.zeros(n, dtype=np.bool_)
