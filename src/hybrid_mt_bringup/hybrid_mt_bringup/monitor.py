@@ -84,14 +84,20 @@ class RunRecord:
 
 
 class GraphMonitor(Node):
-    def __init__(self, record: RunRecord):
+    """Subscribes the controller's states and, with ``record_commands``, the motion and axis
+    commands (contour errors, mu). Without them the monitor is a lighter observer: two fewer
+    subscribers on the loop's critical topics, and about two thirds less CPU taken from the loop
+    per step (what a speed measurement wants)."""
+
+    def __init__(self, record: RunRecord, record_commands: bool = True):
         super().__init__("hmt_monitor")
         self.record = record
         self.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, self.on_state, OBSERVER_QOS)
-        self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND,
-                                 lambda m: record.motion.__setitem__(m.step_index, m), OBSERVER_QOS)
-        self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND,
-                                 lambda m: record.axis.__setitem__(m.step_index, m), OBSERVER_QOS)
+        if record_commands:
+            self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND,
+                                     lambda m: record.motion.__setitem__(m.step_index, m), OBSERVER_QOS)
+            self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND,
+                                     lambda m: record.axis.__setitem__(m.step_index, m), OBSERVER_QOS)
 
     def on_state(self, msg: ControllerState) -> None:
         now = time.monotonic()
@@ -128,7 +134,7 @@ def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
 
 
 def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start=None,
-                        start_lockstep: bool = False) -> RunRecord:
+                        start_lockstep: bool = False, record_commands: bool = True) -> RunRecord:
     """Spin a monitor until the controller finishes or holds, a node dies, or time runs out.
 
     ``graph`` needs a ``dead()`` method (runner.Graph). Pass ``start`` (e.g. ``graph.start``) to
@@ -137,12 +143,13 @@ def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start
     (the streams are transient-local). With ``start_lockstep`` (a lockstep graph launched with
     lockstep_autostart:=false) the monitor starts the run itself through /hmt/start once it has
     found every publisher it records, so no sample can be missed however slow discovery is.
+    ``record_commands=False`` records the controller's states only (GraphMonitor).
     """
     own_context = not rclpy.ok()
     if own_context:
         rclpy.init(args=[])  # not sys.argv: those are the runner's own arguments
     record = RunRecord()
-    node = GraphMonitor(record)
+    node = GraphMonitor(record, record_commands)
     executor = make_executor()  # the C++ events executor keeps up with a lockstep graph
     executor.add_node(node)
     if start is not None:

@@ -155,6 +155,7 @@ def run_node(node_class, args=None) -> None:
 
     rclpy.init(args=args)
     node = None
+    executor = None
     try:
         node = node_class()
         apply_process_niceness(node)
@@ -171,6 +172,10 @@ def run_node(node_class, args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # The executor first: the EventsExecutor dispatches from its own C++ side, and destroying
+        # a node whose handles it still holds can hang the process past SIGINT and SIGTERM.
+        if executor is not None:
+            executor.shutdown(timeout_sec=2.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
