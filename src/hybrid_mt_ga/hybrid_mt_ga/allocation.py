@@ -35,7 +35,9 @@ Strategies (``allocate``)
 -------------------------
 * ``"ga"``: the paper's GA, Table 8 (engine.ALLOCATION_SETTINGS / ALLOCATION_LAYOUT: 2 x 10 bits
   in 0..1, population 20, 10 generations, roulette, uniform crossover Pc 0.85, bit-flip Pm 0.006,
-  linear scaling, no elitism), run by ``engine.run_ga`` itself; the best individual ever seen is
+  linear scaling, no elitism): engine.run_ga's loop, compiled whole around the compiled
+  objective (``_ga_allocation_kernel``, the engine's own operator kernels, the same random
+  stream and results as ``run_ga``; other settings run in ``run_ga``); the best individual ever seen is
   returned, a point of the 10-bit lattice (multiples of 1/1023). The random stream of a request
   is ``np.random.default_rng([seed, step_index])`` (``ga_rng``): the answer depends only on
   (seed, step_index, request), never on call order or on other requests.
@@ -71,6 +73,7 @@ import numba
 import numpy as np
 
 from hybrid_mt_control.kinematics import PlatformGeometry, rotation_matrix
+from hybrid_mt_ga import engine
 from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, GASettings, run_ga
 
 __all__ = [
@@ -539,22 +542,72 @@ def _cost_function(dx: float, dy: float, legs: list[Leg]) -> Callable[[np.ndarra
     return cost
 
 
+@numba.njit(cache=True)
+def _ga_allocation_kernel(rng, generations, n_pop, eps, thresholds, m, c, rel_tol, layout_args,
+                          dx, dy, lsq, length, a, b, cc):
+    """engine.run_ga for the allocation objective, compiled whole: the same operators
+    (engine._decode_kernel, engine._next_generation) and random stream, for settings with the
+    "inverse" fitness, no target cost and no callback, so every generation is evaluated.
+
+    Returns (best values [2], best cost, generation where it was first seen).
+    """
+    weights = layout_args[0]
+    n_bits = weights.shape[0]
+    genes = rng.random(n_pop * n_bits).reshape((n_pop, n_bits)) < 0.5
+    costs = np.empty(n_pop)
+    ranked = np.empty(n_pop)
+    no_elite = np.empty(0, dtype=np.intp)
+    best_values = np.zeros(weights.shape[1])
+    best_cost = np.inf
+    best_generation = -1
+    for generation in range(generations):
+        values = engine._decode_kernel(genes, *layout_args)
+        _population_objective(values, dx, dy, lsq, length, a, b, cc, costs)
+        for k in range(n_pop):  # non-finite costs rank last and get fitness 0
+            ranked[k] = costs[k] if np.isfinite(costs[k]) else np.inf
+        i_best = np.argmin(ranked)
+        if ranked[i_best] < 0.0:
+            raise ValueError("a cost < 0: the 'inverse' fitness needs costs >= 0")
+        if best_generation < 0 or ranked[i_best] < best_cost:
+            best_cost, best_generation = ranked[i_best], generation
+            best_values[:] = values[i_best]
+        if generation == generations - 1:
+            break
+        fitness = 1.0 / (ranked + eps)
+        genes = engine._next_generation(genes, fitness, rng.random(thresholds.size + m), thresholds,
+                                        m, c, rel_tol, no_elite)
+    return best_values, best_cost, best_generation
+
+
 def _ga_request(delta: list[float], pose: list[float], geometry: PlatformGeometry, seed: int,
                 step_index: int, settings: GASettings):
-    """(mu_x, mu_y, f(mu), f(1, 1), GAResult) of one relevant request."""
+    """(mu_x, mu_y, f(mu), f(1, 1), evaluations, generation of the best) of one relevant
+    request. Table 8's settings (and any like them: "inverse" fitness, no elitism, no target)
+    run in _ga_allocation_kernel; others in engine.run_ga, with the same results."""
     dx, dy = delta[0], delta[1]
     legs = _scalar_legs(delta, pose, geometry)
     cost = _cost_function(dx, dy, legs)
-    result = run_ga(cost, ALLOCATION_LAYOUT, settings, rng=np.random.default_rng([seed, step_index]))
-    mx, my = float(result.best_values[0]), float(result.best_values[1])
-    f_mu = float(result.best_cost)
+    rng = ga_rng(seed, step_index)
+    if settings.fitness == "inverse" and settings.target_cost is None and not settings.elitism:
+        stepper = engine._stepper_for(settings.population, ALLOCATION_LAYOUT.total_bits, settings)
+        lsq, length, a, b, c = (np.ascontiguousarray(col) for col in np.array(legs).T)
+        values, f_mu, best_generation = _ga_allocation_kernel(
+            rng, settings.generations, settings.population, float(settings.fitness_eps),
+            stepper.thresholds, stepper.m, stepper.c, engine._SCALING_REL_TOL,
+            ALLOCATION_LAYOUT.kernel_arguments(), dx, dy, lsq, length, a, b, c)
+        mx, my, f_mu = float(values[0]), float(values[1]), float(f_mu)
+        evaluations = settings.population * settings.generations
+    else:
+        result = run_ga(cost, ALLOCATION_LAYOUT, settings, rng=rng)
+        mx, my = float(result.best_values[0]), float(result.best_values[1])
+        f_mu, evaluations, best_generation = float(result.best_cost), result.evaluations, result.best_generation
     ux, uy = _active(dx, dy)
     if not (ux and uy):
         # An axis without a step cannot change f; the GA's value there is noise: report the
         # default, mu = 1, and f there.
         mx, my = (mx if ux else 1.0), (my if uy else 1.0)
         f_mu = float(cost(np.array([[mx, my]]))[0])
-    return mx, my, f_mu, _value_at_one(legs), result
+    return mx, my, f_mu, _value_at_one(legs), int(evaluations), int(best_generation)
 
 
 # --------------------------------------------------------------------------------------------
@@ -626,10 +679,10 @@ def allocate(strategy: str, delta, platform_pose, geometry: Optional[PlatformGeo
         mx, my, f_mu, f_11, evaluations = _exact_request(d, p, geometry)
         msg = "exact minimiser of f on [0, 1]^2"
     else:
-        mx, my, f_mu, f_11, result = _ga_request(d, p, geometry, seed, step_index, ga_settings)
-        evaluations = int(result.evaluations)
+        mx, my, f_mu, f_11, evaluations, best_generation = _ga_request(d, p, geometry, seed, step_index,
+                                                                       ga_settings)
         msg = (f"GA (Table 8), stream [seed {seed}, step {step_index}]: best of {evaluations} "
-               f"evaluations, first seen in generation {result.best_generation}")
+               f"evaluations, first seen in generation {best_generation}")
     dead = [name for name, on in (("mu_x", ux), ("mu_y", uy)) if not on]
     if dead:
         msg += f"; {dead[0]} = 1: no step on that axis"

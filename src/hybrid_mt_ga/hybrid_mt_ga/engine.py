@@ -37,6 +37,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Optional, Sequence, Union
 
+import numba
 import numpy as np
 
 __all__ = [
@@ -82,6 +83,213 @@ _SCALING_REL_TOL = 8.0 * np.finfo(float).eps
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
 _add_reduce = np.add.reduce
+
+
+# --------------------------------------------------------------------------------------------
+# Compiled operator cores
+#
+# The one implementation of decoding, scaling, selection, crossover and mutation, compiled:
+# run_ga (a Python loop around any cost function: the gain tuner) calls them generation by
+# generation, and a compiled loop around a compiled cost (the online allocation,
+# allocation._ga_allocation_kernel) calls the same functions without leaving machine code.
+# They reproduce the earlier numpy expressions bit for bit: sums in numpy's pairwise order,
+# the same roundings in the same order, the same random stream layout.
+# --------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _block_sum(a, lo, n):
+    """numpy's pairwise-sum leaf: sum(a[lo:lo + n]) for n <= 128 (8 running sums)."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = a[lo:lo + 8].copy()
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a):
+    """sum(a) in the order of numpy's add.reduce on a contiguous float64 array: blocks of up to
+    128 summed by _block_sum, longer ranges halved (the left half a multiple of 8) and the
+    halves added, so a compiled sum equals numpy's bit for bit. Evaluated with explicit stacks
+    (numba's cache does not reload self-recursive functions safely)."""
+    if a.size <= 128:
+        return _block_sum(a, 0, a.size)
+    los = np.empty(128, dtype=np.int64)   # ranges still to do: start, length, expanded?
+    ns = np.empty(128, dtype=np.int64)
+    expanded = np.empty(128, dtype=np.bool_)
+    sums = np.empty(128)                  # sums of finished ranges, left before right
+    top, n_sums = 0, 0
+    los[0], ns[0], expanded[0] = 0, a.size, False
+    while top >= 0:
+        lo, n, seen = los[top], ns[top], expanded[top]
+        top -= 1
+        if n <= 128:
+            sums[n_sums] = _block_sum(a, lo, n)
+            n_sums += 1
+        elif seen:  # both halves done: combine them
+            sums[n_sums - 2] = sums[n_sums - 2] + sums[n_sums - 1]
+            n_sums -= 1
+        else:
+            half = n // 2
+            half -= half % 8
+            top += 1
+            los[top], ns[top], expanded[top] = lo, n, True
+            top += 1
+            los[top], ns[top], expanded[top] = lo + half, n - half, False  # right, done second
+            top += 1
+            los[top], ns[top], expanded[top] = lo, half, False  # left, done first
+    return sums[0]
+
+
+#: Cases of Goldberg's linear scaling (_scaling_kernel), by code.
+_SCALING_CASES = ("equal", "normal", "min_to_zero")
+
+
+@numba.njit(cache=True)
+def _scaling_kernel(f, c, rel_tol):
+    """(a, b, case code into _SCALING_CASES, f_min) of Goldberg's linear scaling, unchecked."""
+    f_max = f.max()
+    f_min = f.min()
+    f_avg = _pairwise_sum(f) / f.size
+    d = f_max - f_avg
+    if d <= rel_tol * abs(f_max):
+        return 1.0, 0.0, 0, f_min
+    if f_min > (c * f_avg - f_max) / (c - 1.0):
+        return (c - 1.0) * f_avg / d, f_avg * (f_max - c * f_avg) / d, 1, f_min
+    d = f_avg - f_min
+    if not d > 0.0:  # only reachable through round-off of nearly equal values
+        return 1.0, 0.0, 0, f_min
+    return f_avg / d, -f_min * f_avg / d, 2, f_min
+
+
+@numba.njit(cache=True)
+def _scale_kernel(f, c, rel_tol):
+    """Scaled fitness a f + b, unchecked; "equal" returns ``f`` itself. "min_to_zero" is
+    evaluated as a (f - f_min), exactly 0 at f_min; "normal" as a f + b, clipped at 0 only
+    where round-off made a value negative."""
+    a, b, case, f_min = _scaling_kernel(f, c, rel_tol)
+    if case == 0:
+        return f
+    if case == 2:
+        return (f - f_min) * a
+    scaled = f * a + b
+    if a * f_min + b < 0.0:  # round-off below 0
+        for i in range(scaled.size):
+            if scaled[i] < 0.0:
+                scaled[i] = 0.0
+    return scaled
+
+
+@numba.njit(cache=True)
+def _roulette(f, r):
+    """Roulette spins for pre-drawn uniforms ``r`` in [0, 1); ``f`` >= 0, unchecked."""
+    n = f.size
+    out = np.empty(r.size, dtype=np.intp)
+    cum = np.cumsum(f)
+    total = cum[-1]
+    if not total > 0.0:
+        # All fitness 0: the wheel has no area; pick uniformly, i = floor(r n).
+        for k in range(r.size):
+            out[k] = min(int(r[k] * n), n - 1)
+        return out
+    q = cum / total  # accumulated probabilities q_i
+    # Pick i with q_{i-1} <= r < q_i. Searching only q_0..q_{last-1}, with `last` the last
+    # individual of non-zero fitness, returns at most `last`, so a round-off r >= q_last can
+    # not land on a trailing zero-fitness individual. A zero-fitness i has q_{i-1} == q_i: an
+    # empty interval, never picked.
+    last = n - 1 if f[-1] > 0.0 else int(np.argmax(q))
+    for k in range(r.size):
+        lo, hi = 0, last  # first i < last with q_i > r, else last (searchsorted, side right)
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if q[mid] <= r[k]:
+                lo = mid + 1
+            else:
+                hi = mid
+        out[k] = lo
+    return out
+
+
+@numba.njit(cache=True)
+def _crossover_inplace(pool, crossing, mask):
+    """Uniform crossover of rows (0,1), (2,3), ... of ``pool``, in place.
+
+    ``crossing`` [n_pairs] bool: pair k crosses. ``mask`` [n_pairs, bits] bool: the template
+    string of each pair. Where the mask of a crossing pair is 1 the two parents' bits are
+    exchanged. With an odd pool the last row is not touched.
+    """
+    for k in range(crossing.size):
+        if crossing[k]:
+            for j in range(pool.shape[1]):
+                if mask[k, j]:
+                    bit = pool[2 * k, j]
+                    pool[2 * k, j] = pool[2 * k + 1, j]
+                    pool[2 * k + 1, j] = bit
+
+
+@numba.njit(cache=True)
+def _next_generation(genes, fitness, u, thresholds, m, c, rel_tol, elite):
+    """The bookkeeping of one generation (see bookkeeping_step), unchecked.
+
+    ``u``: this generation's uniforms, laid out as m roulette spins | m // 2 pair decisions |
+    (m // 2) x bits crossover masks | m x bits mutation draws; ``thresholds``: the probability
+    each of the non-spin draws is compared with. ``c`` <= 0: no scaling. ``elite``: indices of
+    the rows copied unchanged in front (empty: none).
+    """
+    n_bits = genes.shape[1]
+    n_pairs = m // 2
+    f = fitness if c <= 0.0 else _scale_kernel(fitness, c, rel_tol)
+    picks = _roulette(f, u[:m])
+    n_elite = elite.size
+    out = np.empty((n_elite + m, n_bits), dtype=np.bool_)
+    for k in range(n_elite):
+        out[k] = genes[elite[k]]
+    pool = out[n_elite:]  # the mating pool, a view
+    for k in range(m):
+        pool[k] = genes[picks[k]]
+    events = u[m:] < thresholds  # pair crosses | mask bit is 1 | bit flips
+    s_mask = n_pairs
+    s_mut = n_pairs + n_pairs * n_bits
+    _crossover_inplace(pool, events[:n_pairs], events[s_mask:s_mut].reshape((n_pairs, n_bits)))
+    flips = events[s_mut:].reshape((m, n_bits))
+    for k in range(m):  # bit-flip mutation
+        for j in range(n_bits):
+            if flips[k, j]:
+                pool[k, j] = not pool[k, j]
+    return out
+
+
+@numba.njit(cache=True)
+def _decode_kernel(genes, weights, step, lower, add_lower, end_fix, upper, max_code):
+    """Physical values [n, n_vars] of a bool gene matrix, unchecked (GenomeLayout._decode)."""
+    n, n_bits = genes.shape
+    n_vars = weights.shape[1]
+    values = np.empty((n, n_vars))
+    for k in range(n):
+        for j in range(n_vars):
+            b = 0.0  # integer value of the string: a sum of powers of 2, exact in any order
+            for i in range(n_bits):
+                if genes[k, i]:
+                    b += weights[i, j]
+            v = b * step[j]
+            if add_lower:
+                v += lower[j]
+            if end_fix[j]:
+                v = upper[j] if b == max_code[j] else min(v, upper[j])
+            values[k, j] = v
+    return values
 
 
 # --------------------------------------------------------------------------------------------
@@ -202,8 +410,9 @@ class GenomeLayout:
             steps.append(step)
         self.step = np.array(steps)
         self._end_fix = tuple(end_fix)
+        self._end_fix_mask = np.isin(np.arange(self.n_vars), end_fix)
         self._add_lower = bool(np.any(self.lower != 0.0))
-        for arr in (self.lower, self.upper, self.span, self.max_code, self.step):
+        for arr in (self.lower, self.upper, self.span, self.max_code, self.step, self._end_fix_mask):
             arr.setflags(write=False)
 
     @classmethod
@@ -253,16 +462,12 @@ class GenomeLayout:
 
     def _decode(self, genes: np.ndarray) -> np.ndarray:
         """Unchecked decode of a ``bool`` matrix (used inside the GA loop)."""
-        values = np.dot(genes, self._weights)  # b, exact integers in float64
-        if self._end_fix:
-            b = values.copy()
-        values *= self.step
-        if self._add_lower:  # skipped when every Pmin is 0 (all of Tables 2-8): x + 0 == x
-            values += self.lower
-        for j in self._end_fix:
-            col = np.minimum(values[:, j], self.upper[j])
-            values[:, j] = np.where(b[:, j] == self.max_code[j], self.upper[j], col)
-        return values
+        return _decode_kernel(genes, *self.kernel_arguments())
+
+    def kernel_arguments(self) -> tuple:
+        """The layout as _decode_kernel takes it after the genes (for compiled GA loops)."""
+        return (self._weights, self.step, self.lower, self._add_lower, self._end_fix_mask,
+                self.upper, self.max_code)
 
     # -- encoding ------------------------------------------------------------------------
     def encode(self, values: np.ndarray) -> np.ndarray:
@@ -435,22 +640,8 @@ def cost_to_fitness(costs: np.ndarray, transform: FitnessTransform = "inverse",
 
 def _scaling_coefficients(f: np.ndarray, c: float) -> tuple[float, float, str, float]:
     """(a, b, case, f_min) of Goldberg's linear scaling, unchecked."""
-    f_max = float(_max_reduce(f))
-    f_min = float(_min_reduce(f))
-    f_avg = float(_add_reduce(f)) / f.size
-    d = f_max - f_avg
-    if d <= _SCALING_REL_TOL * abs(f_max):
-        return 1.0, 0.0, "equal", f_min
-    if f_min > (c * f_avg - f_max) / (c - 1.0):
-        a = (c - 1.0) * f_avg / d
-        b = f_avg * (f_max - c * f_avg) / d
-        return a, b, "normal", f_min
-    d = f_avg - f_min
-    if not d > 0.0:  # only reachable through round-off of nearly equal values
-        return 1.0, 0.0, "equal", f_min
-    a = f_avg / d
-    b = -f_min * f_avg / d
-    return a, b, "min_to_zero", f_min
+    a, b, case, f_min = _scaling_kernel(f, c, _SCALING_REL_TOL)
+    return float(a), float(b), _SCALING_CASES[case], float(f_min)
 
 
 def linear_scaling_coefficients(fitness: np.ndarray, c: float = 2.0) -> tuple[float, float, str]:
@@ -475,24 +666,9 @@ def linear_scaling_coefficients(fitness: np.ndarray, c: float = 2.0) -> tuple[fl
 
 
 def _scale(f: np.ndarray, c: float) -> np.ndarray:
-    """Scaled fitness, unchecked. Same coefficients as linear_scaling_coefficients.
-
-    "min_to_zero" is evaluated as a (f - f_min) (= a f + b), which is exactly 0 at f_min and
-    never negative. "normal" is a f + b, clipped at 0 only if round-off made the smallest value
-    negative (checked with the same float operations in Python, so no extra array pass).
-    """
-    a, b, case, f_min = _scaling_coefficients(f, c)
-    if case == "equal":
-        return f
-    if case == "min_to_zero":
-        scaled = f - f_min
-        scaled *= a
-        return scaled
-    scaled = f * a
-    scaled += b
-    if a * f_min + b < 0.0:
-        np.maximum(scaled, 0.0, out=scaled)  # round-off below 0
-    return scaled
+    """Scaled fitness, unchecked (_scale_kernel). Same coefficients as
+    linear_scaling_coefficients; "equal" returns ``f`` itself."""
+    return _scale_kernel(f, c, _SCALING_REL_TOL)
 
 
 def linear_scaling(fitness: np.ndarray, c: float = 2.0) -> np.ndarray:
@@ -511,22 +687,6 @@ def linear_scaling(fitness: np.ndarray, c: float = 2.0) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def _roulette(f: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Roulette spins for pre-drawn uniforms ``r`` in [0, 1); ``f`` >= 0, unchecked."""
-    cum = f.cumsum()
-    total = cum[-1]
-    if not total > 0.0:
-        # All fitness 0: the wheel has no area; pick uniformly, i = floor(r n).
-        return np.minimum((r * f.size).astype(np.intp), f.size - 1)
-    q = cum / total  # accumulated probabilities q_i
-    # Pick i with q_{i-1} <= r < q_i. Searching only q_0..q_{last-1}, with `last` the last
-    # individual of non-zero fitness, returns at most `last`, so a round-off r >= q_last can
-    # not land on a trailing zero-fitness individual. A zero-fitness i has q_{i-1} == q_i: an
-    # empty interval, never picked.
-    last = f.size - 1 if f[-1] > 0.0 else int(q.argmax())
-    return q[:last].searchsorted(r, side="right")
-
-
 def roulette_wheel_selection(fitness: np.ndarray, n: int,
                              rng: np.random.Generator) -> np.ndarray:
     """Indices of ``n`` strings picked by the roulette wheel (paper 3.1(6)).
@@ -542,24 +702,6 @@ def roulette_wheel_selection(fitness: np.ndarray, n: int,
     if not np.all(np.isfinite(f)) or np.any(f < 0.0):
         raise ValueError("roulette wheel needs finite fitness >= 0")
     return _roulette(f, rng.random(int(n)))
-
-
-def _crossover_inplace(pool: np.ndarray, crossing: np.ndarray, mask: np.ndarray) -> None:
-    """Uniform crossover of rows (0,1), (2,3), ... of ``pool``, in place.
-
-    ``crossing`` [n_pairs] bool: pair k crosses. ``mask`` [n_pairs, bits] bool: the template
-    string of each pair (overwritten). Where the mask of a crossing pair is 1 the two parents'
-    bits are exchanged, as an XOR swap (bits that are equal need no exchange). With an odd pool
-    the last row is not touched.
-    """
-    n_pairs = crossing.size
-    if n_pairs == 0:
-        return
-    pairs = pool[:2 * n_pairs].reshape(n_pairs, 2, -1)  # view: [pair, parent, bit]
-    mask &= crossing[:, None]  # only crossing pairs exchange anything
-    diff = pairs[:, 0] ^ pairs[:, 1]
-    diff &= mask  # masked bits where the parents differ
-    pairs ^= diff[:, None, :]  # flipping them in both parents exchanges them
 
 
 def uniform_crossover(pool: np.ndarray, pc: float, rng: np.random.Generator) -> np.ndarray:
@@ -606,44 +748,32 @@ def _stepper_for(n_pop: int, n_bits: int, settings: GASettings) -> "_Stepper":
 class _Stepper:
     """:func:`bookkeeping_step` with the shape-dependent constants computed once."""
 
-    __slots__ = ("n_elite", "m", "c", "n_draws", "n_pairs", "thresholds",
-                 "s_pair", "s_mask", "s_mut", "mask_shape", "mut_shape")
+    __slots__ = ("n_elite", "m", "c", "n_draws", "thresholds", "no_elite")
 
     def __init__(self, n_pop: int, n_bits: int, elitism: int, scaling_c: Optional[float],
                  pc: float, pm: float):
         self.n_elite = elitism
         self.m = m = n_pop - elitism  # children made by selection
-        self.n_pairs = n_pairs = m // 2
-        self.c = scaling_c
+        n_pairs = m // 2
+        self.c = 0.0 if scaling_c is None else scaling_c  # 0: no scaling (_next_generation)
         # One block of uniforms per generation: m spins | n_pairs pair decisions |
         # n_pairs x bits crossover masks | m x bits mutation draws. All but the spins are
         # Bernoulli decisions u < p, made by one comparison against a threshold vector.
         n_mask, n_mut = n_pairs * n_bits, m * n_bits
         self.n_draws = m + n_pairs + n_mask + n_mut
-        self.thresholds = np.repeat((pc, 0.5, pm),
-                                    (n_pairs, n_mask, n_mut))
+        self.thresholds = np.repeat((pc, 0.5, pm), (n_pairs, n_mask, n_mut))
         self.thresholds.setflags(write=False)
-        self.s_pair = slice(0, n_pairs)
-        self.s_mask = slice(n_pairs, n_pairs + n_mask)
-        self.s_mut = slice(n_pairs + n_mask, n_pairs + n_mask + n_mut)
-        self.mask_shape = (n_pairs, n_bits)
-        self.mut_shape = (m, n_bits)
+        self.no_elite = np.empty(0, dtype=np.intp)
 
     def __call__(self, genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
                  elite: Optional[np.ndarray]) -> np.ndarray:
-        m = self.m
         u = rng.random(self.n_draws)
-        events = u[m:] < self.thresholds  # pair crosses | mask bit is 1 | bit flips
-        f = fitness if self.c is None else _scale(fitness, self.c)
-        pool = genes.take(_roulette(f, u[:m]), axis=0)  # mating pool, a new array
-        _crossover_inplace(pool, events[self.s_pair],
-                           events[self.s_mask].reshape(self.mask_shape))
-        pool ^= events[self.s_mut].reshape(self.mut_shape)  # bit-flip mutation
         if not self.n_elite:
-            return pool
-        if elite is None:
+            elite = self.no_elite
+        elif elite is None:
             elite = np.argsort(-fitness, kind="stable")[:self.n_elite]
-        return np.concatenate((genes[elite], pool))
+        return _next_generation(genes, fitness, u, self.thresholds, self.m, self.c,
+                                _SCALING_REL_TOL, np.asarray(elite, dtype=np.intp))
 
 
 def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,

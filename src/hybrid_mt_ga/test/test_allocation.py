@@ -1,6 +1,7 @@
 """Tests of hybrid_mt_ga.allocation: online motion allocation (Chin & Chen 2007, Sec. 3.3, 4.3,
 Eq. 8-14 and 24-26). No ROS needed; fixed seeds; no timing asserts."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -264,24 +265,43 @@ def test_ga_results_on_lattice_in_box_and_not_better_than_exact():
                                                  rel=1e-12)
 
 
-def test_ga_is_the_engine_run_with_the_step_stream(monkeypatch):
+def test_ga_is_the_engine_run_with_the_step_stream():
+    """The compiled allocation loop is engine.run_ga: the same mu, cost and generation of the
+    best as run_ga on the same objective with the request's stream ga_rng(seed, step_index)."""
+    rng = np.random.default_rng(11)
+    poses = random_reachable_poses(rng, 60)
+    steps = random_steps(rng, 60, 0.3, 0.05, 0.005)
+    for k, (delta, pose) in enumerate(zip(steps, poses)):
+        result = allocate("ga", delta, pose, GEOMETRY, seed=7, step_index=k)
+        legs = allocation._scalar_legs(list(delta), list(pose), GEOMETRY)
+        direct = run_ga(allocation._cost_function(delta[0], delta[1], legs), ALLOCATION_LAYOUT,
+                        ALLOCATION_SETTINGS, rng=ga_rng(7, k))
+        assert (result.mu_x, result.mu_y) == tuple(direct.best_values), k
+        assert result.objective_mm2 == direct.best_cost, k
+        assert result.evaluations == direct.evaluations
+        assert f"first seen in generation {direct.best_generation}" in result.message
+    # and on the objective computed the plain way
+    direct = run_ga(lambda mu: allocation_objective(STEP, POSE, mu, GEOMETRY), ALLOCATION_LAYOUT,
+                    ALLOCATION_SETTINGS, rng=np.random.default_rng([7, 42]))
+    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42)
+    np.testing.assert_array_equal(result.mu, direct.best_values)
+    assert result.objective_mm2 == pytest.approx(direct.best_cost, rel=1e-12)
+    assert ga_rng(7, 42).bit_generator.state == np.random.default_rng([7, 42]).bit_generator.state
+
+
+def test_ga_settings_outside_the_compiled_loop_run_in_run_ga(monkeypatch):
     calls = []
 
     def spy(cost_fn, layout, settings_, rng=None, callback=None):
-        calls.append((layout, settings_, rng.bit_generator.state))
+        calls.append(settings_)
         return run_ga(cost_fn, layout, settings_, rng=rng, callback=callback)
 
     monkeypatch.setattr(allocation, "run_ga", spy)
-    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42)
-    assert len(calls) == 1
-    layout, settings_, state = calls[0]
-    assert layout is ALLOCATION_LAYOUT and settings_ is ALLOCATION_SETTINGS
-    assert state == np.random.default_rng([7, 42]).bit_generator.state == ga_rng(7, 42).bit_generator.state
-    # and the answer is what run_ga gives on the objective computed the plain way
-    direct = run_ga(lambda mu: allocation_objective(STEP, POSE, mu, GEOMETRY), ALLOCATION_LAYOUT,
-                    ALLOCATION_SETTINGS, rng=np.random.default_rng([7, 42]))
-    np.testing.assert_array_equal(result.mu, direct.best_values)
-    assert result.objective_mm2 == pytest.approx(direct.best_cost, rel=1e-12)
+    elitist = dataclasses.replace(ALLOCATION_SETTINGS, elitism=2)
+    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42, ga_settings=elitist)
+    assert calls == [elitist] and 0.0 <= result.mu_x <= 1.0
+    allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42)
+    assert len(calls) == 1  # Table 8 itself: the compiled loop
 
 
 def test_ga_repeats_bit_identically_in_any_order_and_differs_across_steps():

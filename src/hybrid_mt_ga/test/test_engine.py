@@ -661,3 +661,61 @@ def test_benchmarks_run():
     per_run = benchmark_run(repeats=20)
     assert 0.0 < per_generation < 0.01  # target 0.2 ms; 50x slack so CI load cannot fail it
     assert 0.0 < per_run < 0.05
+
+
+# ------------------------------------------------------------------------------------------
+# The compiled operator cores reproduce numpy's arithmetic bit for bit
+# ------------------------------------------------------------------------------------------
+
+
+@HYP
+@given(n=st.integers(1, 2000), seed=st.integers(0, 2**32 - 1), spread=st.floats(0.0, 12.0))
+def test_pairwise_sum_is_numpys_add_reduce_bit_for_bit(n, seed, spread):
+    rng = np.random.default_rng(seed)
+    a = rng.random(n) * 10.0 ** rng.uniform(-spread, spread, n)
+    assert engine._pairwise_sum(a) == np.add.reduce(a)
+
+
+def _numpy_scaled(f: np.ndarray, c: float) -> np.ndarray:
+    """Goldberg's scaling written with numpy reductions (the engine's earlier implementation)."""
+    f_max, f_min, f_avg = np.max(f), np.min(f), np.add.reduce(f) / f.size
+    d = f_max - f_avg
+    if d <= engine._SCALING_REL_TOL * abs(f_max):
+        return f
+    if f_min > (c * f_avg - f_max) / (c - 1.0):
+        a = (c - 1.0) * f_avg / d
+        b = f_avg * (f_max - c * f_avg) / d
+        return np.maximum(f * a + b, 0.0) if a * f_min + b < 0.0 else f * a + b
+    d = f_avg - f_min
+    if not d > 0.0:
+        return f
+    return (f - f_min) * (f_avg / d)
+
+
+@HYP
+@given(n=st.integers(2, 300), seed=st.integers(0, 2**32 - 1), c=st.floats(1.01, 10.0),
+       ties=st.booleans())
+def test_compiled_scaling_is_the_numpy_expression_bit_for_bit(n, seed, c, ties):
+    rng = np.random.default_rng(seed)
+    f = rng.random(n) ** 3
+    if ties:
+        f[: n // 2] = f[0]
+    np.testing.assert_array_equal(engine._scale(f, c), _numpy_scaled(f, c))
+
+
+@HYP
+@given(n=st.integers(1, 60), seed=st.integers(0, 2**32 - 1), zeros=st.integers(0, 60))
+def test_compiled_roulette_is_numpys_searchsorted(n, seed, zeros):
+    rng = np.random.default_rng(seed)
+    f = rng.random(n)
+    f[rng.permutation(n)[:min(zeros, n)]] = 0.0
+    r = rng.random(200)
+    picks = engine._roulette(f, r)
+    cum = f.cumsum()
+    if cum[-1] > 0.0:
+        q = cum / cum[-1]
+        last = n - 1 if f[-1] > 0.0 else int(q.argmax())
+        expected = q[:last].searchsorted(r, side="right")
+    else:
+        expected = np.minimum((r * n).astype(np.intp), n - 1)
+    np.testing.assert_array_equal(picks, expected)
