@@ -335,3 +335,47 @@ def test_the_card_driver_enforces_its_own_soft_limits(domain, tmp_path):
     finally:
         probe.destroy_node()
         graph.stop()
+
+
+def test_a_command_beyond_the_splitters_limits_becomes_a_stop_not_silence(domain, tmp_path):
+    """A motion command the splitter must refuse (beyond its per-period speed limit) is not
+    sent, and neither is nothing: that period's axis command stops every axis, marked ``stop``,
+    so the card does not go on with the previous command; commands within the limits pass."""
+    from hybrid_mt_bringup.runner import NodeSpec
+    from hybrid_mt_control.graph_interface import FRAME_BASE, array_to_vector
+    from hybrid_mt_control.kinematics import PlatformGeometry
+    spec = NodeSpec("hybrid_mt_control", "ik_splitter", "ik_splitter",
+                    params=[("use_allocation", "false"), ("max_base_command", "600.0")])
+    graph = Graph([spec], env=domain, log_dir=tmp_path / "logs").start()
+    probe = Probe()
+    pub = probe.create_publisher(MotionCommand, TOPIC_MOTION_COMMAND, STREAM_QOS)
+    home = PlatformGeometry().home_pose()
+
+    def command(step: int, dx_mm: float) -> MotionCommand:
+        # A wound-up controller: the planned increment is small, the command is not.
+        msg = MotionCommand(step_index=step, delta_pose=array_to_vector([dx_mm, 0, 0, 0, 0, 0]),
+                            reference_increment=array_to_vector([0.05, 0, 0, 0, 0, 0]),
+                            platform_pose=array_to_vector(home))
+        msg.header.frame_id = FRAME_BASE
+        return msg
+
+    try:
+        assert probe.spin_until(lambda: pub.get_subscription_count() > 0 and probe.count_publishers(
+            TOPIC_AXIS_COMMAND) > 0, 30, graph), "no splitter"
+        sent = {0: 0.05, 1: 1000.0, 2: 0.05}  # mm in a period (with mu = 1, base units); 1000 > 600
+        for step, dx in sent.items():
+            # Re-sent until answered (the splitter answers a repeat with what it sent), so a
+            # sample lost while the probe's subscription is still matching does not matter.
+            assert probe.spin_until(lambda: pub.publish(command(step, dx)) or any(
+                m.step_index == step for _, m in probe.axis), 10, graph), f"no axis command for step {step}"
+        axis = {m.step_index: m for _, m in probe.axis}
+        assert not axis[0].stop and not axis[2].stop
+        assert abs(axis[0].base_command[0]) > 0.0  # with mu = (1, 1) the base takes x
+        assert axis[1].stop
+        assert list(axis[1].leg_command) == [0.0] * 6 and list(axis[1].base_command) == [0.0, 0.0]
+        assert probe.spin_until(lambda: int(probe.diagnostics.get("hmt: ik_splitter", {}).get(
+            "stop_commands", "0")) == 1, 3), probe.diagnostics
+        assert "beyond limit" in (tmp_path / "logs" / "ik_splitter.log").read_text()
+    finally:
+        probe.destroy_node()
+        graph.stop()

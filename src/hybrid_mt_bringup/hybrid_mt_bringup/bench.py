@@ -172,6 +172,7 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    from hybrid_mt_bringup import messaging_floor
     from hybrid_mt_bringup.monitor import wait_until_finished
     from hybrid_mt_bringup.runner import Graph, NodeSpec, default_launch_file, parse_launch
     from hybrid_mt_control.graph_interface import (LOOP_QOS, SERVICE_ALLOCATE, TOPIC_JOINT_STATES,
@@ -184,13 +185,22 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "allocation_strategy": "ga"})
     graph = Graph(nodes, log_dir=Path("out/logs/bench_lockstep"))
     try:
-        record = wait_until_finished(graph, 300, start=graph.start)
+        # A states-only observer: the speed of the graph, not of the graph plus a recorder of
+        # every command (which costs about 0.3x; the tests record everything).
+        record = wait_until_finished(graph, 300, start=graph.start, record_commands=False)
     finally:
         graph.stop()
     speed = record.speed_vs_realtime()
+    floor = messaging_floor.measure()
     figures.append(figure("graph.lockstep_speed_vs_realtime", speed, "x", ">= 10x", speed >= 10,
-                          note="trajectory three (10 s), CCPM, GA allocation, five processes over DDS",
-                          finished=record.finished))
+                          note="trajectory three (10 s), CCPM, GA allocation, five processes over DDS, "
+                               "states-only observer", finished=record.finished))
+    figures.append(figure("graph.lockstep_messaging_floor_vs_realtime", floor, "x",
+                          note="the same topics, types, QoS and service with every law taken out "
+                               "(hybrid_mt_bringup.messaging_floor): the most rclpy and Fast DDS allow "
+                               "the graph here"))
+    figures.append(figure("graph.lockstep_step_compute_ms", 20.0 / speed - 20.0 / floor, "ms",
+                          note="wall time per step the laws and their shells add to the messaging floor"))
 
     # 2. The allocation service's round trip over DDS, from a client in this process.
     server = Graph([NodeSpec("hybrid_mt_ga", "mu_allocator", "mu_allocator",
@@ -258,9 +268,11 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
         # (readings out before the other processes were up), not an overrun of the loop.
         late_before = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "0"))
         first = len(stamps)
+        steal_before = _steal_ms()
         end = time.monotonic() + realtime_s
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
+        steal = _steal_ms() - steal_before
         late = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "-1")) - late_before
         holds = int(diag.get("hmt: ccpm_controller", {}).get("holds", "-1"))
     finally:
@@ -280,9 +292,22 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
                note="axis commands that missed their instant's window (driver's count) during "
                     "the window; start-up excluded", startup_late=late_before),
         figure("graph.realtime_holds", holds, "holds", "0", holds == 0),
+        figure("graph.realtime_cpu_steal", steal, "ms",
+               note="CPU time the hypervisor took from this VM during the window, all cores "
+                    "(/proc/stat steal): stalls no process here can prevent"),
         figure("graph.realtime_periods", len(intervals_ms), "periods"),
     ]
     return figures
+
+
+def _steal_ms() -> float:
+    """CPU time stolen by the hypervisor so far, all cores, ms (/proc/stat; 0 where absent)."""
+    try:
+        with open("/proc/stat") as stat:
+            fields = stat.readline().split()
+        return int(fields[8]) * 1e3 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 def get_share(package: str) -> str:

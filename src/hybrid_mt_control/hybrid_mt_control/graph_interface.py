@@ -168,7 +168,14 @@ def run_node(node_class, args=None) -> None:
         # spin_once in a loop, not spin(): the EventsExecutor of rclpy 7.1.6 never dispatches
         # timers from spin() (measured here), while spin_once() works.
         while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError:
+                # SIGINT while the EventsExecutor was handing a message to Python: pybind11
+                # cannot convert it once the context is shut down ("Unable to convert call
+                # argument"; seen after a flood of input). That is the shutdown, not a fault.
+                if rclpy.ok():
+                    raise
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

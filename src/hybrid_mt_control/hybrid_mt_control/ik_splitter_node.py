@@ -13,8 +13,11 @@ ALLOCATION_IRRELEVANT. With ``use_allocation`` false no service is asked.
 Limits enforced here (the card driver enforces its own, independently): every leg command and
 every base command must be finite and within ``max_leg_command`` / ``max_base_command`` card
 units per period (a per-step speed limit), and no leg at a stroke end (258..308 mm, from the
-platform pose) may be driven further out; a command beyond them is not sent (logged, counted
-in /diagnostics).
+platform pose) may be driven further out. A command beyond them is not sent: that period's
+axis command is a stop instead (every axis zero, ``stop`` true), so the card does not go on
+with the previous command until its watchdog; logged, counted in /diagnostics
+(``commands_refused``, ``stop_commands``). A malformed motion command (non-finite, out of range)
+is dropped and counted: it did not come from a working controller's period.
 """
 
 from __future__ import annotations
@@ -72,7 +75,7 @@ class IkSplitter(Node):
         self.queue: list[MotionCommand] = []
         self.in_flight = None  # (command, future, deadline)
         self.sent: dict[int, AxisCommand] = {}
-        self.fallbacks = self.served = self.irrelevant = self.refused = 0
+        self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = 0
         self.last_refusal = ""
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         # One-shot deadline: reset when a request goes out, cancelled when it is answered.
@@ -150,32 +153,41 @@ class IkSplitter(Node):
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
             self.start_next()
 
-    def finish(self, msg: MotionCommand, mu, source: int) -> None:
-        command = vector_to_array(msg.delta_pose)
-        platform = vector_to_array(msg.platform_pose)
-        legs, base = split_motion(command, np.array(mu, dtype=float), platform, self.geometry)
-        values = list(legs) + list(base)
-        limits = [self.max_leg] * 6 + [self.max_base] * 2
+    def refusal(self, step: int, legs, base, platform) -> str:
+        """Why the axis commands of ``step`` must not go out (a limit), or ''."""
         lengths = inverse_kinematics(platform, self.geometry)
         for name, length, v in zip(JOINT_NAMES, lengths, legs):
             if (length >= self.geometry.stroke_max_mm and v > 0) or (length <= self.geometry.stroke_min_mm and v < 0):
-                self.refused += 1
-                self.last_refusal = (f"step {msg.step_index}: {name} at {length:.3f} mm is at its stroke end "
-                                     f"[{self.geometry.stroke_min_mm:g}, {self.geometry.stroke_max_mm:g}] mm "
-                                     f"and the command {v:.6g} drives it further")
-                self.get_logger().error(f"not sent: {self.last_refusal}")
-                return
-        for name, v, limit in zip(JOINT_NAMES, values, limits):
+                return (f"step {step}: {name} at {length:.3f} mm is at its stroke end "
+                        f"[{self.geometry.stroke_min_mm:g}, {self.geometry.stroke_max_mm:g}] mm "
+                        f"and the command {v:.6g} drives it further")
+        limits = [self.max_leg] * 6 + [self.max_base] * 2
+        for name, v, limit in zip(JOINT_NAMES, list(legs) + list(base), limits):
             if not (math.isfinite(v) and abs(v) <= limit):
-                self.refused += 1
-                self.last_refusal = f"step {msg.step_index}: {name} command {v:.6g} beyond limit {limit:g}"
-                self.get_logger().error(f"not sent: {self.last_refusal}")
-                return
+                return f"step {step}: {name} command {v:.6g} beyond limit {limit:g}"
+        return ""
+
+    def finish(self, msg: MotionCommand, mu, source: int) -> None:
+        platform = vector_to_array(msg.platform_pose)
+        legs, base = split_motion(vector_to_array(msg.delta_pose), np.array(mu, dtype=float), platform,
+                                  self.geometry)
+        why = self.refusal(msg.step_index, legs, base, platform)
         out = AxisCommand()
         out.header = msg.header
         out.step_index = msg.step_index
-        out.leg_command = [float(v) for v in legs]
-        out.base_command = [float(v) for v in base]
+        if why:
+            # Not the command, and not silence either: the card would keep executing the last
+            # accepted command until its watchdog. Every axis is commanded to stop instead, and
+            # the period is marked. (Lockstep also goes on: the driver gets its step.)
+            self.refused += 1
+            self.stops += 1
+            self.last_refusal = why
+            self.get_logger().error(f"not sent, all axes stopped: {why}", throttle_duration_sec=1.0)
+            out.leg_command, out.base_command = [0.0] * 6, [0.0] * 2
+            out.stop = True
+        else:
+            out.leg_command = [float(v) for v in legs]
+            out.base_command = [float(v) for v in base]
         out.mu_x, out.mu_y = float(mu[0]), float(mu[1])
         out.allocation_source = source
         self.axis_pub.publish(out)
@@ -191,6 +203,7 @@ class IkSplitter(Node):
             "allocation_fallbacks": str(self.fallbacks),
             "allocation_irrelevant": str(self.irrelevant),
             "commands_refused": str(self.refused),
+            "stop_commands": str(self.stops),
         }))
 
 

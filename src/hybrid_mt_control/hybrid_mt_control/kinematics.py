@@ -270,7 +270,10 @@ def rotation_matrix_derivatives(alpha_rad, beta_rad, gamma_rad) -> np.ndarray:
 def flat_batch(value, batch_shape: tuple[int, ...], tail: tuple[int, ...]) -> np.ndarray:
     """``value`` broadcast to ``batch_shape + tail`` and flattened to [members, *tail]: a
     C-contiguous float copy, the layout the compiled batch loops take (and may write into)."""
-    arr = np.broadcast_to(np.asarray(value, dtype=float), tuple(batch_shape) + tuple(tail))
+    arr = np.asarray(value, dtype=float)
+    shape = tuple(batch_shape) + tuple(tail)
+    if arr.shape != shape:  # broadcast_to costs more than the copy: only where it is needed
+        arr = np.broadcast_to(arr, shape)
     return np.array(arr.reshape((-1,) + tuple(tail)), dtype=float, order="C")
 
 

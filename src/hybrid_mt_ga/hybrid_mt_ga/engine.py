@@ -233,10 +233,11 @@ def _crossover_inplace(pool, crossing, mask):
     for k in range(crossing.size):
         if crossing[k]:
             for j in range(pool.shape[1]):
-                if mask[k, j]:
-                    bit = pool[2 * k, j]
-                    pool[2 * k, j] = pool[2 * k + 1, j]
-                    pool[2 * k + 1, j] = bit
+                # XOR swap without a branch on the random mask bit (a mispredicted branch per
+                # bit cost more than the rest of the operator)
+                diff = (pool[2 * k, j] ^ pool[2 * k + 1, j]) & mask[k, j]
+                pool[2 * k, j] ^= diff
+                pool[2 * k + 1, j] ^= diff
 
 
 @numba.njit(cache=True)
@@ -266,8 +267,7 @@ def _next_generation(genes, fitness, u, thresholds, m, c, rel_tol, elite):
     flips = events[s_mut:].reshape((m, n_bits))
     for k in range(m):  # bit-flip mutation
         for j in range(n_bits):
-            if flips[k, j]:
-                pool[k, j] = not pool[k, j]
+            pool[k, j] ^= flips[k, j]
     return out
 
 
@@ -281,8 +281,7 @@ def _decode_kernel(genes, weights, step, lower, add_lower, end_fix, upper, max_c
         for j in range(n_vars):
             b = 0.0  # integer value of the string: a sum of powers of 2, exact in any order
             for i in range(n_bits):
-                if genes[k, i]:
-                    b += weights[i, j]
+                b += weights[i, j] * genes[k, i]  # no branch on the random bit
             v = b * step[j]
             if add_lower:
                 v += lower[j]

@@ -12,3 +12,5 @@ float64[2] base_command       # base_x (Eq. 16), base_y (Eq. 17), card command u
 float64 mu_x                  # share of the x command given to the XY base, 0..1 (Eq. 25)
 float64 mu_y                  # share of the y command given to the XY base, 0..1
 uint8 allocation_source       # one of ALLOCATION_*
+bool stop                     # true: the splitter refused this period's command (a limit, see
+                              # its /diagnostics); every axis is commanded zero
