@@ -256,8 +256,9 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.01)
         return True
 
-    def send(self, step: int, legs=(0.0,) * 6, base=(0.0,) * 2, stamp_ns: int = 0) -> None:
+    def send(self, step: int, legs=(0.0,) * 6, base=(0.0,) * 2, stamp_ns: int = 0, stop: bool = False) -> None:
         msg = AxisCommand()
+        msg.stop = bool(stop)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
         msg.header.frame_id = gi.FRAME_BASE
         msg.step_index = int(step)
@@ -748,3 +749,42 @@ class RealtimeConformance:
             f"still moving in the commanded direction after the timeout: {after} vs {commanded} counts/s"
         d = driver.wait_diagnostics(lambda d: int(d.values.get("command_timeouts", 0)) > baseline, 3.0)
         assert d is not None, "/diagnostics did not count the command timeout"
+
+    def test_a_stop_command_stops_the_axes(self, fresh_driver):
+        """The splitter's stop (every axis zero, ``stop`` true: a refused period) is a command
+        like any other: the axes stop moving in the commanded direction within the card latency,
+        with commands still arriving (so no watchdog is involved)."""
+        driver = fresh_driver
+        p = driver.probe
+        legs, base = np.array(LEG_PATTERN) * 0.5, np.array(BASE_PATTERN)  # inside the strokes
+        signs = _signs(list(legs) + list(base))
+        period = driver.params["control_period_s"]
+        t_end = time.monotonic() + 1.5  # long enough for a /diagnostics status (once a second)
+        while time.monotonic() < t_end or not p.diagnostics:
+            assert time.monotonic() < t_end + 3.0, "no /diagnostics while commanding"
+            p.send(0, legs, base, stamp_ns=p.readings[-1].stamp_ns)
+            p.spin_for(period)
+        before = p.diagnostics[-1]
+        stop_ns = time.time_ns()
+        settle_ns = int((driver.params["card_cycle_s"] + 0.8) * 1e9)  # latency + the legs' slow pole
+        t_end = time.monotonic() + (settle_ns + 400_000_000) * 1e-9
+        while time.monotonic() < t_end:
+            p.send(0, stamp_ns=p.readings[-1].stamp_ns, stop=True)
+            p.spin_for(period)
+
+        def rate(lo_ns, hi_ns):
+            window = [r for r in p.readings if lo_ns <= r.stamp_ns <= hi_ns]
+            assert len(window) >= 5, f"only {len(window)} readings in [{lo_ns}, {hi_ns}] ns"
+            dt = (window[-1].stamp_ns - window[0].stamp_ns) * 1e-9
+            return (driver.counts(window[-1]) - driver.counts(window[0])) * signs / dt
+
+        commanded = rate(stop_ns - 250_000_000, stop_ns)
+        after = rate(stop_ns + settle_ns, stop_ns + settle_ns + 300_000_000)
+        assert np.all(commanded > 0), f"axes did not move while commanded: {commanded} counts/s"
+        assert np.all(after < 0.25 * commanded), \
+            f"still moving in the commanded direction after stop commands: {after} vs {commanded} counts/s"
+        # Taken as commands, not ignored until the watchdog zeroed the card.
+        later = driver.fresh_diagnostics()
+        for key in ("command_timeouts", "commands_rejected"):
+            assert int(later.values.get(key, 0)) == int(before.values.get(key, 0)), (key, later.values)
+        assert int(later.values["commands_accepted"]) > int(before.values["commands_accepted"]) + 20
