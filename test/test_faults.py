@@ -379,3 +379,43 @@ def test_a_command_beyond_the_splitters_limits_becomes_a_stop_not_silence(domain
     finally:
         probe.destroy_node()
         graph.stop()
+
+
+def test_the_sim_driver_counts_instants_whose_command_missed_the_period(domain, tmp_path):
+    """Realtime: an instant whose command has not come by the next instant's readings is an
+    overrun (``commands_overrun``, and late too); answered instants are not."""
+    from hybrid_mt_bringup.runner import NodeSpec
+    spec = NodeSpec("hybrid_mt_sim", "pci8134_sim", "pci8134_sim", params=[("clock_mode", "realtime")])
+    graph = Graph([spec], env=domain, log_dir=tmp_path / "logs").start()
+    probe = Probe()
+    pub = probe.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)
+    answered: set = set()
+
+    def counters():
+        d = probe.diagnostics.get("hmt: pci8134_sim", {})
+        return int(d.get("commands_overrun", "-1")), int(d.get("commands_late", "-1"))
+
+    def answer_latest() -> bool:  # the zero command computed from the latest readings
+        if probe.readings:
+            stamp = probe.readings[-1][1].header.stamp
+            key = (stamp.sec, stamp.nanosec)
+            if key not in answered:
+                answered.add(key)
+                cmd = AxisCommand(leg_command=[0.0] * 6, base_command=[0.0] * 2)
+                cmd.header.stamp = stamp
+                pub.publish(cmd)
+        return False
+
+    try:
+        assert probe.spin_until(lambda: pub.get_subscription_count() > 0 and len(probe.readings) > 5, 30, graph)
+        probe.spin_until(answer_latest, 1.5)  # answering every instant
+        assert probe.spin_until(lambda: counters()[0] >= 0, 3), probe.diagnostics
+        before = probe.diagnostics["hmt: pci8134_sim"]
+        probe.spin_until(lambda: False, 0.2)  # ten instants unanswered
+        probe.spin_until(answer_latest, 2.5)  # answering again, long enough for a new status
+        overruns, late = counters()
+        assert overruns >= int(before["commands_overrun"]) + 7, (before, probe.diagnostics)
+        assert late >= int(before["commands_late"]) + 7
+    finally:
+        probe.destroy_node()
+        graph.stop()

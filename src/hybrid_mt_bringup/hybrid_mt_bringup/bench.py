@@ -267,6 +267,7 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
         # The window starts once the controller runs: the driver's count so far is start-up
         # (readings out before the other processes were up), not an overrun of the loop.
         late_before = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "0"))
+        overrun_before = int(diag.get("hmt: pci8134_sim", {}).get("commands_overrun", "0"))
         first = len(stamps)
         steal_before = _steal_ms()
         end = time.monotonic() + realtime_s
@@ -274,6 +275,7 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
             executor.spin_once(timeout_sec=0.05)
         steal = _steal_ms() - steal_before
         late = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "-1")) - late_before
+        overruns = int(diag.get("hmt: pci8134_sim", {}).get("commands_overrun", "-1")) - overrun_before
         holds = int(diag.get("hmt: ccpm_controller", {}).get("holds", "-1"))
     finally:
         node.destroy_node()
@@ -288,9 +290,14 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
         figure("graph.realtime_period_jitter_p99", np.percentile(jitter, 99), "ms", "< 2 ms",
                bool(np.percentile(jitter, 99) < 2.0)),
         figure("graph.realtime_period_jitter_max", jitter.max(), "ms"),
-        figure("graph.realtime_late_commands", late, "commands", "0 overruns", late == 0,
-               note="axis commands that missed their instant's window (driver's count) during "
-                    "the window; start-up excluded", startup_late=late_before),
+        figure("graph.realtime_late_commands", late, "commands", "0", late == 0,
+               note="instants whose axis command missed the driver's 8 ms compute window (a card "
+                    "deadline: it may act a card cycle later), driver's count; start-up excluded",
+               startup_late=late_before),
+        figure("graph.realtime_overruns", overruns, "periods", "0 overruns", overruns == 0,
+               note="instants whose axis command had not come by the next instant's readings (or "
+                    "never came): the control period overran; start-up excluded",
+               startup_overruns=overrun_before),
         figure("graph.realtime_holds", holds, "holds", "0", holds == 0),
         figure("graph.realtime_cpu_steal", steal, "ms",
                note="CPU time the hypervisor took from this VM during the window, all cores "

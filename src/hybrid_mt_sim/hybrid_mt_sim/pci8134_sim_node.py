@@ -15,7 +15,9 @@ Clock modes (parameter ``clock_mode``):
   waits up to ``command_wait_s`` of wall time for the command computed from those readings
   (recognised by carrying their stamp), as a servo cycle gives the controller a compute window;
   a command that misses the window is still taken (last write wins) but acts one card cycle
-  later, and is counted as late in /diagnostics.
+  later, and is counted as late in /diagnostics (``commands_late``). An instant whose command has
+  not come by the next instant's readings (or never comes) is an overrun of the control period
+  (``commands_overrun``).
 * ``lockstep``: the node owns /clock. It publishes the readings of instant n with /clock = nT,
   then waits for the axis command of step n, submits it, advances the plants one control
   period and publishes instant n + 1. While it waits it re-sends instant n every
@@ -149,6 +151,8 @@ class Pci8134Sim(Node):
         self.rejected = 0
         self.accepted = 0
         self.late = 0
+        self.overruns = 0          # realtime: instants whose command came after the next instant, or never
+        self.answered = True       # realtime: the command of the latest instant has arrived
         self.soft_stops = 0
         self.waiting = False       # realtime: readings out, command of this instant not yet in
         self.readings_stamp = None
@@ -207,8 +211,10 @@ class Pci8134Sim(Node):
             self.last_accept_wall = time.monotonic()
             self.timed_out = False
             stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-            if self.waiting and stamp == self.readings_stamp:
-                self.finish_wait()
+            if stamp == self.readings_stamp:
+                self.answered = True
+                if self.waiting:
+                    self.finish_wait()
             return
         self.card = card_submit(self.card, command)
         for _ in range(self.timing.steps_per_control_period):
@@ -278,6 +284,9 @@ class Pci8134Sim(Node):
             self.late += 1
             self.finish_wait()
         if self.sim_step % self.timing.steps_per_control_period == 0:
+            if not self.answered:  # the last instant's command missed its whole period
+                self.overruns += 1
+            self.answered = False
             self.control_step = self.sim_step // self.timing.steps_per_control_period
             stamp = self.get_clock().now().to_msg()
             self.readings_stamp = (stamp.sec, stamp.nanosec)
@@ -337,6 +346,7 @@ class Pci8134Sim(Node):
             "commands_rejected": str(self.rejected),
             "command_timeouts": str(self.timeouts),
             "commands_late": str(self.late),
+            "commands_overrun": str(self.overruns),
             "soft_limit_stops": str(self.soft_stops),
         }))
 
