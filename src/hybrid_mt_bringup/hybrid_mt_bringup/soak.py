@@ -4,9 +4,10 @@
 
 The path is a closed 10 s loop (an 8 mm circle in x-y with small z and tilt waves, the shape of
 trajectory three's motion but periodic, so it can repeat without a jump), repeated for the
-whole run. Reported every 30 s and at the end: control periods, overruns (commands that missed
-their instant's window, the driver's count), HOLDs, IAE and Er,max so far, and the resident
-memory of every node (growth = leaks or unbounded caches).
+whole run. Reported every 30 s and at the end: control periods, late commands (missed their
+instant's 8 ms window) and overruns (not in by the next instant), the driver's counts, HOLDs,
+IAE and Er,max so far, and the resident memory of every node (growth = leaks or unbounded
+caches).
 """
 
 from __future__ import annotations
@@ -72,6 +73,7 @@ def main(argv=None) -> int:
                     "iae_position_mm": st.iae_position_mm if st else None,
                     "er_max_position_mm": st.er_max_position_mm if st else None,
                     "commands_late": int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "0")),
+                    "commands_overrun": int(diag.get("hmt: pci8134_sim", {}).get("commands_overrun", "0")),
                     "holds": int(diag.get("hmt: ccpm_controller", {}).get("holds", "0")),
                     "allocation_fallbacks": int(diag.get("hmt: ik_splitter", {}).get("allocation_fallbacks", "0")),
                     "rss_mb": {k: round(v, 1) for k, v in rss.items()},
