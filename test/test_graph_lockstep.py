@@ -179,8 +179,14 @@ def test_launch_arguments_override_values_of_the_gains_file(isolated_domain, tmp
     try:
         client = node.create_client(GetParameters, "/ccpm_controller/get_parameters")
         assert client.wait_for_service(timeout_sec=60)
-        future = client.call_async(GetParameters.Request(names=["control_level", "kc"]))
-        rclpy.spin_until_future_complete(node, future, timeout_sec=10)
+        # Retried: Fast DDS can match the request path before the response path, and then
+        # drops the first answer ("failed to send response (timeout)", seen under load).
+        for _ in range(5):
+            future = client.call_async(GetParameters.Request(names=["control_level", "kc"]))
+            rclpy.spin_until_future_complete(node, future, timeout_sec=5)
+            if future.done():
+                break
+        assert future.done(), "/ccpm_controller/get_parameters never answered"
         level, kc = future.result().values
         assert level.string_value == "US"
         assert len(kc.double_array_value) == 6 and any(kc.double_array_value)  # from the gains file
