@@ -1,4 +1,5 @@
-"""Binary genetic algorithm of Chin & Chen (2007), section 3.1, in vectorised numpy.
+"""Binary genetic algorithm of Chin & Chen (2007), section 3.1: numpy around compiled (numba)
+operator cores.
 
 This module is ROS-free and has no GA-library dependency: every operator the paper names is
 written here so that its exact behaviour is known (and documented in docs/genetic-algorithm.md).
@@ -25,7 +26,10 @@ Defaults are those of Tables 2, 4 and 6 (gain configuration: 20 bits per gain, p
 are Table 8 (mu_x, mu_y: 10 bits each in 0..1, population 20, 10 generations).
 
 Genes are a ``bool`` array shaped ``[population, total_bits]``. The cost function is called
-once per generation with the whole decoded population ``[population, n_vars]``.
+once per generation with the whole decoded population ``[population, n_vars]``. The operator
+cores (decoding, scaling, roulette, crossover, mutation, ``_next_generation``) are compiled
+functions that :func:`run_ga` calls once per generation, and that a compiled loop around a
+compiled cost (the online allocation) calls without leaving machine code.
 """
 
 from __future__ import annotations
