@@ -8,7 +8,10 @@ publishes /hmt/axis_command.
 If the service is missing or does not answer within ``allocation_budget_s`` (wall time), the
 command goes out with mu = (1, 1) (the paper's "without allocation") in the same cycle, marked
 ALLOCATION_FALLBACK and counted in /diagnostics. A step with no x-y part is marked
-ALLOCATION_IRRELEVANT. With ``use_allocation`` false no service is asked.
+ALLOCATION_IRRELEVANT. With ``use_allocation`` false no service is asked. Where the budget is
+longer than ``allocation_retry_s`` (lockstep), an unanswered request is asked again after that
+long (Fast DDS drops an answer whose response path is not matched yet); the first answer to come
+back is used.
 
 Limits enforced here (the card driver enforces its own, independently): every leg command and
 every base command must be finite and within ``max_leg_command`` / ``max_base_command`` card
@@ -62,6 +65,11 @@ class IkSplitter(Node):
             description="strategy asked of the service: '' (its default), ga, exact or fixed")).value
         self.budget_s = p("allocation_budget_s", 0.005, ParameterDescriptor(
             description="wall time the service may take before the fallback mu = (1, 1) is used, s")).value
+        self.retry_s = p("allocation_retry_s", 0.25, ParameterDescriptor(
+            description="re-send an unanswered allocation request after this wall time, s, while "
+                        "allocation_budget_s lasts (0: never). Fast DDS drops an answer whose "
+                        "response path is not matched yet, e.g. just after start-up; the service "
+                        "is deterministic per step, so asking again gives the same answer")).value
         self.max_leg = p("max_leg_command", 5000.0, ParameterDescriptor(
             description="largest |leg command| per period, card units")).value
         self.max_base = p("max_base_command", 5000.0, ParameterDescriptor(
@@ -73,14 +81,18 @@ class IkSplitter(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, LOOP_QOS)
         self.queue: list[MotionCommand] = []
-        self.in_flight = None  # (command, future, deadline)
+        self.in_flight = None  # (command, deadline): the request out, not answered yet
         self.sent: dict[int, AxisCommand] = {}
-        self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = 0
+        self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = self.retries = 0
         self.last_refusal = ""
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         # One-shot deadline: reset when a request goes out, cancelled when it is answered.
         self.deadline_timer = self.create_timer(self.budget_s, self.check_deadline, clock=wall)
         self.deadline_timer.cancel()
+        self.retry_timer = None
+        if 0.0 < self.retry_s < self.budget_s:  # a retry only where the budget leaves room for one
+            self.retry_timer = self.create_timer(self.retry_s, self.retry_request, clock=wall)
+            self.retry_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
 
     def on_command(self, msg: MotionCommand) -> None:
@@ -116,18 +128,37 @@ class IkSplitter(Node):
             self.fallbacks += 1
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
             return
+        self.in_flight = (msg, time.monotonic() + self.budget_s)
+        self.deadline_timer.reset()
+        self.send_request(msg)
+
+    def send_request(self, msg: MotionCommand) -> None:
         request = AllocateMotion.Request(step_index=msg.step_index, delta_pose=msg.reference_increment,
                                          platform_pose=msg.platform_pose, strategy=self.strategy)
         future = self.client.call_async(request)
-        self.in_flight = (msg, future, time.monotonic() + self.budget_s)
-        self.deadline_timer.reset()
         future.add_done_callback(lambda f, m=msg: self.on_response(m, f))
+        if self.retry_timer is not None:
+            self.retry_timer.reset()
+
+    def retry_request(self) -> None:
+        """The answer has not come after allocation_retry_s: ask again (the first answer to
+        come back is used, a later one is ignored), unless the budget would end first."""
+        self.retry_timer.cancel()
+        if self.in_flight is None or time.monotonic() + self.retry_s > self.in_flight[1]:
+            return
+        self.retries += 1
+        msg = self.in_flight[0]
+        self.get_logger().warning(f"allocation for step {msg.step_index}: no answer after "
+                                  f"{self.retry_s * 1e3:g} ms, asking again", throttle_duration_sec=1.0)
+        self.send_request(msg)
 
     def on_response(self, msg: MotionCommand, future) -> None:
         if self.in_flight is None or self.in_flight[0] is not msg:
             return  # already sent with the fallback
         self.in_flight = None
         self.deadline_timer.cancel()
+        if self.retry_timer is not None:
+            self.retry_timer.cancel()
         response = future.result()
         if response is None or not response.success or not (
                 0.0 <= response.mu_x <= 1.0 and 0.0 <= response.mu_y <= 1.0):
@@ -144,6 +175,8 @@ class IkSplitter(Node):
 
     def check_deadline(self) -> None:
         self.deadline_timer.cancel()
+        if self.retry_timer is not None:
+            self.retry_timer.cancel()
         if self.in_flight is not None:
             msg = self.in_flight[0]
             self.in_flight = None
@@ -201,6 +234,7 @@ class IkSplitter(Node):
         self.diag_pub.publish(diagnostic_array(self, status, {
             "allocations_served": str(self.served),
             "allocation_fallbacks": str(self.fallbacks),
+            "allocation_retries": str(self.retries),
             "allocation_irrelevant": str(self.irrelevant),
             "commands_refused": str(self.refused),
             "stop_commands": str(self.stops),
