@@ -28,7 +28,9 @@ ROLES = ("driver", "generator", "controller", "splitter", "allocator")
 
 
 def _node(role: str, steps: int):
-    """The stand-in node of ``role``: publishers, subscriptions, and the pass-through callbacks."""
+    """(node, start, ready) of the stand-in of ``role``: its publishers, subscriptions and
+    pass-through callbacks; for the driver, ``start()`` publishes instant 0 and ``ready()`` says
+    when the chain and the observer are matched (None for the other roles)."""
     import rclpy.task
     from geometry_msgs.msg import PoseStamped
     from rclpy.node import Node
@@ -43,6 +45,7 @@ def _node(role: str, steps: int):
     from hybrid_mt_msgs.srv import AllocateMotion
 
     node = Node(f"hmt_floor_{role}")
+    start = ready = None
     if role == "driver":
         clock_pub = node.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
         joint_pub = node.create_publisher(JointState, TOPIC_JOINT_STATES, STREAM_QOS)
@@ -75,12 +78,10 @@ def _node(role: str, steps: int):
             current[0] = 0
             publish_instant(0)
 
-        node.start = start
-        # Start once the chain and the observer are matched (the bench starts the real graph on
-        # its first subscriber too).
-        node.ready = lambda: (joint_pub.get_subscription_count() >= 1 and clock_pub.get_subscription_count() >= 1
-                              and node.count_publishers(TOPIC_AXIS_COMMAND) >= 1
-                              and node.count_subscribers(TOPIC_CONTROLLER_STATE) >= 1)
+        def ready() -> bool:  # the chain and the observer are matched
+            return (joint_pub.get_subscription_count() >= 1 and clock_pub.get_subscription_count() >= 1
+                    and node.count_publishers(TOPIC_AXIS_COMMAND) >= 1
+                    and node.count_subscribers(TOPIC_CONTROLLER_STATE) >= 1)
     elif role == "generator":
         ref_pub = node.create_publisher(TaskSpaceReference, TOPIC_REFERENCE, STREAM_QOS)
 
@@ -146,7 +147,7 @@ def _node(role: str, steps: int):
         node.create_service(AllocateMotion, SERVICE_ALLOCATE, on_request)
     else:
         raise ValueError(f"role must be one of {ROLES}, got {role!r}")
-    return node
+    return node, start, ready
 
 
 def run_role(role: str, steps: int) -> None:
@@ -156,17 +157,16 @@ def run_role(role: str, steps: int) -> None:
     from hybrid_mt_control.graph_interface import make_executor
 
     rclpy.init(args=[])
-    node = _node(role, steps)
+    node, start, ready = _node(role, steps)
     executor = make_executor()
     executor.add_node(node)
     try:
-        started = False
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
-            if role == "driver" and not started and node.ready():
+            if start is not None and ready():
                 time.sleep(0.5)  # let the remaining matches settle (the real graph's start-up)
-                node.start()
-                started = True
+                start()
+                start = None
     except KeyboardInterrupt:
         pass
     finally:
