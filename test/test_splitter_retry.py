@@ -2,7 +2,7 @@
 drops an answer whose response path is not matched yet), and uses the first answer that does.
 
 The node runs in this process with its service client replaced by one whose answers the test
-gives (and withholds); the retry timer's callback is called directly, as the timer would."""
+gives (and withholds); the allocation timer's callback is called directly, as the timer would."""
 
 import types
 
@@ -13,7 +13,7 @@ from rclpy.task import Future
 from hybrid_mt_control.graph_interface import array_to_vector
 from hybrid_mt_control.ik_splitter_node import IkSplitter
 from hybrid_mt_control.kinematics import PlatformGeometry
-from hybrid_mt_msgs.msg import MotionCommand
+from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
 from hybrid_mt_msgs.srv import AllocateMotion
 
 
@@ -63,7 +63,7 @@ def test_an_unanswered_request_is_asked_again_and_the_first_answer_is_used(locks
     node, published = lockstep_splitter
     node.on_command(_command(3))
     assert len(node.client.calls) == 1 and not published
-    node.retry_request()  # 0.25 s without an answer
+    node.check_deadline()  # 0.25 s without an answer
     first, second = node.client.calls
     assert second[0].step_index == 3 and second[0].delta_pose == first[0].delta_pose
     second[1].set_result(_answer(0.25))  # the repeat is answered
@@ -76,19 +76,30 @@ def test_an_unanswered_request_is_asked_again_and_the_first_answer_is_used(locks
     assert len(node.client.calls) == 3 and node.client.calls[2][0].step_index == 4
 
 
-def test_no_retry_once_answered_and_none_where_the_budget_leaves_no_room():
-    node, published = _splitter("allocation_budget_s:=2.0", "allocation_retry_s:=0.25")
+def test_no_retry_once_answered_and_the_fallback_at_the_end_of_the_budget(lockstep_splitter):
+    node, published = lockstep_splitter
+    node.on_command(_command(1))
+    node.client.calls[0][1].set_result(_answer(0.5))
+    node.check_deadline()  # a timer tick that raced the answer
+    assert len(node.client.calls) == 1 and node.retries == 0 and len(published) == 1
+    # Never answered: asked again every 0.25 s, the fallback at 2 s (the eighth check).
+    node.on_command(_command(2))
+    for _ in range(7):
+        node.check_deadline()
+    assert len(node.client.calls) == 1 + 8 and len(published) == 1
+    node.check_deadline()
+    assert len(node.client.calls) == 9 and published[-1].step_index == 2
+    assert published[-1].allocation_source == AxisCommand.ALLOCATION_FALLBACK
+    assert (node.retries, node.fallbacks) == (7, 1)
+
+
+def test_realtime_budget_has_no_retry_the_fallback_comes_first():
+    node, published = _splitter("allocation_budget_s:=0.005")
     try:
         node.on_command(_command(1))
-        node.client.calls[0][1].set_result(_answer(0.5))
-        node.retry_request()  # a timer tick that raced the answer
-        assert len(node.client.calls) == 1 and node.retries == 0 and len(published) == 1
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    node, _ = _splitter("allocation_budget_s:=0.005")  # realtime: the fallback comes first
-    try:
-        assert node.retry_timer is None
+        node.check_deadline()  # 5 ms without an answer
+        assert len(node.client.calls) == 1 and node.retries == 0
+        assert published[-1].allocation_source == AxisCommand.ALLOCATION_FALLBACK
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

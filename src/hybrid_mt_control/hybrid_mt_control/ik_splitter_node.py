@@ -26,7 +26,6 @@ is dropped and counted: it did not come from a working controller's period.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -81,18 +80,21 @@ class IkSplitter(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, LOOP_QOS)
         self.queue: list[MotionCommand] = []
-        self.in_flight = None  # (command, deadline): the request out, not answered yet
+        self.in_flight = None  # [command, checks done]: the request out, not answered yet
         self.sent: dict[int, AxisCommand] = {}
         self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = self.retries = 0
         self.last_refusal = ""
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         # One-shot deadline: reset when a request goes out, cancelled when it is answered.
-        self.deadline_timer = self.create_timer(self.budget_s, self.check_deadline, clock=wall)
+        # One timer for the budget and the retries, reset once per request and cancelled when it
+        # is answered (each timer reset or cancel wakes the executor's timer thread: a second
+        # timer cost about 5 % of the lockstep speed). It fires every allocation_retry_s where
+        # the budget leaves room for a retry (lockstep), else once, at the end of the budget.
+        retrying = 0.0 < self.retry_s < self.budget_s
+        check_period_s = self.retry_s if retrying else self.budget_s
+        self.checks_per_budget = max(1, round(self.budget_s / check_period_s))
+        self.deadline_timer = self.create_timer(check_period_s, self.check_deadline, clock=wall)
         self.deadline_timer.cancel()
-        self.retry_timer = None
-        if 0.0 < self.retry_s < self.budget_s:  # a retry only where the budget leaves room for one
-            self.retry_timer = self.create_timer(self.retry_s, self.retry_request, clock=wall)
-            self.retry_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
 
     def on_command(self, msg: MotionCommand) -> None:
@@ -128,7 +130,7 @@ class IkSplitter(Node):
             self.fallbacks += 1
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
             return
-        self.in_flight = (msg, time.monotonic() + self.budget_s)
+        self.in_flight = [msg, 0]
         self.deadline_timer.reset()
         self.send_request(msg)
 
@@ -137,28 +139,12 @@ class IkSplitter(Node):
                                          platform_pose=msg.platform_pose, strategy=self.strategy)
         future = self.client.call_async(request)
         future.add_done_callback(lambda f, m=msg: self.on_response(m, f))
-        if self.retry_timer is not None:
-            self.retry_timer.reset()
-
-    def retry_request(self) -> None:
-        """The answer has not come after allocation_retry_s: ask again (the first answer to
-        come back is used, a later one is ignored), unless the budget would end first."""
-        self.retry_timer.cancel()
-        if self.in_flight is None or time.monotonic() + self.retry_s > self.in_flight[1]:
-            return
-        self.retries += 1
-        msg = self.in_flight[0]
-        self.get_logger().warning(f"allocation for step {msg.step_index}: no answer after "
-                                  f"{self.retry_s * 1e3:g} ms, asking again", throttle_duration_sec=1.0)
-        self.send_request(msg)
 
     def on_response(self, msg: MotionCommand, future) -> None:
         if self.in_flight is None or self.in_flight[0] is not msg:
             return  # already sent with the fallback
         self.in_flight = None
         self.deadline_timer.cancel()
-        if self.retry_timer is not None:
-            self.retry_timer.cancel()
         response = future.result()
         if response is None or not response.success or not (
                 0.0 <= response.mu_x <= 1.0 and 0.0 <= response.mu_y <= 1.0):
@@ -174,17 +160,27 @@ class IkSplitter(Node):
         self.start_next()
 
     def check_deadline(self) -> None:
+        """The request out has not been answered for another check period: ask again (the
+        first answer to come back is used, a later one ignored) or, at the end of the budget,
+        send the command with the fallback mu = (1, 1)."""
+        if self.in_flight is None:
+            self.deadline_timer.cancel()
+            return
+        self.in_flight[1] += 1
+        msg = self.in_flight[0]
+        if self.in_flight[1] < self.checks_per_budget:
+            self.retries += 1
+            self.get_logger().warning(f"allocation for step {msg.step_index}: no answer after "
+                                      f"{self.retry_s * 1e3:g} ms, asking again", throttle_duration_sec=1.0)
+            self.send_request(msg)
+            return
         self.deadline_timer.cancel()
-        if self.retry_timer is not None:
-            self.retry_timer.cancel()
-        if self.in_flight is not None:
-            msg = self.in_flight[0]
-            self.in_flight = None
-            self.fallbacks += 1
-            self.get_logger().warning(f"allocation for step {msg.step_index} late (> {self.budget_s * 1e3:g} ms): "
-                                      "mu = (1, 1)", throttle_duration_sec=1.0)
-            self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
-            self.start_next()
+        self.in_flight = None
+        self.fallbacks += 1
+        self.get_logger().warning(f"allocation for step {msg.step_index} late (> {self.budget_s * 1e3:g} ms): "
+                                  "mu = (1, 1)", throttle_duration_sec=1.0)
+        self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
+        self.start_next()
 
     def refusal(self, step: int, legs, base, platform) -> str:
         """Why the axis commands of ``step`` must not go out (a limit), or ''."""
