@@ -141,6 +141,8 @@ def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
 
 #: Nice value of the loop nodes in the realtime bench (launch argument process_niceness).
 REALTIME_NICENESS = -10
+#: Lockstep runs of the graph and of its messaging floor in the bench (medians are reported).
+LOCKSTEP_RUNS = 3
 
 
 def circle_gains(directory: Path, seed: int = 1) -> Path:
@@ -181,24 +183,31 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     figures = []
-    # 1. Lockstep: machine time per wall second through the whole graph, trajectory three.
-    _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "allocation_strategy": "ga"})
-    graph = Graph(nodes, log_dir=Path("out/logs/bench_lockstep"))
-    try:
-        # A states-only observer: the speed of the graph, not of the graph plus a recorder of
-        # every command (which costs about 0.3x; the tests record everything).
-        record = wait_until_finished(graph, 300, start=graph.start, record_commands=False)
-    finally:
-        graph.stop()
-    speed = record.speed_vs_realtime()
-    floor = messaging_floor.measure()
+    # 1. Lockstep: machine time per wall second through the whole graph, trajectory three, and
+    # the same graph with no laws; alternated, three of each, medians (single runs vary by
+    # +-10 % on a shared machine).
+    speeds, floors, finished = [], [], True
+    for run in range(LOCKSTEP_RUNS):
+        _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "allocation_strategy": "ga"})
+        graph = Graph(nodes, log_dir=Path(f"out/logs/bench_lockstep_{run}"))
+        try:
+            # A states-only observer: the speed of the graph, not of the graph plus a recorder of
+            # every command (which costs about 0.3x; the tests record everything).
+            record = wait_until_finished(graph, 300, start=graph.start, record_commands=False)
+        finally:
+            graph.stop()
+        speeds.append(record.speed_vs_realtime())
+        finished = finished and record.finished
+        floors.append(messaging_floor.measure())
+    speed, floor = statistics.median(speeds), statistics.median(floors)
     figures.append(figure("graph.lockstep_speed_vs_realtime", speed, "x", ">= 10x", speed >= 10,
-                          note="trajectory three (10 s), CCPM, GA allocation, five processes over DDS, "
-                               "states-only observer", finished=record.finished))
+                          note=f"median of {LOCKSTEP_RUNS} runs: trajectory three (10 s), CCPM, GA "
+                               "allocation, five processes over DDS, states-only observer",
+                          runs=[round(v, 2) for v in speeds], finished=finished))
     figures.append(figure("graph.lockstep_messaging_floor_vs_realtime", floor, "x",
-                          note="the same topics, types, QoS and service with every law taken out "
-                               "(hybrid_mt_bringup.messaging_floor): the most rclpy and Fast DDS allow "
-                               "the graph here"))
+                          note=f"median of {LOCKSTEP_RUNS} runs: the same topics, types, QoS and service "
+                               "with every law taken out (hybrid_mt_bringup.messaging_floor): the most "
+                               "rclpy and Fast DDS allow the graph here", runs=[round(v, 2) for v in floors]))
     figures.append(figure("graph.lockstep_step_compute_ms", 20.0 / speed - 20.0 / floor, "ms",
                           note="wall time per step the laws and their shells add to the messaging floor"))
 
