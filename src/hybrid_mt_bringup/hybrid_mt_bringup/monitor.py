@@ -86,8 +86,8 @@ class RunRecord:
 class GraphMonitor(Node):
     """Subscribes the controller's states and, with ``record_commands``, the motion and axis
     commands (contour errors, mu). Without them the monitor is a lighter observer: two fewer
-    subscribers on the loop's critical topics, and about two thirds less CPU taken from the loop
-    per step (what a speed measurement wants)."""
+    subscribers on the loop's critical topics, and one message a step to take instead of three
+    (what a speed measurement wants; the full monitor cost the graph about 0.3x in lockstep)."""
 
     def __init__(self, record: RunRecord, record_commands: bool = True):
         super().__init__("hmt_monitor")

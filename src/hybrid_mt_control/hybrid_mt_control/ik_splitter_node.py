@@ -85,14 +85,14 @@ class IkSplitter(Node):
         self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = self.retries = 0
         self.last_refusal = ""
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        # One-shot deadline: reset when a request goes out, cancelled when it is answered.
         # One timer for the budget and the retries, reset once per request and cancelled when it
         # is answered (each timer reset or cancel wakes the executor's timer thread: a second
         # timer cost about 5 % of the lockstep speed). It fires every allocation_retry_s where
         # the budget leaves room for a retry (lockstep), else once, at the end of the budget.
         retrying = 0.0 < self.retry_s < self.budget_s
         check_period_s = self.retry_s if retrying else self.budget_s
-        self.checks_per_budget = max(1, round(self.budget_s / check_period_s))
+        # Never before the budget is spent (1e-9: 2.0 / 0.25 is 8 checks, not 9).
+        self.checks_per_budget = max(1, math.ceil(self.budget_s / check_period_s - 1e-9))
         self.deadline_timer = self.create_timer(check_period_s, self.check_deadline, clock=wall)
         self.deadline_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
