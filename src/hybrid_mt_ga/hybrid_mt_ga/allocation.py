@@ -530,9 +530,14 @@ def _population_objective(mu, dx, dy, lsq, length, a, b, c, out):
         out[k] = f
 
 
-def _cost_function(dx: float, dy: float, legs: list[Leg]) -> Callable[[np.ndarray], np.ndarray]:
-    """f for a population mu [K, 2] of one request."""
-    lsq, length, a, b, c = (np.ascontiguousarray(col) for col in np.array(legs).T)
+def _leg_columns(legs: list[Leg]) -> tuple[np.ndarray, ...]:
+    """(L^2, L, A, B, C) of one request as contiguous [6] arrays: _population_objective's input."""
+    return tuple(np.ascontiguousarray(col) for col in np.array(legs).T)
+
+
+def _cost_function(dx: float, dy: float, legs: list[Leg], columns=None) -> Callable[[np.ndarray], np.ndarray]:
+    """f for a population mu [K, 2] of one request (``columns``: _leg_columns(legs), if made)."""
+    lsq, length, a, b, c = _leg_columns(legs) if columns is None else columns
 
     def cost(values: np.ndarray) -> np.ndarray:
         out = np.empty(values.shape[0])
@@ -586,15 +591,15 @@ def _ga_request(delta: list[float], pose: list[float], geometry: PlatformGeometr
     run in _ga_allocation_kernel; others in engine.run_ga, with the same results."""
     dx, dy = delta[0], delta[1]
     legs = _scalar_legs(delta, pose, geometry)
-    cost = _cost_function(dx, dy, legs)
+    columns = _leg_columns(legs)
+    cost = _cost_function(dx, dy, legs, columns)
     rng = ga_rng(seed, step_index)
     if settings.fitness == "inverse" and settings.target_cost is None and not settings.elitism:
         stepper = engine._stepper_for(settings.population, ALLOCATION_LAYOUT.total_bits, settings)
-        lsq, length, a, b, c = (np.ascontiguousarray(col) for col in np.array(legs).T)
         values, f_mu, best_generation = _ga_allocation_kernel(
             rng, settings.generations, settings.population, float(settings.fitness_eps),
             stepper.thresholds, stepper.m, stepper.c, engine._SCALING_REL_TOL,
-            ALLOCATION_LAYOUT.kernel_arguments(), dx, dy, lsq, length, a, b, c)
+            ALLOCATION_LAYOUT.kernel_arguments(), dx, dy, *columns)
         mx, my, f_mu = float(values[0]), float(values[1]), float(f_mu)
         evaluations = settings.population * settings.generations
     else:
