@@ -275,16 +275,19 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
             executor.spin_once(timeout_sec=0.05)
         # The window starts once the controller runs: the driver's count so far is start-up
         # (readings out before the other processes were up), not an overrun of the loop.
-        late_before = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "0"))
-        overrun_before = int(diag.get("hmt: pci8134_sim", {}).get("commands_overrun", "0"))
+        def driver_count(key: str, missing: str) -> int:
+            return int(diag.get("hmt: pci8134_sim", {}).get(key, missing))
+
+        late_before = driver_count("commands_late", "0")
+        overrun_before = driver_count("commands_overrun", "0")
         first = len(stamps)
         steal_before = _steal_ms()
         end = time.monotonic() + realtime_s
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
         steal = _steal_ms() - steal_before
-        late = int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "-1")) - late_before
-        overruns = int(diag.get("hmt: pci8134_sim", {}).get("commands_overrun", "-1")) - overrun_before
+        late = driver_count("commands_late", "-1") - late_before
+        overruns = driver_count("commands_overrun", "-1") - overrun_before
         holds = int(diag.get("hmt: ccpm_controller", {}).get("holds", "-1"))
     finally:
         node.destroy_node()

@@ -40,7 +40,8 @@ def _node(role: str, steps: int):
     from hybrid_mt_control.graph_interface import (CLOCK_QOS, JOINT_NAMES, LOOP_QOS, SERVICE_ALLOCATE,
                                                    STREAM_QOS, TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE,
                                                    TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND,
-                                                   TOPIC_PLATFORM_POSE, TOPIC_REFERENCE, step_to_stamp)
+                                                   TOPIC_PLATFORM_POSE, TOPIC_REFERENCE, stamp_to_step,
+                                                   step_to_stamp)
     from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand, TaskSpaceReference
     from hybrid_mt_msgs.srv import AllocateMotion
 
@@ -86,7 +87,7 @@ def _node(role: str, steps: int):
         ref_pub = node.create_publisher(TaskSpaceReference, TOPIC_REFERENCE, STREAM_QOS)
 
         def on_clock(msg: ClockMsg) -> None:
-            n = round((msg.clock.sec + msg.clock.nanosec * 1e-9) / PERIOD_S) + 10
+            n = stamp_to_step(msg.clock.sec, msg.clock.nanosec, PERIOD_S) + 10
             ref = TaskSpaceReference()
             ref.header.stamp.sec, ref.header.stamp.nanosec = step_to_stamp(n, PERIOD_S)
             ref.step_index, ref.total_steps = n, steps
@@ -100,7 +101,7 @@ def _node(role: str, steps: int):
         node.create_subscription(TaskSpaceReference, TOPIC_REFERENCE, lambda msg: None, STREAM_QOS)
 
         def on_readings(msg: JointState) -> None:
-            n = round((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9) / PERIOD_S)
+            n = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, PERIOD_S)
             command = MotionCommand()
             command.header.stamp = msg.header.stamp
             command.step_index = n
