@@ -283,14 +283,19 @@ class CcpmController(Node):
         warm = self.ref_cache[0].data[0].copy()
         warm[:2] = 0.0
         fk = forward_kinematics(legs, self.geometry, initial_pose=warm)
-        if not bool(fk.converged):
-            return
+        if bool(fk.converged):
+            self.publish_zero_motion(0, reading.header.stamp, fk.pose)
+
+    def publish_zero_motion(self, step: int, stamp, platform_pose) -> None:
+        """A motion command of no motion (all-zero delta_pose) for ``step``, at ``platform_pose``
+        (None: left zero), for the start handshake and for HOLD."""
         cmd = MotionCommand()
-        cmd.header.stamp = reading.header.stamp
+        cmd.header.stamp = stamp
         cmd.header.frame_id = FRAME_BASE
-        cmd.step_index = 0
+        cmd.step_index = step
         cmd.control_level = self.gains.level()
-        cmd.platform_pose = array_to_vector(fk.pose)
+        if platform_pose is not None:
+            cmd.platform_pose = array_to_vector(platform_pose)
         self.command_pub.publish(cmd)
 
     def on_readings(self, msg: JointState) -> None:
@@ -481,14 +486,7 @@ class CcpmController(Node):
         if bool(fk.converged):
             self.last_platform_pose = fk.pose
             self.last_tool_pose = tool_pose(base_xy, fk.pose)
-        cmd = MotionCommand()
-        cmd.header.stamp = stamp
-        cmd.header.frame_id = FRAME_BASE
-        cmd.step_index = n
-        cmd.control_level = self.gains.level()
-        if self.last_platform_pose is not None:
-            cmd.platform_pose = array_to_vector(self.last_platform_pose)
-        self.command_pub.publish(cmd)  # all-zero delta_pose: no motion
+        self.publish_zero_motion(n, stamp, self.last_platform_pose)
         self.publish_hold_state()
 
     def publish_hold_state(self) -> None:
