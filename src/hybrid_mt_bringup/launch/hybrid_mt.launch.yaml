@@ -15,8 +15,9 @@ launch:
 - arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_$(var trajectory).yaml",
         description: "ROS parameter YAML with the ccpm_controller gains (tune_offline writes it); the
           default is the shipped file of a paper trajectory: give one for a CSV trajectory"}
-- arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/machine.yaml",
-        description: "ROS parameter YAML of the machine (periods, limits, scales)"}
+- arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_control)/config/machine.yaml",
+        description: "the machine description (periods, limits, scales, geometry): passed to every
+          node as parameters and as its machine_file, whose limits no parameter may exceed"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
 - arg: {name: process_niceness, default: "0",
         description: "nice value of the loop nodes' processes (-20..19; below 0 needs CAP_SYS_NICE): a negative value keeps the control loop ahead of other work on the cores"}
@@ -55,6 +56,7 @@ launch:
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
+    - {name: machine_file, value: "$(var machine_file)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
     - {name: start_trajectory, value: "$(var trajectory)"}
     - {name: lockstep_autostart, value: "$(var lockstep_autostart)"}
@@ -66,6 +68,7 @@ launch:
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
+    - {name: machine_file, value: "$(var machine_file)"}
     - {name: trajectory, value: "$(var trajectory)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
 
@@ -76,6 +79,7 @@ launch:
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
+    - {name: machine_file, value: "$(var machine_file)"}
     - {from: "$(var gains_file)"}
     - {name: control_level, value: "$(var control_level)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
@@ -87,6 +91,7 @@ launch:
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
+    - {name: machine_file, value: "$(var machine_file)"}
     - {name: allocation_strategy, value: "$(var allocation_strategy)"}
     - {name: allocation_budget_s, value: "$(eval '2.0 if \"$(var clock_mode)\" == \"lockstep\" else 0.005')"}
 
@@ -97,5 +102,6 @@ launch:
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
     - {from: "$(var machine_file)"}
+    - {name: machine_file, value: "$(var machine_file)"}
     - {name: strategy, value: "$(var allocation_strategy)"}
     - {name: seed, value: "$(var allocation_seed)"}

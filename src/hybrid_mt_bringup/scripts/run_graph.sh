@@ -14,14 +14,21 @@ TRAJECTORY="${1:-three}"
 STRATEGY="${2:-ga}"
 CLOCK_MODE="${3:-lockstep}"
 CONFIG="${HMT_CONFIG_DIR:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../config" && pwd)}"
+MACHINE="${HMT_MACHINE_FILE:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../../hybrid_mt_control/config" && pwd)/machine.yaml}"
 GAINS="${HMT_GAINS_FILE:-$CONFIG/gains_$TRAJECTORY.yaml}"
-[ -f "$GAINS" ] || GAINS="$CONFIG/gains_three.yaml"
+if [ ! -f "$GAINS" ]; then
+  echo "run_graph: no gains file $GAINS (set HMT_GAINS_FILE, e.g. to tune_offline's output)" >&2
+  exit 2
+fi
+[ -f "$MACHINE" ] || { echo "run_graph: no machine file $MACHINE (set HMT_MACHINE_FILE)" >&2; exit 2; }
+M=(--params-file "$MACHINE" -p machine_file:="$MACHINE")
 DRIVER_PACKAGE="${HMT_DRIVER_PACKAGE:-hybrid_mt_sim}"
 DRIVER_EXECUTABLE="${HMT_DRIVER_EXECUTABLE:-pci8134_sim}"
 # false: in lockstep the driver waits for `ros2 service call /hmt/start std_srvs/srv/Trigger`,
 # e.g. to start `ros2 bag record` first.
 AUTOSTART="${HMT_LOCKSTEP_AUTOSTART:-true}"
-if [ "$CLOCK_MODE" = lockstep ]; then SIM_TIME=true; BUDGET=2.0; else SIM_TIME=false; BUDGET=0.005; fi
+# As the launch file: the loop nodes take their time from what they process, not use_sim_time.
+if [ "$CLOCK_MODE" = lockstep ]; then BUDGET=2.0; else BUDGET=0.005; fi
 
 pids=()
 stop() {
@@ -32,19 +39,19 @@ stop() {
 trap stop INT TERM EXIT
 
 ros2 run "$DRIVER_PACKAGE" "$DRIVER_EXECUTABLE" --ros-args -r __node:=pci8134_sim \
-  --params-file "$CONFIG/machine.yaml" -p clock_mode:="$CLOCK_MODE" -p start_trajectory:="$TRAJECTORY" \
+  "${M[@]}" -p clock_mode:="$CLOCK_MODE" -p start_trajectory:="$TRAJECTORY" \
   -p lockstep_autostart:="$AUTOSTART" &
 pids+=($!)
-ros2 run hybrid_mt_control trajectory_generator --ros-args --params-file "$CONFIG/machine.yaml" \
-  -p trajectory:="$TRAJECTORY" -p clock_mode:="$CLOCK_MODE" -p use_sim_time:=$SIM_TIME &
+ros2 run hybrid_mt_control trajectory_generator --ros-args "${M[@]}" \
+  -p trajectory:="$TRAJECTORY" -p clock_mode:="$CLOCK_MODE" &
 pids+=($!)
-ros2 run hybrid_mt_control ccpm_controller --ros-args --params-file "$CONFIG/machine.yaml" \
-  --params-file "$GAINS" -p clock_mode:="$CLOCK_MODE" -p use_sim_time:=$SIM_TIME &
+ros2 run hybrid_mt_control ccpm_controller --ros-args "${M[@]}" \
+  --params-file "$GAINS" -p clock_mode:="$CLOCK_MODE" &
 pids+=($!)
-ros2 run hybrid_mt_control ik_splitter --ros-args --params-file "$CONFIG/machine.yaml" \
-  -p allocation_strategy:="$STRATEGY" -p allocation_budget_s:=$BUDGET -p use_sim_time:=$SIM_TIME &
+ros2 run hybrid_mt_control ik_splitter --ros-args "${M[@]}" \
+  -p allocation_strategy:="$STRATEGY" -p allocation_budget_s:=$BUDGET &
 pids+=($!)
-ros2 run hybrid_mt_ga mu_allocator --ros-args -p strategy:="$STRATEGY" -p use_sim_time:=$SIM_TIME &
+ros2 run hybrid_mt_ga mu_allocator --ros-args "${M[@]}" -p strategy:="$STRATEGY" &
 pids+=($!)
 
 echo "run_graph: started ${#pids[@]} nodes (trajectory $TRAJECTORY, $STRATEGY allocation, $CLOCK_MODE)"

@@ -48,6 +48,8 @@ from hybrid_mt_control.control_law import (
     initial_control_state,
 )
 from hybrid_mt_control.graph_interface import (
+    declare_limit,
+    declare_machine,
     diagnostic_array,
     run_node,
     FRAME_BASE,
@@ -68,7 +70,6 @@ from hybrid_mt_control.graph_interface import (
     vector_to_array,
 )
 from hybrid_mt_control.kinematics import (
-    PlatformGeometry,
     forward_kinematics,
     orientation_quaternion,
     tool_pose,
@@ -134,16 +135,17 @@ class CcpmController(Node):
             p(name, [0.0] * 6, ParameterDescriptor(
                 description=f"{name} gains for x, y, z, alpha, beta, gamma (6 values in [0, max_gain])"))
         p("control_level", "CCPM", ParameterDescriptor(description="US, CCS or CCPM (Table 1)"))
-        self.period_s = p("control_period_s", 0.02, ParameterDescriptor(
+        machine = declare_machine(self)
+        self.period_s = p("control_period_s", machine.control_period_s, ParameterDescriptor(
             description="control period T, s", floating_point_range=[
                 FloatingPointRange(from_value=0.001, to_value=1.0, step=0.0)])).value
         self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
             description="lockstep (process when reference and readings of a step are in) or realtime")).value
-        self.curvature_term = p("curvature_term", False, ParameterDescriptor(
+        self.curvature_term = p("curvature_term", machine.curvature_term, ParameterDescriptor(
             description="add the curvature term to the contour-error estimate")).value
-        self.resolution_mm = p("scale_resolution_mm", 0.001, ParameterDescriptor(
+        self.resolution_mm = p("scale_resolution_mm", machine.scale_resolution_mm, ParameterDescriptor(
             description="optical scale resolution, mm (readings are whole counts of it)")).value
-        self.geometry = PlatformGeometry()
+        self.geometry = machine.geometry
         compile_kernels(self.geometry)
         path_distance(np.zeros(3), np.zeros((2, 3)))  # its kernel too, before the first period
         error = self.validate_gain_parameters({n: self.get_parameter(n).value for n in
@@ -153,12 +155,15 @@ class CcpmController(Node):
         self.gains = self.current_gains()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.max_following_mm = p("max_following_error_mm", 10.0, ParameterDescriptor(
-            description="following-error trip: |P_f - P_a| position bound, mm (0 disables)")).value
-        self.max_following_rad = p("max_following_error_rad", 0.1, ParameterDescriptor(
-            description="following-error trip: orientation bound, rad (0 disables)")).value
-        self.feedback_timeout_periods = p("feedback_timeout_periods", 3, ParameterDescriptor(
-            description="realtime: HOLD when no scale reading came for this many periods")).value
+        self.max_following_mm = declare_limit(
+            self, "max_following_error_mm", machine.max_following_error_mm,
+            "following-error trip: |P_f - P_a| position bound, mm", low=1e-3)
+        self.max_following_rad = declare_limit(
+            self, "max_following_error_rad", machine.max_following_error_rad,
+            "following-error trip: orientation bound, rad", low=1e-6)
+        self.feedback_timeout_periods = declare_limit(
+            self, "feedback_timeout_periods", machine.feedback_timeout_periods,
+            "realtime: HOLD when no scale reading came for this many periods", low=1)
         self.lockstep_feedback_timeout_s = p("lockstep_feedback_timeout_s", 10.0, ParameterDescriptor(
             description="lockstep: HOLD when no scale reading came for this wall time, s")).value
         self.resume_blend_s = p("resume_blend_s", 1.0, ParameterDescriptor(
@@ -443,10 +448,10 @@ class CcpmController(Node):
         self.last_tool_pose, self.last_platform_pose = out.tool_pose, out.platform_pose
         error = ref.pose - out.tool_pose
         e_pos, e_ori = float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
-        if self.max_following_mm > 0 and e_pos > self.max_following_mm:
+        if e_pos > self.max_following_mm:
             self.hold(f"following error {e_pos:.3f} mm exceeds {self.max_following_mm:g} mm at step {n}")
             return
-        if self.max_following_rad > 0 and e_ori > self.max_following_rad:
+        if e_ori > self.max_following_rad:
             self.hold(f"following error {e_ori:.5f} rad exceeds {self.max_following_rad:g} rad at step {n}")
             return
         self.state = new_state

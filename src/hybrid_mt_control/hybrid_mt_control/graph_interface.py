@@ -115,6 +115,37 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+def declare_machine(node):
+    """Declare ``machine_file`` (read-only; '' = the installed config/machine.yaml) on ``node``
+    and return the :class:`~hybrid_mt_control.machine.MachineConfig` it names."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    from hybrid_mt_control.machine import load_machine
+
+    path = node.declare_parameter("machine_file", "", ParameterDescriptor(
+        description="machine description (config/machine.yaml form) whose values are this node's "
+                    "defaults and whose limits its limit parameters may not exceed; '' = the "
+                    "installed share/hybrid_mt_control/config/machine.yaml", read_only=True)).value
+    return load_machine(path)
+
+
+def declare_limit(node, name: str, machine_value, description: str, low=0.0):
+    """Declare a limit parameter: default the machine's value, accepted in [low, machine value]
+    only, so a parameter file or a launch argument can tighten a limit but never loosen it (a
+    looser value is refused when the node starts). Read-only: a limit does not change under a
+    running machine."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+    descriptor = ParameterDescriptor(description=f"{description} (at most the machine's {machine_value:g})",
+                                     read_only=True)
+    if isinstance(machine_value, int):
+        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=machine_value, step=1)]
+    else:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                              to_value=float(machine_value), step=0.0)]
+    return node.declare_parameter(name, machine_value, descriptor).value
+
+
 def apply_process_niceness(node) -> int:
     """Declare ``process_niceness`` (int, -20..19, default 0) on ``node`` and give every thread
     of this process that nice value; returns the value in effect.
@@ -151,13 +182,23 @@ def run_node(node_class, args=None) -> None:
     import gc
 
     import rclpy
+    from rclpy.exceptions import InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
     node = None
     executor = None
     try:
-        node = node_class()
+        try:
+            node = node_class()
+        except (ValueError, InvalidParameterValueException) as error:
+            # A bad setting: one line naming it, before the node publishes anything.
+            import os
+            import sys
+
+            print(f"{os.path.basename(sys.argv[0])}: not started: {error}", file=sys.stderr, flush=True)
+            rclpy.try_shutdown()
+            raise SystemExit(2) from None
         apply_process_niceness(node)
         executor = make_executor()
         executor.add_node(node)

@@ -35,6 +35,8 @@ from rclpy.node import Node
 
 from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
+    declare_limit,
+    declare_machine,
     diagnostic_array,
     run_node,
     JOINT_NAMES,
@@ -45,7 +47,7 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_MOTION_COMMAND,
     vector_to_array,
 )
-from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
+from hybrid_mt_control.kinematics import inverse_kinematics
 from hybrid_mt_control.validation import validate_motion_command
 from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
 from hybrid_mt_msgs.srv import AllocateMotion
@@ -69,11 +71,12 @@ class IkSplitter(Node):
                         "allocation_budget_s lasts (0: never). Fast DDS drops an answer whose "
                         "response path is not matched yet, e.g. just after start-up; the service "
                         "is deterministic per step, so asking again gives the same answer")).value
-        self.max_leg = p("max_leg_command", 5000.0, ParameterDescriptor(
-            description="largest |leg command| per period, card units")).value
-        self.max_base = p("max_base_command", 5000.0, ParameterDescriptor(
-            description="largest |base command| per period, card units")).value
-        self.geometry = PlatformGeometry()
+        machine = declare_machine(self)
+        self.max_leg = declare_limit(self, "max_leg_command", machine.max_leg_command,
+                                     "largest |leg command| per period, card units")
+        self.max_base = declare_limit(self, "max_base_command", machine.max_base_command,
+                                      "largest |base command| per period, card units")
+        self.geometry = machine.geometry
         compile_kernels(self.geometry)
         self.client = self.create_client(AllocateMotion, SERVICE_ALLOCATE)
         self.axis_pub = self.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)

@@ -27,6 +27,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hybrid_mt_control.ccpm_controller_node import pose_stamped
 from hybrid_mt_control.graph_interface import (
+    declare_machine,
     run_node,
     CLOCK_QOS,
     FRAME_BASE,
@@ -38,7 +39,6 @@ from hybrid_mt_control.graph_interface import (
     stamp_to_step,
     step_to_stamp,
 )
-from hybrid_mt_control.kinematics import PlatformGeometry
 from hybrid_mt_control.trajectories import (
     PAPER_TRAJECTORIES,
     Trajectory,
@@ -76,7 +76,8 @@ class TrajectoryGenerator(Node):
         p = self.declare_parameter
         spec = p("trajectory", "three", ParameterDescriptor(
             description="one, two, three (paper, Sec. 4.4) or a CSV path", read_only=True)).value
-        period = p("control_period_s", 0.02, ParameterDescriptor(description="sample period T, s",
+        machine = declare_machine(self)
+        period = p("control_period_s", machine.control_period_s, ParameterDescriptor(description="sample period T, s",
                                                                   read_only=True)).value
         duration = p("duration_s", 10.0, ParameterDescriptor(description="duration of a paper trajectory, s",
                                                               read_only=True)).value
@@ -89,7 +90,7 @@ class TrajectoryGenerator(Node):
         if abs(self.trajectory.period_s - period) > 1e-9:
             raise ValueError(f"trajectory {spec!r} is sampled every {self.trajectory.period_s} s, "
                              f"control_period_s is {period} s")
-        check_feasibility(self.trajectory, PlatformGeometry())
+        check_feasibility(self.trajectory, machine.geometry, base_travel_mm=machine.base_travel_mm)
         self.period_s = period
         self.published = -1
         self._last_clock = None

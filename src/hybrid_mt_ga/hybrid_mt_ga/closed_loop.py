@@ -29,10 +29,11 @@ import numpy as np
 
 from hybrid_mt_control.control_law import Gains, control_period, split_period
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
+from hybrid_mt_control.machine import MachineConfig, load_machine
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_sim.card import CardTiming
 from hybrid_mt_sim.plants import AXIS_NAMES, DiscretePlantBank, plant_step
-from hybrid_mt_sim.scales import SCALE_RESOLUTION_MM, OpticalScales, quantised_reading_mm
+from hybrid_mt_sim.scales import OpticalScales, quantised_reading_mm
 
 __all__ = ["Allocator", "MachineModel", "SimulationResult", "fixed_allocator", "simulate"]
 
@@ -51,19 +52,28 @@ class fixed_allocator:  # noqa: N801 - used like the factory functions of the ot
         return np.broadcast_to(self.mu, platform_pose.shape[:-1] + (2,))
 
 
+def _machine() -> MachineConfig:
+    return load_machine()
+
+
 @dataclass(frozen=True)
 class MachineModel:
-    """The simulated machine: platform geometry, card timing, axis plants, scales, guards."""
+    """The simulated machine: platform geometry, card timing, axis plants, scales, guards.
 
-    geometry: PlatformGeometry = field(default_factory=PlatformGeometry)
-    card_timing: CardTiming = field(default_factory=CardTiming)
+    Every default comes from config/machine.yaml (:func:`hybrid_mt_control.machine.load_machine`),
+    the description the nodes of the graph take theirs from; :meth:`from_config` builds one from
+    another machine file."""
+
+    geometry: PlatformGeometry = field(default_factory=lambda: _machine().geometry)
+    card_timing: CardTiming = field(default_factory=lambda: CardTiming(
+        control_period_s=_machine().control_period_s, card_cycle_s=_machine().card_cycle_s))
     plant_bank: Optional[DiscretePlantBank] = None
-    scale_resolution_mm: float = SCALE_RESOLUTION_MM
-    base_travel_mm: float = 100.0
+    scale_resolution_mm: float = field(default_factory=lambda: _machine().scale_resolution_mm)
+    base_travel_mm: float = field(default_factory=lambda: _machine().base_travel_mm)
     #: A run whose tool error exceeds these counts as diverged (mm, rad).
     runaway_position_mm: float = 50.0
     runaway_orientation_rad: float = 0.5
-    curvature_term: bool = False
+    curvature_term: bool = field(default_factory=lambda: _machine().curvature_term)
 
     def __post_init__(self) -> None:
         if self.plant_bank is None:
@@ -72,6 +82,17 @@ class MachineModel:
     @property
     def period_s(self) -> float:
         return self.card_timing.control_period_s
+
+    @classmethod
+    def from_config(cls, config: MachineConfig, **overrides) -> MachineModel:
+        """The machine of a machine file (``MachineConfig.load(path)``)."""
+        values = dict(geometry=config.geometry,
+                      card_timing=CardTiming(control_period_s=config.control_period_s,
+                                             card_cycle_s=config.card_cycle_s),
+                      scale_resolution_mm=config.scale_resolution_mm,
+                      base_travel_mm=config.base_travel_mm, curvature_term=config.curvature_term)
+        values.update(overrides)
+        return cls(**values)
 
 
 class SimulationResult(NamedTuple):

@@ -18,8 +18,13 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from hybrid_mt_control.graph_interface import diagnostic_array, run_node, SERVICE_ALLOCATE, vector_to_array
-from hybrid_mt_control.kinematics import PlatformGeometry
+from hybrid_mt_control.graph_interface import (
+    SERVICE_ALLOCATE,
+    declare_machine,
+    diagnostic_array,
+    run_node,
+    vector_to_array,
+)
 from hybrid_mt_control.validation import validate_allocation_request
 from hybrid_mt_ga.allocation import STRATEGIES, allocate, compile_kernels
 from hybrid_mt_msgs.srv import AllocateMotion
@@ -38,7 +43,7 @@ class MuAllocator(Node):
             description="(mu_x, mu_y) of the fixed strategy, each in [0, 1]")).value)
         if self.strategy not in STRATEGIES:
             raise ValueError(f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}")
-        self.geometry = PlatformGeometry()
+        self.geometry = declare_machine(self).geometry
         compile_kernels(self.geometry)
         self.served = self.rejected = 0
         self.solve_times: list[float] = []

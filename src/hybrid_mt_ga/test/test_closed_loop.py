@@ -96,3 +96,13 @@ def test_allocator_output_is_used_and_recorded():
 def test_trajectory_period_must_match_the_control_period():
     with pytest.raises(ValueError, match="control period"):
         simulate(paper_trajectory("one", period_s=0.01, duration_s=1.0), Gains.zeros(), MACHINE)
+
+
+def test_the_default_simulated_machine_is_the_machine_file():
+    from hybrid_mt_control.machine import MachineConfig
+
+    config = MachineConfig.load()
+    assert MachineModel() == MachineModel.from_config(config)
+    assert MACHINE.geometry == config.geometry and MACHINE.base_travel_mm == config.base_travel_mm
+    assert (MACHINE.card_timing.control_period_s, MACHINE.card_timing.card_cycle_s) == (
+        config.control_period_s, config.card_cycle_s)

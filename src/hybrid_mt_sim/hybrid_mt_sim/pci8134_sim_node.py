@@ -48,6 +48,8 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from hybrid_mt_control.graph_interface import (
+    declare_limit,
+    declare_machine,
     diagnostic_array,
     run_node,
     CLOCK_QOS,
@@ -103,41 +105,49 @@ class Pci8134Sim(Node):
         p = self.declare_parameter
         self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
             description="lockstep (this node owns /clock) or realtime (wall timers)")).value
-        period = p("control_period_s", 0.02, _descriptor("control period T, s", 0.001, 1.0)).value
-        cycle = p("card_cycle_s", 0.05, _descriptor("PCI-8134 pulse cycle, s", 0.001, 1.0)).value
-        resolution = p("scale_resolution_mm", 0.001, _descriptor("optical scale resolution, mm", 1e-6, 0.1)).value
-        self.max_command = p("max_command", 1e4, _descriptor(
-            "largest |command| per axis the card accepts, card units", 0.0, 1e9)).value
+        machine = declare_machine(self)
+        period = p("control_period_s", machine.control_period_s, _descriptor(
+            "control period T, s", 0.001, 1.0)).value
+        cycle = p("card_cycle_s", machine.card_cycle_s, _descriptor("PCI-8134 pulse cycle, s", 0.001, 1.0)).value
+        resolution = p("scale_resolution_mm", machine.scale_resolution_mm, _descriptor(
+            "optical scale resolution, mm", 1e-6, 0.1)).value
+        self.max_command = declare_limit(self, "max_command", machine.max_card_command,
+                                         "largest |command| per axis the card accepts, card units")
         trajectory = p("start_trajectory", "three", ParameterDescriptor(
             description=f"start at the first sample of this trajectory (one of {PAPER_TRAJECTORIES} or "
                         "a trajectory CSV path), or '' to start at initial_platform_pose / initial_base_xy_mm")).value
-        pose = p("initial_platform_pose", PlatformGeometry().home_pose().tolist(), ParameterDescriptor(
+        geometry = machine.geometry
+        pose = p("initial_platform_pose", geometry.home_pose().tolist(), ParameterDescriptor(
             description="platform pose at power-up when start_trajectory is '': x, y, z mm, "
                         "alpha, beta, gamma rad")).value
         base = p("initial_base_xy_mm", [0.0, 0.0], ParameterDescriptor(
             description="base position at power-up when start_trajectory is '', mm")).value
         self.resend_s = p("lockstep_resend_s", 0.2, _descriptor(
             "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0)).value
-        geometry = PlatformGeometry()
         self.leg_limits_mm = (geometry.stroke_min_mm, geometry.stroke_max_mm)
-        self.base_travel_mm = p("base_travel_mm", 100.0, _descriptor(
-            "soft limit: base travel either side of its start, mm", 0.0, 1e4)).value
-        self.soft_margin_mm = p("soft_limit_margin_mm", 0.5, _descriptor(
-            "soft limits act this far inside the stroke ends and the base travel, mm", 0.0, 10.0)).value
+        self.base_travel_mm = declare_limit(self, "base_travel_mm", machine.base_travel_mm,
+                                            "soft limit: base travel either side of its start, mm")
+        # Tighter is a wider margin: at least the machine's.
+        self.soft_margin_mm = p("soft_limit_margin_mm", machine.soft_limit_margin_mm, _descriptor(
+            "soft limits act this far inside the stroke ends and the base travel, mm (at least the "
+            f"machine's {machine.soft_limit_margin_mm:g})", machine.soft_limit_margin_mm, 10.0)).value
         self.started = p("lockstep_autostart", True, ParameterDescriptor(
             description="lockstep: start at once; false: wait for a call of the /hmt/start service "
                         "(std_srvs/Trigger), so observers can connect before instant 0")).value
-        self.command_wait_s = p("command_wait_s", 0.008, _descriptor(
+        self.command_wait_s = p("command_wait_s", machine.command_wait_s, _descriptor(
             "realtime: wall time the tick of a control instant waits for its command, s", 0.0, 0.1)).value
-        self.command_timeout_s = p("command_timeout_s", 0.2, _descriptor(
+        # Tighter is shorter; 0 (never) only where the machine's file says 0.
+        timeout_low = min(0.001, machine.command_timeout_s)
+        self.command_timeout_s = p("command_timeout_s", machine.command_timeout_s, _descriptor(
             "realtime: write a zero command to the card when no command has been accepted for "
-            "this long, s (0: never; ignored in lockstep)", 0.0, 10.0)).value
+            f"this long, s (ignored in lockstep; at most the machine's {machine.command_timeout_s:g})",
+            timeout_low, machine.command_timeout_s)).value
         if self.clock_mode not in ("lockstep", "realtime"):
             raise ValueError(f"clock_mode must be 'lockstep' or 'realtime', got {self.clock_mode!r}")
 
         self.timing = CardTiming(control_period_s=period, card_cycle_s=cycle)
         self.bank = DiscretePlantBank.from_paper(self.timing.sim_step_s)
-        legs0, base0 = start_axes(trajectory, pose, base, PlatformGeometry())
+        legs0, base0 = start_axes(trajectory, pose, base, geometry)
         self.scales = OpticalScales.for_machine(legs0, base0, resolution)
         self.resolution_m = resolution * 1e-3
         self.plant_state = self.bank.initial_state(1)
