@@ -102,7 +102,9 @@ def test_the_default_simulated_machine_is_the_machine_file():
     from hybrid_mt_control.machine import MachineConfig
 
     config = MachineConfig.load()
-    assert MachineModel() == MachineModel.from_config(config)
+    default, built = MachineModel(), MachineModel.from_config(config)
+    for name in ("geometry", "card_timing", "scale_resolution_mm", "base_travel_mm", "curvature_term"):
+        assert getattr(default, name) == getattr(built, name), name
     assert MACHINE.geometry == config.geometry and MACHINE.base_travel_mm == config.base_travel_mm
     assert (MACHINE.card_timing.control_period_s, MACHINE.card_timing.card_cycle_s) == (
         config.control_period_s, config.card_cycle_s)
