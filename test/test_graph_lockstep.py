@@ -24,6 +24,7 @@ from hybrid_mt_control.graph_interface import (
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.allocation import make_allocator
 from hybrid_mt_ga.allocation_cli import load_gains
+from hybrid_mt_control.machine import MachineConfig
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 
 pytestmark = pytest.mark.graph
@@ -42,7 +43,7 @@ EXPECTED_TOPICS = {
 }
 
 
-def run_graph(env, tmp_path, **arguments) -> tuple[dict, RunRecord, dict]:
+def run_graph(env, tmp_path, expect="finished", **arguments) -> tuple[dict, RunRecord, dict]:
     arguments = {"lockstep_autostart": "false", **{k: str(v) for k, v in arguments.items()}}
     variables, nodes = parse_launch(default_launch_file(), arguments)
     graph = Graph(nodes, env=env, log_dir=tmp_path / "logs")
@@ -53,7 +54,7 @@ def run_graph(env, tmp_path, **arguments) -> tuple[dict, RunRecord, dict]:
     finally:
         codes = graph.stop()
     logs = {p.name: p.read_text()[-2000:] for p in (tmp_path / "logs").glob("*.log")}
-    assert record.finished, f"{record.summary()}\n{logs}"
+    assert getattr(record, expect), f"{record.summary()}\n{logs}"
     assert all(code == 0 for code in codes.values()), (codes, logs)
     return variables, record, topics
 
@@ -101,6 +102,36 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(trajectory, strategy
     for topic, kind in EXPECTED_TOPICS.items():
         assert topic in topics and kind in topics[topic][0], (topic, topics.get(topic))
         assert topics[topic][1] >= 1, f"{topic} has no publisher"
+
+
+def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and_it_holds(
+        isolated_domain, tmp_path):
+    """A machine file with a tighter leg limit (100 units a period), given to the graph and to
+    the simulator alike: the splitter turns the periods beyond it into stops and the run ends in
+    the controller's following-error HOLD, at the same sample in both."""
+    machine_file = tmp_path / "machine.yaml"
+    text = Path(MachineConfig.load().source).read_text()
+    machine_file.write_text(text.replace("max_leg_command: 300.0", "max_leg_command: 100.0"))
+    machine = MachineConfig.load(machine_file)
+    assert machine.max_leg_command == 100.0
+    gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
+    variables, record, _topics = run_graph(isolated_domain, tmp_path, expect="held", trajectory="three",
+                                           allocation_strategy="ga", gains_file=gains_file,
+                                           machine_file=machine_file)
+    expected = simulate(paper_trajectory("three"), load_gains(gains_file), MachineModel.from_config(machine),
+                        make_allocator("ga", seed=int(variables["allocation_seed"])))
+    held_at = int(expected.diverged_at[0])
+    assert expected.reason[0].startswith("following error") and held_at > 0, expected.reason
+    stops = [n for n, cmd in record.axis.items() if cmd.stop]
+    assert expected.stop_commands[0] >= 5 and len(stops) == expected.stop_commands[0], (
+        stops, expected.stop_commands)
+    assert "following error" in record.hold_reason and record.last.step_index == held_at, record.summary()
+    assert sorted(record.states) == list(range(held_at + 1))  # the HOLD state is at held_at
+    np.testing.assert_allclose(record.tool_pose()[:held_at], expected.tool_pose[0, :held_at], rtol=0, atol=1e-9)
+    commands = np.array([list(record.axis[n].leg_command) + list(record.axis[n].base_command)
+                         for n in range(held_at)])
+    np.testing.assert_allclose(commands, expected.axis_command[0, :held_at], rtol=0, atol=1e-9)
+    assert all(not np.any(commands[n]) for n in stops)
 
 
 def _rate_hz(stamps: list[float]) -> float:

@@ -14,13 +14,23 @@ TRAJECTORY="${1:-three}"
 STRATEGY="${2:-ga}"
 CLOCK_MODE="${3:-lockstep}"
 CONFIG="${HMT_CONFIG_DIR:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../config" && pwd)}"
-MACHINE="${HMT_MACHINE_FILE:-$(cd "$(dirname "${BASH_SOURCE[0]}")/../../hybrid_mt_control/config" && pwd)/machine.yaml}"
+# The machine description hybrid_mt_control installs (found as ament_index finds it).
+MACHINE="${HMT_MACHINE_FILE:-}"
+if [ -z "$MACHINE" ]; then
+  IFS=: read -ra prefixes <<< "${AMENT_PREFIX_PATH:-}"
+  for prefix in "${prefixes[@]}"; do
+    if [ -f "$prefix/share/hybrid_mt_control/config/machine.yaml" ]; then
+      MACHINE="$prefix/share/hybrid_mt_control/config/machine.yaml"
+      break
+    fi
+  done
+fi
 GAINS="${HMT_GAINS_FILE:-$CONFIG/gains_$TRAJECTORY.yaml}"
 if [ ! -f "$GAINS" ]; then
   echo "run_graph: no gains file $GAINS (set HMT_GAINS_FILE, e.g. to tune_offline's output)" >&2
   exit 2
 fi
-[ -f "$MACHINE" ] || { echo "run_graph: no machine file $MACHINE (set HMT_MACHINE_FILE)" >&2; exit 2; }
+[ -f "$MACHINE" ] || { echo "run_graph: no machine file '$MACHINE' (source the workspace or set HMT_MACHINE_FILE)" >&2; exit 2; }
 M=(--params-file "$MACHINE" -p machine_file:="$MACHINE")
 DRIVER_PACKAGE="${HMT_DRIVER_PACKAGE:-hybrid_mt_sim}"
 DRIVER_EXECUTABLE="${HMT_DRIVER_EXECUTABLE:-pci8134_sim}"

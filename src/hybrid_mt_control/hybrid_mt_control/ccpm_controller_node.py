@@ -48,6 +48,7 @@ from hybrid_mt_control.control_law import (
     initial_control_state,
 )
 from hybrid_mt_control.graph_interface import (
+    LogThrottle,
     declare_limit,
     declare_machine,
     diagnostic_array,
@@ -200,6 +201,7 @@ class CcpmController(Node):
         self.stale_found_at = 0.0                        # ... and when (time.monotonic())
         self.last_stamp = None
 
+        self.log = LogThrottle(self.get_logger())
         self.command_pub = self.create_publisher(MotionCommand, TOPIC_MOTION_COMMAND, STREAM_QOS)
         self.state_pub = self.create_publisher(ControllerState, TOPIC_CONTROLLER_STATE, STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, TOPIC_PLATFORM_POSE, STREAM_QOS)
@@ -328,7 +330,7 @@ class CcpmController(Node):
     def reject(self, why: str) -> None:
         self.rejected += 1
         self.last_reject = why
-        self.get_logger().warning(f"rejected input (no motion caused): {why}", throttle_duration_sec=1.0)
+        self.log("warning", "reject", lambda: f"rejected input (no motion caused): {why}")
 
     # -- faults -----------------------------------------------------------------------------------
     def hold(self, reason: str) -> None:

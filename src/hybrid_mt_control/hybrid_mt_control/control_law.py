@@ -40,6 +40,7 @@ from hybrid_mt_control.kinematics import (
     pose_forward_kinematics,
     pose_kinematics,
 )
+from hybrid_mt_control.splitter_policy import axis_command_refusal
 
 __all__ = [
     "GAIN_AXES",
@@ -356,4 +357,5 @@ def compile_kernels(geometry: PlatformGeometry) -> None:
     reference = ReferenceSample(home, np.zeros(6), zero3, zero3, 0.0, zero3, zero3, 0.0)
     _state, out = controller_step(Gains.zeros(), initial_control_state(home), reference, legs,
                                   np.zeros(2), geometry)
-    split_motion(out.command, np.ones(2), out.platform_pose, geometry)
+    legs_cmd, base_cmd = split_motion(out.command, np.ones(2), out.platform_pose, geometry)
+    axis_command_refusal(legs_cmd, base_cmd, legs, 1.0, 1.0, geometry.stroke_min_mm, geometry.stroke_max_mm)

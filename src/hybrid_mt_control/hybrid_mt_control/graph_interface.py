@@ -115,6 +115,33 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
+class LogThrottle:
+    """At most one log line per ``key`` every ``period_s`` (monotonic time), decided before rclpy
+    is called: an rclpy log call costs about 1 ms even when its own ``throttle_duration_sec``
+    suppresses it (it looks up its caller on the stack; measured here), so a flood of bad input
+    logged per message took most of a core from the control loop. A suppressed line costs a
+    dict lookup; ``suppressed`` counts them."""
+
+    def __init__(self, logger, period_s: float = 1.0, clock=None) -> None:
+        import time
+
+        self.logger, self.period_s = logger, period_s
+        self.clock = clock or time.monotonic
+        self.next_at: dict[str, float] = {}
+        self.suppressed = 0
+
+    def __call__(self, level: str, key: str, text) -> bool:
+        """Log ``text`` (a string, or a callable making it) at ``level`` unless ``key`` was
+        logged less than ``period_s`` ago; True if it was logged."""
+        now = self.clock()
+        if now < self.next_at.get(key, -math.inf):
+            self.suppressed += 1
+            return False
+        self.next_at[key] = now + self.period_s
+        getattr(self.logger, level)(text() if callable(text) else text)
+        return True
+
+
 def declare_machine(node):
     """Declare ``machine_file`` (read-only; '' = the installed config/machine.yaml) on ``node``
     and return the :class:`~hybrid_mt_control.machine.MachineConfig` it names."""

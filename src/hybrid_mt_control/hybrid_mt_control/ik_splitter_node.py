@@ -35,6 +35,7 @@ from rclpy.node import Node
 
 from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
+    LogThrottle,
     declare_limit,
     declare_machine,
     diagnostic_array,
@@ -48,6 +49,7 @@ from hybrid_mt_control.graph_interface import (
     vector_to_array,
 )
 from hybrid_mt_control.kinematics import inverse_kinematics
+from hybrid_mt_control.splitter_policy import axis_command_refusal, refusal_text
 from hybrid_mt_control.validation import validate_motion_command
 from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
 from hybrid_mt_msgs.srv import AllocateMotion
@@ -78,6 +80,7 @@ class IkSplitter(Node):
                                       "largest |base command| per period, card units")
         self.geometry = machine.geometry
         compile_kernels(self.geometry)
+        self.log = LogThrottle(self.get_logger())
         self.client = self.create_client(AllocateMotion, SERVICE_ALLOCATE)
         self.axis_pub = self.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -106,8 +109,7 @@ class IkSplitter(Node):
         if why:
             self.refused += 1
             self.last_refusal = f"step {msg.step_index}: {why}"
-            self.get_logger().warning(f"rejected motion command (no motion caused): {why}",
-                                      throttle_duration_sec=1.0)
+            self.log("warning", "reject", lambda: f"rejected motion command (no motion caused): {why}")
             return
         if msg.step_index in self.sent:  # re-sent by the controller while the driver waits
             self.axis_pub.publish(self.sent[msg.step_index])
@@ -153,7 +155,8 @@ class IkSplitter(Node):
                 0.0 <= response.mu_x <= 1.0 and 0.0 <= response.mu_y <= 1.0):
             self.fallbacks += 1
             why = "no response" if response is None else (response.message or "mu outside [0, 1]")
-            self.get_logger().warning(f"allocation for step {msg.step_index} refused ({why}): mu = (1, 1)")
+            self.log("warning", "allocation_refused", lambda: f"allocation for step {msg.step_index} refused "
+                     f"({why}): mu = (1, 1)")
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
         else:
             self.served += 1
@@ -173,31 +176,26 @@ class IkSplitter(Node):
         msg = self.in_flight[0]
         if self.in_flight[1] < self.checks_per_budget:
             self.retries += 1
-            self.get_logger().warning(f"allocation for step {msg.step_index}: no answer after "
-                                      f"{self.retry_s * 1e3:g} ms, asking again", throttle_duration_sec=1.0)
+            self.log("warning", "retry", lambda: f"allocation for step {msg.step_index}: no answer "
+                     f"after {self.retry_s * 1e3:g} ms, asking again")
             self.send_request(msg)
             return
         self.deadline_timer.cancel()
         self.in_flight = None
         self.fallbacks += 1
-        self.get_logger().warning(f"allocation for step {msg.step_index} late (> {self.budget_s * 1e3:g} ms): "
-                                  "mu = (1, 1)", throttle_duration_sec=1.0)
+        self.log("warning", "late", lambda: f"allocation for step {msg.step_index} late "
+                 f"(> {self.budget_s * 1e3:g} ms): mu = (1, 1)")
         self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
         self.start_next()
 
     def refusal(self, step: int, legs, base, platform) -> str:
-        """Why the axis commands of ``step`` must not go out (a limit), or ''."""
+        """Why the axis commands of ``step`` must not go out (splitter_policy), or ''."""
         lengths = inverse_kinematics(platform, self.geometry)
-        for name, length, v in zip(JOINT_NAMES, lengths, legs):
-            if (length >= self.geometry.stroke_max_mm and v > 0) or (length <= self.geometry.stroke_min_mm and v < 0):
-                return (f"step {step}: {name} at {length:.3f} mm is at its stroke end "
-                        f"[{self.geometry.stroke_min_mm:g}, {self.geometry.stroke_max_mm:g}] mm "
-                        f"and the command {v:.6g} drives it further")
-        limits = [self.max_leg] * 6 + [self.max_base] * 2
-        for name, v, limit in zip(JOINT_NAMES, list(legs) + list(base), limits):
-            if not (math.isfinite(v) and abs(v) <= limit):
-                return f"step {step}: {name} command {v:.6g} beyond limit {limit:g}"
-        return ""
+        g = self.geometry
+        code, axis = axis_command_refusal(legs, base, lengths, self.max_leg, self.max_base,
+                                          g.stroke_min_mm, g.stroke_max_mm)
+        return refusal_text(step, code, axis, legs, base, lengths, self.max_leg, self.max_base,
+                            g.stroke_min_mm, g.stroke_max_mm)
 
     def finish(self, msg: MotionCommand, mu, source: int) -> None:
         platform = vector_to_array(msg.platform_pose)
@@ -214,7 +212,7 @@ class IkSplitter(Node):
             self.refused += 1
             self.stops += 1
             self.last_refusal = why
-            self.get_logger().error(f"not sent, all axes stopped: {why}", throttle_duration_sec=1.0)
+            self.log("error", "refused", lambda: f"not sent, all axes stopped: {why}")
             out.leg_command, out.base_command = [0.0] * 6, [0.0] * 2
             out.stop = True
         else:

@@ -6,6 +6,7 @@ Each control period n (instant n T):
     -> contour errors and the CCPM law (hybrid_mt_control.control_law.control_period)
     -> motion allocation mu (fixed (1, 1) unless an allocator is given; Eq. 24-25)
     -> split and differential inverse kinematics to 8 axis commands (split_period, Eq. 26)
+    -> the splitter's limits (splitter_policy.axis_command_refusal: refused -> a stop)
     -> PCI-8134 card (latches on its 50 ms cycle) -> axis plants (Eq. 15-17) for one period.
 The nodes of the ROS graph call the same compiled functions in the same order (through
 controller_step, split_motion and DiscretePlantBank.step); this module only adds the loop, the
@@ -13,10 +14,13 @@ bookkeeping and the divergence guard, compiled too. Members are independent: wit
 allocation each runs its whole trajectory in one compiled loop, the population spread over the
 cores; with an allocator (a Python callable) the loop returns to Python once per sample.
 
-A member diverges when its state becomes non-finite, its forward kinematics fails, a leg leaves
-the stroke or the base its travel, or its tracking error exceeds the runaway bounds. From then
-on it is frozen (no further commands, no further samples) and its indices are +inf, the worst
-possible cost for the GA. No exception.
+The machine is the graph's (MachineModel defaults to config/machine.yaml) and so are its limits:
+a period whose axis commands the splitter's limits refuse is a stop, as in the ik_splitter node
+(hybrid_mt_control.splitter_policy; counted in ``stop_commands``), and a member stops where the
+controller would HOLD (following error beyond max_following_error_mm / _rad, forward kinematics
+failed). A member also stops when its state becomes non-finite or a leg leaves the stroke or the
+base its travel. From then on it is frozen (no further commands, no further samples) and its
+indices are +inf, the worst possible cost for the GA. No exception.
 """
 
 from __future__ import annotations
@@ -28,7 +32,8 @@ import numba
 import numpy as np
 
 from hybrid_mt_control.control_law import Gains, control_period, split_period
-from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
+from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics, pose_kinematics
+from hybrid_mt_control.splitter_policy import axis_command_refusal
 from hybrid_mt_control.machine import MachineConfig, load_machine
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_sim.card import CardTiming
@@ -70,9 +75,13 @@ class MachineModel:
     plant_bank: Optional[DiscretePlantBank] = None
     scale_resolution_mm: float = field(default_factory=lambda: _machine().scale_resolution_mm)
     base_travel_mm: float = field(default_factory=lambda: _machine().base_travel_mm)
-    #: A run whose tool error exceeds these counts as diverged (mm, rad).
-    runaway_position_mm: float = 50.0
-    runaway_orientation_rad: float = 0.5
+    #: A run whose tool error |P_f - P_a| exceeds these stops there: the controller's
+    #: following-error HOLD (mm, rad).
+    runaway_position_mm: float = field(default_factory=lambda: _machine().max_following_error_mm)
+    runaway_orientation_rad: float = field(default_factory=lambda: _machine().max_following_error_rad)
+    #: The splitter's per-period limits (card units): a period beyond them is a stop.
+    max_leg_command: float = field(default_factory=lambda: _machine().max_leg_command)
+    max_base_command: float = field(default_factory=lambda: _machine().max_base_command)
     curvature_term: bool = field(default_factory=lambda: _machine().curvature_term)
 
     def __post_init__(self) -> None:
@@ -90,7 +99,10 @@ class MachineModel:
                       card_timing=CardTiming(control_period_s=config.control_period_s,
                                              card_cycle_s=config.card_cycle_s),
                       scale_resolution_mm=config.scale_resolution_mm,
-                      base_travel_mm=config.base_travel_mm, curvature_term=config.curvature_term)
+                      base_travel_mm=config.base_travel_mm, curvature_term=config.curvature_term,
+                      runaway_position_mm=config.max_following_error_mm,
+                      runaway_orientation_rad=config.max_following_error_rad,
+                      max_leg_command=config.max_leg_command, max_base_command=config.max_base_command)
         values.update(overrides)
         return cls(**values)
 
@@ -99,7 +111,8 @@ class SimulationResult(NamedTuple):
     """Histories [P, N, ...] (NaN after a member diverged) and indices [P].
 
     iae/er_max of position in mm, of orientation in rad (+inf for diverged members);
-    diverged_at: first sample at which the member diverged, -1 if it did not; reason: text.
+    diverged_at: first sample at which the member diverged, -1 if it did not; reason: text;
+    stop_commands: periods whose axis commands the splitter's limits turned into a stop.
     """
 
     time_s: np.ndarray
@@ -117,6 +130,7 @@ class SimulationResult(NamedTuple):
     er_max_orientation: np.ndarray
     diverged_at: np.ndarray
     reason: tuple
+    stop_commands: np.ndarray
 
 
 def start_configuration(trajectory: Trajectory, geometry: PlatformGeometry):
@@ -131,7 +145,7 @@ def start_configuration(trajectory: Trajectory, geometry: PlatformGeometry):
 #: Why a member stopped (index = reason code of the compiled loop; 0: it did not).
 DIVERGENCE_REASONS = ("", "non-finite scale reading", "leg left the stroke", "base beyond travel",
                       "forward kinematics did not converge",
-                      "tracking error beyond the runaway bound", "non-finite command")
+                      "following error beyond the controller's limit (HOLD)", "non-finite command")
 
 
 @numba.njit(cache=True)
@@ -169,10 +183,11 @@ def _sense_and_control(m, n, machine, reference, gains, state, scratch):
 
 
 @numba.njit(cache=True)
-def _actuate(m, n, mu, machine, state, scratch, history):
-    """Split and card/plants for member m over control period n; 0 or a reason code."""
-    base_joints, platform_joints = machine[0], machine[1]
-    ad, bd, cd, dd, card_boundary, steps_per_period = machine[12:]
+def _actuate(m, n, mu, machine, state, scratch, history, stops):
+    """Split, the splitter's limits, and card/plants for member m over control period n; 0 or a
+    reason code."""
+    base_joints, platform_joints, stroke_min, stroke_max = machine[0], machine[1], machine[2], machine[3]
+    ad, bd, cd, dd, card_boundary, steps_per_period, max_leg, max_base = machine[12:]
     displacement, plant_state, latched, pending = state[:4]
     readings, command, tool, platform, eps_p, eps_o, fk_iterations, axis_command = scratch
     split_period(command[m], mu, platform[m], base_joints, platform_joints, axis_command[m, :6],
@@ -180,6 +195,14 @@ def _actuate(m, n, mu, machine, state, scratch, history):
     for a in range(8):
         if not np.isfinite(axis_command[m, a]):
             return 6
+    lengths = np.empty(6)
+    pose_kinematics(platform[m], base_joints, platform_joints, lengths, np.empty((0, 6)))
+    code, _axis = axis_command_refusal(axis_command[m, :6], axis_command[m, 6:], lengths, max_leg,
+                                       max_base, stroke_min, stroke_max)
+    if code != 0:  # as the ik_splitter node: that period's axis command is a stop
+        stops[m] += 1
+        for a in range(8):
+            axis_command[m, a] = 0.0
     h_tool, h_platform, h_base, h_eps_p, h_eps_o, h_command, h_mu, h_fk = history
     for j in range(6):
         h_tool[m, n, j] = tool[m, j]
@@ -203,14 +226,15 @@ def _actuate(m, n, mu, machine, state, scratch, history):
 
 
 @numba.njit(cache=True, parallel=True)
-def _run_fixed(n_stop, mu, machine, reference, gains, state, scratch, history, diverged_at, reason):
+def _run_fixed(n_stop, mu, machine, reference, gains, state, scratch, history, diverged_at, reason,
+               stops):
     """Every member over samples 0..n_stop-1 with a constant allocation mu [P, 2]; members are
     independent, so they run on all cores (each writes only its own rows)."""
     for m in numba.prange(mu.shape[0]):
         for n in range(n_stop):
             why = _sense_and_control(m, n, machine, reference, gains, state, scratch)
             if why == 0:
-                why = _actuate(m, n, mu[m], machine, state, scratch, history)
+                why = _actuate(m, n, mu[m], machine, state, scratch, history, stops)
             if why != 0:
                 diverged_at[m], reason[m] = n, why
                 break
@@ -230,10 +254,10 @@ def _sense_all(n, machine, reference, gains, state, scratch, platform0, diverged
 
 
 @numba.njit(cache=True)
-def _actuate_all(n, mu, machine, state, scratch, history, diverged_at, reason):
+def _actuate_all(n, mu, machine, state, scratch, history, diverged_at, reason, stops):
     for m in range(mu.shape[0]):
         if diverged_at[m] < 0:
-            why = _actuate(m, n, mu[m], machine, state, scratch, history)
+            why = _actuate(m, n, mu[m], machine, state, scratch, history, stops)
             if why != 0:
                 diverged_at[m], reason[m] = n, why
 
@@ -283,7 +307,8 @@ def simulate(
                  float(machine.base_travel_mm), float(machine.runaway_position_mm),
                  float(machine.runaway_orientation_rad), np.array(scales.zero_offsets_mm),
                  float(scales.resolution_mm), bool(machine.curvature_term), 50,
-                 bank.ad, bank.bd, bank.cd, bank.dd, card_boundary, int(spc))
+                 bank.ad, bank.bd, bank.cd, bank.dd, card_boundary, int(spc),
+                 float(machine.max_leg_command), float(machine.max_base_command))
     reference = _reference_arrays(trajectory)
     gain_arrays = tuple(np.ascontiguousarray(getattr(gains, k), dtype=float) for k in ("kc", "ke", "kv"))
     state = (np.zeros((pop, n_axes)), bank.initial_state(pop), np.zeros((pop, n_axes)),
@@ -298,11 +323,12 @@ def simulate(
                np.full((pop, n_samples, 2), nan), np.zeros((pop, n_samples), dtype=np.int64))
     diverged_at = np.full(pop, -1, dtype=np.int64)
     reason = np.zeros(pop, dtype=np.int64)
+    stops = np.zeros(pop, dtype=np.int64)
 
     if isinstance(allocator, fixed_allocator):
         mu = np.array(np.broadcast_to(allocator.mu, (pop, 2)), order="C")  # a writable copy: one signature
         _run_fixed(n_samples, mu, constants, reference, gain_arrays, state, scratch, history,
-                   diverged_at, reason)
+                   diverged_at, reason, stops)
     else:
         platform_now = scratch[3]
         for n in range(n_samples):
@@ -312,7 +338,7 @@ def simulate(
             mu = np.array(allocator(n, reference[1][n], platform_now.copy()), dtype=float, order="C")
             if mu.shape != (pop, 2):
                 raise ValueError(f"the allocator returned mu of shape {mu.shape}, expected {(pop, 2)}")
-            _actuate_all(n, mu, constants, state, scratch, history, diverged_at, reason)
+            _actuate_all(n, mu, constants, state, scratch, history, diverged_at, reason, stops)
 
     tool_hist, platform_hist, base_hist, eps_p_hist, eps_o_hist, cmd_hist, mu_hist, fk_iter_hist = history
     eps_p = np.linalg.norm(eps_p_hist, axis=-1)
@@ -327,4 +353,4 @@ def simulate(
     reasons = tuple(DIVERGENCE_REASONS[int(r)] for r in reason)
     return SimulationResult(trajectory.time_s, tool_hist, platform_hist, base_hist, eps_p_hist,
                             eps_o_hist, cmd_hist, mu_hist, fk_iter_hist, iae_p, iae_o, max_p, max_o,
-                            diverged_at, reasons)
+                            diverged_at, reasons, stops)

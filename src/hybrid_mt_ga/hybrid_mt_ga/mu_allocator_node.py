@@ -19,6 +19,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import (
+    LogThrottle,
     SERVICE_ALLOCATE,
     declare_machine,
     diagnostic_array,
@@ -45,6 +46,7 @@ class MuAllocator(Node):
             raise ValueError(f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}")
         self.geometry = declare_machine(self).geometry
         compile_kernels(self.geometry)
+        self.log = LogThrottle(self.get_logger())
         self.served = self.rejected = 0
         self.solve_times: list[float] = []
         self.last_reject = ""
@@ -68,7 +70,8 @@ class MuAllocator(Node):
         except ValueError as exc:
             self.rejected += 1
             self.last_reject = str(exc)
-            self.get_logger().warning(f"rejected allocation request for step {request.step_index}: {exc}")
+            self.log("warning", "reject", lambda: f"rejected allocation request for step "
+                     f"{request.step_index}: {exc}")
             response.success = False
             response.message = str(exc)
             response.mu_x = response.mu_y = 1.0

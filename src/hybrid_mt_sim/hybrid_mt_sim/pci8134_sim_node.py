@@ -48,6 +48,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from hybrid_mt_control.graph_interface import (
+    LogThrottle,
     declare_limit,
     declare_machine,
     diagnostic_array,
@@ -171,6 +172,7 @@ class Pci8134Sim(Node):
         self.timed_out = False
         self.timeouts = 0
 
+        self.log = LogThrottle(self.get_logger())
         self.joint_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND, self.on_command, LOOP_QOS)
@@ -201,7 +203,7 @@ class Pci8134Sim(Node):
     def reject(self, why: str) -> None:
         self.rejected += 1
         self.last_reject = why
-        self.get_logger().warning(f"rejected: {why}")
+        self.log("warning", "reject", lambda: f"rejected: {why}")
 
     def on_command(self, msg: AxisCommand) -> None:
         why = self.validate(msg)
@@ -263,8 +265,7 @@ class Pci8134Sim(Node):
         if outward.any():
             self.soft_stops += 1
             names = [JOINT_NAMES[i] for i in np.flatnonzero(outward)]
-            self.get_logger().warning(f"soft limit: no outward command for {', '.join(names)}",
-                                      throttle_duration_sec=1.0)
+            self.log("warning", "soft", lambda: f"soft limit: no outward command for {', '.join(names)}")
             command = command.copy()
             command[0, outward] = 0.0
         return command
