@@ -24,7 +24,8 @@ Every sample keeps all legs inside the stroke (``check_feasibility``, tested).
 
 Sources of custom trajectories: ``parametric_trajectory`` (a function of t, derivatives by
 central differences) and ``trajectory_from_csv`` (columns t_s, x_mm, y_mm, z_mm, alpha_rad,
-beta_rad, gamma_rad at the control period).
+beta_rad, gamma_rad at the control period). ``load_trajectory`` turns what a user names (a
+launch argument, a CLI option, a tuning goal) into a trajectory: a paper name or a CSV path.
 """
 
 from __future__ import annotations
@@ -50,8 +51,10 @@ __all__ = [
     "Z_DATUM_MM",
     "Trajectory",
     "TrajectoryError",
+    "UnknownTrajectoryError",
     "check_feasibility",
     "frenet_frame",
+    "load_trajectory",
     "paper_trajectory",
     "parametric_trajectory",
     "trajectory_from_csv",
@@ -72,6 +75,10 @@ _REST_FRACTION = 0.1
 
 class TrajectoryError(ValueError):
     """A trajectory that cannot be run: malformed, or a sample outside the machine's limits."""
+
+
+class UnknownTrajectoryError(TrajectoryError):
+    """A trajectory spec that is neither a paper trajectory nor an existing file."""
 
 
 @dataclass(frozen=True)
@@ -283,6 +290,23 @@ def trajectory_from_csv(path: str | Path, name: str | None = None) -> Trajectory
     accel = np.gradient(rate, period, axis=0, edge_order=2)
     return Trajectory(name=name or path.stem, period_s=period, time_s=t - t[0], pose=pose, rate=rate,
                       accel=accel, description=f"samples of {path.name}", active_axes=_moving_axes(pose))
+
+
+def load_trajectory(spec: str | Path, period_s: float = 0.02, duration_s: float = 10.0) -> Trajectory:
+    """The trajectory a user names: a paper trajectory ("one", "two", "three") sampled at
+    ``period_s`` for ``duration_s``, else a CSV file (``trajectory_from_csv``: its own period
+    and length, ``period_s`` and ``duration_s`` do not apply).
+
+    A spec that is neither raises :class:`UnknownTrajectoryError` naming it and the choices
+    (a bare FileNotFoundError would hide that "four" was meant as a name).
+    """
+    text = str(spec)
+    if text in PAPER_TRAJECTORIES:
+        return paper_trajectory(text, period_s=period_s, duration_s=duration_s)
+    if not text.strip() or not Path(text).exists():
+        raise UnknownTrajectoryError(f"unknown trajectory {text!r}: not one of "
+                                     f"{', '.join(PAPER_TRAJECTORIES)} and no such CSV file")
+    return trajectory_from_csv(text)
 
 
 def _moving_axes(pose: np.ndarray) -> tuple[str, ...]:

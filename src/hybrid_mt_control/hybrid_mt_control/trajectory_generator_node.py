@@ -39,20 +39,8 @@ from hybrid_mt_control.graph_interface import (
     step_to_stamp,
 )
 from hybrid_mt_control.kinematics import PlatformGeometry
-from hybrid_mt_control.trajectories import (
-    PAPER_TRAJECTORIES,
-    Trajectory,
-    check_feasibility,
-    paper_trajectory,
-    trajectory_from_csv,
-)
+from hybrid_mt_control.trajectories import Trajectory, check_feasibility, load_trajectory
 from hybrid_mt_msgs.msg import TaskSpaceReference
-
-
-def load_trajectory(spec: str, period_s: float, duration_s: float) -> Trajectory:
-    if spec in PAPER_TRAJECTORIES:
-        return paper_trajectory(spec, period_s=period_s, duration_s=duration_s)
-    return trajectory_from_csv(spec)
 
 
 def reference_message(trajectory: Trajectory, n: int) -> TaskSpaceReference:

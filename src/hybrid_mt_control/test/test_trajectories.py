@@ -22,7 +22,9 @@ from hybrid_mt_control.trajectories import (
     Z_DATUM_MM,
     Trajectory,
     TrajectoryError,
+    UnknownTrajectoryError,
     check_feasibility,
+    load_trajectory,
     paper_trajectory,
     parametric_trajectory,
     trajectory_from_csv,
@@ -501,6 +503,35 @@ def test_csv_round_trip_of_trajectory_three(tmp_path):
     k_csv = traj.position_frame()[2][5:-5]
     k_exact = exact.position_frame()[2][5:-5]
     np.testing.assert_allclose(k_csv, k_exact, rtol=2e-3)
+
+
+def test_load_trajectory_takes_a_paper_name_or_a_csv_path(tmp_path):
+    short = load_trajectory("two", period_s=0.01, duration_s=2.0)
+    expected = paper_trajectory("two", period_s=0.01, duration_s=2.0)
+    assert short.n_samples == 201 and short.period_s == 0.01
+    np.testing.assert_array_equal(short.pose, expected.pose)
+    np.testing.assert_array_equal(load_trajectory("one").pose, paper_trajectory("one").pose)
+    path = _write_csv(tmp_path / "first.csv", _three_rows(20))
+    for spec in (path, str(path)):
+        traj = load_trajectory(spec, duration_s=99.0)  # a CSV keeps its own length and period
+        assert traj.name == "first" and traj.n_samples == 20
+        np.testing.assert_array_equal(traj.pose, trajectory_from_csv(path).pose)
+
+
+@pytest.mark.parametrize("spec", ["four", "", "  ", "/no/such/path.csv"])
+def test_load_trajectory_names_an_unknown_spec_and_the_choices(spec):
+    with pytest.raises(UnknownTrajectoryError) as info:
+        load_trajectory(spec)
+    assert str(info.value) == (f"unknown trajectory {spec!r}: not one of one, two, three "
+                               "and no such CSV file")
+    assert isinstance(info.value, TrajectoryError)  # callers that catch TrajectoryError still do
+
+
+def test_load_trajectory_passes_on_the_error_of_a_malformed_csv(tmp_path):
+    path = _write_csv(tmp_path / "bad.csv", _three_rows(5), header=("t", "x", "y", "z", "a", "b", "g"))
+    with pytest.raises(TrajectoryError, match="header must be") as info:
+        load_trajectory(path)
+    assert not isinstance(info.value, UnknownTrajectoryError)
 
 
 def test_csv_period_detected_time_shifted_to_zero_and_blank_lines_ignored(tmp_path):

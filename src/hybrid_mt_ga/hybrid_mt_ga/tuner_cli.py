@@ -25,21 +25,13 @@ from hybrid_mt_control.trajectories import (
     PAPER_TRAJECTORIES,
     TrajectoryError,
     check_feasibility,
-    paper_trajectory,
-    trajectory_from_csv,
+    load_trajectory,
 )
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GASettings
 from hybrid_mt_ga.tuning import DEFAULT_RANGES, TuningOutcome, tune_loopwise
 
 CONTROLLER_NODE = "ccpm_controller"
-
-
-def load_trajectory(spec: str):
-    """A paper trajectory by name ("one", "two", "three") or a CSV path."""
-    if spec in PAPER_TRAJECTORIES:
-        return paper_trajectory(spec)
-    return trajectory_from_csv(spec)
 
 
 def gains_parameters(gains: Gains, level: int) -> dict:

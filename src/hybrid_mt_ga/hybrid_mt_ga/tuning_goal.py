@@ -24,7 +24,9 @@ from hybrid_mt_control.trajectories import (
     PAPER_TRAJECTORIES,
     Trajectory,
     TrajectoryError,
+    UnknownTrajectoryError,
     check_feasibility,
+    load_trajectory,
 )
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import (
@@ -34,7 +36,6 @@ from hybrid_mt_ga.engine import (
     GenomeLayout,
     VariableSpec,
 )
-from hybrid_mt_ga.tuner_cli import load_trajectory
 from hybrid_mt_ga.tuning import (
     BITS_PER_GAIN,
     DEFAULT_RANGES,
@@ -191,9 +192,8 @@ def _gain_arrays(goal, name: str) -> dict[str, np.ndarray]:
 def _trajectory(spec: str, machine: MachineModel) -> Trajectory:
     try:
         trajectory = load_trajectory(spec)
-    except FileNotFoundError:
-        raise GoalError(f"unknown trajectory {spec!r}: not one of {', '.join(PAPER_TRAJECTORIES)} "
-                        f"and no such CSV file") from None
+    except UnknownTrajectoryError as exc:
+        raise GoalError(str(exc)) from None
     except (OSError, ValueError, csv.Error) as exc:  # TrajectoryError is a ValueError
         raise GoalError(f"trajectory {spec!r} cannot be read: {exc}") from None
     if abs(trajectory.period_s - machine.period_s) > 1e-12:

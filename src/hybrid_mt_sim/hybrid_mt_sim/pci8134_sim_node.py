@@ -61,7 +61,7 @@ from hybrid_mt_control.graph_interface import (
 )
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.validation import validate_axis_command
-from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory, trajectory_from_csv
+from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, load_trajectory
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
 from hybrid_mt_sim.plants import DiscretePlantBank
@@ -79,7 +79,7 @@ def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeo
     """(leg lengths [6], base xy [2]) where the machine starts: at a paper trajectory's first
     sample (platform centred under the tool, the base carrying x-y), or at the given pose."""
     if trajectory:
-        source = paper_trajectory(trajectory) if trajectory in PAPER_TRAJECTORIES else trajectory_from_csv(trajectory)
+        source = load_trajectory(trajectory)
         pose = source.pose[0].copy()
         base = pose[:2].copy()
         pose[:2] = 0.0
