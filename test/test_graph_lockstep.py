@@ -23,8 +23,8 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLANNED_PATH, TOPIC_PLATFORM_POSE, TOPIC_REFERENCE)
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.allocation import make_allocator
-from hybrid_mt_ga.allocation_cli import load_gains
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
+from hybrid_mt_ga.gains_file import read_gains_file
 
 pytestmark = pytest.mark.graph
 
@@ -83,7 +83,8 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(trajectory, strategy
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / f"gains_{trajectory}.yaml"
     variables, record, topics = run_graph(isolated_domain, tmp_path, trajectory=trajectory,
                                           allocation_strategy=strategy, gains_file=gains_file)
-    expected = simulate(paper_trajectory(trajectory), load_gains(gains_file), MachineModel(),
+    gains = read_gains_file(gains_file).applied()
+    expected = simulate(paper_trajectory(trajectory), gains, MachineModel(),
                         make_allocator(strategy, seed=int(variables["allocation_seed"])))
     n = paper_trajectory(trajectory).n_samples
     assert sorted(record.states) == list(range(n))

@@ -59,7 +59,6 @@ import time
 from pathlib import Path
 
 import rclpy
-import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
@@ -76,6 +75,7 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLATFORM_POSE,
     TOPIC_REFERENCE,
 )
+from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
 
 #: rosbag2 bag format version written by Jazzy's rosbag2 (rosbag2_storage 0.26: BagMetadata
 #: version 9, offered_qos_profiles as a YAML list).
@@ -241,12 +241,10 @@ def default_output() -> Path:
 
 
 def gains_from_file(path: str) -> dict | None:
-    """kc/ke/kv/control_level of a ccpm_controller parameter YAML, or None."""
+    """control_level (if the file sets it) and kc/ke/kv of a gains file, or None if unusable."""
     try:
-        document = yaml.safe_load(Path(path).read_text())
-        params = document["ccpm_controller"]["ros__parameters"]
-        return {key: params[key] for key in ("control_level", "kc", "ke", "kv") if key in params}
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return read_gains_file(path).parameters()
+    except GainsFileError:
         return None
 
 

@@ -22,12 +22,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from hybrid_mt_control.control_law import LEVELS, Gains
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.allocation import allocate, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
+from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
 
 STRATEGIES = (("fixed", "CCPM"), ("ga", "CCPM(GA)"), ("exact", "CCPM(exact)"))
 #: The paper's published values (Tables 9, 10, 11): (IAE, Er,max); orientation for three.
@@ -36,12 +35,6 @@ PAPER = {
     "three": {"fixed": (0.0788, 0.4247), "ga": (0.0903, 0.2343)},
     "three_orientation": {"fixed": (0.0154, 0.0704), "ga": (0.0154, 0.0704)},
 }
-
-
-def load_gains(path: Path) -> Gains:
-    params = yaml.safe_load(path.read_text())["ccpm_controller"]["ros__parameters"]
-    gains = Gains(np.array(params["kc"], float), np.array(params["ke"], float), np.array(params["kv"], float))
-    return gains.at_level(LEVELS[params.get("control_level", "CCPM")])
 
 
 def default_gains_dir() -> Path:
@@ -81,8 +74,8 @@ def main(argv=None) -> int:
              f"In-process closed loop, CCPM gains from {gains_dir}, GA seed {args.seed}.", ""]
     for name in ("one", "three"):
         try:
-            gains = load_gains(gains_dir / f"gains_{name}.yaml")
-        except OSError as exc:
+            gains = read_gains_file(gains_dir / f"gains_{name}.yaml").applied()
+        except GainsFileError as exc:
             print(f"compare_allocation: error: {exc}", file=sys.stderr)
             return 2
         trajectory = paper_trajectory(name)

@@ -38,7 +38,8 @@ from hybrid_mt_control.graph_interface import ACTION_TUNE
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES
 from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.gain_tuner_node import FEEDBACK_QOS, MESSAGE_CANCELLED, msg_to_gains
-from hybrid_mt_ga.tuner_cli import summary, write_gains_yaml
+from hybrid_mt_ga.gains_file import write_gains_file
+from hybrid_mt_ga.tuner_cli import summary
 from hybrid_mt_ga.tuning import LevelOutcome, TuningOutcome
 from hybrid_mt_ga.tuning_goal import LEVEL_ALL, GoalError, GoalFields, TuningJob, resolve_goal
 from hybrid_mt_msgs.action import TuneGains
@@ -233,7 +234,7 @@ class TuneGainsClient:
         note = (f"\nCANCELLED in {LEVEL_NAMES[final_level]}: the best gains found before the cancel."
                 if cancelled else "")
         yaml_path = out_dir / f"gains_{job.trajectory.name}.yaml"
-        write_gains_yaml(yaml_path, outcome.gains, final_level,
+        write_gains_file(yaml_path, outcome.gains, final_level,
                          f"CCPM gains tuned by gain_tuner ({ACTION_TUNE}) on trajectory "
                          f"{job.trajectory.name}, seed {job.settings.seed}.{note}\n"
                          "Arrays ordered x, y, z, alpha, beta, gamma.")

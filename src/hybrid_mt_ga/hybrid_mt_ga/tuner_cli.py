@@ -18,9 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
-from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS, Gains
+from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS
 from hybrid_mt_control.trajectories import (
     PAPER_TRAJECTORIES,
     TrajectoryError,
@@ -29,26 +27,11 @@ from hybrid_mt_control.trajectories import (
 )
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GASettings
+from hybrid_mt_ga.gains_file import write_gains_file
 from hybrid_mt_ga.tuning import DEFAULT_RANGES, TuningOutcome, tune_loopwise
 
-CONTROLLER_NODE = "ccpm_controller"
-
-
-def gains_parameters(gains: Gains, level: int) -> dict:
-    """The ccpm_controller parameter dict for ``gains`` (see hybrid_mt_bringup/config)."""
-    return {
-        "control_level": LEVEL_NAMES[level],
-        "kc": [float(v) for v in gains.kc],
-        "ke": [float(v) for v in gains.ke],
-        "kv": [float(v) for v in gains.kv],
-    }
-
-
-def write_gains_yaml(path: Path, gains: Gains, level: int, comment: str) -> None:
-    document = {CONTROLLER_NODE: {"ros__parameters": gains_parameters(gains, level)}}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    header = "".join(f"# {line}\n" for line in comment.splitlines())
-    path.write_text(header + yaml.safe_dump(document, sort_keys=False))
+#: bench.py still imports the writer under this name; gains_file owns it.
+write_gains_yaml = write_gains_file
 
 
 def summary(outcome: TuningOutcome, settings: GASettings) -> dict:
@@ -115,7 +98,7 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> TuningOutc
               + (f", on bound: {', '.join(lv.gains_on_bound)}" if lv.gains_on_bound else ""))
     final_level = outcome.levels[-1].level
     yaml_path = out_dir / f"gains_{trajectory.name}.yaml"
-    write_gains_yaml(yaml_path, outcome.gains, final_level,
+    write_gains_file(yaml_path, outcome.gains, final_level,
                      f"CCPM gains tuned by tune_offline on trajectory {trajectory.name}, seed {args.seed}.\n"
                      "Arrays ordered x, y, z, alpha, beta, gamma.")
     json_path = out_dir / f"tuning_{trajectory.name}.json"
