@@ -26,6 +26,6 @@ setup(
         "bench = hybrid_mt_bringup.bench:main",
         "demo = hybrid_mt_bringup.demo:main",
         "recorder = hybrid_mt_bringup.recorder_node:main",
-        "report = hybrid_mt_bringup.report:main",
+        "report = hybrid_mt_bringup.report.cli:main",
     ]},
 )
