@@ -292,7 +292,8 @@ def trajectory_from_csv(path: str | Path, name: str | None = None) -> Trajectory
                       accel=accel, description=f"samples of {path.name}", active_axes=_moving_axes(pose))
 
 
-def load_trajectory(spec: str | Path, period_s: float = 0.02, duration_s: float = 10.0) -> Trajectory:
+def load_trajectory(spec: str | Path, period_s: float = 0.02,
+                    duration_s: float = 10.0) -> Trajectory:
     """The trajectory a user names: a paper trajectory ("one", "two", "three") sampled at
     ``period_s`` for ``duration_s``, else a CSV file (``trajectory_from_csv``: its own period
     and length, ``period_s`` and ``duration_s`` do not apply).

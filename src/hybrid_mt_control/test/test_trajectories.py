@@ -528,7 +528,8 @@ def test_load_trajectory_names_an_unknown_spec_and_the_choices(spec):
 
 
 def test_load_trajectory_passes_on_the_error_of_a_malformed_csv(tmp_path):
-    path = _write_csv(tmp_path / "bad.csv", _three_rows(5), header=("t", "x", "y", "z", "a", "b", "g"))
+    header = ("t", "x", "y", "z", "a", "b", "g")
+    path = _write_csv(tmp_path / "bad.csv", _three_rows(5), header=header)
     with pytest.raises(TrajectoryError, match="header must be") as info:
         load_trajectory(path)
     assert not isinstance(info.value, UnknownTrajectoryError)

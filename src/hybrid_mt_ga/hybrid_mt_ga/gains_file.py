@@ -85,8 +85,8 @@ def read_gains_file(path: str | Path) -> GainsFile:
             raise GainsFileError(f"gains file {path}: {where}.{family} must be a list of "
                                  f"{len(GAIN_AXES)} numbers, got {value!r}") from None
         if arr.shape != (len(GAIN_AXES),):
-            raise GainsFileError(f"gains file {path}: {where}.{family} must have "
-                                 f"{len(GAIN_AXES)} values ({', '.join(GAIN_AXES)}), got {arr.size}")
+            raise GainsFileError(f"gains file {path}: {where}.{family} must have {len(GAIN_AXES)} "
+                                 f"values ({', '.join(GAIN_AXES)}), got {arr.size}")
         bad = [GAIN_AXES[i] for i in np.flatnonzero(~np.isfinite(arr))]
         if bad:
             raise GainsFileError(f"gains file {path}: {where}.{family} is not finite for "
@@ -105,7 +105,8 @@ def write_gains_file(path: str | Path, gains: Gains, level: int | str, comment: 
     name = level if isinstance(level, str) else LEVEL_NAMES.get(int(level))
     if name not in LEVELS:
         raise ValueError(f"unknown control level {level!r}; expected one of {', '.join(LEVELS)}")
-    document = {CONTROLLER_NODE: {"ros__parameters": {"control_level": name, **_gain_lists(gains)}}}
+    params = {"control_level": name, **_gain_lists(gains)}
+    document = {CONTROLLER_NODE: {"ros__parameters": params}}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     header = "".join(f"# {line}\n" for line in comment.splitlines())

@@ -17,7 +17,8 @@ GAINS = Gains(np.array([0.1, 1 / 3, 2.5e-4, 1.0, 0.0, 0.0]),
 
 
 def test_round_trip_is_bit_exact_with_level_and_comment(tmp_path):
-    path = write_gains_file(tmp_path / "sub" / "gains.yaml", GAINS, LEVEL_CCS, "line one\nline two")
+    path = write_gains_file(tmp_path / "sub" / "gains.yaml", GAINS, LEVEL_CCS,
+                            "line one\nline two")
     text = path.read_text()
     assert text.startswith("# line one\n# line two\nccpm_controller:\n  ros__parameters:\n")
     gains, level = read_gains_file(path)
@@ -60,7 +61,8 @@ def test_parameters_are_the_files_values_in_its_order(tmp_path):
 def _params(**change):
     params = {"control_level": "CCPM", "kc": [0.0] * 6, "ke": [0.0] * 6, "kv": [0.0] * 6}
     params.update(change)
-    return {"ccpm_controller": {"ros__parameters": {k: v for k, v in params.items() if v is not None}}}
+    params = {k: v for k, v in params.items() if v is not None}
+    return {"ccpm_controller": {"ros__parameters": params}}
 
 
 @pytest.mark.parametrize("document, message", [
@@ -69,7 +71,8 @@ def _params(**change):
     (_params(kc="fast"), r"ccpm_controller\.ros__parameters\.kc must be a list of 6 numbers"),
     (_params(kc=[1, 2, "x", 4, 5, 6]), r"\.kc must be a list of 6 numbers"),
     (_params(kc=[True] * 6), r"\.kc must be a list of 6 numbers"),
-    (_params(kv=[0.0, float("nan"), 0.0, 0.0, float("inf"), 0.0]), r"\.kv is not finite for y, beta"),
+    (_params(kv=[0.0, float("nan"), 0.0, 0.0, float("inf"), 0.0]),
+     r"\.kv is not finite for y, beta"),
     (_params(control_level="FAST"), r"control_level must be one of US, CCS, CCPM, got 'FAST'"),
     ({"gain_tuner": {"ros__parameters": {}}}, r"no ccpm_controller\.ros__parameters section"),
     ([1, 2], r"no ccpm_controller\.ros__parameters section"),
