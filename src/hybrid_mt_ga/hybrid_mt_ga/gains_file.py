@@ -22,7 +22,10 @@ import yaml
 
 from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS, Gains
 
-__all__ = ["CONTROLLER_NODE", "GainsFile", "GainsFileError", "read_gains_file", "write_gains_file"]
+__all__ = [
+    "CONTROLLER_NODE", "GainsFile", "GainsFileError", "gain_lists", "gains_from_parameters",
+    "read_gains_file", "write_gains_file",
+]
 
 CONTROLLER_NODE = "ccpm_controller"
 GAIN_FAMILIES = ("kc", "ke", "kv")
@@ -47,10 +50,11 @@ class GainsFile(NamedTuple):
     def parameters(self) -> dict:
         """control_level (if set) and kc/ke/kv as lists of floats, in the file's order."""
         out = {"control_level": self.level} if self.level is not None else {}
-        return {**out, **_gain_lists(self.gains)}
+        return {**out, **gain_lists(self.gains)}
 
 
-def _gain_lists(gains: Gains) -> dict:
+def gain_lists(gains: Gains) -> dict:
+    """{"kc": [6 floats], "ke": [...], "kv": [...]}: the gains as the file and a bag hold them."""
     return {family: [float(v) for v in getattr(gains, family)] for family in GAIN_FAMILIES}
 
 
@@ -69,12 +73,19 @@ def read_gains_file(path: str | Path) -> GainsFile:
         params = document[CONTROLLER_NODE]["ros__parameters"]
     except (KeyError, TypeError):
         raise GainsFileError(f"gains file {path}: no {where} section") from None
+    return gains_from_parameters(params, f"gains file {path}: {where}")
+
+
+def gains_from_parameters(params, where: str) -> GainsFile:
+    """The gains and level of a ccpm_controller parameter mapping: a gains file's
+    ``ros__parameters``, or the copy of it a recorded bag carries (custom_data ``hmt.gains``).
+    ``where`` names the mapping in the :class:`GainsFileError` of a missing or bad field."""
     if not isinstance(params, dict):
-        raise GainsFileError(f"gains file {path}: {where} is not a mapping")
+        raise GainsFileError(f"{where} is not a mapping")
     arrays = {}
     for family in GAIN_FAMILIES:
         if family not in params:
-            raise GainsFileError(f"gains file {path}: {where}.{family} is missing")
+            raise GainsFileError(f"{where}.{family} is missing")
         value = params[family]
         try:
             # bool is an int to numpy: a YAML "yes" in a gain list is a typo, not 1.0.
@@ -82,20 +93,19 @@ def read_gains_file(path: str | Path) -> GainsFile:
                 raise TypeError
             arr = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise GainsFileError(f"gains file {path}: {where}.{family} must be a list of "
-                                 f"{len(GAIN_AXES)} numbers, got {value!r}") from None
+            raise GainsFileError(f"{where}.{family} must be a list of {len(GAIN_AXES)} numbers, "
+                                 f"got {value!r}") from None
         if arr.shape != (len(GAIN_AXES),):
-            raise GainsFileError(f"gains file {path}: {where}.{family} must have {len(GAIN_AXES)} "
-                                 f"values ({', '.join(GAIN_AXES)}), got {arr.size}")
+            raise GainsFileError(f"{where}.{family} must have {len(GAIN_AXES)} values "
+                                 f"({', '.join(GAIN_AXES)}), got {arr.size}")
         bad = [GAIN_AXES[i] for i in np.flatnonzero(~np.isfinite(arr))]
         if bad:
-            raise GainsFileError(f"gains file {path}: {where}.{family} is not finite for "
-                                 f"{', '.join(bad)}")
+            raise GainsFileError(f"{where}.{family} is not finite for {', '.join(bad)}")
         arrays[family] = arr
     level = params.get("control_level")
     if level is not None and level not in LEVELS:
-        raise GainsFileError(f"gains file {path}: {where}.control_level must be one of "
-                             f"{', '.join(LEVELS)}, got {level!r}")
+        raise GainsFileError(f"{where}.control_level must be one of {', '.join(LEVELS)}, "
+                             f"got {level!r}")
     return GainsFile(Gains(arrays["kc"], arrays["ke"], arrays["kv"]), level)
 
 
@@ -105,7 +115,7 @@ def write_gains_file(path: str | Path, gains: Gains, level: int | str, comment: 
     name = level if isinstance(level, str) else LEVEL_NAMES.get(int(level))
     if name not in LEVELS:
         raise ValueError(f"unknown control level {level!r}; expected one of {', '.join(LEVELS)}")
-    params = {"control_level": name, **_gain_lists(gains)}
+    params = {"control_level": name, **gain_lists(gains)}
     document = {CONTROLLER_NODE: {"ros__parameters": params}}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

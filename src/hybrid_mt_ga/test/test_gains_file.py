@@ -8,7 +8,12 @@ import pytest
 import yaml
 
 from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_CCS, Gains
-from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file, write_gains_file
+from hybrid_mt_ga.gains_file import (
+    GainsFileError,
+    gains_from_parameters,
+    read_gains_file,
+    write_gains_file,
+)
 
 CONFIG = Path(__file__).resolve().parents[2] / "hybrid_mt_bringup" / "config"
 GAINS = Gains(np.array([0.1, 1 / 3, 2.5e-4, 1.0, 0.0, 0.0]),
@@ -94,3 +99,17 @@ def test_unreadable_or_not_yaml_file_refused_naming_it(tmp_path):
     broken.write_text("ccpm_controller: [unclosed\n")
     with pytest.raises(GainsFileError, match=re.escape(f"gains file {broken}: not valid YAML")):
         read_gains_file(broken)
+
+
+def test_the_parameters_survive_json_as_a_bag_carries_them(tmp_path):
+    """The recorder stores parameters() as JSON (custom_data hmt.gains); the report reads it back
+    with the same parser, its errors named after where the mapping came from."""
+    import json
+
+    path = write_gains_file(tmp_path / "g.yaml", GAINS, LEVEL_CCS)
+    copy = json.loads(json.dumps(read_gains_file(path).parameters()))
+    gains, level = gains_from_parameters(copy, "bag x: custom_data hmt.gains")
+    assert level == "CCS" and np.array_equal(gains.kv, GAINS.kv)
+    del copy["ke"]
+    with pytest.raises(GainsFileError, match=r"^bag x: custom_data hmt\.gains\.ke is missing$"):
+        gains_from_parameters(copy, "bag x: custom_data hmt.gains")

@@ -76,7 +76,8 @@ def read_bag(path: Path) -> RunData:
     """The run recorded in bag ``path`` (deduplicated by step: the lockstep graph re-sends)."""
     from rosbags.rosbag2 import Reader
 
-    from hybrid_mt_control.control_law import LEVELS, LEVEL_NAMES, Gains
+    from hybrid_mt_control.control_law import LEVELS, LEVEL_NAMES
+    from hybrid_mt_ga.gains_file import gains_from_parameters
 
     wanted = {"/hmt/controller_state", "/hmt/motion_command", "/hmt/axis_command", "/hmt/reference",
               "/diagnostics"}
@@ -121,8 +122,8 @@ def read_bag(path: Path) -> RunData:
     mu = np.array([[axis[s].mu_x, axis[s].mu_y] for s in commanded])
     strategy = custom.get("hmt.allocation_strategy") or ("fixed" if np.all(mu == 1.0) else "unknown")
     if "hmt.gains" in custom:
-        stored = json.loads(custom["hmt.gains"])
-        gains = Gains(np.array(stored["kc"], float), np.array(stored["ke"], float), np.array(stored["kv"], float))
+        # The recorder's copy of the run's gains file (recorder_node.gains_from_file).
+        gains = gains_from_parameters(json.loads(custom["hmt.gains"]), f"{path}: custom_data hmt.gains").gains
         gains = gains.at_level(LEVELS[level]) if level in LEVELS else gains
         gains = gains_lists(gains)
     else:

@@ -181,8 +181,9 @@ def load_tuning(trajectory: str, out_dir: Path, extra_dirs=()) -> TuningSource |
 
 
 def gains_lists(gains) -> dict:
-    return {"kc": [float(v) for v in gains.kc], "ke": [float(v) for v in gains.ke],
-            "kv": [float(v) for v in gains.kv]}
+    """kc/ke/kv as lists of floats, as gains files and bags hold them."""
+    from hybrid_mt_ga.gains_file import gain_lists
+    return gain_lists(gains)
 
 
 def simulate_run(spec: RunSpec, gains, duration_s: float, seed: int) -> RunData:
