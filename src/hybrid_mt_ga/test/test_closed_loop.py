@@ -48,18 +48,35 @@ def test_a_diverging_member_gets_infinite_indices_and_is_frozen_without_exceptio
     gains = stable_gains(3, rng)
     kc = gains.kc.copy()
     kc[1] = 60.0  # far beyond the stability limit of the accumulated-error loop
-    result = simulate(SHORT_THREE, Gains(kc, gains.ke, gains.kv), MACHINE)
+    # Without the splitter's limits, which would turn its growing commands into stops.
+    unlimited = MachineModel(max_leg_command=1e12, max_base_command=1e12)
+    result = simulate(SHORT_THREE, Gains(kc, gains.ke, gains.kv), unlimited)
     assert result.diverged_at[1] > 0 and result.reason[1]
     assert np.isinf(result.iae_position[1]) and np.isinf(result.er_max_orientation[1])
     assert np.isnan(result.tool_pose[1, result.diverged_at[1]:]).all()
     # The other members are unaffected by the diverging one.
-    alone = simulate(SHORT_THREE, Gains(gains.kc[[0, 2]], gains.ke[[0, 2]], gains.kv[[0, 2]]), MACHINE)
+    alone = simulate(SHORT_THREE, Gains(gains.kc[[0, 2]], gains.ke[[0, 2]], gains.kv[[0, 2]]), unlimited)
     np.testing.assert_allclose(result.iae_position[[0, 2]], alone.iae_position, rtol=0, atol=1e-12)
+
+
+def test_the_splitters_limits_turn_a_period_into_a_stop_as_in_the_graph():
+    rng = np.random.default_rng(7)
+    gains = stable_gains(3, rng)
+    kc = gains.kc.copy()
+    kc[1] = 60.0
+    result = simulate(SHORT_THREE, Gains(kc, gains.ke, gains.kv), MACHINE)
+    assert result.stop_commands[1] > 0 and list(result.stop_commands[[0, 2]]) == [0, 0]
+    stopped = np.flatnonzero(~np.any(result.axis_command[1], axis=-1) & np.isfinite(result.axis_command[1, :, 0]))
+    assert len(stopped) >= result.stop_commands[1]  # a stop is every axis at zero
+    # A stop never exceeds a limit; every period sent is within the machine's limits.
+    sent = result.axis_command[1][np.isfinite(result.axis_command[1, :, 0])]
+    assert np.abs(sent[:, :6]).max() <= MACHINE.max_leg_command
+    assert np.abs(sent[:, 6:]).max() <= MACHINE.max_base_command
 
 
 def test_all_members_diverging_ends_the_run_early():
     gains = Gains(np.full((2, 6), 60.0), np.zeros((2, 6)), np.zeros((2, 6)))
-    result = simulate(SHORT_THREE, gains, MACHINE)
+    result = simulate(SHORT_THREE, gains, MachineModel(max_leg_command=1e12, max_base_command=1e12))
     assert (result.diverged_at > 0).all() and (result.diverged_at < SHORT_THREE.n_samples - 1).all()
     assert np.isinf(result.iae_position).all()
 
