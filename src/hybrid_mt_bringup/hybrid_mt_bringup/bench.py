@@ -25,7 +25,7 @@ from hybrid_mt_control.control_law import Gains
 from hybrid_mt_control.kinematics import PlatformGeometry, forward_kinematics, inverse_kinematics
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
-from hybrid_mt_ga.engine import GASettings, benchmark_bookkeeping
+from hybrid_mt_ga.engine import PAPER_GAIN_BITS, GASettings, GenomeLayout, bookkeeping_step
 from hybrid_mt_ga.tuning import tune_level
 
 Figure = dict
@@ -96,6 +96,25 @@ def _random_population(pop: int, seed: int) -> Gains:
     return Gains(kc, ke, kv)
 
 
+def ga_bookkeeping_per_generation(repeats: int = 2000, seed: int = 0) -> float:
+    """Median wall time (s) of one engine.bookkeeping_step (scale, select, crossover, mutate)
+    in the shape of Tables 2/4/6: population 40 x 3 variables x 20 bits. The steps are chained
+    (each output is the next input) with a fixed random fitness vector, after a short warm-up."""
+    settings = GASettings()
+    layout = GenomeLayout.uniform(("k1", "k2", "k3"), PAPER_GAIN_BITS, 0.0, 1.0)
+    rng = np.random.default_rng(seed)
+    genes = layout.random_genes(settings.population, rng)
+    fitness = rng.random(settings.population) + 0.1
+    for _ in range(min(100, repeats)):
+        genes = bookkeeping_step(genes, fitness, rng, settings)
+    times = np.empty(int(repeats))
+    for k in range(times.size):
+        t0 = time.perf_counter()
+        genes = bookkeeping_step(genes, fitness, rng, settings)
+        times[k] = time.perf_counter() - t0
+    return float(np.median(times))
+
+
 def bench_tuning() -> list[Figure]:
     machine = MachineModel()
     traj = paper_trajectory("three")
@@ -103,7 +122,7 @@ def bench_tuning() -> list[Figure]:
     batch = best_time(lambda: simulate(traj, population, machine), 2)
     one_at_a_time = best_time(lambda: [simulate(traj, population.member(k), machine) for k in range(8)], 1) * 5
     ratio = one_at_a_time / batch
-    bookkeeping = benchmark_bookkeeping(repeats=3000)
+    bookkeeping = ga_bookkeeping_per_generation(repeats=3000)
     started = time.perf_counter()
     outcome = tune_level(traj, 0, Gains.zeros(), settings=GASettings(seed=1), machine=machine)
     level_wall = time.perf_counter() - started

@@ -15,7 +15,7 @@ Conventions
 Equations implemented
 ---------------------
 * Eq. 1: ``bE_i = bT_e eE_i`` with ``eE_i = (Le cos phi_i, Le sin phi_i, 0)``.
-* Eq. 2: ``bT_e`` (``rotation_matrix``), columns n, o, a and translation p = (x, y, z).
+* Eq. 2: ``bT_e`` (``rotation_columns``, compiled; ``rotation_matrix`` for arrays), columns n, o, a and translation p = (x, y, z).
 * Eq. 3: ``bB_i = (Lb cos theta_i, Lb sin theta_i, 0)``.
 * Eq. 4: ``L_i = |bE_i - bB_i|`` (``inverse_kinematics``).
 * Eq. 5-7: Newton iteration on ``F_i(P) = |bE_i - bB_i|^2 - L_i^2 = 0`` with the analytic
@@ -60,6 +60,7 @@ __all__ = [
     "inverse_kinematics",
     "leg_jacobian",
     "orientation_quaternion",
+    "rotation_columns",
     "rotation_matrix",
     "rotation_matrix_derivatives",
     "stroke_violations",
@@ -187,23 +188,43 @@ def _trig(alpha_rad, beta_rad, gamma_rad):
     return np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(g), np.sin(g)
 
 
+@numba.njit(cache=True)
+def rotation_columns(alpha, beta, gamma):
+    """Eq. 2 exactly as printed, for one pose: the columns n, o, a of bR_e as nine floats
+    (n_x, n_y, n_z, o_x, o_y, o_z, a_x, a_y, a_z). Equals Rx(alpha) @ Ry(-beta) @ Rz(gamma).
+
+    The one implementation of Eq. 2: the inverse kinematics and Jacobian (``pose_kinematics``),
+    ``rotation_matrix`` and the allocation's objective coefficients call it.
+    """
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    cb, sb = np.cos(beta), np.sin(beta)
+    cg, sg = np.cos(gamma), np.sin(gamma)
+    sb_cg, sb_sg = sb * cg, sb * sg
+    return (cb * cg, -sa * sb_cg + ca * sg, ca * sb_cg + sa * sg,
+            -cb * sg, sa * sb_sg + ca * cg, -ca * sb_sg + sa * cg,
+            -sb, -sa * cb, ca * cb)
+
+
+@numba.njit(cache=True)
+def _rotation_batch(alpha, beta, gamma, out):
+    for k in range(alpha.size):
+        c = rotation_columns(alpha[k], beta[k], gamma[k])
+        for j in range(3):
+            out[k, 0, j] = c[3 * j]
+            out[k, 1, j] = c[3 * j + 1]
+            out[k, 2, j] = c[3 * j + 2]
+
+
 def rotation_matrix(alpha_rad, beta_rad, gamma_rad) -> np.ndarray:
-    """Rotation part of bT_e, Eq. 2 exactly as printed: [..., 3, 3], columns n, o, a.
+    """Rotation part of bT_e, Eq. 2 (``rotation_columns``): [..., 3, 3], columns n, o, a.
 
     Equals Rx(alpha) @ Ry(-beta) @ Rz(gamma); orthonormal, det +1.
     """
-    ca, sa, cb, sb, cg, sg = _trig(alpha_rad, beta_rad, gamma_rad)
-    r = np.empty(ca.shape + (3, 3))
-    r[..., 0, 0] = cb * cg
-    r[..., 0, 1] = -cb * sg
-    r[..., 0, 2] = -sb
-    r[..., 1, 0] = -sa * sb * cg + ca * sg
-    r[..., 1, 1] = sa * sb * sg + ca * cg
-    r[..., 1, 2] = -sa * cb
-    r[..., 2, 0] = ca * sb * cg + sa * sg
-    r[..., 2, 1] = -ca * sb * sg + sa * cg
-    r[..., 2, 2] = ca * cb
-    return r
+    a, b, g = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (alpha_rad, beta_rad, gamma_rad)))
+    out = np.empty(a.shape + (3, 3))
+    _rotation_batch(np.ascontiguousarray(a).reshape(-1), np.ascontiguousarray(b).reshape(-1),
+                    np.ascontiguousarray(g).reshape(-1), out.reshape(-1, 3, 3))
+    return out
 
 
 def orientation_quaternion(alpha_rad: float, beta_rad: float, gamma_rad: float) -> tuple[float, float, float, float]:
@@ -304,12 +325,8 @@ def pose_kinematics(pose, base_joints, platform_joints, lengths, jac):
         dL_i/dgamma = u_i . (R (z cross eE_i))
     (checked against the element-wise derivatives of Eq. 2 and finite differences in the tests).
     """
-    ca, sa = np.cos(pose[3]), np.sin(pose[3])
-    cb, sb = np.cos(pose[4]), np.sin(pose[4])
-    cg, sg = np.cos(pose[5]), np.sin(pose[5])
-    sb_cg, sb_sg = sb * cg, sb * sg
-    n0, n1, n2 = cb * cg, -sa * sb_cg + ca * sg, ca * sb_cg + sa * sg  # column n of Eq. 2
-    o0, o1, o2 = -cb * sg, sa * sb_sg + ca * cg, -ca * sb_sg + sa * cg  # column o of Eq. 2
+    n0, n1, n2, o0, o1, o2, _, _, _ = rotation_columns(pose[3], pose[4], pose[5])
+    ca, sa = np.cos(pose[3]), np.sin(pose[3])  # for dR/dbeta below
     want_jac = jac.shape[0] == 6
     for i in range(6):
         ex, ey = platform_joints[i, 0], platform_joints[i, 1]

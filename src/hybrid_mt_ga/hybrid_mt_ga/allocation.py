@@ -64,22 +64,27 @@ Validation: a wrong shape or a non-finite value raises ``ValueError`` naming the
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from typing import Callable, NamedTuple, Optional
 
-import numba
 import numpy as np
 
-from hybrid_mt_control.kinematics import PlatformGeometry, rotation_matrix
+from hybrid_mt_control.kinematics import PlatformGeometry, flat_batch
 from hybrid_mt_ga import engine
+from hybrid_mt_ga.objective import (
+    PARAMS_SIZE,
+    batch_coefficients,
+    batch_objective,
+    leg_coefficients,
+    objective_at,
+    population_objective,
+)
 from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, GASettings, run_ga
 
 __all__ = [
     "STRATEGIES",
     "XY_STEP_THRESHOLD_MM",
-    "AllocationProblem",
     "AllocationResult",
     "allocate",
     "allocation_objective",
@@ -89,7 +94,6 @@ __all__ = [
     "ga_rng",
     "make_allocator",
     "platform_step",
-    "prepare",
 ]
 
 STRATEGIES = ("ga", "exact", "fixed")
@@ -111,10 +115,6 @@ _EPS = float(np.finfo(float).eps)
 _MAX_HALVINGS = 6
 
 _DEFAULT_GEOMETRY = PlatformGeometry()
-
-#: Per-leg coefficients of one request: (L_i^2, L_i, A_i, B_i, C_i).
-Leg = tuple[float, float, float, float, float]
-
 
 # --------------------------------------------------------------------------------------------
 # Validation
@@ -201,138 +201,59 @@ def base_step(delta, mu) -> np.ndarray:
     return mu * delta[..., :2]
 
 
-class AllocationProblem(NamedTuple):
-    """Per-request coefficients of the objective (module docstring), batch shape [...].
-
-    dx, dy [...]: the x-y step (mm). lsq [..., 6]: L_i^2 at P_PS (mm^2); length [..., 6]: L_i
-    (mm); a, b, c [..., 6]: A_i (mm^2), B_i, C_i (mm).
-    """
-
-    dx: np.ndarray
-    dy: np.ndarray
-    lsq: np.ndarray
-    length: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-    c: np.ndarray
+def _request_params(delta, pose, geometry: PlatformGeometry) -> np.ndarray:
+    """objective.leg_coefficients of one request (lists or arrays [6])."""
+    params = np.empty(PARAMS_SIZE)
+    leg_coefficients(np.asarray(delta, dtype=float), np.asarray(pose, dtype=float),
+                     geometry.base_joints, geometry.platform_joints, params)
+    return params
 
 
-def _prepare(delta: np.ndarray, pose: np.ndarray, geometry: PlatformGeometry) -> AllocationProblem:
-    """Unchecked, vectorised core of ``prepare`` (float arrays [..., 6], broadcastable).
-
-    Uses kinematics.rotation_matrix (Eq. 2) and the geometry's joint tables (Eq. 1, 3).
-    """
-    shape = np.broadcast_shapes(delta.shape, pose.shape)
-    delta = np.broadcast_to(delta, shape)
-    pose = np.broadcast_to(pose, shape)
-    angles = np.stack((pose[..., 3:], pose[..., 3:] + delta[..., 3:]), axis=-2)  # [..., 2, 3]
-    rot = rotation_matrix(angles[..., 0], angles[..., 1], angles[..., 2])  # [..., 2, 3, 3]
-    joints = geometry.platform_joints  # eE_i, z = 0 (Eq. 1)
-    ex, ey = joints[:, 0, None], joints[:, 1, None]  # [6, 1]
-    placed = ex * rot[..., None, :, 0] + ey * rot[..., None, :, 1]  # R eE_i, [..., 2, 6, 3]
-    v = placed[..., 0, :, :] + pose[..., None, :3] - geometry.base_joints  # leg vectors at P_PS
-    r = placed[..., 1, :, :] - placed[..., 0, :, :]  # change of leg vector by the rotation
-    r[..., 2] += delta[..., None, 2]  # ... and by Dz
-    lsq = v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2]
-    a = 2.0 * (v[..., 0] * r[..., 0] + v[..., 1] * r[..., 1] + v[..., 2] * r[..., 2]) + (
-        r[..., 0] * r[..., 0] + r[..., 1] * r[..., 1] + r[..., 2] * r[..., 2])
-    return AllocationProblem(np.array(delta[..., 0]), np.array(delta[..., 1]), lsq, np.sqrt(lsq),
-                             a, 2.0 * (v[..., 0] + r[..., 0]), 2.0 * (v[..., 1] + r[..., 1]))
-
-
-def prepare(delta, platform_pose, geometry: Optional[PlatformGeometry] = None) -> AllocationProblem:
-    """Objective coefficients of request(s) ``delta``, ``platform_pose`` [..., 6] (broadcast)."""
-    delta = _as_array("delta", delta, 6)
-    pose = _as_array("platform_pose", platform_pose, 6)
+def _broadcast_requests(delta: np.ndarray, pose: np.ndarray) -> tuple[int, ...]:
     try:
-        np.broadcast_shapes(delta.shape, pose.shape)
+        return np.broadcast_shapes(delta.shape, pose.shape)
     except ValueError:
         raise ValueError(f"delta {delta.shape} and platform_pose {pose.shape} do not broadcast") from None
-    return _prepare(delta, pose, _check_geometry(geometry))
-
-
-def _problem_objective(problem: AllocationProblem, mu: np.ndarray) -> np.ndarray:
-    """f [..., K] for candidates mu [..., K, 2] of problem(s) [...] (unchecked)."""
-    u = ((1.0 - mu[..., 0]) * problem.dx[..., None])[..., None]  # [..., K, 1]
-    w = ((1.0 - mu[..., 1]) * problem.dy[..., None])[..., None]
-    num = problem.b[..., None, :] * u
-    num += problem.c[..., None, :] * w
-    num += u * u + w * w
-    num += problem.a[..., None, :]
-    den = problem.lsq[..., None, :] + num
-    np.sqrt(den, out=den)
-    den += problem.length[..., None, :]
-    num /= den  # Dl_i, exact
-    num *= num
-    return np.add.reduce(num, axis=-1)
 
 
 def allocation_objective(delta, platform_pose, mu,
                          geometry: Optional[PlatformGeometry] = None) -> np.ndarray:
-    """f(mu) of Eq. 14 in mm^2 (exact IK), vectorised.
+    """f(mu) of Eq. 14 in mm^2 (exact IK; objective.population_objective), for any batch.
 
     ``delta``, ``platform_pose`` [..., 6] (broadcast against each other: the request batch);
     ``mu`` [..., K, 2], K candidates per request (leading axes broadcast against the request
     batch) -> [..., K]; or ``mu`` [2] -> [...]. mu is not restricted to [0, 1] here.
     """
-    problem = prepare(delta, platform_pose, geometry)
+    delta = _as_array("delta", delta, 6)
+    pose = _as_array("platform_pose", platform_pose, 6)
+    geometry = _check_geometry(geometry)
+    requests = _broadcast_requests(delta, pose)[:-1]
     mu_arr = _as_array("mu", mu, 2)
-    if mu_arr.ndim == 1:
-        return _problem_objective(problem, mu_arr[None])[..., 0]
-    return _problem_objective(problem, mu_arr)
+    single = mu_arr.ndim == 1
+    if single:
+        mu_arr = mu_arr[None]
+    batch = np.broadcast_shapes(requests, mu_arr.shape[:-2])
+    k = mu_arr.shape[-2]
+    params = np.empty((int(np.prod(batch, dtype=int)), PARAMS_SIZE))
+    batch_coefficients(flat_batch(delta, batch, (6,)), flat_batch(pose, batch, (6,)),
+                       geometry.base_joints, geometry.platform_joints, params)
+    out = np.empty((params.shape[0], k))
+    batch_objective(flat_batch(mu_arr, batch, (k, 2)), params, out)
+    out = out.reshape(batch + (k,))
+    return out[..., 0] if single else out
 
 
 # --------------------------------------------------------------------------------------------
-# One request in scalar arithmetic (6 legs, 2 unknowns: numpy's per-call overhead would dominate)
+# The exact solver: scalar Python around the compiled objective (6 legs, 2 unknowns: numpy's
+# per-call overhead would dominate)
 # --------------------------------------------------------------------------------------------
 
-
-@functools.lru_cache(maxsize=16)
-def _joint_rows(geometry: PlatformGeometry) -> tuple[tuple[float, float, float, float], ...]:
-    """((eE_x, eE_y, bB_x, bB_y) per leg); both joint sets have z = 0 (Eq. 1, 3)."""
-    e, b = geometry.platform_joints, geometry.base_joints
-    return tuple((float(e[i, 0]), float(e[i, 1]), float(b[i, 0]), float(b[i, 1])) for i in range(6))
+_NO_DERIVATIVES = np.empty(0)
 
 
-def _rotation_columns(alpha: float, beta: float, gamma: float) -> tuple[float, ...]:
-    """Columns n, o of Eq. 2 (the platform joints have no z): (n_x, n_y, n_z, o_x, o_y, o_z).
-
-    Element by element as kinematics.rotation_matrix (tested against it through the objective).
-    """
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    cb, sb = math.cos(beta), math.sin(beta)
-    cg, sg = math.cos(gamma), math.sin(gamma)
-    return (cb * cg, -sa * sb * cg + ca * sg, ca * sb * cg + sa * sg,
-            -cb * sg, sa * sb * sg + ca * cg, -ca * sb * sg + sa * cg)
-
-
-def _scalar_legs(delta: list[float], pose: list[float], geometry: PlatformGeometry) -> list[Leg]:
-    """(L_i^2, L_i, A_i, B_i, C_i) of one request, in Python floats."""
-    px, py, pz, pa, pb, pg = pose
-    dz = delta[2]
-    n0x, n0y, n0z, o0x, o0y, o0z = _rotation_columns(pa, pb, pg)
-    n1x, n1y, n1z, o1x, o1y, o1z = _rotation_columns(pa + delta[3], pb + delta[4], pg + delta[5])
-    sqrt = math.sqrt
-    legs = []
-    for ex, ey, bx, by in _joint_rows(geometry):
-        x0, y0, z0 = ex * n0x + ey * o0x, ex * n0y + ey * o0y, ex * n0z + ey * o0z
-        vx, vy, vz = x0 + px - bx, y0 + py - by, z0 + pz
-        rx = ex * n1x + ey * o1x - x0
-        ry = ex * n1y + ey * o1y - y0
-        rz = ex * n1z + ey * o1z - z0 + dz
-        lsq = vx * vx + vy * vy + vz * vz
-        a = 2.0 * (vx * rx + vy * ry + vz * rz) + (rx * rx + ry * ry + rz * rz)
-        legs.append((lsq, sqrt(lsq), a, 2.0 * (vx + rx), 2.0 * (vy + ry)))
-    return legs
-
-
-def _value_at_one(legs: list[Leg]) -> float:
-    """f(1, 1) (no platform x-y motion), scalar."""
-    f = 0.0
-    for l2, l0, a, _, _ in legs:
-        g = a / (math.sqrt(l2 + a) + l0)
-        f += g * g
-    return f
+def _value_at_one(params: np.ndarray) -> float:
+    """f(1, 1) (no platform x-y motion)."""
+    return objective_at(params, 0.0, 0.0, _NO_DERIVATIVES)
 
 
 def _box_qp(hxx: float, hxy: float, hyy: float, kx: float, ky: float,
@@ -369,48 +290,23 @@ def _box_qp(hxx: float, hxy: float, hyy: float, kx: float, ky: float,
     return best
 
 
-def _solve_exact(dx: float, dy: float, legs: list[Leg], ux: float,
-                 uy: float) -> tuple[float, float, float, float, int]:
+def _solve_exact(params: np.ndarray, ux: float, uy: float) -> tuple[float, float, float, float, int]:
     """Minimise f over t = 1 - mu in [0, ux] x [0, uy] (ux, uy in {0, 1}: 0 freezes an axis).
 
-    Returns (t_x, t_y, f(t), f(0, 0), evaluations). In t, with u = t_x dx and w = t_y dy:
-    num_i = A_i + (B_i dx) t_x + (C_i dy) t_y + dx^2 t_x^2 + dy^2 t_y^2, Dl_i = num_i /
-    (sqrt(L_i^2 + num_i) + L_i); derivatives analytic (d Dl_i / d t_x = (B_i dx + 2 dx^2 t_x) /
-    (2 L_i'), ...).
+    Returns (t_x, t_y, f(t), f(0, 0), evaluations). f and its analytic derivatives come from
+    objective.objective_at at the platform shift (u, w) = (t_x dx, t_y dy).
     """
-    qx, qy = dx * dx, dy * dy
-    tl = [(l2, l0, a, b * dx, c * dy) for l2, l0, a, b, c in legs]
-    sqrt = math.sqrt
+    dx, dy = float(params[0]), float(params[1])
+    derivatives = np.empty(5)
 
     def value(tx: float, ty: float) -> float:
-        f = 0.0
-        quad = qx * tx * tx + qy * ty * ty
-        for l2, l0, a, b, c in tl:
-            n = a + b * tx + c * ty + quad
-            g = n / (sqrt(l2 + n) + l0)
-            f += g * g
-        return f
+        return objective_at(params, tx * dx, ty * dy, _NO_DERIVATIVES)
 
     def model(tx: float, ty: float) -> tuple[float, float, float, float, float, float]:
-        """f, gradient, Hessian (xx, xy, yy) of f at t."""
-        f = gx = gy = hxx = hxy = hyy = 0.0
-        quad = qx * tx * tx + qy * ty * ty
-        for l2, l0, a, b, c in tl:
-            n = a + b * tx + c * ty + quad
-            ln = sqrt(l2 + n)
-            g = n / (ln + l0)
-            inv = 1.0 / ln
-            p = 0.5 * (b + 2.0 * qx * tx) * inv  # d Dl_i / d t_x
-            q = 0.5 * (c + 2.0 * qy * ty) * inv  # d Dl_i / d t_y
-            s = g * inv
-            f += g * g
-            gx += g * p
-            gy += g * q
-            pp, pq, qq = p * p, p * q, q * q
-            hxx += pp + s * (qx - pp)  # d2 Dl_i / d t_x^2 = (dx^2 - p^2) / L_i'
-            hxy += pq - s * pq
-            hyy += qq + s * (qy - qq)
-        return f, 2.0 * gx, 2.0 * gy, 2.0 * hxx, 2.0 * hxy, 2.0 * hyy
+        """f, gradient, Hessian (xx, xy, yy) of f at t (u = t_x dx, w = t_y dy)."""
+        f = objective_at(params, tx * dx, ty * dy, derivatives)
+        gu, gw, huu, huw, hww = derivatives.tolist()
+        return f, gu * dx, gw * dy, huu * dx * dx, huw * dx * dy, hww * dy * dy
 
     tx = ty = 0.0
     f, gx, gy, hxx, hxy, hyy = model(0.0, 0.0)
@@ -478,7 +374,7 @@ def _exact_request(delta: list[float], pose: list[float],
     """(mu_x, mu_y, f(mu), f(1, 1), evaluations) of one relevant request."""
     dx, dy = delta[0], delta[1]
     ux, uy = _active(dx, dy)
-    tx, ty, f, f_11, evaluations = _solve_exact(dx, dy, _scalar_legs(delta, pose, geometry), ux, uy)
+    tx, ty, f, f_11, evaluations = _solve_exact(_request_params(delta, pose, geometry), ux, uy)
     return 1.0 - tx, 1.0 - ty, f, f_11, evaluations
 
 
@@ -490,10 +386,7 @@ def exact_mu(delta, platform_pose, geometry: Optional[PlatformGeometry] = None) 
     delta = _as_array("delta", delta, 6)
     pose = _as_array("platform_pose", platform_pose, 6)
     geometry = _check_geometry(geometry)
-    try:
-        shape = np.broadcast_shapes(delta.shape, pose.shape)
-    except ValueError:
-        raise ValueError(f"delta {delta.shape} and platform_pose {pose.shape} do not broadcast") from None
+    shape = _broadcast_requests(delta, pose)
     deltas = np.broadcast_to(delta, shape).reshape(-1, 6).tolist()
     poses = np.broadcast_to(pose, shape).reshape(-1, 6).tolist()
     out = np.ones((len(deltas), 2))
@@ -513,106 +406,40 @@ def ga_rng(seed: int, step_index: int) -> np.random.Generator:
     return np.random.default_rng([_as_index("seed", seed), _as_index("step_index", step_index)])
 
 
-@numba.njit(cache=True)
-def _population_objective(mu, dx, dy, lsq, length, a, b, c, out):
-    """f for candidates mu [K, 2] of one request into out [K] (same arithmetic as
-    _problem_objective, compiled: the GA calls it once per generation, and numpy's per-call
-    overhead on [20, 6] arrays was most of the allocation's time)."""
-    for k in range(mu.shape[0]):
-        u = (1.0 - mu[k, 0]) * dx
-        w = (1.0 - mu[k, 1]) * dy
-        quad = u * u + w * w
-        f = 0.0
-        for i in range(lsq.shape[0]):
-            num = b[i] * u + c[i] * w + quad + a[i]
-            g = num / (np.sqrt(lsq[i] + num) + length[i])  # Dl_i, exact
-            f += g * g
-        out[k] = f
-
-
-def _leg_columns(legs: list[Leg]) -> tuple[np.ndarray, ...]:
-    """(L^2, L, A, B, C) of one request as contiguous [6] arrays: _population_objective's input."""
-    return tuple(np.ascontiguousarray(col) for col in np.array(legs).T)
-
-
-def _cost_function(dx: float, dy: float, legs: list[Leg], columns=None) -> Callable[[np.ndarray], np.ndarray]:
-    """f for a population mu [K, 2] of one request (``columns``: _leg_columns(legs), if made)."""
-    lsq, length, a, b, c = _leg_columns(legs) if columns is None else columns
+def _cost_function(params: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """f for a population mu [K, 2] of one request, as a Python cost for engine.run_ga."""
 
     def cost(values: np.ndarray) -> np.ndarray:
         out = np.empty(values.shape[0])
-        _population_objective(np.ascontiguousarray(values, dtype=float), dx, dy, lsq, length, a, b, c, out)
+        population_objective(np.ascontiguousarray(values, dtype=float), params, out)
         return out
 
     return cost
 
 
-@numba.njit(cache=True)
-def _ga_allocation_kernel(rng, generations, n_pop, eps, thresholds, m, c, rel_tol, layout_args,
-                          dx, dy, lsq, length, a, b, cc):
-    """engine.run_ga for the allocation objective, compiled whole: the same operators
-    (engine._decode_kernel, engine._next_generation) and random stream, for settings with the
-    "inverse" fitness, no target cost and no callback, so every generation is evaluated.
-
-    Returns (best values [2], best cost, generation where it was first seen).
-    """
-    weights = layout_args[0]
-    n_bits = weights.shape[0]
-    genes = rng.random(n_pop * n_bits).reshape((n_pop, n_bits)) < 0.5
-    costs = np.empty(n_pop)
-    ranked = np.empty(n_pop)
-    no_elite = np.empty(0, dtype=np.intp)
-    best_values = np.zeros(weights.shape[1])
-    best_cost = np.inf
-    best_generation = -1
-    for generation in range(generations):
-        values = engine._decode_kernel(genes, *layout_args)
-        _population_objective(values, dx, dy, lsq, length, a, b, cc, costs)
-        for k in range(n_pop):  # non-finite costs rank last and get fitness 0
-            ranked[k] = costs[k] if np.isfinite(costs[k]) else np.inf
-        i_best = np.argmin(ranked)
-        if ranked[i_best] < 0.0:
-            raise ValueError("a cost < 0: the 'inverse' fitness needs costs >= 0")
-        if best_generation < 0 or ranked[i_best] < best_cost:
-            best_cost, best_generation = ranked[i_best], generation
-            best_values[:] = values[i_best]
-        if generation == generations - 1:
-            break
-        fitness = 1.0 / (ranked + eps)
-        genes = engine._next_generation(genes, fitness, rng.random(thresholds.size + m), thresholds,
-                                        m, c, rel_tol, no_elite)
-    return best_values, best_cost, best_generation
-
-
 def _ga_request(delta: list[float], pose: list[float], geometry: PlatformGeometry, seed: int,
                 step_index: int, settings: GASettings):
     """(mu_x, mu_y, f(mu), f(1, 1), evaluations, generation of the best) of one relevant
-    request. Table 8's settings (and any like them: "inverse" fitness, no elitism, no target)
-    run in _ga_allocation_kernel; others in engine.run_ga, with the same results."""
+    request: engine's loop around the compiled objective (engine.evolve_compiled); a
+    fitness transform given as a Python callable runs in engine.run_ga (the same loop)."""
     dx, dy = delta[0], delta[1]
-    legs = _scalar_legs(delta, pose, geometry)
-    columns = _leg_columns(legs)
-    cost = _cost_function(dx, dy, legs, columns)
+    params = _request_params(delta, pose, geometry)
     rng = ga_rng(seed, step_index)
-    if settings.fitness == "inverse" and settings.target_cost is None and not settings.elitism:
-        stepper = engine._stepper_for(settings.population, ALLOCATION_LAYOUT.total_bits, settings)
-        values, f_mu, best_generation = _ga_allocation_kernel(
-            rng, settings.generations, settings.population, float(settings.fitness_eps),
-            stepper.thresholds, stepper.m, stepper.c, engine._SCALING_REL_TOL,
-            ALLOCATION_LAYOUT.kernel_arguments(), dx, dy, *columns)
-        mx, my, f_mu = float(values[0]), float(values[1]), float(f_mu)
-        evaluations = settings.population * settings.generations
+    if isinstance(settings.fitness, str):
+        values, f_mu, best_generation, evaluations = engine.evolve_compiled(
+            engine.OBJECTIVE_ALLOCATION, params, ALLOCATION_LAYOUT, settings, rng)
     else:
-        result = run_ga(cost, ALLOCATION_LAYOUT, settings, rng=rng)
-        mx, my = float(result.best_values[0]), float(result.best_values[1])
-        f_mu, evaluations, best_generation = float(result.best_cost), result.evaluations, result.best_generation
+        result = run_ga(_cost_function(params), ALLOCATION_LAYOUT, settings, rng=rng)
+        values, f_mu = result.best_values, result.best_cost
+        evaluations, best_generation = result.evaluations, result.best_generation
+    mx, my, f_mu = float(values[0]), float(values[1]), float(f_mu)
     ux, uy = _active(dx, dy)
     if not (ux and uy):
         # An axis without a step cannot change f; the GA's value there is noise: report the
         # default, mu = 1, and f there.
         mx, my = (mx if ux else 1.0), (my if uy else 1.0)
-        f_mu = float(cost(np.array([[mx, my]]))[0])
-    return mx, my, f_mu, _value_at_one(legs), int(evaluations), int(best_generation)
+        f_mu = objective_at(params, (1.0 - mx) * dx, (1.0 - my) * dy, _NO_DERIVATIVES)
+    return mx, my, f_mu, _value_at_one(params), int(evaluations), int(best_generation)
 
 
 # --------------------------------------------------------------------------------------------
@@ -669,14 +496,15 @@ def allocate(strategy: str, delta, platform_pose, geometry: Optional[PlatformGeo
 
     if strategy == "fixed":
         mx, my = _as_mu("fixed_mu", fixed_mu)
-        f_mu, f_11 = _cost_function(d[0], d[1], _scalar_legs(d, p, geometry))(
-            np.array([[mx, my], [1.0, 1.0]])).tolist()
+        params = _request_params(d, p, geometry)
+        f_mu = objective_at(params, (1.0 - mx) * d[0], (1.0 - my) * d[1], _NO_DERIVATIVES)
+        f_11 = _value_at_one(params)
         msg = f"fixed mu = ({mx:g}, {my:g})" + ("" if relevant else f"; {_IRRELEVANT}")
         return AllocationResult(mx, my, f_mu, f_11, relevant, strategy, 0,
                                 time.perf_counter() - t_start, msg)
 
     if not relevant:
-        f_11 = _value_at_one(_scalar_legs(d, p, geometry))
+        f_11 = _value_at_one(_request_params(d, p, geometry))
         return AllocationResult(1.0, 1.0, f_11, f_11, False, strategy, 0,
                                 time.perf_counter() - t_start, f"{_IRRELEVANT}; mu = (1, 1)")
 

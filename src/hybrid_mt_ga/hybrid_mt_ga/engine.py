@@ -44,6 +44,8 @@ from typing import Callable, Iterable, Optional, Sequence, Union
 import numba
 import numpy as np
 
+from hybrid_mt_ga.objective import population_objective
+
 __all__ = [
     "MAX_BITS_PER_VARIABLE",
     "MIN_STEP_IN_ULPS",
@@ -65,8 +67,7 @@ __all__ = [
     "bit_flip_mutation",
     "bookkeeping_step",
     "run_ga",
-    "benchmark_bookkeeping",
-    "benchmark_run",
+    "evolve_compiled",
 ]
 
 #: Largest string length per variable (the paper uses 20 and 10). The integer value ``b`` is
@@ -86,7 +87,6 @@ _SCALING_REL_TOL = 8.0 * np.finfo(float).eps
 # Bound ufunc reductions: a little less call overhead than the ndarray methods in the loop.
 _max_reduce = np.maximum.reduce
 _min_reduce = np.minimum.reduce
-_add_reduce = np.add.reduce
 
 
 # --------------------------------------------------------------------------------------------
@@ -894,11 +894,181 @@ CostFunction = Callable[[np.ndarray], np.ndarray]
 Callback = Callable[[int, GenerationRecord], Optional[bool]]
 
 
+#: What _evolve evaluates: a Python cost function (through objmode: the tuner's simulator) or
+#: the allocation objective (objective.population_objective, without leaving machine code).
+#: A code and not a function argument because numba does not cache a kernel that takes a
+#: jitted function as an argument (measured: it recompiled the loop, ~7 s, in every process).
+OBJECTIVE_PYTHON, OBJECTIVE_ALLOCATION = 0, 1
+_FITNESS_CODES = {"inverse": 0, "offset": 1}
+_STOP_REASONS = (StopReason.MAX_GENERATIONS, StopReason.TARGET_REACHED, StopReason.CANCELLED)
+
+#: The Python side of the runs in progress (cost function, callback, fitness transform,
+#: history), by slot: objmode code reaches Python objects through module globals only.
+_PYTHON_RUNS: dict[int, "_PythonRun"] = {}
+
+
+class _PythonRun:
+    __slots__ = ("cost_fn", "callback", "transform", "layout", "history", "n_pop")
+
+    def __init__(self, cost_fn, callback, transform, layout, n_pop):
+        self.cost_fn, self.callback, self.transform = cost_fn, callback, transform
+        self.layout, self.n_pop, self.history = layout, n_pop, []
+
+
+def _python_cost(slot: int, values: np.ndarray) -> np.ndarray:
+    run = _PYTHON_RUNS[slot]
+    costs = np.asarray(run.cost_fn(values), dtype=float)
+    if costs.shape != (run.n_pop,):
+        costs = costs.reshape(-1)
+        if costs.shape != (run.n_pop,):
+            raise ValueError(f"cost_fn must return {run.n_pop} costs, got shape {costs.shape}")
+    return np.ascontiguousarray(costs)
+
+
+def _python_record(slot, generation, gen_best, mean_cost, n_finite, values, genes, best_so_far,
+                   evaluations) -> bool:
+    run = _PYTHON_RUNS[slot]
+    record = GenerationRecord(int(generation), float(gen_best), float(mean_cost), int(n_finite),
+                              values.copy(), genes.copy(), float(best_so_far), int(evaluations))
+    run.history.append(record)
+    return True if run.callback is None else run.callback(int(generation), record) is not False
+
+
+def _python_fitness(slot: int, costs: np.ndarray, finite: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(_fitness(costs, np.where(finite, costs, np.inf), finite,
+                                         _PYTHON_RUNS[slot].transform, 0.0))
+
+
+# Each Python call in its own small function: objmode blocks inside _evolve's loop (with its
+# breaks) made numba emit invalid LLVM ("Instruction does not dominate all uses").
+@numba.njit(cache=True)
+def _objmode_cost(slot, values):
+    with numba.objmode(costs="float64[::1]"):
+        costs = _python_cost(slot, values)
+    return costs
+
+
+@numba.njit(cache=True)
+def _objmode_record(slot, generation, gen_best, mean_cost, n_finite, values, genes, best_so_far,
+                    evaluations):
+    with numba.objmode(proceed="boolean"):
+        proceed = _python_record(slot, generation, gen_best, mean_cost, n_finite, values, genes,
+                                 best_so_far, evaluations)
+    return proceed
+
+
+@numba.njit(cache=True)
+def _objmode_fitness(slot, costs, finite):
+    with numba.objmode(fitness="float64[::1]"):
+        fitness = _python_fitness(slot, costs, finite)
+    return fitness
+
+
+@numba.njit(cache=True)
+def _evolve(objective, slot, params, rng, generations, n_pop, layout_args, fitness_code, eps,
+            has_target, target, n_elite, thresholds, m, c, rel_tol):
+    """The paper's generational loop (section 3.1), the one implementation: random generation
+    0; per generation decode, evaluate (``objective``), rank (non-finite costs last), keep the
+    best ever seen, stop on the target, a cancel or the last generation, else fitness, scale,
+    select, cross and mutate (_next_generation). Python runs (OBJECTIVE_PYTHON) record each
+    generation and hear the callback through ``_python_record``.
+
+    Returns (best values, best cost, best genes, generation of the best, stop code into
+    _STOP_REASONS, generations evaluated, last genes).
+    """
+    weights = layout_args[0]
+    n_bits = weights.shape[0]
+    genes = rng.random(n_pop * n_bits).reshape((n_pop, n_bits)) < 0.5
+    costs = np.empty(n_pop)
+    ranked = np.empty(n_pop)
+    finite = np.empty(n_pop, dtype=np.bool_)
+    no_elite = np.empty(0, dtype=np.intp)
+    best_values = np.zeros(weights.shape[1])
+    best_genes = genes[0].copy()
+    best_cost = np.inf
+    best_generation = 0
+    stop = 0
+    evaluated = 0
+    for generation in range(generations):
+        values = _decode_kernel(genes, *layout_args)
+        if objective == 1:
+            population_objective(values, params, costs)
+        else:
+            costs = _objmode_cost(slot, values)
+        evaluated += 1
+        total = _pairwise_sum(costs)
+        all_finite = np.isfinite(total)  # every cost finite (the usual case)
+        n_finite = n_pop
+        for k in range(n_pop):
+            finite[k] = all_finite or np.isfinite(costs[k])
+            ranked[k] = costs[k] if finite[k] else np.inf
+        if all_finite:
+            mean_cost = total / n_pop
+        else:
+            kept = costs[finite]
+            n_finite = kept.size
+            mean_cost = _pairwise_sum(kept) / n_finite if n_finite else np.nan
+        i_best = np.argmin(ranked)
+        gen_best = ranked[i_best]
+        if fitness_code == 0 and gen_best < 0.0:
+            raise ValueError("a cost < 0: the 'inverse' fitness needs costs >= 0; use "
+                             "GASettings(fitness='offset')")
+        if generation == 0 or gen_best < best_cost:
+            best_cost, best_generation = gen_best, generation
+            best_values[:] = values[i_best]
+            best_genes[:] = genes[i_best]
+        proceed = True
+        if objective == 0:
+            gen_values, gen_genes = values[i_best], genes[i_best]
+            proceed = _objmode_record(slot, generation, gen_best, mean_cost, n_finite,
+                                      gen_values, gen_genes, best_cost, evaluated * n_pop)
+        if has_target and best_cost <= target:
+            stop = 1
+            break
+        if not proceed:
+            stop = 2
+            break
+        if generation == generations - 1:
+            break
+        if fitness_code == 0:
+            fitness = 1.0 / (ranked + eps)  # 1 / inf = 0: non-finite costs get fitness 0
+        elif fitness_code == 1:
+            c_max = -np.inf
+            for k in range(n_pop):
+                if finite[k] and costs[k] > c_max:
+                    c_max = costs[k]
+            fitness = np.maximum(c_max - ranked, 0.0)
+        else:
+            fitness = _objmode_fitness(slot, costs, finite)
+        elite = np.argsort(ranked, kind="mergesort")[:n_elite] if n_elite else no_elite
+        genes = _next_generation(genes, fitness, rng.random(thresholds.size + m), thresholds,
+                                 m, c, rel_tol, elite)
+    return best_values, best_cost, best_genes, best_generation, stop, evaluated, genes
+
+
+def evolve_compiled(objective: int, params: np.ndarray, layout: GenomeLayout,
+                    settings: GASettings, rng: np.random.Generator):
+    """_evolve around a compiled objective (no history, no callback): (best values, best cost,
+    generation of the best, evaluations). For the online allocation, where a Python loop around
+    the generations was most of the 0.3 ms budget."""
+    if settings.fitness not in _FITNESS_CODES:
+        raise ValueError("a compiled objective needs the 'inverse' or 'offset' fitness")
+    step = _stepper_for(settings.population, layout.total_bits, settings)
+    has_target = settings.target_cost is not None
+    values, cost, _, best_generation, _, evaluated, _ = _evolve(
+        objective, -1, params, rng, settings.generations, settings.population,
+        layout.kernel_arguments(), _FITNESS_CODES[settings.fitness], float(settings.fitness_eps),
+        has_target, float(settings.target_cost) if has_target else 0.0, settings.elitism,
+        step.thresholds, step.m, step.c, _SCALING_REL_TOL)
+    return values, float(cost), int(best_generation), int(evaluated) * settings.population
+
+
 def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
            settings: GASettings = GAIN_TUNING_SETTINGS,
            rng: Optional[np.random.Generator] = None,
            callback: Optional[Callback] = None) -> GAResult:
-    """Minimise ``cost_fn`` over ``layout`` with the paper's GA (section 3.1).
+    """Minimise ``cost_fn`` over ``layout`` with the paper's GA (section 3.1; the loop is
+    ``_evolve``).
 
     ``cost_fn(values)`` gets the whole decoded population ``[population, n_vars]`` and returns
     ``[population]`` costs; NaN/inf costs are allowed and get the worst fitness 0.
@@ -908,8 +1078,8 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
 
     Generation 0 is a population of fair random bits. Per generation: evaluate, record the
     history entry, call the callback, check the stop criteria (target reached, then cancelled,
-    then maximum generation), then :func:`bookkeeping_step` (scale, select, crossover,
-    mutate) makes the next population.
+    then maximum generation), then scale, select, crossover and mutate (as
+    :func:`bookkeeping_step`) to make the next population.
     """
     if not isinstance(layout, GenomeLayout):
         raise TypeError("layout must be a GenomeLayout")
@@ -919,137 +1089,22 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
         rng = np.random.default_rng(settings.seed)
     t_start = time.perf_counter()
     n_pop = settings.population
-    pop_shape = (n_pop,)
-    n_elite = settings.elitism
-    transform = settings.fitness
-    inverse = transform == "inverse"
-    eps = float(settings.fitness_eps)
-    target = None if settings.target_cost is None else float(settings.target_cost)
-    last_generation = settings.generations - 1
-    decode = layout._decode
     step = _stepper_for(n_pop, layout.total_bits, settings)
-
-    genes = layout.random_genes(n_pop, rng)
-    history: list[GenerationRecord] = []
-    best_cost = math.inf
-    best_values = best_genes = None
-    best_generation = 0
-    evaluations = 0
-    stop_reason = StopReason.MAX_GENERATIONS
-
-    for generation in range(settings.generations):
-        # -- evaluate the whole population at once
-        values = decode(genes)
-        costs = np.asarray(cost_fn(values), dtype=float)
-        if costs.shape != pop_shape:
-            costs = costs.reshape(-1)
-            if costs.shape != pop_shape:
-                raise ValueError(f"cost_fn must return {n_pop} costs, got shape {costs.shape}")
-        evaluations += n_pop
-
-        total = float(_add_reduce(costs))
-        if math.isfinite(total):  # every cost finite (the usual case): no masks needed
-            finite, n_finite, ranked = None, n_pop, costs
-            mean_cost = total / n_pop
-        else:  # some NaN/inf (or a sum overflow): rank non-finite costs as +inf
-            finite = np.isfinite(costs)
-            n_finite = int(np.count_nonzero(finite))
-            ranked = np.where(finite, costs, np.inf)
-            mean_cost = float(_add_reduce(costs[finite])) / n_finite if n_finite else math.nan
-        i_best = int(ranked.argmin())
-        gen_best = float(ranked[i_best])
-        if inverse and gen_best < 0.0:
-            raise ValueError(f"cost {gen_best} < 0: the 'inverse' fitness needs costs >= 0; "
-                             "use GASettings(fitness='offset')")
-
-        # -- history; the best ever seen is kept whether or not elitism is on
-        gen_values = values[i_best].copy()
-        gen_genes = genes[i_best].copy()
-        if best_genes is None or gen_best < best_cost:
-            best_cost, best_values, best_genes = gen_best, gen_values, gen_genes
-            best_generation = generation
-        record = GenerationRecord(generation, gen_best, mean_cost, n_finite, gen_values,
-                                  gen_genes, best_cost, evaluations)
-        history.append(record)
-
-        # -- termination (paper 3.1(9)) and cancel
-        proceed = True if callback is None else callback(generation, record) is not False
-        if target is not None and best_cost <= target:
-            stop_reason = StopReason.TARGET_REACHED
-            break
-        if not proceed:
-            stop_reason = StopReason.CANCELLED
-            break
-        if generation == last_generation:
-            break
-
-        # -- reproduction
-        fitness = _fitness(costs, ranked, finite, transform, eps)
-        elite = np.argsort(ranked, kind="stable")[:n_elite] if n_elite else None
-        genes = step(genes, fitness, rng, elite)
-
-    return GAResult(best_values=best_values, best_cost=best_cost, best_genes=best_genes,
-                    best_generation=best_generation, stop_reason=stop_reason,
-                    evaluations=evaluations, generations=len(history), history=history,
-                    final_genes=genes, wall_time=time.perf_counter() - t_start,
-                    names=layout.names)
-
-
-# --------------------------------------------------------------------------------------------
-# Benchmarks
-# --------------------------------------------------------------------------------------------
-
-
-def benchmark_bookkeeping(repeats: int = 2000, layout: Optional[GenomeLayout] = None,
-                          settings: GASettings = GAIN_TUNING_SETTINGS,
-                          seed: int = 0) -> float:
-    """Median wall time (s) of one :func:`bookkeeping_step` (scale, select, crossover, mutate).
-
-    Default shape: Tables 2/4/6, population 40 x 3 variables x 20 bits. The steps are chained
-    (each step's output is the next input) with a fixed random fitness vector; a short warm-up
-    precedes the ``repeats`` timed steps.
-    """
-    if layout is None:
-        layout = GenomeLayout.uniform(("k1", "k2", "k3"), PAPER_GAIN_BITS, 0.0, 1.0)
-    rng = np.random.default_rng(seed)
-    genes = layout.random_genes(settings.population, rng)
-    fitness = rng.random(settings.population) + 0.1
-    elite = np.arange(settings.elitism) if settings.elitism else None
-    for _ in range(min(100, repeats)):
-        genes = bookkeeping_step(genes, fitness, rng, settings, elite)
-    times = np.empty(int(repeats))
-    clock = time.perf_counter
-    for k in range(times.size):
-        t0 = clock()
-        genes = bookkeeping_step(genes, fitness, rng, settings, elite)
-        times[k] = clock() - t0
-    return float(np.median(times))
-
-
-def benchmark_run(repeats: int = 1000, layout: GenomeLayout = ALLOCATION_LAYOUT,
-                  settings: GASettings = ALLOCATION_SETTINGS,
-                  cost_fn: Optional[CostFunction] = None, seed: int = 0) -> float:
-    """Median wall time (s) of a whole :func:`run_ga` (default: Table 8 allocation shape).
-
-    The default cost is a cheap convex quadratic (a bowl; the allocation objective, the sum of
-    squared leg increments, is a quadratic in mu too), optimum at mu = (0.7, 0.4) for the
-    default layout. Each run gets a fresh ``np.random.default_rng(seed + k)`` made outside the
-    timed region (making one costs about 7 us more).
-    """
-    if cost_fn is None:
-        centre = layout.lower + layout.span * np.linspace(0.7, 0.4, layout.n_vars)
-
-        def cost_fn(values: np.ndarray) -> np.ndarray:
-            d = values - centre
-            return np.einsum("ij,ij->i", d, d)
-
-    for k in range(min(20, repeats)):
-        run_ga(cost_fn, layout, settings, rng=np.random.default_rng(seed + k))
-    times = np.empty(int(repeats))
-    clock = time.perf_counter
-    for k in range(times.size):
-        rng = np.random.default_rng(seed + k)
-        t0 = clock()
-        run_ga(cost_fn, layout, settings, rng=rng)
-        times[k] = clock() - t0
-    return float(np.median(times))
+    has_target = settings.target_cost is not None
+    slot = max(_PYTHON_RUNS, default=-1) + 1
+    run = _PythonRun(cost_fn, callback, settings.fitness, layout, n_pop)
+    _PYTHON_RUNS[slot] = run
+    try:
+        values, cost, genes, best_generation, stop, evaluated, final = _evolve(
+            OBJECTIVE_PYTHON, slot, np.empty(0), rng, settings.generations, n_pop,
+            layout.kernel_arguments(), _FITNESS_CODES.get(settings.fitness, 2)
+            if isinstance(settings.fitness, str) else 2, float(settings.fitness_eps),
+            has_target, float(settings.target_cost) if has_target else 0.0, settings.elitism,
+            step.thresholds, step.m, step.c, _SCALING_REL_TOL)
+    finally:
+        del _PYTHON_RUNS[slot]
+    return GAResult(best_values=values, best_cost=float(cost), best_genes=genes,
+                    best_generation=int(best_generation), stop_reason=_STOP_REASONS[stop],
+                    evaluations=int(evaluated) * n_pop, generations=len(run.history),
+                    history=run.history, final_genes=final,
+                    wall_time=time.perf_counter() - t_start, names=layout.names)

@@ -23,7 +23,6 @@ from hybrid_mt_ga.allocation import (
     ga_rng,
     make_allocator,
     platform_step,
-    prepare,
 )
 from hybrid_mt_ga.closed_loop import simulate
 from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, run_ga
@@ -139,13 +138,45 @@ def test_platform_and_base_steps_add_up_to_the_step():
     np.testing.assert_allclose(xy, mu * STEP[:2])
 
 
-def test_scalar_and_vectorised_coefficients_agree():
-    rng = np.random.default_rng(2)
-    for pose, delta in zip(random_reachable_poses(rng, 20), random_steps(rng, 20, 3.0, 1.0, 0.05)):
-        problem = prepare(delta, pose, GEOMETRY)
-        legs = np.array(allocation._scalar_legs(delta.tolist(), pose.tolist(), GEOMETRY))
-        for j, name in enumerate(("lsq", "length", "a", "b", "c")):
-            np.testing.assert_allclose(legs[:, j], getattr(problem, name), rtol=1e-12, atol=1e-12)
+def test_objective_kernel_against_hand_computed_values():
+    # Centred, level platform: every leg has the same horizontal offset h and height z, so a
+    # pure dz changes each of the six legs by sqrt(h^2 + (z + dz)^2) - sqrt(h^2 + z^2).
+    legs = inverse_kinematics(HOME, GEOMETRY)
+    z = HOME[2]
+    h2 = legs[0] ** 2 - z**2
+    dz = 0.7
+    by_hand = 6.0 * (math.sqrt(h2 + (z + dz) ** 2) - math.sqrt(h2 + z**2)) ** 2
+    delta = np.array([0.3, -0.2, dz, 0.0, 0.0, 0.0])
+    assert allocation_objective(delta, HOME, [1.0, 1.0], GEOMETRY) == pytest.approx(by_hand, rel=1e-13)
+    # ... and with the platform taking all of a 2 mm x step (mu_x = 0), leg i moves from length
+    # L to |(h_i,x + 2, h_i,y, z)|, h_i the horizontal leg vector at home
+    e, b = GEOMETRY.platform_joints, GEOMETRY.base_joints
+    hx, hy = e[:, 0] - b[:, 0], e[:, 1] - b[:, 1]
+    moved = np.sqrt((hx + 2.0) ** 2 + hy**2 + z**2) - np.sqrt(hx**2 + hy**2 + z**2)
+    got = allocation_objective([2.0, 0.5, 0.0, 0.0, 0.0, 0.0], HOME, [0.0, 1.0], GEOMETRY)
+    assert got == pytest.approx(float(np.sum(moved**2)), rel=1e-12)
+    assert allocation_objective(delta * 0.0, POSE, [0.4, 0.2], GEOMETRY) == 0.0
+
+
+def test_objective_derivatives_are_the_finite_differences():
+    from hybrid_mt_ga.objective import PARAMS_SIZE, leg_coefficients, objective_at
+
+    params = np.empty(PARAMS_SIZE)
+    leg_coefficients(STEP, POSE, GEOMETRY.base_joints, GEOMETRY.platform_joints, params)
+    none, d = np.empty(0), np.empty(5)
+    u, w, h = 0.05, -0.08, 1e-4
+    f = objective_at(params, u, w, d)
+    assert f == objective_at(params, u, w, none)
+
+    def fd(du, dw):
+        return objective_at(params, u + du, w + dw, none)
+
+    grad = [(fd(h, 0) - fd(-h, 0)) / (2 * h), (fd(0, h) - fd(0, -h)) / (2 * h)]
+    hess = [(fd(h, 0) - 2 * f + fd(-h, 0)) / h**2,
+            (fd(h, h) - fd(h, -h) - fd(-h, h) + fd(-h, -h)) / (4 * h * h),
+            (fd(0, h) - 2 * f + fd(0, -h)) / h**2]
+    np.testing.assert_allclose(d[:2], grad, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(d[2:], hess, rtol=1e-4, atol=1e-9)
 
 
 # ------------------------------------------------------------------------------------------
@@ -266,30 +297,30 @@ def test_ga_results_on_lattice_in_box_and_not_better_than_exact():
 
 
 def test_ga_is_the_engine_run_with_the_step_stream():
-    """The compiled allocation loop is engine.run_ga: the same mu, cost and generation of the
-    best as run_ga on the same objective with the request's stream ga_rng(seed, step_index)."""
+    """The allocation runs engine's loop: the same mu, cost and generation of the best as
+    run_ga on the plainly computed objective with the request's stream ga_rng(seed, step_index)."""
     rng = np.random.default_rng(11)
     poses = random_reachable_poses(rng, 60)
     steps = random_steps(rng, 60, 0.3, 0.05, 0.005)
     for k, (delta, pose) in enumerate(zip(steps, poses)):
         result = allocate("ga", delta, pose, GEOMETRY, seed=7, step_index=k)
-        legs = allocation._scalar_legs(list(delta), list(pose), GEOMETRY)
-        direct = run_ga(allocation._cost_function(delta[0], delta[1], legs), ALLOCATION_LAYOUT,
+        direct = run_ga(lambda mu: allocation_objective(delta, pose, mu, GEOMETRY), ALLOCATION_LAYOUT,
                         ALLOCATION_SETTINGS, rng=ga_rng(7, k))
         assert (result.mu_x, result.mu_y) == tuple(direct.best_values), k
         assert result.objective_mm2 == direct.best_cost, k
         assert result.evaluations == direct.evaluations
         assert f"first seen in generation {direct.best_generation}" in result.message
-    # and on the objective computed the plain way
-    direct = run_ga(lambda mu: allocation_objective(STEP, POSE, mu, GEOMETRY), ALLOCATION_LAYOUT,
-                    ALLOCATION_SETTINGS, rng=np.random.default_rng([7, 42]))
-    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42)
-    np.testing.assert_array_equal(result.mu, direct.best_values)
-    assert result.objective_mm2 == pytest.approx(direct.best_cost, rel=1e-12)
     assert ga_rng(7, 42).bit_generator.state == np.random.default_rng([7, 42]).bit_generator.state
 
 
-def test_ga_settings_outside_the_compiled_loop_run_in_run_ga(monkeypatch):
+def test_other_ga_settings_run_the_same_loop(monkeypatch):
+    elitist = dataclasses.replace(ALLOCATION_SETTINGS, elitism=2, target_cost=1e-9)
+    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42, ga_settings=elitist)
+    direct = run_ga(lambda mu: allocation_objective(STEP, POSE, mu, GEOMETRY), ALLOCATION_LAYOUT,
+                    elitist, rng=ga_rng(7, 42))
+    assert (result.mu_x, result.mu_y, result.objective_mm2) == (*direct.best_values, direct.best_cost)
+    assert result.evaluations == direct.evaluations
+    # a fitness transform given as a Python callable is evaluated through run_ga
     calls = []
 
     def spy(cost_fn, layout, settings_, rng=None, callback=None):
@@ -297,11 +328,11 @@ def test_ga_settings_outside_the_compiled_loop_run_in_run_ga(monkeypatch):
         return run_ga(cost_fn, layout, settings_, rng=rng, callback=callback)
 
     monkeypatch.setattr(allocation, "run_ga", spy)
-    elitist = dataclasses.replace(ALLOCATION_SETTINGS, elitism=2)
-    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42, ga_settings=elitist)
-    assert calls == [elitist] and 0.0 <= result.mu_x <= 1.0
-    allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42)
-    assert len(calls) == 1  # Table 8 itself: the compiled loop
+    custom = dataclasses.replace(ALLOCATION_SETTINGS, fitness=lambda c: 1.0 / (1e-12 + c))
+    result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42, ga_settings=custom)
+    assert calls == [custom] and 0.0 <= result.mu_x <= 1.0
+    plain = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42)
+    assert len(calls) == 1 and (plain.mu_x, plain.mu_y) == (result.mu_x, result.mu_y)
 
 
 def test_ga_repeats_bit_identically_in_any_order_and_differs_across_steps():
@@ -332,6 +363,7 @@ def test_irrelevant_step_returns_at_once(monkeypatch, strategy, xy):
         raise AssertionError("run_ga must not be called for an irrelevant step")
 
     monkeypatch.setattr(allocation, "run_ga", must_not_run)
+    monkeypatch.setattr(allocation.engine, "evolve_compiled", must_not_run)
     delta = np.array([xy[0], xy[1], 0.0, 0.002, -0.001, 0.0])  # trajectory two: orientation only
     result = allocate(strategy, delta, POSE, GEOMETRY, seed=1, step_index=3)
     assert isinstance(result, AllocationResult)

@@ -24,8 +24,6 @@ from hybrid_mt_ga.engine import (
     GenomeLayout,
     StopReason,
     VariableSpec,
-    benchmark_bookkeeping,
-    benchmark_run,
     bit_flip_mutation,
     bookkeeping_step,
     cost_to_fitness,
@@ -649,18 +647,6 @@ def test_callback_cancels_and_sees_every_generation():
     r_none = run_ga(bowl_cost(BOWL_OPT), BOWL_LAYOUT, GASettings(seed=0))
     assert history_signature(r_full) == history_signature(r_none)
     assert r_full.stop_reason is StopReason.MAX_GENERATIONS
-
-
-# --------------------------------------------------------------------------------------------
-# Benchmarks (smoke: the timing targets are checked by the bench script, not here)
-# --------------------------------------------------------------------------------------------
-
-
-def test_benchmarks_run():
-    per_generation = benchmark_bookkeeping(repeats=50)
-    per_run = benchmark_run(repeats=20)
-    assert 0.0 < per_generation < 0.01  # target 0.2 ms; 50x slack so CI load cannot fail it
-    assert 0.0 < per_run < 0.05
 
 
 # ------------------------------------------------------------------------------------------
