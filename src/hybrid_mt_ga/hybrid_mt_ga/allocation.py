@@ -28,16 +28,16 @@ not. With v_i the leg vector at P_PS (L_i = |v_i|), r_i the change of leg vector
 
 This is an algebraic identity (the exact IK difference), written without the cancellation of
 subtracting two ~280 mm lengths, so f keeps full relative precision even for tiny steps. The
-per-request coefficients (A, B, C, L) are computed once (``prepare``); a candidate then costs a
-handful of flops per leg.
+per-request coefficients (A, B, C, L) are computed once; a candidate then costs a handful of
+flops per leg. The formula is written once, compiled, in ``hybrid_mt_ga.objective``.
 
 Strategies (``allocate``)
 -------------------------
 * ``"ga"``: the paper's GA, Table 8 (engine.ALLOCATION_SETTINGS / ALLOCATION_LAYOUT: 2 x 10 bits
   in 0..1, population 20, 10 generations, roulette, uniform crossover Pc 0.85, bit-flip Pm 0.006,
-  linear scaling, no elitism): engine.run_ga's loop, compiled whole around the compiled
-  objective (``_ga_allocation_kernel``, the engine's own operator kernels, the same random
-  stream and results as ``run_ga``; other settings run in ``run_ga``); the best individual ever seen is
+  linear scaling, no elitism): the engine's one loop around the compiled objective
+  (engine.evolve_compiled, objective.population_objective; the same random stream and results
+  as ``run_ga``); the best individual ever seen is
   returned, a point of the 10-bit lattice (multiples of 1/1023). The random stream of a request
   is ``np.random.default_rng([seed, step_index])`` (``ga_rng``): the answer depends only on
   (seed, step_index, request), never on call order or on other requests.

@@ -28,8 +28,9 @@ are Table 8 (mu_x, mu_y: 10 bits each in 0..1, population 20, 10 generations).
 Genes are a ``bool`` array shaped ``[population, total_bits]``. The cost function is called
 once per generation with the whole decoded population ``[population, n_vars]``. The operator
 cores (decoding, scaling, roulette, crossover, mutation, ``_next_generation``) are compiled
-functions that :func:`run_ga` calls once per generation, and that a compiled loop around a
-compiled cost (the online allocation) calls without leaving machine code.
+functions called by the one compiled generational loop (``_evolve``), which :func:`run_ga`
+runs around a Python cost and :func:`evolve_compiled` around the compiled allocation
+objective.
 """
 
 from __future__ import annotations
@@ -93,9 +94,8 @@ _min_reduce = np.minimum.reduce
 # Compiled operator cores
 #
 # The one implementation of decoding, scaling, selection, crossover and mutation, compiled:
-# run_ga (a Python loop around any cost function: the gain tuner) calls them generation by
-# generation, and a compiled loop around a compiled cost (the online allocation,
-# allocation._ga_allocation_kernel) calls the same functions without leaving machine code.
+# the one generational loop (_evolve, below) calls them, around a Python cost (run_ga: the gain
+# tuner) or the compiled allocation objective (evolve_compiled).
 # They reproduce the earlier numpy expressions bit for bit: sums in numpy's pairwise order,
 # the same roundings in the same order, the same random stream layout.
 # --------------------------------------------------------------------------------------------
