@@ -70,8 +70,9 @@ class MuAllocator(Node):
         except ValueError as exc:
             self.rejected += 1
             self.last_reject = str(exc)
+            why = str(exc)
             self.log("warning", "reject", lambda: f"rejected allocation request for step "
-                     f"{request.step_index}: {exc}")
+                     f"{request.step_index}: {why}")
             response.success = False
             response.message = str(exc)
             response.mu_x = response.mu_y = 1.0
