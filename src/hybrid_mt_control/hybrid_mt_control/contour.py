@@ -80,7 +80,8 @@ def contour_error_estimate(
     batch = np.broadcast_shapes(*(v.shape[:-1] for v in vectors), kappa.shape)
     flat = [flat_batch(v, batch, (3,)) for v in vectors]
     out = np.empty((flat[0].shape[0], 3))
-    _contour_batch(*flat, flat_batch(kappa, batch, ()), bool(curvature_term), out)
+    _contour_batch(flat[0], flat[1], flat[2], flat[3], flat_batch(kappa, batch, ()), bool(curvature_term),
+                   out)
     return out.reshape(batch + (3,))
 
 

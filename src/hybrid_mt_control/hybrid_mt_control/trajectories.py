@@ -210,7 +210,7 @@ def paper_trajectory(
         rate = [*spiral_rate, zero + 3.0, zero, zero, zero]
         accel = [*spiral_accel, zero, zero, zero, zero]
         description = f"x = t cos t, y = t sin t, z = 3t + 260 + ({z_datum_mm:g}) mm; no rotation"
-        active = ("x", "y", "z")
+        active: tuple[str, ...] = ("x", "y", "z")
     elif name == "two":
         pose = [zero, zero, zero + 130.0 + z_datum_mm, 7 * deg * c, 7 * deg * s, zero]
         rate = [zero, zero, zero, -7 * deg * s, 7 * deg * c, zero]

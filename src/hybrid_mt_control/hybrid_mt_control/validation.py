@@ -53,19 +53,20 @@ def _number(value) -> float | None:
     return number
 
 
-def _vector(field: str, values, size: int) -> tuple[list[float] | None, str]:
+def _vector(field: str, values, size: int) -> tuple[list[float], str]:
+    """(the values as floats, '') or ([], why not)."""
     try:
         items = list(values)
     except TypeError:
-        return None, f"{field} is not a sequence"
+        return [], f"{field} is not a sequence"
     if len(items) != size:
-        return None, f"{field} has {len(items)} values, expected {size}"
+        return [], f"{field} has {len(items)} values, expected {size}"
     numbers = []
     for i, v in enumerate(items):
         x = _number(v)
         if x is None or not math.isfinite(x):
             name = AXES[i] if size == 6 else (JOINTS[i] if size == 8 else str(i))
-            return None, f"{field}.{name} is not a finite number ({v!r})".replace("np.float64(", "(")
+            return [], f"{field}.{name} is not a finite number ({v!r})".replace("np.float64(", "(")
         numbers.append(x)
     return numbers, ""
 

@@ -237,9 +237,9 @@ def allocation_objective(delta, platform_pose, mu,
     params = np.empty((int(np.prod(batch, dtype=int)), PARAMS_SIZE))
     batch_coefficients(flat_batch(delta, batch, (6,)), flat_batch(pose, batch, (6,)),
                        geometry.base_joints, geometry.platform_joints, params)
-    out = np.empty((params.shape[0], k))
-    batch_objective(flat_batch(mu_arr, batch, (k, 2)), params, out)
-    out = out.reshape(batch + (k,))
+    flat_out = np.empty((params.shape[0], k))
+    batch_objective(flat_batch(mu_arr, batch, (k, 2)), params, flat_out)
+    out = flat_out.reshape(batch + (k,))
     return out[..., 0] if single else out
 
 

@@ -26,7 +26,7 @@ indices are +inf, the worst possible cost for the GA. No exception.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Optional
+from typing import Any, Callable, NamedTuple, Optional
 
 import numba
 import numpy as np
@@ -86,7 +86,7 @@ class MachineModel:
 
     def __post_init__(self) -> None:
         if self.plant_bank is None:
-            object.__setattr__(self, "plant_bank", DiscretePlantBank.from_paper(self.card_timing.sim_step_s))
+            object.__setattr__(self, "plant_bank", DiscretePlantBank.from_paper(self.card_timing.step_s))
 
     @property
     def period_s(self) -> float:
@@ -95,7 +95,7 @@ class MachineModel:
     @classmethod
     def from_config(cls, config: MachineConfig, **overrides) -> MachineModel:
         """The machine of a machine file (``MachineConfig.load(path)``)."""
-        values = dict(geometry=config.geometry,
+        values: dict[str, Any] = dict(geometry=config.geometry,
                       card_timing=CardTiming(control_period_s=config.control_period_s,
                                              card_cycle_s=config.card_cycle_s),
                       scale_resolution_mm=config.scale_resolution_mm,
@@ -292,10 +292,11 @@ def simulate(
         raise ValueError(f"gains must have batch shape [P] or (), got {gains.batch_shape}")
     pop = gains.batch_shape[0]
     geometry, bank, timing = machine.geometry, machine.plant_bank, machine.card_timing
+    assert bank is not None  # set by MachineModel.__post_init__
     n_samples, n_axes = trajectory.n_samples, len(AXIS_NAMES)
     if bank.n_axes != n_axes:
         raise ValueError(f"the plant bank has {bank.n_axes} axes, the machine {n_axes}")
-    if abs(bank.dt_s - timing.sim_step_s) > 1e-12 * timing.sim_step_s:
+    if abs(bank.dt_s - timing.step_s) > 1e-12 * timing.step_s:
         raise ValueError(f"plant step {bank.dt_s} s differs from the card's simulation step {timing.sim_step_s} s")
 
     platform0, base0, legs0 = start_configuration(trajectory, geometry)

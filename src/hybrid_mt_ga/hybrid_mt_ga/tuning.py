@@ -116,7 +116,7 @@ class LevelOutcome:
 @dataclass
 class TuningOutcome:
     trajectory: str
-    seed: int
+    seed: int | None  # None: a fresh, unrecorded random stream
     levels: list[LevelOutcome]
 
     @property

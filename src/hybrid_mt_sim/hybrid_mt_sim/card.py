@@ -98,6 +98,12 @@ class CardTiming:
     steps_per_card_cycle: int = field(init=False)
     card_phase_steps: int = field(init=False)
 
+    @property
+    def step_s(self) -> float:
+        """``sim_step_s`` as resolved at construction (a float, never None)."""
+        assert self.sim_step_s is not None
+        return self.sim_step_s
+
     def __post_init__(self) -> None:
         control_ns = _seconds_to_ns(self.control_period_s, "control_period_s")
         card_ns = _seconds_to_ns(self.card_cycle_s, "card_cycle_s")
@@ -196,7 +202,7 @@ def held_command_schedule(
 
 
 def _check_step_matches(plant_bank: DiscretePlantBank, timing: CardTiming) -> None:
-    if not math.isclose(plant_bank.dt_s, timing.sim_step_s, rel_tol=1e-12, abs_tol=0.0):
+    if not math.isclose(plant_bank.dt_s, timing.step_s, rel_tol=1e-12, abs_tol=0.0):
         raise ValueError(
             f"plant_bank.dt_s={plant_bank.dt_s!r} s differs from card_timing.sim_step_s={timing.sim_step_s!r} s"
         )
@@ -225,10 +231,11 @@ def advance_one_control_period(
     _check_step_matches(plant_bank, card_timing)
     card_state = card_submit(card_state, new_command)
     start = card_timing.control_start_step(int(control_index))
-    displacement_mm = None
+    displacement_mm: np.ndarray | None = None
     for sim_step in range(start, start + card_timing.steps_per_control_period):
         card_state, applied = card_tick(card_state, card_timing, sim_step)
         plant_state, displacement_mm = plant_bank.step(plant_state, applied)
+    assert displacement_mm is not None  # a control period has at least one simulation step
     return plant_state, card_state, displacement_mm
 
 
@@ -281,7 +288,7 @@ class CardDrivenAxes:
     @classmethod
     def from_paper(cls, card_timing: CardTiming | None = None) -> "CardDrivenAxes":
         timing = CardTiming() if card_timing is None else card_timing
-        return cls(DiscretePlantBank.from_paper(timing.sim_step_s), timing)
+        return cls(DiscretePlantBank.from_paper(timing.step_s), timing)
 
     def initial(self, population: int = 1) -> tuple[np.ndarray, CardState]:
         """Rest plant state and zeroed card for ``population`` machines."""
