@@ -23,14 +23,14 @@ def controller(isolated_domain):
 def test_reference_cache_is_bounded_while_running_and_keeps_the_held_sample(controller, monkeypatch):
     monkeypatch.setattr(cc, "REFERENCE_CACHE_LIMIT", 50)
     trajectory = paper_trajectory("three", duration_s=8.0)  # 401 samples
-    controller.mode = ControllerState.MODE_RUNNING
+    controller.supervisor.mode = ControllerState.MODE_RUNNING
     for n in range(300):
         controller.next_step = max(0, n - 10)  # the generator runs 10 samples ahead
         controller.on_reference(reference_message(trajectory, n))
         assert len(controller.ref_cache) <= 51, n
     assert min(controller.ref_cache) >= 289 - 1 - 51
     # Held at sample 290: the path's time runs on, the held sample stays for the resume.
-    controller.mode, controller.hold_index = ControllerState.MODE_HOLD, 290
+    controller.supervisor.mode, controller.supervisor.hold_index = ControllerState.MODE_HOLD, 290
     for n in range(300, 401):
         controller.next_step = n - 10
         controller.on_reference(reference_message(trajectory, n))

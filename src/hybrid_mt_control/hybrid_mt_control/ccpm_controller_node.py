@@ -1,7 +1,10 @@
 """`ros2 run hybrid_mt_control ccpm_controller`: the CCPM controller node.
 
 A thin shell over ``control_law.controller_step`` (the function the offline tuner's simulator
-calls): forward kinematics of the optical-scale readings, contour errors, the CCPM law.
+calls): forward kinematics of the optical-scale readings, contour errors, the CCPM law; and over
+``supervisor.Supervisor`` (ROS-free): modes, HOLD on e-stop, following error, FK failure and
+feedback loss, reset, the running IAE / Er,max. This file is the wiring: messages, parameters,
+timers, publishing.
 
 Subscribes /hmt/reference (TaskSpaceReference), /hmt/joint_states (sensor_msgs/JointState from
 the card driver), /hmt/planned_path (nav_msgs/Path, latched; for the true path distance).
@@ -70,6 +73,7 @@ from hybrid_mt_control.graph_interface import (
     stamp_to_step,
     vector_to_array,
 )
+from hybrid_mt_control import supervisor as sv
 from hybrid_mt_control.kinematics import (
     forward_kinematics,
     orientation_quaternion,
@@ -82,8 +86,10 @@ from hybrid_mt_msgs.msg import ControllerState, MotionCommand, TaskSpaceReferenc
 GAIN_NAMES = ("kc", "ke", "kv")
 #: Reference samples kept before old ones are dropped (samples behind the one in use).
 REFERENCE_CACHE_LIMIT = 2000
-#: The feedback watchdog is armed after this many processed periods.
-WATCHDOG_ARM_SAMPLES = 100
+# The supervisor's modes are the message's.
+assert (sv.IDLE, sv.RUNNING, sv.HOLD, sv.FINISHED) == (
+    ControllerState.MODE_IDLE, ControllerState.MODE_RUNNING, ControllerState.MODE_HOLD,
+    ControllerState.MODE_FINISHED)
 
 
 class StoredReference(NamedTuple):
@@ -156,18 +162,18 @@ class CcpmController(Node):
         self.gains = self.current_gains()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.max_following_mm = declare_limit(
+        max_following_mm = declare_limit(
             self, "max_following_error_mm", machine.max_following_error_mm,
             "following-error trip: |P_f - P_a| position bound, mm", low=1e-3)
-        self.max_following_rad = declare_limit(
+        max_following_rad = declare_limit(
             self, "max_following_error_rad", machine.max_following_error_rad,
             "following-error trip: orientation bound, rad", low=1e-6)
-        self.feedback_timeout_periods = declare_limit(
+        feedback_timeout_periods = declare_limit(
             self, "feedback_timeout_periods", machine.feedback_timeout_periods,
             "realtime: HOLD when no scale reading came for this many periods", low=1)
-        self.lockstep_feedback_timeout_s = p("lockstep_feedback_timeout_s", 10.0, ParameterDescriptor(
+        lockstep_feedback_timeout_s = p("lockstep_feedback_timeout_s", 10.0, ParameterDescriptor(
             description="lockstep: HOLD when no scale reading came for this wall time, s")).value
-        self.resume_blend_s = p("resume_blend_s", 1.0, ParameterDescriptor(
+        resume_blend_s = p("resume_blend_s", 1.0, ParameterDescriptor(
             description="after a reset, time over which the reference blends from the actual pose "
                         "back onto the path, s")).value
         handshake = p("start_handshake", True, ParameterDescriptor(
@@ -177,28 +183,21 @@ class CcpmController(Node):
         # can take seconds; a controller that tracked meanwhile would wind up against a machine
         # that never got its commands (measured here: about 1 start in 4 under load).
         self.driver_accepting = self.clock_mode != "realtime" or not handshake
+        feedback_timeout_s = (feedback_timeout_periods * self.period_s
+                              if self.clock_mode == "realtime" else lockstep_feedback_timeout_s)
+        self.supervisor = sv.Supervisor(self.period_s, max_following_mm, max_following_rad,
+                                        feedback_timeout_s, resume_blend_s)
 
         self.ref_cache: dict[int, StoredReference] = {}
         self.readings: dict[int, JointState] = {}
         self.path_xyz: np.ndarray | None = None
         self.next_step = 0
-        self.shift = 0             # reference index = step - shift (non-zero after a resume)
-        self.blend: tuple[np.ndarray, int, int] | None = None  # (offset, first step, steps)
-        self.hold_index = 0        # reference index at which HOLD began
         self.state: ControlLawState | None = None
         self.last_tool_pose: np.ndarray | None = None
         self.last_platform_pose: np.ndarray | None = None
-        self.mode = ControllerState.MODE_IDLE
-        self.hold_reason = ""
         self.sent: dict[int, MotionCommand] = {}
-        self.sum_p = self.sum_o = self.max_p = self.max_o = 0.0
-        self.samples = 0
         self.rejected = 0
-        self.holds = 0
         self.last_reject = ""
-        self.last_reading_wall: float | None = None
-        self.stale_reading_wall: float | None = None  # last reading found too old by a check
-        self.stale_found_at = 0.0                        # ... and when (time.monotonic())
         self.last_stamp = None
 
         self.log = LogThrottle(self.get_logger())
@@ -263,9 +262,9 @@ class CcpmController(Node):
             # Keep the current sample and those ahead; in HOLD also what a resume needs: the
             # sample where it held. (hold_index is stale outside HOLD: using it there kept
             # every sample from 0, about 1 MB a minute, found by the 10-minute soak.)
-            current = self.next_step - self.shift
-            held = self.mode == ControllerState.MODE_HOLD
-            keep_from = (min(self.hold_index, current) if held else current) - 1
+            sup = self.supervisor
+            current = sup.reference_index(self.next_step)
+            keep_from = (min(sup.hold_index, current) if sup.mode == sv.HOLD else current) - 1
             for k in [k for k in self.ref_cache if k < keep_from]:
                 del self.ref_cache[k]
         if self.clock_mode == "lockstep":
@@ -310,12 +309,13 @@ class CcpmController(Node):
         if why:
             self.reject(why)
             return
-        self.last_reading_wall = time.monotonic()
+        self.supervisor.reading_arrived(time.monotonic())
         if not self.driver_accepting:
             self.idle_command(msg)
             return
         if self.clock_mode == "realtime":
-            if self.mode == ControllerState.MODE_HOLD or (self.next_step - self.shift) in self.ref_cache:
+            sup = self.supervisor
+            if sup.mode == sv.HOLD or sup.reference_index(self.next_step) in self.ref_cache:
                 self.process(self.next_step, msg)
                 self.next_step += 1
             return
@@ -332,81 +332,45 @@ class CcpmController(Node):
         self.last_reject = why
         self.log("warning", "reject", lambda: f"rejected input (no motion caused): {why}")
 
-    # -- faults -----------------------------------------------------------------------------------
-    def hold(self, reason: str) -> None:
-        if self.mode == ControllerState.MODE_HOLD:
-            return
-        self.mode = ControllerState.MODE_HOLD
-        self.hold_reason = reason
-        self.hold_index = self.next_step - self.shift
-        self.holds += 1
-        self.get_logger().error(f"HOLD: {reason}")
+    # -- faults (policy in supervisor.py) ------------------------------------------------------
+    def held(self) -> None:
+        """The supervisor has just entered HOLD: say so."""
+        self.get_logger().error(f"HOLD: {self.supervisor.hold_reason}")
         self.publish_hold_state()
 
     def on_estop_topic(self, msg: Bool) -> None:
-        if msg.data:
-            self.hold("e-stop (topic)")
+        if msg.data and self.supervisor.estop("topic", self.next_step):
+            self.held()
 
     def on_estop_service(self, _request, response):
-        self.hold("e-stop (service)")
+        if self.supervisor.estop("service", self.next_step):
+            self.held()
         response.success, response.message = True, "holding: e-stop"
         return response
 
     def check_feedback(self) -> None:
-        # Armed once the loop is established (100 periods, 2 s, processed): start-up, while the other
-        # processes are still loading, has gaps that are not a fault.
-        if (self.mode != ControllerState.MODE_RUNNING or self.last_reading_wall is None
-                or self.samples < WATCHDOG_ARM_SAMPLES):
-            return
-        limit = (self.feedback_timeout_periods * self.period_s if self.clock_mode == "realtime"
-                 else self.lockstep_feedback_timeout_s)
-        silent = time.monotonic() - self.last_reading_wall
-        if silent <= limit:
-            return
-        # Trip on a check at least one period after the one that first found the same last
-        # reading too old: when this process (or the whole VM) was held up, readings wait in its
-        # queue and are taken in between; only a driver that stays silent trips it (measured
-        # here: single 60 ms stalls under load, with the driver publishing all along).
-        now = time.monotonic()
-        if self.stale_reading_wall != self.last_reading_wall:
-            self.stale_reading_wall, self.stale_found_at = self.last_reading_wall, now
-            return
-        if now - self.stale_found_at < self.period_s:  # a late timer firing twice in a row
-            return
-        self.hold(f"feedback lost: no scale reading for {silent * 1e3:.1f} ms (limit {limit * 1e3:.0f} ms)")
+        if self.supervisor.check_feedback(time.monotonic(), self.next_step):
+            self.held()
 
     def on_reset(self, _request, response):
-        if self.mode != ControllerState.MODE_HOLD:
-            response.success, response.message = False, "not in HOLD: nothing to reset"
+        sup = self.supervisor
+        held = self.ref_cache.get(sup.hold_index)
+        result = sup.reset(time.monotonic(), self.next_step, self.last_tool_pose,
+                           self.last_platform_pose, None if held is None else held.data[0])
+        response.success, response.message = result.success, result.message
+        if not result.success:
             return response
-        fresh = self.last_reading_wall is not None and (
-            time.monotonic() - self.last_reading_wall < max(3 * self.period_s, 0.5))
-        if not fresh or self.last_tool_pose is None or self.hold_index not in self.ref_cache:
-            response.success = False
-            response.message = "cannot resume: no fresh scale readings (is the card driver running?)"
-            return response
-        # Resume the path where it was left, from where the machine actually is: the reference
-        # starts at the actual pose and blends back onto the path over resume_blend_s; the
-        # accumulated error restarts at zero, so the command does not jump.
-        self.shift = self.next_step - self.hold_index
-        offset = self.last_tool_pose - self.ref_cache[self.hold_index].data[0]
-        steps = max(1, int(round(self.resume_blend_s / self.period_s)))
-        self.blend = (offset, self.next_step, steps)
-        self.state = initial_control_state(self.last_platform_pose)
-        self.mode = ControllerState.MODE_RUNNING
-        message = f"resumed from '{self.hold_reason}' at path sample {self.hold_index}, offset " \
-                  f"{np.linalg.norm(offset[:3]):.4f} mm blended out over {steps} periods"
-        self.hold_reason = ""
-        self.get_logger().info(message)
-        response.success, response.message = True, message
+        self.state = result.state
+        self.get_logger().info(result.message)
         if self.clock_mode == "lockstep":
             self.process_ready()
         return response
 
     # -- the period -------------------------------------------------------------------------------
     def process_ready(self) -> None:
-        while (self.mode != ControllerState.MODE_HOLD and self.next_step in self.readings
-               and (self.next_step - self.shift) in self.ref_cache):
+        sup = self.supervisor
+        while (sup.mode != sv.HOLD and self.next_step in self.readings
+               and sup.reference_index(self.next_step) in self.ref_cache):
             n = self.next_step
             self.process(n, self.readings.pop(n))
             self.next_step += 1
@@ -417,26 +381,19 @@ class CcpmController(Node):
         return readings_mm[:6], readings_mm[6:]
 
     def process(self, n: int, reading: JointState) -> None:
-        if self.mode == ControllerState.MODE_FINISHED:
+        sup = self.supervisor
+        if sup.mode == sv.FINISHED:
             return
         self.last_stamp = reading.header.stamp
         legs, base_xy = self.readings_mm(reading)
-        if self.mode == ControllerState.MODE_HOLD:
+        if sup.mode == sv.HOLD:
             self.hold_period(n, legs, base_xy, reading.header.stamp)
             return
         if getattr(self, "_pending_gain_update", False):
             self.gains = self.current_gains()
             self._pending_gain_update = False
-        ref_msg = self.ref_cache[n - self.shift]
-        ref = ref_msg.sample
-        if self.blend is not None:
-            offset, first, steps = self.blend
-            j = n - first
-            if j >= steps:
-                self.blend = None
-            else:
-                ref = ref._replace(pose=ref.pose + offset * (1.0 - j / steps),
-                                   increment=ref.increment - offset / steps)
+        ref_msg = self.ref_cache[sup.reference_index(n)]
+        ref = sup.blended(n, ref_msg.sample)
         if self.state is None:
             warm = ref.pose.copy()
             warm[:2] -= base_xy
@@ -444,26 +401,15 @@ class CcpmController(Node):
         new_state, out = controller_step(self.gains, self.state, ref, legs, base_xy, self.geometry,
                                          self.curvature_term)
         stamp = reading.header.stamp
-        if not bool(out.fk_converged):
-            self.hold(f"forward kinematics did not converge at step {n} (residual leg lengths)")
-            return
-        self.last_tool_pose, self.last_platform_pose = out.tool_pose, out.platform_pose
-        error = ref.pose - out.tool_pose
-        e_pos, e_ori = float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
-        if e_pos > self.max_following_mm:
-            self.hold(f"following error {e_pos:.3f} mm exceeds {self.max_following_mm:g} mm at step {n}")
-            return
-        if e_ori > self.max_following_rad:
-            self.hold(f"following error {e_ori:.5f} rad exceeds {self.max_following_rad:g} rad at step {n}")
+        fk_converged = bool(out.fk_converged)
+        if fk_converged:
+            self.last_tool_pose, self.last_platform_pose = out.tool_pose, out.platform_pose
+        if sup.check_period(n, ref.pose, out.tool_pose, fk_converged):
+            self.held()
             return
         self.state = new_state
-        self.mode = ControllerState.MODE_FINISHED if ref_msg.final else ControllerState.MODE_RUNNING
-        eps_p = float(np.linalg.norm(out.position_contour_error))
-        eps_o = float(np.linalg.norm(out.orientation_contour_error))
-        self.samples += 1
-        self.sum_p += eps_p
-        self.sum_o += eps_o
-        self.max_p, self.max_o = max(self.max_p, eps_p), max(self.max_o, eps_o)
+        sup.period_done(float(np.linalg.norm(out.position_contour_error)),
+                        float(np.linalg.norm(out.orientation_contour_error)), ref_msg.final)
 
         cmd = MotionCommand()
         cmd.header.stamp = stamp
@@ -502,16 +448,14 @@ class CcpmController(Node):
             st.header.stamp = self.last_stamp
         st.header.frame_id = FRAME_BASE
         st.step_index = self.next_step
-        st.mode = self.mode
-        st.hold_reason = self.hold_reason
+        st.mode = self.supervisor.mode
+        st.hold_reason = self.supervisor.hold_reason
         st.control_level = self.gains.level()
         if self.last_tool_pose is not None:
             st.actual_pose = array_to_vector(self.last_tool_pose)
             st.platform_pose = array_to_vector(self.last_platform_pose)
-        if self.samples:
-            st.iae_position_mm = self.sum_p / self.samples
-            st.iae_orientation_rad = self.sum_o / self.samples
-        st.er_max_position_mm, st.er_max_orientation_rad = self.max_p, self.max_o
+        (st.iae_position_mm, st.iae_orientation_rad, st.er_max_position_mm,
+         st.er_max_orientation_rad) = self.supervisor.indices()
         self.state_pub.publish(st)
 
     def publish_state(self, n: int, ref: ReferenceSample, out) -> None:
@@ -519,8 +463,8 @@ class CcpmController(Node):
         st.header.stamp = self.last_stamp
         st.header.frame_id = FRAME_BASE
         st.step_index = n
-        st.mode = self.mode
-        st.hold_reason = self.hold_reason
+        st.mode = self.supervisor.mode
+        st.hold_reason = self.supervisor.hold_reason
         st.control_level = self.gains.level()
         st.reference_pose = array_to_vector(ref.pose)
         st.actual_pose = array_to_vector(out.tool_pose)
@@ -529,28 +473,26 @@ class CcpmController(Node):
         st.orientation_contour_error_rad = float(np.linalg.norm(out.orientation_contour_error))
         if self.path_xyz is not None:
             st.position_path_distance_mm = float(path_distance(out.tool_pose[:3], self.path_xyz))
-        if self.samples:
-            st.iae_position_mm = self.sum_p / self.samples
-            st.iae_orientation_rad = self.sum_o / self.samples
-        st.er_max_position_mm, st.er_max_orientation_rad = self.max_p, self.max_o
+        (st.iae_position_mm, st.iae_orientation_rad, st.er_max_position_mm,
+         st.er_max_orientation_rad) = self.supervisor.indices()
         st.fk_iterations = int(out.fk_iterations)
         self.state_pub.publish(st)
 
     def publish_diagnostics(self) -> None:
-        names = {ControllerState.MODE_IDLE: "IDLE", ControllerState.MODE_RUNNING: "RUNNING",
-                 ControllerState.MODE_HOLD: "HOLD", ControllerState.MODE_FINISHED: "FINISHED"}
+        sup = self.supervisor
         status = DiagnosticStatus(name="hmt: ccpm_controller", hardware_id="ccpm_controller")
-        status.level = DiagnosticStatus.ERROR if self.mode == ControllerState.MODE_HOLD else (
+        status.level = DiagnosticStatus.ERROR if sup.mode == sv.HOLD else (
             DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK)
-        status.message = self.hold_reason or (f"last rejected: {self.last_reject}" if self.rejected else "ok")
+        status.message = sup.hold_reason or (
+            f"last rejected: {self.last_reject}" if self.rejected else "ok")
         if not self.driver_accepting:
             status.message = "start handshake: waiting for the card driver to accept commands"
         self.diag_pub.publish(diagnostic_array(self, status, {
-            "mode": names[self.mode],
+            "mode": sv.MODE_NAMES[sup.mode],
             "step": str(self.next_step),
             "inputs_rejected": str(self.rejected),
-            "holds": str(self.holds),
-            "reference_shift_steps": str(self.shift),
+            "holds": str(sup.holds),
+            "reference_shift_steps": str(sup.shift),
         }))
 
 
