@@ -23,6 +23,8 @@ from hybrid_mt_control.kinematics import (
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga import allocation
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
+from hybrid_mt_sim.card import CardTiming
+from hybrid_mt_sim.driver_policy import SoftLimits
 from hybrid_mt_sim.plants import DiscretePlantBank
 from hybrid_mt_sim.scales import quantise_mm
 
@@ -39,6 +41,8 @@ def warm() -> float:
     bank = DiscretePlantBank.from_paper()
     bank.output(*bank.step(bank.initial_state(2), np.ones((2, bank.n_axes))))
     quantise_mm(np.ones(3))
+    limits = SoftLimits(bank, CardTiming(), np.zeros(bank.n_axes), (258.0, 308.0), 100.0, 0.5)
+    limits.apply(np.ones((1, bank.n_axes)), bank.initial_state(1), np.zeros((1, bank.n_axes)), 0)
     allocation.compile_kernels(geometry)
     machine = MachineModel()
     trajectory = paper_trajectory("three", duration_s=0.2)

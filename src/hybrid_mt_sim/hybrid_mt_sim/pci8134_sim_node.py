@@ -1,7 +1,8 @@
 """`ros2 run hybrid_mt_sim pci8134_sim`: the simulated PCI-8134 card and 1 um optical scales.
 
 A thin shell over hybrid_mt_sim.card / plants / scales (the same functions the in-process
-closed-loop simulator calls). It implements the card-driver contract of
+closed-loop simulator calls) and hybrid_mt_sim.driver_policy (soft limits, command window,
+watchdog, lockstep step check). It implements the card-driver contract of
 docs/card-driver-contract.md:
 
 * subscribes /hmt/axis_command (hybrid_mt_msgs/AxisCommand): the 8 axis commands of a period;
@@ -67,11 +68,18 @@ from hybrid_mt_control.validation import validate_axis_command
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, load_trajectory
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
+from hybrid_mt_sim.driver_policy import (
+    CommandWatchdog,
+    CommandWindow,
+    SoftLimits,
+    lockstep_step_refusal,
+)
 from hybrid_mt_sim.plants import DiscretePlantBank
 from hybrid_mt_sim.scales import OpticalScales
 
 
-def _descriptor(text: str, lo: float | None = None, hi: float | None = None) -> ParameterDescriptor:
+def _descriptor(text: str, lo: float | None = None,
+                hi: float | None = None) -> ParameterDescriptor:
     d = ParameterDescriptor(description=text)
     if lo is not None:
         d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
@@ -91,15 +99,6 @@ def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeo
     return inverse_kinematics(pose, geometry), base
 
 
-#: Simulation steps the soft-limit prediction follows an axis after its command is zeroed
-#: (0.4 s at 10 ms: the slowest decay of the identified axis models, at 18 rad/s, is over).
-STOPPING_STEPS = 40
-#: Bounds used to skip that prediction far from the limits: mm/s per command unit (the legs'
-#: 0.27, X 0.18, Y 0.17, with margin) and seconds of hold plus stopping.
-SOFT_LIMIT_RATE_BOUND = 0.3
-SOFT_LIMIT_TIME_BOUND_S = 0.6
-
-
 class Pci8134Sim(Node):
     def __init__(self):
         super().__init__("pci8134_sim")
@@ -109,14 +108,16 @@ class Pci8134Sim(Node):
         machine = declare_machine(self)
         period = p("control_period_s", machine.control_period_s, _descriptor(
             "control period T, s", 0.001, 1.0)).value
-        cycle = p("card_cycle_s", machine.card_cycle_s, _descriptor("PCI-8134 pulse cycle, s", 0.001, 1.0)).value
+        cycle = p("card_cycle_s", machine.card_cycle_s, _descriptor(
+            "PCI-8134 pulse cycle, s", 0.001, 1.0)).value
         resolution = p("scale_resolution_mm", machine.scale_resolution_mm, _descriptor(
             "optical scale resolution, mm", 1e-6, 0.1)).value
         self.max_command = declare_limit(self, "max_command", machine.max_card_command,
                                          "largest |command| per axis the card accepts, card units")
         trajectory = p("start_trajectory", "three", ParameterDescriptor(
-            description=f"start at the first sample of this trajectory (one of {PAPER_TRAJECTORIES} or "
-                        "a trajectory CSV path), or '' to start at initial_platform_pose / initial_base_xy_mm")).value
+            description=f"start at the first sample of this trajectory (one of "
+                        f"{PAPER_TRAJECTORIES} or a trajectory CSV path), or '' to start at "
+                        "initial_platform_pose / initial_base_xy_mm")).value
         geometry = machine.geometry
         pose = p("initial_platform_pose", geometry.home_pose().tolist(), ParameterDescriptor(
             description="platform pose at power-up when start_trajectory is '': x, y, z mm, "
@@ -125,26 +126,30 @@ class Pci8134Sim(Node):
             description="base position at power-up when start_trajectory is '', mm")).value
         self.resend_s = p("lockstep_resend_s", 0.2, _descriptor(
             "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0)).value
-        self.leg_limits_mm = (geometry.stroke_min_mm, geometry.stroke_max_mm)
+        leg_limits_mm = (geometry.stroke_min_mm, geometry.stroke_max_mm)
         self.base_travel_mm = declare_limit(self, "base_travel_mm", machine.base_travel_mm,
                                             "soft limit: base travel either side of its start, mm")
         # Tighter is a wider margin: at least the machine's.
         self.soft_margin_mm = p("soft_limit_margin_mm", machine.soft_limit_margin_mm, _descriptor(
-            "soft limits act this far inside the stroke ends and the base travel, mm (at least the "
-            f"machine's {machine.soft_limit_margin_mm:g})", machine.soft_limit_margin_mm, 10.0)).value
+            "soft limits act this far inside the stroke ends and the base travel, mm (at least "
+            f"the machine's {machine.soft_limit_margin_mm:g})", machine.soft_limit_margin_mm,
+            10.0)).value
         self.started = p("lockstep_autostart", True, ParameterDescriptor(
-            description="lockstep: start at once; false: wait for a call of the /hmt/start service "
-                        "(std_srvs/Trigger), so observers can connect before instant 0")).value
+            description="lockstep: start at once; false: wait for a call of the /hmt/start "
+                        "service (std_srvs/Trigger), so observers can connect before instant 0")).value
         self.command_wait_s = p("command_wait_s", machine.command_wait_s, _descriptor(
-            "realtime: wall time the tick of a control instant waits for its command, s", 0.0, 0.1)).value
+            "realtime: wall time the tick of a control instant waits for its command, s", 0.0,
+            0.1)).value
         # Tighter is shorter; 0 (never) only where the machine's file says 0.
         timeout_low = min(0.001, machine.command_timeout_s)
         self.command_timeout_s = p("command_timeout_s", machine.command_timeout_s, _descriptor(
             "realtime: write a zero command to the card when no command has been accepted for "
-            f"this long, s (ignored in lockstep; at most the machine's {machine.command_timeout_s:g})",
+            "this long, s (ignored in lockstep; at most the machine's "
+            f"{machine.command_timeout_s:g})",
             timeout_low, machine.command_timeout_s)).value
         if self.clock_mode not in ("lockstep", "realtime"):
-            raise ValueError(f"clock_mode must be 'lockstep' or 'realtime', got {self.clock_mode!r}")
+            raise ValueError("clock_mode must be 'lockstep' or 'realtime', "
+                             f"got {self.clock_mode!r}")
 
         self.timing = CardTiming(control_period_s=period, card_cycle_s=cycle)
         self.bank = DiscretePlantBank.from_paper(self.timing.sim_step_s)
@@ -154,23 +159,20 @@ class Pci8134Sim(Node):
         self.plant_state = self.bank.initial_state(1)
         self.card = initial_card_state(1, len(JOINT_NAMES))
         self.displacement = np.zeros((1, len(JOINT_NAMES)))
+        self.soft_limits = SoftLimits(self.bank, self.timing, self.scales.zero_offsets_mm,
+                                      leg_limits_mm, self.base_travel_mm, self.soft_margin_mm)
+        self.window = CommandWindow()
+        self.watchdog = CommandWatchdog(self.command_timeout_s)
         # Compile (or load from numba's cache) the plant and scale kernels before the first cycle.
         self.bank.step(self.plant_state, np.zeros_like(self.displacement))
         self.scales.read_mm(self.displacement)
+        self.soft_limits.apply(np.zeros_like(self.displacement), self.plant_state,
+                               self.displacement, 0)
         self.sim_step = 0          # simulation steps done (integer time)
         self.control_step = 0      # instant whose readings were published last
         self.rejected = 0
         self.accepted = 0
-        self.late = 0
-        self.overruns = 0          # realtime: instants whose command came after the next instant, or never
-        self.answered = True       # realtime: the command of the latest instant has arrived
-        self.soft_stops = 0
-        self.waiting = False       # realtime: readings out, command of this instant not yet in
-        self.readings_stamp = None
         self.last_reject = ""
-        self.last_accept_wall: float | None = None  # time.monotonic() of the last accepted command
-        self.timed_out = False
-        self.timeouts = 0
 
         self.log = LogThrottle(self.get_logger())
         self.joint_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STREAM_QOS)
@@ -186,15 +188,16 @@ class Pci8134Sim(Node):
                 self.create_service(Trigger, SERVICE_START, self.on_start)
         else:
             if self.command_wait_s >= self.timing.sim_step_s:
-                raise ValueError(f"command_wait_s {self.command_wait_s} s must be shorter than the "
-                                 f"simulation step {self.timing.sim_step_s} s")
+                raise ValueError(f"command_wait_s {self.command_wait_s} s must be shorter than "
+                                 f"the simulation step {self.timing.sim_step_s} s")
             self.create_timer(self.timing.sim_step_s, self.realtime_tick, clock=wall)
-            self.wait_timer = self.create_timer(max(self.command_wait_s, 1e-4), self.on_wait_expired,
-                                                clock=wall)
+            self.wait_timer = self.create_timer(max(self.command_wait_s, 1e-4),
+                                                self.on_wait_expired, clock=wall)
             self.wait_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
-        self.get_logger().info(f"pci8134_sim ready: {self.clock_mode}, control {period * 1e3:g} ms, "
-                               f"card {cycle * 1e3:g} ms, sim step {self.timing.sim_step_s * 1e3:g} ms")
+        self.get_logger().info(f"pci8134_sim ready: {self.clock_mode}, control "
+                               f"{period * 1e3:g} ms, card {cycle * 1e3:g} ms, sim step "
+                               f"{self.timing.sim_step_s * 1e3:g} ms")
 
     # -- commands -------------------------------------------------------------------------------
     def validate(self, msg: AxisCommand) -> str:
@@ -207,26 +210,23 @@ class Pci8134Sim(Node):
 
     def on_command(self, msg: AxisCommand) -> None:
         why = self.validate(msg)
-        if self.clock_mode == "lockstep" and not why and msg.step_index != self.control_step:
-            if msg.step_index < self.control_step:
+        if self.clock_mode == "lockstep" and not why:
+            why = lockstep_step_refusal(msg.step_index, self.control_step)
+            if why is None:
                 return  # a re-sent command for a step already done
-            why = f"axis command for step {msg.step_index} while waiting for step {self.control_step}"
         if why:
             self.reject(why)
             return
         self.accepted += 1
         if self.accepted == 1:
             self.publish_diagnostics()  # at once: a controller's start handshake waits for it
-        command = self.soft_limited(np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float))
+        command = self.soft_limited(
+            np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float))
         if self.clock_mode == "realtime":
             self.card = card_submit(self.card, command)
-            self.last_accept_wall = time.monotonic()
-            self.timed_out = False
-            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-            if stamp == self.readings_stamp:
-                self.answered = True
-                if self.waiting:
-                    self.finish_wait()
+            self.watchdog.accepted(time.monotonic())
+            if self.window.command((msg.header.stamp.sec, msg.header.stamp.nanosec)):
+                self.finish_wait()
             return
         self.card = card_submit(self.card, command)
         for _ in range(self.timing.steps_per_control_period):
@@ -235,39 +235,13 @@ class Pci8134Sim(Node):
         self.publish_instant()
 
     def soft_limited(self, command: np.ndarray) -> np.ndarray:
-        """The card's own soft limits, from its model of the axes: an axis takes a command only
-        if, held until the earliest card boundary at which a later zero command could act and
-        then followed by zero, it keeps the axis inside its stroke (legs) or travel (base) less
-        ``soft_limit_margin_mm``. An axis that would leave gets zero; the others keep theirs."""
-        low = np.concatenate([np.full(6, self.leg_limits_mm[0]),
-                              self.scales.zero_offsets_mm[6:] - self.base_travel_mm]) + self.soft_margin_mm
-        high = np.concatenate([np.full(6, self.leg_limits_mm[1]),
-                               self.scales.zero_offsets_mm[6:] + self.base_travel_mm]) - self.soft_margin_mm
-        now = self.displacement[0] + self.scales.zero_offsets_mm
-        # Cheap bound first: no axis gets within (|command| x 0.3 mm/s per unit x 0.6 s) of a
-        # limit, above every axis model's rate gain and hold + stopping time: nothing to check.
-        reach = np.abs(command[0]) * SOFT_LIMIT_RATE_BOUND * SOFT_LIMIT_TIME_BOUND_S
-        if np.all((now - reach > low) & (now + reach < high)):
-            return command
-        spc, spk, phase = (self.timing.steps_per_control_period, self.timing.steps_per_card_cycle,
-                           self.timing.card_phase_steps)
-        next_instant = self.sim_step + spc
-        boundary = phase + -(-(next_instant - phase) // spk) * spk  # first boundary >= next instant
-        held_steps = max(boundary - self.sim_step, 0) + spk          # it then holds a cycle
-        state = self.plant_state
-        lo = hi = now
-        zero = np.zeros_like(command)
-        for k in range(held_steps + STOPPING_STEPS):
-            state, disp = self.bank.step(state, command if k < held_steps else zero)
-            position = disp[0] + self.scales.zero_offsets_mm
-            lo, hi = np.minimum(lo, position), np.maximum(hi, position)
-        outward = ((hi > high) & (command[0] > 0)) | ((lo < low) & (command[0] < 0))
-        if outward.any():
-            self.soft_stops += 1
-            names = [JOINT_NAMES[i] for i in np.flatnonzero(outward)]
-            self.log("warning", "soft", lambda: f"soft limit: no outward command for {', '.join(names)}")
-            command = command.copy()
-            command[0, outward] = 0.0
+        """The command with the axes the card's soft limits stop zeroed (driver_policy)."""
+        command, stopped = self.soft_limits.apply(command, self.plant_state, self.displacement,
+                                                  self.sim_step)
+        if stopped.size:
+            names = [JOINT_NAMES[i] for i in stopped]
+            self.log("warning", "soft",
+                     lambda: f"soft limit: no outward command for {', '.join(names)}")
         return command
 
     # -- plants and scales ------------------------------------------------------------------------
@@ -278,48 +252,37 @@ class Pci8134Sim(Node):
 
     def check_command_timeout(self) -> None:
         """Realtime watchdog: zero the card command once commands have stopped arriving."""
-        if self.command_timeout_s <= 0.0 or self.last_accept_wall is None or self.timed_out:
-            return
-        silent_s = time.monotonic() - self.last_accept_wall
-        if silent_s > self.command_timeout_s:
-            self.timed_out = True
-            self.timeouts += 1
-            self.card = card_submit(self.card, np.zeros_like(self.card.pending))
+        self.card, silent_s = self.watchdog.check(time.monotonic(), self.card)
+        if silent_s is not None:
             self.get_logger().warning(f"no axis command accepted for {silent_s:.3f} s "
-                                      f"(command_timeout_s {self.command_timeout_s:g}): zero command "
-                                      "written to the card")
+                                      f"(command_timeout_s {self.command_timeout_s:g}): "
+                                      "zero command written to the card")
 
     def realtime_tick(self) -> None:
         self.check_command_timeout()
-        if self.waiting:  # the window of the last instant is still open a whole tick later
-            self.late += 1
+        if self.window.close_overdue():  # still open a whole tick later
             self.finish_wait()
         if self.sim_step % self.timing.steps_per_control_period == 0:
-            if not self.answered:  # the last instant's command missed its whole period
-                self.overruns += 1
-            self.answered = False
             self.control_step = self.sim_step // self.timing.steps_per_control_period
             stamp = self.get_clock().now().to_msg()
-            self.readings_stamp = (stamp.sec, stamp.nanosec)
+            self.window.open((stamp.sec, stamp.nanosec))
             self.publish_readings(stamp)
-            self.waiting = True
             self.wait_timer.reset()
             return
         self.step_plants()
 
     def finish_wait(self) -> None:
-        """Close the command window of the current instant and run its tick."""
-        self.waiting = False
+        """Run the held tick of the current instant, its command window closed."""
         self.wait_timer.cancel()
         self.step_plants()
 
     def on_wait_expired(self) -> None:
-        if self.waiting:
-            self.late += 1
+        if self.window.expired():
             self.finish_wait()
 
     def on_start(self, _request, response):
-        response.success, response.message = True, ("already running" if self.started else "started")
+        response.success = True
+        response.message = "already running" if self.started else "started"
         if not self.started:
             self.started = True
             self.publish_instant()
@@ -345,8 +308,9 @@ class Pci8134Sim(Node):
 
     def publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name="hmt: pci8134_sim", hardware_id="pci8134_sim")
-        status.level = DiagnosticStatus.WARN if self.rejected or self.timed_out else DiagnosticStatus.OK
-        problems = ["command timeout: card command zeroed"] if self.timed_out else []
+        timed_out = self.watchdog.timed_out
+        status.level = DiagnosticStatus.WARN if self.rejected or timed_out else DiagnosticStatus.OK
+        problems = ["command timeout: card command zeroed"] if timed_out else []
         if self.rejected:
             problems.append(f"last rejected: {self.last_reject}")
         status.message = "; ".join(problems) or "ok"
@@ -355,10 +319,10 @@ class Pci8134Sim(Node):
             "control_step": str(self.control_step),
             "commands_accepted": str(self.accepted),
             "commands_rejected": str(self.rejected),
-            "command_timeouts": str(self.timeouts),
-            "commands_late": str(self.late),
-            "commands_overrun": str(self.overruns),
-            "soft_limit_stops": str(self.soft_stops),
+            "command_timeouts": str(self.watchdog.timeouts),
+            "commands_late": str(self.window.late),
+            "commands_overrun": str(self.window.overruns),
+            "soft_limit_stops": str(self.soft_limits.stops),
         }))
 
 
