@@ -138,7 +138,15 @@ class LogThrottle:
             self.suppressed += 1
             return False
         self.next_at[key] = now + self.period_s
-        getattr(self.logger, level)(text() if callable(text) else text)
+        message = text() if callable(text) else text
+        # One call site per severity: rclpy refuses a call site whose severity changes
+        # ("Logger severity cannot be changed between calls").
+        if level == "error":
+            self.logger.error(message)
+        elif level == "warning":
+            self.logger.warning(message)
+        else:
+            self.logger.info(message)
         return True
 
 

@@ -13,6 +13,9 @@ class FakeLogger:
     def error(self, text):
         self.lines.append(("error", text))
 
+    def info(self, text):
+        self.lines.append(("info", text))
+
 
 def test_one_line_per_key_and_period_and_the_rest_counted():
     now = [100.0]
@@ -27,3 +30,12 @@ def test_one_line_per_key_and_period_and_the_rest_counted():
     now[0] += 1.0
     assert log("warning", "reject", "bad input again")
     assert logger.lines[-1] == ("warning", "bad input again") and len(logger.lines) == 3
+
+
+def test_one_throttle_logs_at_several_severities_through_a_real_rclpy_logger():
+    """rclpy raises when one call site changes severity; each severity has its own."""
+    import rclpy.logging
+
+    log = LogThrottle(rclpy.logging.get_logger("hmt_log_throttle_test"), period_s=0.0)
+    for level in ("warning", "error", "info", "warning", "error"):
+        assert log(level, level, f"a {level} line")
