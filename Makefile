@@ -8,7 +8,7 @@ REQUIREMENTS := requirements/ros.txt requirements/python.txt requirements/constr
                 tools/setup_venv.sh tools/patch_venv_cmake.py
 RUN := source tools/env.sh &&
 
-.PHONY: setup venv build test demo bench clean distclean
+.PHONY: setup venv build lint test demo bench clean distclean
 
 setup: build
 
@@ -21,7 +21,10 @@ $(VENV_STAMP): $(REQUIREMENTS)
 build: $(VENV_STAMP)
 	@tools/build_workspace.sh
 
-test: build
+lint: $(VENV_STAMP)
+	@tools/lint.sh
+
+test: build lint
 	@$(RUN) python -m pytest
 
 demo: build

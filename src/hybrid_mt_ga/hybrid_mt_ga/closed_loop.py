@@ -16,7 +16,9 @@ cores; with an allocator (a Python callable) the loop returns to Python once per
 
 The machine is the graph's (MachineModel defaults to config/machine.yaml) and so are its limits:
 a period whose axis commands the splitter's limits refuse is a stop, as in the ik_splitter node
-(hybrid_mt_control.splitter_policy; counted in ``stop_commands``), and a member stops where the
+(hybrid_mt_control.splitter_policy; counted in ``stop_commands``), the card driver's soft limits
+zero an axis that would leave its stroke or travel (hybrid_mt_sim.driver_policy, as pci8134_sim;
+``soft_limit_stops``), and a member stops where the
 controller would HOLD (following error beyond max_following_error_mm / _rad, forward kinematics
 failed). A member also stops when its state becomes non-finite or a leg leaves the stroke or the
 base its travel. From then on it is frozen (no further commands, no further samples) and its
@@ -37,6 +39,7 @@ from hybrid_mt_control.splitter_policy import axis_command_refusal
 from hybrid_mt_control.machine import MachineConfig, load_machine
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_sim.card import CardTiming
+from hybrid_mt_sim.driver_policy import soft_limit_held_steps, soft_limit_outward
 from hybrid_mt_sim.plants import AXIS_NAMES, DiscretePlantBank, plant_step
 from hybrid_mt_sim.scales import OpticalScales, quantised_reading_mm
 
@@ -79,6 +82,8 @@ class MachineModel:
     #: following-error HOLD (mm, rad).
     runaway_position_mm: float = field(default_factory=lambda: _machine().max_following_error_mm)
     runaway_orientation_rad: float = field(default_factory=lambda: _machine().max_following_error_rad)
+    #: The card driver's soft limits act this far inside the stroke ends and the base travel.
+    soft_limit_margin_mm: float = field(default_factory=lambda: _machine().soft_limit_margin_mm)
     #: The splitter's per-period limits (card units): a period beyond them is a stop.
     max_leg_command: float = field(default_factory=lambda: _machine().max_leg_command)
     max_base_command: float = field(default_factory=lambda: _machine().max_base_command)
@@ -102,7 +107,8 @@ class MachineModel:
                       base_travel_mm=config.base_travel_mm, curvature_term=config.curvature_term,
                       runaway_position_mm=config.max_following_error_mm,
                       runaway_orientation_rad=config.max_following_error_rad,
-                      max_leg_command=config.max_leg_command, max_base_command=config.max_base_command)
+                      max_leg_command=config.max_leg_command, max_base_command=config.max_base_command,
+                      soft_limit_margin_mm=config.soft_limit_margin_mm)
         values.update(overrides)
         return cls(**values)
 
@@ -112,7 +118,8 @@ class SimulationResult(NamedTuple):
 
     iae/er_max of position in mm, of orientation in rad (+inf for diverged members);
     diverged_at: first sample at which the member diverged, -1 if it did not; reason: text;
-    stop_commands: periods whose axis commands the splitter's limits turned into a stop.
+    stop_commands: periods whose axis commands the splitter's limits turned into a stop;
+    soft_limit_stops: periods in which the card driver's soft limits zeroed an axis.
     """
 
     time_s: np.ndarray
@@ -131,6 +138,7 @@ class SimulationResult(NamedTuple):
     diverged_at: np.ndarray
     reason: tuple
     stop_commands: np.ndarray
+    soft_limit_stops: np.ndarray
 
 
 def start_configuration(trajectory: Trajectory, geometry: PlatformGeometry):
@@ -187,7 +195,9 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
     """Split, the splitter's limits, and card/plants for member m over control period n; 0 or a
     reason code."""
     base_joints, platform_joints, stroke_min, stroke_max = machine[0], machine[1], machine[2], machine[3]
-    ad, bd, cd, dd, card_boundary, steps_per_period, max_leg, max_base = machine[12:]
+    ad, bd, cd, dd, card_boundary, steps_per_period, max_leg, max_base = machine[12:20]
+    offsets, soft_low, soft_high = machine[8], machine[20], machine[21]
+    steps_per_card, card_phase = machine[22], machine[23]
     displacement, plant_state, latched, pending = state[:4]
     readings, command, tool, platform, eps_p, eps_o, fk_iterations, axis_command = scratch
     split_period(command[m], mu, platform[m], base_joints, platform_joints, axis_command[m, :6],
@@ -200,7 +210,7 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
     code, _axis = axis_command_refusal(axis_command[m, :6], axis_command[m, 6:], lengths, max_leg,
                                        max_base, stroke_min, stroke_max)
     if code != 0:  # as the ik_splitter node: that period's axis command is a stop
-        stops[m] += 1
+        stops[m, 0] += 1
         for a in range(8):
             axis_command[m, a] = 0.0
     h_tool, h_platform, h_base, h_eps_p, h_eps_o, h_command, h_mu, h_fk = history
@@ -217,6 +227,15 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
         h_command[m, n, a] = axis_command[m, a]
         pending[m, a] = axis_command[m, a]  # the card keeps the newest command (card.card_submit)
     h_fk[m, n] = fk_iterations[m]
+    # The card driver's own soft limits (driver_policy), on the command as the driver gets it.
+    held = soft_limit_held_steps(n * steps_per_period, steps_per_period, steps_per_card, card_phase)
+    outward = np.zeros(8, dtype=np.bool_)
+    if soft_limit_outward(ad, bd, cd, dd, plant_state[m], displacement[m], offsets, soft_low,
+                          soft_high, axis_command[m], held, outward) > 0:
+        stops[m, 1] += 1
+        for a in range(8):
+            if outward[a]:
+                pending[m, a] = 0.0
     for k in range(n * steps_per_period, (n + 1) * steps_per_period):
         if card_boundary[k]:  # card.card_tick
             for a in range(8):
@@ -303,13 +322,18 @@ def simulate(
     scales = OpticalScales.for_machine(legs0, base0, machine.scale_resolution_mm)
     spc = timing.steps_per_control_period
     card_boundary = np.array([timing.is_card_boundary(k) for k in range(n_samples * spc)], dtype=np.bool_)
+    offsets = np.array(scales.zero_offsets_mm, dtype=float)
+    margin, travel = float(machine.soft_limit_margin_mm), float(machine.base_travel_mm)
+    soft_low = np.concatenate([np.full(6, geometry.stroke_min_mm), offsets[6:] - travel]) + margin
+    soft_high = np.concatenate([np.full(6, geometry.stroke_max_mm), offsets[6:] + travel]) - margin
     constants = (geometry.base_joints, geometry.platform_joints, float(geometry.stroke_min_mm),
                  float(geometry.stroke_max_mm), np.ascontiguousarray(base0, dtype=float),
                  float(machine.base_travel_mm), float(machine.runaway_position_mm),
-                 float(machine.runaway_orientation_rad), np.array(scales.zero_offsets_mm),
+                 float(machine.runaway_orientation_rad), offsets,
                  float(scales.resolution_mm), bool(machine.curvature_term), 50,
                  bank.ad, bank.bd, bank.cd, bank.dd, card_boundary, int(spc),
-                 float(machine.max_leg_command), float(machine.max_base_command))
+                 float(machine.max_leg_command), float(machine.max_base_command),
+                 soft_low, soft_high, int(timing.steps_per_card_cycle), int(timing.card_phase_steps))
     reference = _reference_arrays(trajectory)
     gain_arrays = tuple(np.ascontiguousarray(getattr(gains, k), dtype=float) for k in ("kc", "ke", "kv"))
     state = (np.zeros((pop, n_axes)), bank.initial_state(pop), np.zeros((pop, n_axes)),
@@ -324,7 +348,7 @@ def simulate(
                np.full((pop, n_samples, 2), nan), np.zeros((pop, n_samples), dtype=np.int64))
     diverged_at = np.full(pop, -1, dtype=np.int64)
     reason = np.zeros(pop, dtype=np.int64)
-    stops = np.zeros(pop, dtype=np.int64)
+    stops = np.zeros((pop, 2), dtype=np.int64)  # splitter stops, driver soft-limit stops
 
     if isinstance(allocator, fixed_allocator):
         mu = np.array(np.broadcast_to(allocator.mu, (pop, 2)), order="C")  # a writable copy: one signature
@@ -354,4 +378,4 @@ def simulate(
     reasons = tuple(DIVERGENCE_REASONS[int(r)] for r in reason)
     return SimulationResult(trajectory.time_s, tool_hist, platform_hist, base_hist, eps_p_hist,
                             eps_o_hist, cmd_hist, mu_hist, fk_iter_hist, iae_p, iae_o, max_p, max_o,
-                            diverged_at, reasons, stops)
+                            diverged_at, reasons, stops[:, 0].copy(), stops[:, 1].copy())

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# make lint: ruff (lint and format check) over the whole tree, mypy over the ROS-free core
+# modules (the science and the policies). Settings: pyproject.toml. Zero findings or it fails.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUFF=.venv/bin/ruff
+MYPY=.venv/bin/mypy
+CORE=(
+  src/hybrid_mt_control/hybrid_mt_control/{machine,splitter_policy,supervisor,validation}.py
+  src/hybrid_mt_control/hybrid_mt_control/{kinematics,contour,control_law,trajectories}.py
+  src/hybrid_mt_sim/hybrid_mt_sim/{card,plants,scales,driver_policy}.py
+  src/hybrid_mt_ga/hybrid_mt_ga/{objective,allocation,closed_loop,gains_file,tuning}.py
+)
+"$RUFF" check --quiet .
+"$RUFF" format --check --quiet .
+# The packages' sources first, so a module is checked as the file in this tree.
+MYPYPATH="src/hybrid_mt_control:src/hybrid_mt_sim:src/hybrid_mt_ga:src/hybrid_mt_bringup" \
+  "$MYPY" --no-error-summary "${CORE[@]}"
+echo "lint: ruff and mypy clean (${#CORE[@]} core modules typed)"
