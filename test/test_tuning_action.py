@@ -21,7 +21,7 @@ from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_US
 from hybrid_mt_control.trajectories import CSV_COLUMNS, paper_trajectory, trajectory_from_csv
 from hybrid_mt_ga import tuner_cli
 from hybrid_mt_ga.closed_loop import MachineModel
-from hybrid_mt_ga.engine import GASettings
+from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.tuning import DEFAULT_RANGES, tune_loopwise
 from hybrid_mt_ga.tuning_goal import GainArrays, GoalError, GoalFields, resolve_goal
 

@@ -25,7 +25,8 @@ from hybrid_mt_control.control_law import Gains
 from hybrid_mt_control.kinematics import PlatformGeometry, forward_kinematics, inverse_kinematics
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
-from hybrid_mt_ga.engine import PAPER_GAIN_BITS, GASettings, GenomeLayout, bookkeeping_step
+from hybrid_mt_ga.genome import PAPER_GAIN_BITS, GASettings, GenomeLayout
+from hybrid_mt_ga.operators import bookkeeping_step
 from hybrid_mt_ga.tuning import tune_level
 
 Figure = dict
@@ -97,7 +98,7 @@ def _random_population(pop: int, seed: int) -> Gains:
 
 
 def ga_bookkeeping_per_generation(repeats: int = 2000, seed: int = 0) -> float:
-    """Median wall time (s) of one engine.bookkeeping_step (scale, select, crossover, mutate)
+    """Median wall time (s) of one operators.bookkeeping_step (scale, select, crossover, mutate)
     in the shape of Tables 2/4/6: population 40 x 3 variables x 20 bits. The steps are chained
     (each output is the next input) with a fixed random fitness vector, after a short warm-up."""
     settings = GASettings()

@@ -33,7 +33,7 @@ flops per leg. The formula is written once, compiled, in ``hybrid_mt_ga.objectiv
 
 Strategies (``allocate``)
 -------------------------
-* ``"ga"``: the paper's GA, Table 8 (engine.ALLOCATION_SETTINGS / ALLOCATION_LAYOUT: 2 x 10 bits
+* ``"ga"``: the paper's GA, Table 8 (genome.ALLOCATION_SETTINGS / ALLOCATION_LAYOUT: 2 x 10 bits
   in 0..1, population 20, 10 generations, roulette, uniform crossover Pc 0.85, bit-flip Pm 0.006,
   linear scaling, no elitism): the engine's one loop around the compiled objective
   (engine.evolve_compiled, objective.population_objective; the same random stream and results
@@ -80,7 +80,8 @@ from hybrid_mt_ga.objective import (
     objective_at,
     population_objective,
 )
-from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, GASettings, run_ga
+from hybrid_mt_ga.engine import run_ga
+from hybrid_mt_ga.genome import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, GASettings
 
 __all__ = [
     "STRATEGIES",

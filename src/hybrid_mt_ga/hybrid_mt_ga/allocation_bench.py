@@ -70,7 +70,7 @@ from hybrid_mt_ga.allocation import (
     allocation_objective,
     platform_step,
 )
-from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS
+from hybrid_mt_ga.genome import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS
 
 __all__ = [
     "all_figures",

@@ -26,7 +26,7 @@ from hybrid_mt_control.trajectories import (
     load_trajectory,
 )
 from hybrid_mt_ga.closed_loop import MachineModel
-from hybrid_mt_ga.engine import GASettings
+from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.gains_file import write_gains_file
 from hybrid_mt_ga.tuning import DEFAULT_RANGES, TuningOutcome, tune_loopwise
 

@@ -23,7 +23,8 @@ import numpy as np
 from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_CCPM, LEVEL_CCS, LEVEL_NAMES, LEVEL_US, Gains
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, SimulationResult, simulate
-from hybrid_mt_ga.engine import GAResult, GASettings, GenerationRecord, GenomeLayout, VariableSpec, run_ga
+from hybrid_mt_ga.engine import GAResult, GenerationRecord, run_ga
+from hybrid_mt_ga.genome import GASettings, GenomeLayout, VariableSpec
 
 __all__ = [
     "DEFAULT_RANGES",

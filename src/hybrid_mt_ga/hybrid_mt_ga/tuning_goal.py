@@ -29,13 +29,8 @@ from hybrid_mt_control.trajectories import (
     load_trajectory,
 )
 from hybrid_mt_ga.closed_loop import MachineModel
-from hybrid_mt_ga.engine import (
-    MAX_BITS_PER_VARIABLE,
-    GASettings,
-    GenerationRecord,
-    GenomeLayout,
-    VariableSpec,
-)
+from hybrid_mt_ga.engine import GenerationRecord
+from hybrid_mt_ga.genome import MAX_BITS_PER_VARIABLE, GASettings, GenomeLayout, VariableSpec
 from hybrid_mt_ga.tuning import (
     BITS_PER_GAIN,
     DEFAULT_RANGES,

@@ -25,7 +25,8 @@ from hybrid_mt_ga.allocation import (
     platform_step,
 )
 from hybrid_mt_ga.closed_loop import simulate
-from hybrid_mt_ga.engine import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, run_ga
+from hybrid_mt_ga.engine import run_ga
+from hybrid_mt_ga.genome import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS
 
 GEOMETRY = PlatformGeometry()
 HOME = GEOMETRY.home_pose()

@@ -15,22 +15,23 @@ import pytest
 from hypothesis import given, settings as hyp_settings, strategies as st
 from scipy import stats
 
-from hybrid_mt_ga import engine
-from hybrid_mt_ga.engine import (
+from hybrid_mt_ga import genome, operators
+from hybrid_mt_ga.engine import StopReason, run_ga
+from hybrid_mt_ga.genome import (
     ALLOCATION_LAYOUT,
     ALLOCATION_SETTINGS,
     GAIN_TUNING_SETTINGS,
     GASettings,
     GenomeLayout,
-    StopReason,
     VariableSpec,
+)
+from hybrid_mt_ga.operators import (
     bit_flip_mutation,
     bookkeeping_step,
     cost_to_fitness,
     linear_scaling,
     linear_scaling_coefficients,
     roulette_wheel_selection,
-    run_ga,
     uniform_crossover,
 )
 
@@ -58,7 +59,7 @@ def test_defaults_are_tables_2_4_6():
     assert (s.population, s.generations, s.pc, s.pm) == (40, 60, 0.85, 0.006)
     assert s.scaling_c == 2.0 and s.elitism == 0 and s.target_cost is None
     assert GAIN_TUNING_SETTINGS == s
-    assert engine.PAPER_GAIN_BITS == 20
+    assert genome.PAPER_GAIN_BITS == 20
 
 
 def test_allocation_preset_is_table_8():
@@ -140,7 +141,7 @@ ranges = st.tuples(
 def spec_or_skip(bits, lower, upper):
     """VariableSpec, or None where the lattice is finer than float64 (rejected by design)."""
     step = (upper - lower) / (2**bits - 1)
-    if step < engine.MIN_STEP_IN_ULPS * np.spacing(max(abs(lower), abs(upper))):
+    if step < genome.MIN_STEP_IN_ULPS * np.spacing(max(abs(lower), abs(upper))):
         with pytest.raises(ValueError):
             VariableSpec("p", bits, lower, upper)
         return None
@@ -148,7 +149,7 @@ def spec_or_skip(bits, lower, upper):
 
 
 @HYP
-@given(rng_=ranges, bits=st.integers(1, engine.MAX_BITS_PER_VARIABLE))
+@given(rng_=ranges, bits=st.integers(1, genome.MAX_BITS_PER_VARIABLE))
 def test_decoding_hits_both_range_ends_exactly(rng_, bits):
     lower, upper = rng_
     spec = spec_or_skip(bits, lower, upper)
@@ -182,7 +183,7 @@ def test_decoding_end_fix_path():
 
 
 @HYP
-@given(rng_=ranges, bits=st.integers(1, engine.MAX_BITS_PER_VARIABLE),
+@given(rng_=ranges, bits=st.integers(1, genome.MAX_BITS_PER_VARIABLE),
        seed=st.integers(0, 2**32 - 1))
 def test_encode_decode_round_trip_on_the_lattice(rng_, bits, seed):
     lower, upper = rng_
@@ -325,14 +326,14 @@ def test_roulette_interval_rule():
     # q = [0.1, 0.3, 0.3, 0.6, 1.0]: pick i with q_{i-1} <= r < q_i
     f = np.array([1.0, 2.0, 0.0, 3.0, 4.0])
     r = np.array([0.0, 0.0999, 0.1, 0.2999, 0.3, 0.5999, 0.6, 0.9999999])
-    np.testing.assert_array_equal(engine._roulette(f, r), [0, 0, 1, 1, 3, 3, 4, 4])
+    np.testing.assert_array_equal(operators._roulette(f, r), [0, 0, 1, 1, 3, 3, 4, 4])
     # trailing zero-fitness strings are unreachable even if round-off gave r >= q_last
     f = np.array([1.0, 3.0, 0.0, 0.0])
-    np.testing.assert_array_equal(engine._roulette(f, np.array([0.0, 0.5, 1.0, 1.5])),
+    np.testing.assert_array_equal(operators._roulette(f, np.array([0.0, 0.5, 1.0, 1.5])),
                                   [0, 1, 1, 1])
     # a leading zero-fitness string as well
     f = np.array([0.0, 1.0])
-    np.testing.assert_array_equal(engine._roulette(f, np.array([0.0, 0.5])), [1, 1])
+    np.testing.assert_array_equal(operators._roulette(f, np.array([0.0, 0.5])), [1, 1])
 
 
 def test_roulette_rejects_negative_fitness():
@@ -659,14 +660,14 @@ def test_callback_cancels_and_sees_every_generation():
 def test_pairwise_sum_is_numpys_add_reduce_bit_for_bit(n, seed, spread):
     rng = np.random.default_rng(seed)
     a = rng.random(n) * 10.0 ** rng.uniform(-spread, spread, n)
-    assert engine._pairwise_sum(a) == np.add.reduce(a)
+    assert operators._pairwise_sum(a) == np.add.reduce(a)
 
 
 def _numpy_scaled(f: np.ndarray, c: float) -> np.ndarray:
     """Goldberg's scaling written with numpy reductions (the engine's earlier implementation)."""
     f_max, f_min, f_avg = np.max(f), np.min(f), np.add.reduce(f) / f.size
     d = f_max - f_avg
-    if d <= engine._SCALING_REL_TOL * abs(f_max):
+    if d <= operators._SCALING_REL_TOL * abs(f_max):
         return f
     if f_min > (c * f_avg - f_max) / (c - 1.0):
         a = (c - 1.0) * f_avg / d
@@ -686,7 +687,7 @@ def test_compiled_scaling_is_the_numpy_expression_bit_for_bit(n, seed, c, ties):
     f = rng.random(n) ** 3
     if ties:
         f[: n // 2] = f[0]
-    np.testing.assert_array_equal(engine._scale(f, c), _numpy_scaled(f, c))
+    np.testing.assert_array_equal(operators._scale(f, c), _numpy_scaled(f, c))
 
 
 @HYP
@@ -696,7 +697,7 @@ def test_compiled_roulette_is_numpys_searchsorted(n, seed, zeros):
     f = rng.random(n)
     f[rng.permutation(n)[:min(zeros, n)]] = 0.0
     r = rng.random(200)
-    picks = engine._roulette(f, r)
+    picks = operators._roulette(f, r)
     cum = f.cumsum()
     if cum[-1] > 0.0:
         q = cum / cum[-1]

@@ -7,7 +7,7 @@ import yaml
 
 from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_CCS, LEVEL_US
 from hybrid_mt_control.trajectories import paper_trajectory
-from hybrid_mt_ga.engine import GASettings
+from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.tuning import DEFAULT_RANGES, GainRanges, tune_loopwise
 from hybrid_mt_ga import tuner_cli
 
