@@ -64,7 +64,11 @@ class Peer:
     def __init__(self, program: str, args, env):
         self.process = subprocess.Popen(
             [sys.executable, str(PROGRAMS / program), *map(str, args)],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
 
     def finish(self, timeout_s: float = 60.0):
         """Wait for the program to exit and return (returncode, [json records], stderr)."""

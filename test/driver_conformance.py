@@ -60,8 +60,14 @@ from hybrid_mt_control import graph_interface as gi
 from hybrid_mt_msgs.msg import AxisCommand
 
 #: Parameters every card driver declares (the contract's "parameters" section).
-CONTRACT_PARAMETERS = ("clock_mode", "control_period_s", "card_cycle_s", "scale_resolution_mm",
-                       "max_command", "start_trajectory")
+CONTRACT_PARAMETERS = (
+    "clock_mode",
+    "control_period_s",
+    "card_cycle_s",
+    "scale_resolution_mm",
+    "max_command",
+    "start_trajectory",
+)
 #: Optional ones: read if declared (a simulated driver's start pose, the realtime watchdog).
 OPTIONAL_PARAMETERS = ("initial_platform_pose", "initial_base_xy_mm", "command_timeout_s")
 DRIVER_STATUS_PREFIX = "hmt: "
@@ -143,7 +149,9 @@ class DriverSpec:
     def node_spec(self, clock_mode: str) -> NodeSpec:
         params = [(k, _param_text(v)) for k, v in self.params.items() if k != "clock_mode"]
         params.append(("clock_mode", _param_text(clock_mode)))
-        return NodeSpec(self.package, self.executable, self.node_name, list(self.params_files), params)
+        return NodeSpec(
+            self.package, self.executable, self.node_name, list(self.params_files), params
+        )
 
     def label(self) -> str:
         return f"{self.package}/{self.executable}"
@@ -152,8 +160,8 @@ class DriverSpec:
 # -- records ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Reading:
-    seq: int              # order of arrival at the probe (shared with the other records)
-    wall: float           # time.monotonic() at arrival
+    seq: int  # order of arrival at the probe (shared with the other records)
+    wall: float  # time.monotonic() at arrival
     stamp_ns: int
     names: tuple
     positions: tuple
@@ -200,32 +208,48 @@ class Probe:
         self.node = rclpy.create_node(f"hmt_conformance_probe_{domain_id}", context=self.context)
         # A node that follows /clock as any use_sim_time node does (rclpy's own /clock QoS).
         self.sim_time_node = rclpy.create_node(
-            f"hmt_conformance_sim_time_{domain_id}", context=self.context,
-            parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+            f"hmt_conformance_sim_time_{domain_id}",
+            context=self.context,
+            parameter_overrides=[Parameter("use_sim_time", Parameter.Type.BOOL, True)],
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.executor.add_node(self.sim_time_node)
         self._seq = itertools.count()
-        self.readings: list[Reading] = []          # received as the loop's nodes subscribe
-        self.observed: list[Reading] = []          # received as an observer subscribes
+        self.readings: list[Reading] = []  # received as the loop's nodes subscribe
+        self.observed: list[Reading] = []  # received as an observer subscribes
         self.clocks: list[ClockRecord] = []
         self.diagnostics: list[DiagRecord] = []
         self.sent: list[SentCommand] = []
         n = self.node
         n.create_subscription(ClockMsg, "/clock", self._on_clock, gi.CLOCK_QOS)
-        n.create_subscription(JointState, gi.TOPIC_JOINT_STATES,
-                              lambda m: self.readings.append(self._reading(m)), LOOP_QOS)
-        n.create_subscription(JointState, gi.TOPIC_JOINT_STATES,
-                              lambda m: self.observed.append(self._reading(m)), OBSERVER_QOS)
+        n.create_subscription(
+            JointState,
+            gi.TOPIC_JOINT_STATES,
+            lambda m: self.readings.append(self._reading(m)),
+            LOOP_QOS,
+        )
+        n.create_subscription(
+            JointState,
+            gi.TOPIC_JOINT_STATES,
+            lambda m: self.observed.append(self._reading(m)),
+            OBSERVER_QOS,
+        )
         n.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         # Published as the IK splitter publishes it.
         self.command_pub = n.create_publisher(AxisCommand, gi.TOPIC_AXIS_COMMAND, gi.STREAM_QOS)
 
     # -- callbacks --------------------------------------------------------------------------------
     def _reading(self, msg: JointState) -> Reading:
-        return Reading(next(self._seq), time.monotonic(), _stamp_ns(msg.header.stamp),
-                       tuple(msg.name), tuple(float(p) for p in msg.position),
-                       len(msg.velocity), len(msg.effort))
+        return Reading(
+            next(self._seq),
+            time.monotonic(),
+            _stamp_ns(msg.header.stamp),
+            tuple(msg.name),
+            tuple(float(p) for p in msg.position),
+            len(msg.velocity),
+            len(msg.effort),
+        )
 
     def _on_clock(self, msg: ClockMsg) -> None:
         self.clocks.append(ClockRecord(next(self._seq), time.monotonic(), _stamp_ns(msg.clock)))
@@ -234,10 +258,18 @@ class Probe:
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
             if status.name.startswith(DRIVER_STATUS_PREFIX) and "commands_rejected" in values:
-                self.diagnostics.append(DiagRecord(next(self._seq), time.monotonic(),
-                                                   int.from_bytes(status.level, "little")
-                                                   if isinstance(status.level, bytes) else int(status.level),
-                                                   status.name, status.message, values))
+                self.diagnostics.append(
+                    DiagRecord(
+                        next(self._seq),
+                        time.monotonic(),
+                        int.from_bytes(status.level, "little")
+                        if isinstance(status.level, bytes)
+                        else int(status.level),
+                        status.name,
+                        status.message,
+                        values,
+                    )
+                )
 
     # -- driving ----------------------------------------------------------------------------------
     def spin_for(self, seconds: float) -> None:
@@ -245,8 +277,12 @@ class Probe:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
 
-    def spin_until(self, predicate: Callable[[], bool], timeout_s: float,
-                   alive: Callable[[], None] | None = None) -> bool:
+    def spin_until(
+        self,
+        predicate: Callable[[], bool],
+        timeout_s: float,
+        alive: Callable[[], None] | None = None,
+    ) -> bool:
         deadline = time.monotonic() + timeout_s
         while not predicate():
             if time.monotonic() > deadline:
@@ -256,7 +292,9 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.01)
         return True
 
-    def send(self, step: int, legs=(0.0,) * 6, base=(0.0,) * 2, stamp_ns: int = 0, stop: bool = False) -> None:
+    def send(
+        self, step: int, legs=(0.0,) * 6, base=(0.0,) * 2, stamp_ns: int = 0, stop: bool = False
+    ) -> None:
         msg = AxisCommand()
         msg.stop = bool(stop)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
@@ -269,7 +307,9 @@ class Probe:
         self.command_pub.publish(msg)
         self.sent.append(SentCommand(next(self._seq), time.monotonic(), int(step)))
 
-    def get_parameters(self, node_name: str, names: Sequence[str], timeout_s: float = 10.0) -> dict:
+    def get_parameters(
+        self, node_name: str, names: Sequence[str], timeout_s: float = 10.0
+    ) -> dict:
         """Declared parameter values of a node (None for a name it does not declare)."""
         client = self.node.create_client(GetParameters, f"/{node_name}/get_parameters")
         try:
@@ -286,8 +326,12 @@ class Probe:
             values = future.result().values
         finally:
             self.node.destroy_client(client)
-        return {name: (None if v.type == ParameterType.PARAMETER_NOT_SET else parameter_value_to_python(v))
-                for name, v in zip(names, values)}
+        return {
+            name: (
+                None if v.type == ParameterType.PARAMETER_NOT_SET else parameter_value_to_python(v)
+            )
+            for name, v in zip(names, values)
+        }
 
     def foreign_nodes(self) -> list[str]:
         own = {self.node.get_name(), self.sim_time_node.get_name()}
@@ -316,7 +360,9 @@ class DriverProcess:
         env.pop("ROS_STATIC_PEERS", None)
         self.command = self.node_spec.command()  # raises LaunchError if the executable is missing
         with open(log_path, "w") as log:
-            self.process = subprocess.Popen(self.command, env=env, stdout=log, stderr=subprocess.STDOUT)
+            self.process = subprocess.Popen(
+                self.command, env=env, stdout=log, stderr=subprocess.STDOUT
+            )
 
     def log_tail(self, chars: int = 3000) -> str:
         try:
@@ -326,8 +372,9 @@ class DriverProcess:
 
     def check_alive(self) -> None:
         if self.process.poll() is not None:
-            raise AssertionError(f"{self.spec.label()} exited with {self.process.returncode}:\n"
-                                 f"{self.log_tail()}")
+            raise AssertionError(
+                f"{self.spec.label()} exited with {self.process.returncode}:\n{self.log_tail()}"
+            )
 
     def stop(self, grace_s: float = 10.0) -> int:
         """SIGINT (how the runner stops a graph), then SIGKILL."""
@@ -351,8 +398,9 @@ class DriverSession:
         self.probe = open_isolated_probe()
         self.domain_id = self.probe.domain_id
         try:
-            self.process = DriverProcess(spec, clock_mode, self.domain_id,
-                                         log_dir / f"{spec.executable}_{clock_mode}.log")
+            self.process = DriverProcess(
+                spec, clock_mode, self.domain_id, log_dir / f"{spec.executable}_{clock_mode}.log"
+            )
         except Exception:
             self.probe.close()
             raise
@@ -361,14 +409,18 @@ class DriverSession:
     def start(self) -> "DriverSession":
         p, alive = self.probe, self.process.check_alive
         if not p.spin_until(lambda: p.readings, self.spec.startup_timeout_s, alive):
-            raise AssertionError(f"no {gi.TOPIC_JOINT_STATES} from {self.spec.label()} within "
-                                 f"{self.spec.startup_timeout_s} s (ROS domain {self.domain_id}, nodes "
-                                 f"seen: {p.node.get_node_names()}):\n{self.process.log_tail()}")
+            raise AssertionError(
+                f"no {gi.TOPIC_JOINT_STATES} from {self.spec.label()} within "
+                f"{self.spec.startup_timeout_s} s (ROS domain {self.domain_id}, nodes "
+                f"seen: {p.node.get_node_names()}):\n{self.process.log_tail()}"
+            )
         if self.clock_mode == "lockstep" and not p.spin_until(lambda: p.clocks, 10.0, alive):
             raise AssertionError(f"no /clock from {self.spec.label()} in lockstep")
         if not p.spin_until(lambda: p.command_pub.get_subscription_count() > 0, 10.0, alive):
             raise AssertionError(f"{self.spec.label()} does not subscribe {gi.TOPIC_AXIS_COMMAND}")
-        self.params = p.get_parameters(self.spec.node_name, CONTRACT_PARAMETERS + OPTIONAL_PARAMETERS)
+        self.params = p.get_parameters(
+            self.spec.node_name, CONTRACT_PARAMETERS + OPTIONAL_PARAMETERS
+        )
         missing = [n for n in CONTRACT_PARAMETERS if self.params[n] is None]
         assert not missing, f"{self.spec.label()} does not declare {missing}"
         return self
@@ -379,7 +431,7 @@ class DriverSession:
         finally:
             self.probe.close()
 
-    # -- quantities of the contract -----------------------------------------------------------------
+    # -- quantities of the contract ---------------------------------------------------------------
     @property
     def period_ns(self) -> int:
         return int(round(self.params["control_period_s"] * 1e9))
@@ -398,7 +450,7 @@ class DriverSession:
     def spin_until(self, predicate, timeout_s: float) -> bool:
         return self.probe.spin_until(predicate, timeout_s, self.process.check_alive)
 
-    # -- lockstep -----------------------------------------------------------------------------------
+    # -- lockstep ---------------------------------------------------------------------------------
     def instant(self) -> int:
         """The instant the driver published last (in lockstep: the one it waits on)."""
         return max(r.stamp_ns for r in self.probe.readings) // self.period_ns
@@ -414,13 +466,16 @@ class DriverSession:
         n = self.instant()
         self.probe.send(n, legs, base)
         if not self.spin_until(lambda: self.reading_at(n + 1) is not None, timeout_s):
-            raise AssertionError(f"no readings of instant {n + 1} within {timeout_s} s after the command "
-                                 f"of step {n}:\n{self.process.log_tail()}")
+            raise AssertionError(
+                f"no readings of instant {n + 1} within {timeout_s} s after the command "
+                f"of step {n}:\n{self.process.log_tail()}"
+            )
         return self.reading_at(n + 1)
 
-    # -- diagnostics --------------------------------------------------------------------------------
-    def wait_diagnostics(self, predicate: Callable[[DiagRecord], bool], timeout_s: float,
-                         after_seq: int = -1) -> DiagRecord | None:
+    # -- diagnostics ------------------------------------------------------------------------------
+    def wait_diagnostics(
+        self, predicate: Callable[[DiagRecord], bool], timeout_s: float, after_seq: int = -1
+    ) -> DiagRecord | None:
         """The first driver status received after ``after_seq`` that satisfies ``predicate``."""
         found: list[DiagRecord] = []
 
@@ -439,7 +494,9 @@ class DriverSession:
 
 
 def _running_session(spec: DriverSpec, clock_mode: str, tmp_path_factory):
-    session = DriverSession(spec, clock_mode, tmp_path_factory.mktemp(f"{spec.executable}_{clock_mode}"))
+    session = DriverSession(
+        spec, clock_mode, tmp_path_factory.mktemp(f"{spec.executable}_{clock_mode}")
+    )
     try:
         session.start()
     except BaseException:
@@ -451,7 +508,7 @@ def _running_session(spec: DriverSpec, clock_mode: str, tmp_path_factory):
     assert code == 0, f"{spec.label()} exited with {code} on SIGINT:\n{session.process.log_tail()}"
 
 
-# -- checks shared by both clock modes ---------------------------------------------------------------
+# -- checks shared by both clock modes ------------------------------------------------------------
 def check_joint_states_format(session: DriverSession, readings: Sequence[Reading]) -> None:
     """Names and order, one position per joint, metres as whole scale counts."""
     assert readings, "no joint_states received"
@@ -462,11 +519,14 @@ def check_joint_states_format(session: DriverSession, readings: Sequence[Reading
         assert r.n_velocity in (0, len(gi.JOINT_NAMES)) and r.n_effort in (0, len(gi.JOINT_NAMES))
         assert all(math.isfinite(p) for p in r.positions), r.positions
         quotient = np.asarray(r.positions) / res
-        assert np.all(np.abs(quotient - np.rint(quotient)) < 1e-6), \
+        assert np.all(np.abs(quotient - np.rint(quotient)) < 1e-6), (
             f"positions {r.positions} are not whole multiples of {res} m"
+        )
         # Metres, not millimetres: the legs are a few hundred mm long, the base within a metre.
         legs = np.asarray(r.positions[:6])
-        assert np.all((legs > 0.05) & (legs < 2.0)), f"leg lengths {legs} m are not plausible metres"
+        assert np.all((legs > 0.05) & (legs < 2.0)), (
+            f"leg lengths {legs} m are not plausible metres"
+        )
         assert np.all(np.abs(r.positions[6:]) < 2.0), f"base positions {r.positions[6:]} m"
 
 
@@ -477,9 +537,14 @@ def check_endpoint_qos(session: DriverSession) -> None:
     assert pub.topic_type == "sensor_msgs/msg/JointState"
     assert pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
     assert pub.qos_profile.durability == gi.STREAM_QOS.durability
-    subs = [s for s in node.get_subscriptions_info_by_topic(gi.TOPIC_AXIS_COMMAND)
-            if s.node_name != node.get_name()]
-    assert len(subs) == 1, f"expected the driver's one {gi.TOPIC_AXIS_COMMAND} subscription, got {subs}"
+    subs = [
+        s
+        for s in node.get_subscriptions_info_by_topic(gi.TOPIC_AXIS_COMMAND)
+        if s.node_name != node.get_name()
+    ]
+    assert len(subs) == 1, (
+        f"expected the driver's one {gi.TOPIC_AXIS_COMMAND} subscription, got {subs}"
+    )
     assert subs[0].topic_type == "hybrid_mt_msgs/msg/AxisCommand"
     assert subs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
     # The driver must not act on commands left over from before it started.
@@ -531,7 +596,9 @@ class LockstepConformance:
             pytest.skip("no expected start pose given for this driver")
         first = driver.probe.readings[0]
         assert first.stamp_ns == 0
-        expected = np.rint(np.asarray(driver.spec.expect_start_mm) / driver.params["scale_resolution_mm"])
+        expected = np.rint(
+            np.asarray(driver.spec.expect_start_mm) / driver.params["scale_resolution_mm"]
+        )
         np.testing.assert_array_equal(driver.counts(first), expected.astype(np.int64))
 
     def test_clock_starts_at_zero_and_advances_one_period_per_accepted_command(self, driver):
@@ -553,7 +620,8 @@ class LockstepConformance:
         assert all(v % period == 0 for v in values), values
         assert values == sorted(values), "/clock went backwards"
         assert sorted(set(values)) == [k * period for k in range(n0 + 6)], sorted(set(values))
-        # Readings are stamped with the clock, and the clock of an instant comes with (before) them.
+        # Readings are stamped with the clock, and the clock of an instant comes with (before)
+        # them.
         for r in p.readings:
             assert r.stamp_ns % period == 0
             clock = [c for c in p.clocks if c.ns == r.stamp_ns]
@@ -562,8 +630,11 @@ class LockstepConformance:
         # A use_sim_time node follows the driver's clock.
         target = (n0 + 5) * period
         assert driver.spin_until(
-            lambda: driver.probe.sim_time_node.get_clock().now().nanoseconds == target, 5.0), \
-            f"a use_sim_time node's clock is {driver.probe.sim_time_node.get_clock().now()} not {target} ns"
+            lambda: driver.probe.sim_time_node.get_clock().now().nanoseconds == target, 5.0
+        ), (
+            f"a use_sim_time node's clock is {driver.probe.sim_time_node.get_clock().now()} not "
+            f"{target} ns"
+        )
 
     def test_resends_the_waiting_instant_without_advancing(self, driver):
         p = driver.probe
@@ -575,7 +646,9 @@ class LockstepConformance:
         assert len(again) >= 2, f"instant {n} was re-sent {len(again)} times in 1 s"
         assert {r.stamp_ns for r in again} == {n * driver.period_ns}
         assert clocks and {c.ns for c in clocks} == {n * driver.period_ns}
-        assert len({r.positions for r in again}) == 1, "a re-sent instant must carry the same readings"
+        assert len({r.positions for r in again}) == 1, (
+            "a re-sent instant must carry the same readings"
+        )
 
     def test_rejects_bad_commands_and_ignores_old_ones_without_advancing(self, driver):
         p = driver.probe
@@ -585,25 +658,30 @@ class LockstepConformance:
         before = driver.fresh_diagnostics()
         rejected0 = int(before.values["commands_rejected"])
         over = driver.params["max_command"] * 1.5
-        p.send(n + 1)                                           # a future step: rejected
-        p.send(n, legs=(math.nan,) + (0.0,) * 5)                # non-finite: rejected
-        p.send(n, base=(0.0, math.inf))                         # non-finite: rejected
-        p.send(n, legs=(0.0,) * 5 + (over,))                    # over max_command: rejected
-        p.send(n, base=(-over, 0.0))                            # over max_command: rejected
-        p.send(n - 1)                                           # re-sent old command: ignored
+        p.send(n + 1)  # a future step: rejected
+        p.send(n, legs=(math.nan,) + (0.0,) * 5)  # non-finite: rejected
+        p.send(n, base=(0.0, math.inf))  # non-finite: rejected
+        p.send(n, legs=(0.0,) * 5 + (over,))  # over max_command: rejected
+        p.send(n, base=(-over, 0.0))  # over max_command: rejected
+        p.send(n - 1)  # re-sent old command: ignored
         mark = next(p._seq)
         p.spin_for(0.6)
         assert driver.instant() == n, "a rejected or old command advanced the driver"
-        assert any(r.seq > mark for r in p.readings), "the driver stopped re-sending after rejections"
+        assert any(r.seq > mark for r in p.readings), (
+            "the driver stopped re-sending after rejections"
+        )
         expected = rejected0 + 5
-        d = driver.wait_diagnostics(lambda d: int(d.values["commands_rejected"]) >= expected, 4.0,
-                                    after_seq=before.seq)
+        d = driver.wait_diagnostics(
+            lambda d: int(d.values["commands_rejected"]) >= expected, 4.0, after_seq=before.seq
+        )
         assert d is not None, f"/diagnostics never showed commands_rejected >= {expected}"
-        assert d.level >= int.from_bytes(DiagnosticStatus.WARN, "little"), \
+        assert d.level >= int.from_bytes(DiagnosticStatus.WARN, "little"), (
             "a driver that rejected commands reports at least WARN"
+        )
         later = driver.fresh_diagnostics()
-        assert int(later.values["commands_rejected"]) == expected, \
+        assert int(later.values["commands_rejected"]) == expected, (
             "the re-sent old command must be ignored, not counted as rejected"
+        )
         # The driver still takes the right command afterwards.
         assert driver.step().stamp_ns == (n + 1) * driver.period_ns
 
@@ -618,8 +696,11 @@ class LockstepConformance:
         if driver.instant() == 0:
             driver.step()  # also test a submission between card boundaries where the card has one
         n = driver.instant()
-        np.testing.assert_array_equal(driver.counts(driver.reading_at(n)), rest,
-                                      err_msg="axes not at rest: another test sent a non-zero command")
+        np.testing.assert_array_equal(
+            driver.counts(driver.reading_at(n)),
+            rest,
+            err_msg="axes not at rest: another test sent a non-zero command",
+        )
         boundary = -(-n * period // cycle) * cycle
         m = boundary // period + 1
         readings = {}
@@ -629,9 +710,14 @@ class LockstepConformance:
         signs = _signs(LEG_PATTERN + BASE_PATTERN)
         for k in range(n + 1, m):
             np.testing.assert_array_equal(
-                readings[k], rest, err_msg=f"instant {k} moved before the card boundary at {boundary} ns")
+                readings[k],
+                rest,
+                err_msg=f"instant {k} moved before the card boundary at {boundary} ns",
+            )
         first = (readings[m] - rest) * signs
-        assert np.all(first > 0), f"instant {m}: not every axis moved in the commanded direction: {first}"
+        assert np.all(first > 0), (
+            f"instant {m}: not every axis moved in the commanded direction: {first}"
+        )
         final = (readings[max(readings)] - rest) * signs
         assert np.all(final > 0), f"after {len(readings)} steps: {final}"
         # The six legs have the same dynamics (Eq. 15): displacement grows with |command|.
@@ -642,7 +728,9 @@ class LockstepConformance:
         node = driver.probe.node
         (clock_pub,) = node.get_publishers_info_by_topic("/clock")
         assert clock_pub.topic_type == "rosgraph_msgs/msg/Clock"
-        assert clock_pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE  # best effort subs too
+        assert (
+            clock_pub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        )  # best effort subs too
 
 
 class RealtimeConformance:
@@ -668,8 +756,9 @@ class RealtimeConformance:
 
     def test_topic_types_and_qos(self, driver):
         check_endpoint_qos(driver)
-        assert driver.probe.node.get_publishers_info_by_topic("/clock") == [], \
+        assert driver.probe.node.get_publishers_info_by_topic("/clock") == [], (
             "a realtime driver does not publish /clock"
+        )
 
     def test_publishes_readings_every_control_period(self, driver):
         p = driver.probe
@@ -698,16 +787,20 @@ class RealtimeConformance:
         while time.monotonic() < t_end:
             stamp = p.readings[-1].stamp_ns  # the command computed from the latest readings
             if k == 10:
-                p.send(k, legs=(math.nan,) * 6, base=base, stamp_ns=stamp)  # rejected: previous kept
+                p.send(
+                    k, legs=(math.nan,) * 6, base=base, stamp_ns=stamp
+                )  # rejected: previous kept
             elif k == 12:
-                p.send(k, legs=legs, base=(over, 0.0), stamp_ns=stamp)      # rejected: previous kept
+                p.send(k, legs=legs, base=(over, 0.0), stamp_ns=stamp)  # rejected: previous kept
             else:
                 p.send(k, legs, base, stamp_ns=stamp)
             k += 1
             p.spin_for(driver.params["control_period_s"])
         p.spin_for(0.1)
         moved = (driver.counts(p.readings[-1]) - before) * _signs(list(legs) + list(base))
-        assert np.all(moved > 50), f"axes moved {moved} counts in the commanded directions in 0.5 s"
+        assert np.all(moved > 50), (
+            f"axes moved {moved} counts in the commanded directions in 0.5 s"
+        )
         check_joint_states_format(driver, p.readings[-60:])
 
     def test_zeroes_the_command_when_commands_stop(self, fresh_driver):
@@ -718,8 +811,10 @@ class RealtimeConformance:
         driver = fresh_driver
         timeout = driver.params.get("command_timeout_s")
         if not timeout:
-            pytest.skip("the driver declares no command_timeout_s (the contract requires one of a "
-                        "real driver)")
+            pytest.skip(
+                "the driver declares no command_timeout_s (the contract requires one of a "
+                "real driver)"
+            )
         p = driver.probe
         # Half the pattern: slow enough that about 1.3 s of commanding keeps every axis well
         # inside its stroke, where the driver's own soft limits do not act.
@@ -738,21 +833,28 @@ class RealtimeConformance:
 
         def rate(lo_ns, hi_ns):
             window = [r for r in p.readings if lo_ns <= r.stamp_ns <= hi_ns]
-            assert len(window) >= 5, (f"only {len(window)} readings stamped in [{lo_ns}, {hi_ns}] ns; "
-                                      f"{len(p.readings)} readings from {p.readings[0].stamp_ns} to "
-                                      f"{p.readings[-1].stamp_ns} ns:\n{driver.process.log_tail()}")
+            assert len(window) >= 5, (
+                f"only {len(window)} readings stamped in [{lo_ns}, {hi_ns}] ns; "
+                f"{len(p.readings)} readings from {p.readings[0].stamp_ns} to "
+                f"{p.readings[-1].stamp_ns} ns:\n{driver.process.log_tail()}"
+            )
             dt = (window[-1].stamp_ns - window[0].stamp_ns) * 1e-9
             return (driver.counts(window[-1]) - driver.counts(window[0])) * signs / dt
 
         settle_ns = int((timeout + driver.params["card_cycle_s"] + 0.8) * 1e9)
-        assert driver.spin_until(lambda: p.readings[-1].stamp_ns > stop_ns + settle_ns + 300_000_000, 10.0), \
-            f"readings stopped after the commands stopped:\n{driver.process.log_tail()}"
+        assert driver.spin_until(
+            lambda: p.readings[-1].stamp_ns > stop_ns + settle_ns + 300_000_000, 10.0
+        ), f"readings stopped after the commands stopped:\n{driver.process.log_tail()}"
         commanded = rate(stop_ns - 250_000_000, stop_ns)
         after = rate(stop_ns + settle_ns, stop_ns + settle_ns + 300_000_000)
         assert np.all(commanded > 0), f"axes did not move while commanded: {commanded} counts/s"
-        assert np.all(after < 0.25 * commanded), \
-            f"still moving in the commanded direction after the timeout: {after} vs {commanded} counts/s"
-        d = driver.wait_diagnostics(lambda d: int(d.values.get("command_timeouts", 0)) > baseline, 3.0)
+        assert np.all(after < 0.25 * commanded), (
+            f"still moving in the commanded direction after the timeout: {after} vs {commanded} "
+            "counts/s"
+        )
+        d = driver.wait_diagnostics(
+            lambda d: int(d.values.get("command_timeouts", 0)) > baseline, 3.0
+        )
         assert d is not None, "/diagnostics did not count the command timeout"
 
     def test_a_stop_command_stops_the_axes(self, fresh_driver):
@@ -771,7 +873,9 @@ class RealtimeConformance:
             p.spin_for(period)
         before = p.diagnostics[-1]
         stop_ns = time.time_ns()
-        settle_ns = int((driver.params["card_cycle_s"] + 0.8) * 1e9)  # latency + the legs' slow pole
+        settle_ns = int(
+            (driver.params["card_cycle_s"] + 0.8) * 1e9
+        )  # latency + the legs' slow pole
         t_end = time.monotonic() + (settle_ns + 400_000_000) * 1e-9
         while time.monotonic() < t_end:
             p.send(0, stamp_ns=p.readings[-1].stamp_ns, stop=True)
@@ -786,11 +890,16 @@ class RealtimeConformance:
         commanded = rate(stop_ns - 250_000_000, stop_ns)
         after = rate(stop_ns + settle_ns, stop_ns + settle_ns + 300_000_000)
         assert np.all(commanded > 0), f"axes did not move while commanded: {commanded} counts/s"
-        assert np.all(after < 0.25 * commanded), \
-            f"still moving in the commanded direction after stop commands: {after} vs {commanded} counts/s"
+        assert np.all(after < 0.25 * commanded), (
+            f"still moving in the commanded direction after stop commands: {after} vs {commanded} "
+            "counts/s"
+        )
         # Taken as commands: accepted, none rejected. (A driver that accepted them but kept the
         # previous command would also keep its watchdog quiet, and fail the rates above.)
         later = driver.fresh_diagnostics()
-        assert int(later.values.get("commands_rejected", 0)) == int(before.values.get("commands_rejected", 0)), \
-            later.values
-        assert int(later.values["commands_accepted"]) > int(before.values["commands_accepted"]) + 20
+        assert int(later.values.get("commands_rejected", 0)) == int(
+            before.values.get("commands_rejected", 0)
+        ), later.values
+        assert (
+            int(later.values["commands_accepted"]) > int(before.values["commands_accepted"]) + 20
+        )

@@ -6,8 +6,8 @@ import pytest
 import rclpy
 
 from hybrid_mt_control import ccpm_controller_node as cc
-from hybrid_mt_control.trajectory_generator_node import reference_message
 from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_control.trajectory_generator_node import reference_message
 from hybrid_mt_msgs.msg import ControllerState
 
 
@@ -20,7 +20,9 @@ def controller(isolated_domain):
     rclpy.try_shutdown()
 
 
-def test_reference_cache_is_bounded_while_running_and_keeps_the_held_sample(controller, monkeypatch):
+def test_reference_cache_is_bounded_while_running_and_keeps_the_held_sample(
+    controller, monkeypatch
+):
     monkeypatch.setattr(cc, "REFERENCE_CACHE_LIMIT", 50)
     trajectory = paper_trajectory("three", duration_s=8.0)  # 401 samples
     controller.supervisor.mode = ControllerState.MODE_RUNNING

@@ -16,7 +16,11 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from driver_conformance import (  # noqa: E402
-    DriverSpec, LockstepConformance, RealtimeConformance, open_isolated_probe)
+    DriverSpec,
+    LockstepConformance,
+    RealtimeConformance,
+    open_isolated_probe,
+)
 
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch  # noqa: E402
 from hybrid_mt_control.kinematics import PlatformGeometry  # noqa: E402
@@ -27,17 +31,28 @@ pytestmark = pytest.mark.graph
 
 def _start_mm(trajectory: str, pose=None, base_xy=(0.0, 0.0)) -> tuple:
     geometry = PlatformGeometry()
-    legs, base = start_axes(trajectory, geometry.home_pose() if pose is None else pose, base_xy, geometry)
+    legs, base = start_axes(
+        trajectory, geometry.home_pose() if pose is None else pose, base_xy, geometry
+    )
     return tuple(np.concatenate([legs, base]))
 
 
-SIM = DriverSpec("hybrid_mt_sim", "pci8134_sim", {"start_trajectory": "one"},
-                 expect_card_cycle_s=0.05, expect_start_mm=_start_mm("one"))
+SIM = DriverSpec(
+    "hybrid_mt_sim",
+    "pci8134_sim",
+    {"start_trajectory": "one"},
+    expect_card_cycle_s=0.05,
+    expect_start_mm=_start_mm("one"),
+)
 # The ideal card, started from a pose instead of a trajectory, and given the 50 ms card cycle
 # that machine.yaml gives: the driver must replace it by the control period.
-IDEAL = DriverSpec("hybrid_mt_sim", "pci8134_sim_ideal",
-                   {"start_trajectory": "", "initial_base_xy_mm": [1.5, -2.0], "card_cycle_s": 0.05},
-                   expect_card_cycle_s=0.02, expect_start_mm=_start_mm("", None, (1.5, -2.0)))
+IDEAL = DriverSpec(
+    "hybrid_mt_sim",
+    "pci8134_sim_ideal",
+    {"start_trajectory": "", "initial_base_xy_mm": [1.5, -2.0], "card_cycle_s": 0.05},
+    expect_card_cycle_s=0.02,
+    expect_start_mm=_start_mm("", None, (1.5, -2.0)),
+)
 
 
 class TestSimLockstep(LockstepConformance):
@@ -68,9 +83,13 @@ def test_launch_argument_driver_executable_swaps_the_driver(tmp_path):
     assert path.parent == default_driver.executable_path().parent
     assert path.name == "pci8134_sim_ideal"
     # Only the driver changed: same parameters, same other nodes.
-    assert (driver.params_files, driver.params) == (default_driver.params_files, default_driver.params)
-    assert [(n.package, n.executable) for n in nodes if n is not driver] == \
-        [(n.package, n.executable) for n in default_nodes if n is not default_driver]
+    assert (driver.params_files, driver.params) == (
+        default_driver.params_files,
+        default_driver.params,
+    )
+    assert [(n.package, n.executable) for n in nodes if n is not driver] == [
+        (n.package, n.executable) for n in default_nodes if n is not default_driver
+    ]
 
     probe = open_isolated_probe()  # its own domain; discovery settings from os.environ, as ours
     env = dict(os.environ, ROS_DOMAIN_ID=str(probe.domain_id), PYTHONUNBUFFERED="1")
@@ -78,9 +97,12 @@ def test_launch_argument_driver_executable_swaps_the_driver(tmp_path):
     graph = Graph([driver], env=env, log_dir=tmp_path)
     try:
         graph.start()
-        assert probe.spin_until(lambda: probe.readings or graph.dead(), 30.0) and not graph.dead(), \
-            f"{graph.dead()}: {(tmp_path / 'pci8134_sim.log').read_text()[-2000:]}"
-        params = probe.get_parameters("pci8134_sim", ["card_cycle_s", "control_period_s", "clock_mode"])
+        assert (
+            probe.spin_until(lambda: probe.readings or graph.dead(), 30.0) and not graph.dead()
+        ), f"{graph.dead()}: {(tmp_path / 'pci8134_sim.log').read_text()[-2000:]}"
+        params = probe.get_parameters(
+            "pci8134_sim", ["card_cycle_s", "control_period_s", "clock_mode"]
+        )
     finally:
         codes = graph.stop()
         probe.close()

@@ -19,11 +19,17 @@ from rclpy.node import Node
 from hybrid_mt_bringup.monitor import RunRecord, wait_until_finished
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.graph_interface import (
-    TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE, TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND,
-    TOPIC_PLANNED_PATH, TOPIC_PLATFORM_POSE, TOPIC_REFERENCE)
+    TOPIC_AXIS_COMMAND,
+    TOPIC_CONTROLLER_STATE,
+    TOPIC_JOINT_STATES,
+    TOPIC_MOTION_COMMAND,
+    TOPIC_PLANNED_PATH,
+    TOPIC_PLATFORM_POSE,
+    TOPIC_REFERENCE,
+)
+from hybrid_mt_control.machine import MachineConfig
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.allocation import make_allocator
-from hybrid_mt_control.machine import MachineConfig
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
 
@@ -60,7 +66,8 @@ def run_graph(env, tmp_path, expect="finished", **arguments) -> tuple[dict, RunR
 
 
 def graph_topics() -> dict:
-    """Topic -> (types, publisher count, reliable?) as `ros2 topic list -t` / `info -v` show them."""
+    """Topic -> (types, publisher count, reliable?) as `ros2 topic list -t` / `info -v` show
+    them."""
     rclpy.init(args=[])
     node = Node("hmt_graph_probe")
     try:
@@ -80,17 +87,30 @@ def graph_topics() -> dict:
 
 
 @pytest.mark.parametrize("trajectory, strategy", [("one", "ga"), ("two", "ga"), ("three", "ga")])
-def test_lockstep_graph_reproduces_the_in_process_simulator(trajectory, strategy, isolated_domain, tmp_path):
+def test_lockstep_graph_reproduces_the_in_process_simulator(
+    trajectory, strategy, isolated_domain, tmp_path
+):
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / f"gains_{trajectory}.yaml"
-    variables, record, topics = run_graph(isolated_domain, tmp_path, trajectory=trajectory,
-                                          allocation_strategy=strategy, gains_file=gains_file)
+    variables, record, topics = run_graph(
+        isolated_domain,
+        tmp_path,
+        trajectory=trajectory,
+        allocation_strategy=strategy,
+        gains_file=gains_file,
+    )
     gains = read_gains_file(gains_file).applied()
-    expected = simulate(paper_trajectory(trajectory), gains, MachineModel(),
-                        make_allocator(strategy, seed=int(variables["allocation_seed"])))
+    expected = simulate(
+        paper_trajectory(trajectory),
+        gains,
+        MachineModel(),
+        make_allocator(strategy, seed=int(variables["allocation_seed"])),
+    )
     n = paper_trajectory(trajectory).n_samples
     assert sorted(record.states) == list(range(n))
     np.testing.assert_allclose(record.tool_pose(), expected.tool_pose[0], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(record.platform_pose(), expected.platform_pose[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        record.platform_pose(), expected.platform_pose[0], rtol=0, atol=1e-9
+    )
     pos, ori = record.contour_errors()
     assert len(pos) == n - 1  # no motion command after the final sample
     np.testing.assert_allclose(pos, expected.position_contour_error[0, :-1], rtol=0, atol=1e-9)
@@ -106,7 +126,8 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(trajectory, strategy
 
 
 def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and_it_holds(
-        isolated_domain, tmp_path):
+    isolated_domain, tmp_path
+):
     """A machine file with a tighter leg limit (100 units a period), given to the graph and to
     the simulator alike: the splitter turns the periods beyond it into stops and the run ends in
     the controller's following-error HOLD, at the same sample in both."""
@@ -116,21 +137,41 @@ def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and
     machine = MachineConfig.load(machine_file)
     assert machine.max_leg_command == 100.0
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
-    variables, record, _topics = run_graph(isolated_domain, tmp_path, expect="held", trajectory="three",
-                                           allocation_strategy="ga", gains_file=gains_file,
-                                           machine_file=machine_file)
-    expected = simulate(paper_trajectory("three"), read_gains_file(gains_file).applied(), MachineModel.from_config(machine),
-                        make_allocator("ga", seed=int(variables["allocation_seed"])))
+    variables, record, _topics = run_graph(
+        isolated_domain,
+        tmp_path,
+        expect="held",
+        trajectory="three",
+        allocation_strategy="ga",
+        gains_file=gains_file,
+        machine_file=machine_file,
+    )
+    expected = simulate(
+        paper_trajectory("three"),
+        read_gains_file(gains_file).applied(),
+        MachineModel.from_config(machine),
+        make_allocator("ga", seed=int(variables["allocation_seed"])),
+    )
     held_at = int(expected.diverged_at[0])
     assert expected.reason[0].startswith("following error") and held_at > 0, expected.reason
     stops = [n for n, cmd in record.axis.items() if cmd.stop]
     assert expected.stop_commands[0] >= 5 and len(stops) == expected.stop_commands[0], (
-        stops, expected.stop_commands)
-    assert "following error" in record.hold_reason and record.last.step_index == held_at, record.summary()
+        stops,
+        expected.stop_commands,
+    )
+    assert "following error" in record.hold_reason and record.last.step_index == held_at, (
+        record.summary()
+    )
     assert sorted(record.states) == list(range(held_at + 1))  # the HOLD state is at held_at
-    np.testing.assert_allclose(record.tool_pose()[:held_at], expected.tool_pose[0, :held_at], rtol=0, atol=1e-9)
-    commands = np.array([list(record.axis[n].leg_command) + list(record.axis[n].base_command)
-                         for n in range(held_at)])
+    np.testing.assert_allclose(
+        record.tool_pose()[:held_at], expected.tool_pose[0, :held_at], rtol=0, atol=1e-9
+    )
+    commands = np.array(
+        [
+            list(record.axis[n].leg_command) + list(record.axis[n].base_command)
+            for n in range(held_at)
+        ]
+    )
     np.testing.assert_allclose(commands, expected.axis_command[0, :held_at], rtol=0, atol=1e-9)
     assert all(not np.any(commands[n]) for n in stops)
 
@@ -143,8 +184,14 @@ def test_realtime_graph_runs_at_the_control_period(isolated_domain, tmp_path):
     """The graph in realtime mode, observed from a program of its own (a fresh process)."""
     import json
     import sys
-    run = subprocess.run([sys.executable, str(ROOT / "test/programs/realtime_probe.py"), str(tmp_path / "logs")],
-                         env=isolated_domain, capture_output=True, text=True, timeout=180)
+
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "test/programs/realtime_probe.py"), str(tmp_path / "logs")],
+        env=isolated_domain,
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     lines = [line for line in run.stdout.splitlines() if line.startswith("{")]
     assert run.returncode == 0 and lines, run.stderr[-3000:]
     result = json.loads(lines[-1])
@@ -159,8 +206,10 @@ def test_realtime_graph_runs_at_the_control_period(isolated_domain, tmp_path):
 
 
 def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path):
-    """The shipped run_graph.sh, with a `ros2 run` stand-in resolving executables as ros2run does."""
+    """The shipped run_graph.sh, with a `ros2 run` stand-in resolving executables as ros2run
+    does."""
     from ament_index_python.packages import get_package_share_directory
+
     script = Path(get_package_share_directory("hybrid_mt_bringup")) / "scripts" / "run_graph.sh"
     env = dict(isolated_domain)
     env["PATH"] = f"{ROOT / 'test/programs/bin'}{os.pathsep}{env['PATH']}"
@@ -171,8 +220,13 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
         process = None
 
         def start(self):
-            self.process = subprocess.Popen(["bash", str(script), "two", "exact", "lockstep"], env=env,
-                                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            self.process = subprocess.Popen(
+                ["bash", str(script), "two", "exact", "lockstep"],
+                env=env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
 
         def dead(self):
             code = self.process.poll()
@@ -180,8 +234,9 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
 
     script_graph = ScriptGraph()
     try:
-        record = wait_until_finished(script_graph, timeout_s=120, start=script_graph.start,
-                                     start_lockstep=True)
+        record = wait_until_finished(
+            script_graph, timeout_s=120, start=script_graph.start, start_lockstep=True
+        )
         process = script_graph.process
     finally:
         process = script_graph.process
@@ -203,6 +258,7 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
 def test_launch_arguments_override_values_of_the_gains_file(isolated_domain, tmp_path):
     """control_level:=US must win over the gains file's control_level (as with ros2 launch)."""
     from rcl_interfaces.srv import GetParameters
+
     _, nodes = parse_launch(default_launch_file(), {"control_level": "US"})
     spec = next(n for n in nodes if n.name == "ccpm_controller")
     graph = Graph([spec], env=isolated_domain, log_dir=tmp_path / "logs").start()
@@ -221,7 +277,9 @@ def test_launch_arguments_override_values_of_the_gains_file(isolated_domain, tmp
         assert future.done(), "/ccpm_controller/get_parameters never answered"
         level, kc = future.result().values
         assert level.string_value == "US"
-        assert len(kc.double_array_value) == 6 and any(kc.double_array_value)  # from the gains file
+        assert len(kc.double_array_value) == 6 and any(
+            kc.double_array_value
+        )  # from the gains file
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

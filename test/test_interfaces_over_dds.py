@@ -1,7 +1,6 @@
 """hybrid_mt_msgs interfaces work between real processes over Fast DDS."""
 
 import pytest
-
 from action_msgs.msg import GoalStatus
 
 pytestmark = pytest.mark.graph
@@ -34,9 +33,16 @@ def test_allocation_service_across_processes(start_peer):
     server.kill()
     assert rc == 0, err
     (response,) = [r for r in records if r["kind"] == "response"]
-    assert response == {"kind": "response", "success": True, "mu_x": 0.375, "mu_y": 0.5,
-                        "objective": 283.25, "strategy": "exact", "evaluations": 42,
-                        "message": "test server"}
+    assert response == {
+        "kind": "response",
+        "success": True,
+        "mu_x": 0.375,
+        "mu_y": 0.5,
+        "objective": 283.25,
+        "strategy": "exact",
+        "evaluations": 42,
+        "message": "test server",
+    }
 
 
 def test_tuning_action_goal_feedback_result_across_processes(start_peer):

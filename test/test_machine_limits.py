@@ -24,34 +24,60 @@ MACHINE = MachineConfig.load()
 
 #: node -> (package, {parameter: (machine value, tighter value, looser value)})
 LIMITS = {
-    "ik_splitter": ("hybrid_mt_control", {
-        "max_leg_command": (MACHINE.max_leg_command, 150.0, MACHINE.max_leg_command * 1.5),
-        "max_base_command": (MACHINE.max_base_command, 300.0, MACHINE.max_base_command * 1.5),
-    }),
-    "pci8134_sim": ("hybrid_mt_sim", {
-        "max_command": (MACHINE.max_card_command, 500.0, MACHINE.max_card_command * 10),
-        "base_travel_mm": (MACHINE.base_travel_mm, 50.0, MACHINE.base_travel_mm + 1.0),
-        "soft_limit_margin_mm": (MACHINE.soft_limit_margin_mm, 1.0, MACHINE.soft_limit_margin_mm / 2),
-        "command_timeout_s": (MACHINE.command_timeout_s, 0.1, 0.0),
-    }),
-    "ccpm_controller": ("hybrid_mt_control", {
-        "max_following_error_mm": (MACHINE.max_following_error_mm, 5.0, MACHINE.max_following_error_mm * 5),
-        "max_following_error_rad": (MACHINE.max_following_error_rad, 0.05, 0.0),
-        "feedback_timeout_periods": (MACHINE.feedback_timeout_periods, 2, 10),
-    }),
+    "ik_splitter": (
+        "hybrid_mt_control",
+        {
+            "max_leg_command": (MACHINE.max_leg_command, 150.0, MACHINE.max_leg_command * 1.5),
+            "max_base_command": (MACHINE.max_base_command, 300.0, MACHINE.max_base_command * 1.5),
+        },
+    ),
+    "pci8134_sim": (
+        "hybrid_mt_sim",
+        {
+            "max_command": (MACHINE.max_card_command, 500.0, MACHINE.max_card_command * 10),
+            "base_travel_mm": (MACHINE.base_travel_mm, 50.0, MACHINE.base_travel_mm + 1.0),
+            "soft_limit_margin_mm": (
+                MACHINE.soft_limit_margin_mm,
+                1.0,
+                MACHINE.soft_limit_margin_mm / 2,
+            ),
+            "command_timeout_s": (MACHINE.command_timeout_s, 0.1, 0.0),
+        },
+    ),
+    "ccpm_controller": (
+        "hybrid_mt_control",
+        {
+            "max_following_error_mm": (
+                MACHINE.max_following_error_mm,
+                5.0,
+                MACHINE.max_following_error_mm * 5,
+            ),
+            "max_following_error_rad": (MACHINE.max_following_error_rad, 0.05, 0.0),
+            "feedback_timeout_periods": (MACHINE.feedback_timeout_periods, 2, 10),
+        },
+    ),
 }
 #: Values every node must take from the machine file as well (not limits).
 SHARED = {
-    "pci8134_sim": {"control_period_s": MACHINE.control_period_s, "card_cycle_s": MACHINE.card_cycle_s,
-                    "scale_resolution_mm": MACHINE.scale_resolution_mm,
-                    "command_wait_s": MACHINE.command_wait_s},
-    "ccpm_controller": {"control_period_s": MACHINE.control_period_s,
-                        "scale_resolution_mm": MACHINE.scale_resolution_mm},
+    "pci8134_sim": {
+        "control_period_s": MACHINE.control_period_s,
+        "card_cycle_s": MACHINE.card_cycle_s,
+        "scale_resolution_mm": MACHINE.scale_resolution_mm,
+        "command_wait_s": MACHINE.command_wait_s,
+    },
+    "ccpm_controller": {
+        "control_period_s": MACHINE.control_period_s,
+        "scale_resolution_mm": MACHINE.scale_resolution_mm,
+    },
     "trajectory_generator": {"control_period_s": MACHINE.control_period_s},
 }
-PACKAGES = {"ik_splitter": "hybrid_mt_control", "pci8134_sim": "hybrid_mt_sim",
-            "ccpm_controller": "hybrid_mt_control", "trajectory_generator": "hybrid_mt_control",
-            "mu_allocator": "hybrid_mt_ga"}
+PACKAGES = {
+    "ik_splitter": "hybrid_mt_control",
+    "pci8134_sim": "hybrid_mt_sim",
+    "ccpm_controller": "hybrid_mt_control",
+    "trajectory_generator": "hybrid_mt_control",
+    "mu_allocator": "hybrid_mt_ga",
+}
 
 
 def executable(node: str) -> Path:
@@ -64,7 +90,9 @@ def ros_run(node: str, env, *parameters: str) -> subprocess.Popen:
     args = [sys.executable, str(executable(node))]
     if parameters:
         args += ["--ros-args"] + [a for p in parameters for a in ("-p", p)]
-    return subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def _value(v) -> ParameterValue:
@@ -80,8 +108,12 @@ class ParameterProbe(Node):
     def call(self, node: str, service, kind, request, timeout_s: float = 20.0):
         client = self.create_client(kind, f"/{node}/{service}")
         try:
-            assert client.wait_for_service(timeout_sec=timeout_s), f"/{node}/{service} not available"
-            for _ in range(3):  # Fast DDS can drop the first answer while the response path matches
+            assert client.wait_for_service(timeout_sec=timeout_s), (
+                f"/{node}/{service} not available"
+            )
+            for _ in range(
+                3
+            ):  # Fast DDS can drop the first answer while the response path matches
                 future = client.call_async(request)
                 rclpy.spin_until_future_complete(self, future, timeout_sec=timeout_s / 3)
                 if future.done():
@@ -91,7 +123,9 @@ class ParameterProbe(Node):
             self.destroy_client(client)
 
     def get(self, node: str, names) -> dict:
-        result = self.call(node, "get_parameters", GetParameters, GetParameters.Request(names=list(names)))
+        result = self.call(
+            node, "get_parameters", GetParameters, GetParameters.Request(names=list(names))
+        )
         return {n: parameter_value_to_python(v) for n, v in zip(names, result.values)}
 
     def set(self, node: str, name: str, value) -> bool:
@@ -127,7 +161,9 @@ def test_every_node_started_with_no_parameters_enforces_the_machine_limits(isola
             for name, (machine_value, _tighter, looser) in limits.items():
                 assert values[name] == pytest.approx(machine_value), (node, name)
                 # A limit never changes under a running machine, looser or not.
-                assert not probe.set(node, name, looser), f"{node} took {name} = {looser} at run time"
+                assert not probe.set(node, name, looser), (
+                    f"{node} took {name} = {looser} at run time"
+                )
         for node, shared in SHARED.items():
             assert probe.get(node, list(shared)) == pytest.approx(shared), node
         for process in processes:
@@ -137,22 +173,32 @@ def test_every_node_started_with_no_parameters_enforces_the_machine_limits(isola
 
 
 def test_a_tighter_limit_is_taken_at_start(isolated_domain, probe):
-    processes = [ros_run(node, isolated_domain, *(f"{name}:={tighter!r}" for name, (_m, tighter, _l)
-                                                   in limits.items()))
-                 for node, (_package, limits) in LIMITS.items()]
+    processes = [
+        ros_run(
+            node,
+            isolated_domain,
+            *(f"{name}:={tighter!r}" for name, (_m, tighter, _l) in limits.items()),
+        )
+        for node, (_package, limits) in LIMITS.items()
+    ]
     try:
         for node, (_package, limits) in LIMITS.items():
             values = probe.get(node, list(limits))
-            assert values == pytest.approx({n: tighter for n, (_m, tighter, _l) in limits.items()}), node
+            assert values == pytest.approx(
+                {n: tighter for n, (_m, tighter, _l) in limits.items()}
+            ), node
     finally:
         _stop(processes)
 
 
-@pytest.mark.parametrize("node, parameter", [
-    ("ik_splitter", "max_leg_command:=400.0"),
-    ("pci8134_sim", "max_command:=5000.0"),
-    ("ccpm_controller", "max_following_error_mm:=50.0"),
-])
+@pytest.mark.parametrize(
+    "node, parameter",
+    [
+        ("ik_splitter", "max_leg_command:=400.0"),
+        ("pci8134_sim", "max_command:=5000.0"),
+        ("ccpm_controller", "max_following_error_mm:=50.0"),
+    ],
+)
 def test_a_looser_limit_is_refused_at_start_in_one_line(isolated_domain, node, parameter):
     start = time.monotonic()
     process = ros_run(node, isolated_domain, parameter)
@@ -164,12 +210,16 @@ def test_a_looser_limit_is_refused_at_start_in_one_line(isolated_domain, node, p
     name = parameter.split(":=")[0]
     lines = [line for line in err.splitlines() if line.strip()]
     assert process.returncode == 2, err[-2000:]
-    assert len(lines) == 1 and lines[0].startswith(f"{node}: not started: ") and name in lines[0], err
+    assert (
+        len(lines) == 1 and lines[0].startswith(f"{node}: not started: ") and name in lines[0]
+    ), err
     assert time.monotonic() - start < 60
 
 
 def test_a_bad_machine_file_is_refused_at_start_naming_the_field(isolated_domain, tmp_path):
-    text = Path(MACHINE.source).read_text().replace("max_leg_command: 300.0", "max_leg_command: -1.0")
+    text = (
+        Path(MACHINE.source).read_text().replace("max_leg_command: 300.0", "max_leg_command: -1.0")
+    )
     bad = tmp_path / "machine.yaml"
     bad.write_text(text)
     process = ros_run("ik_splitter", isolated_domain, f"machine_file:={bad}")

@@ -22,10 +22,25 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from hybrid_mt_bringup import report
-from hybrid_mt_bringup.runner import Graph, LaunchError, NodeSpec, default_launch_file, parse_launch
+from hybrid_mt_bringup.runner import (
+    Graph,
+    LaunchError,
+    NodeSpec,
+    default_launch_file,
+    parse_launch,
+)
 from hybrid_mt_control.graph_interface import (
-    LATCHED_QOS, OBSERVER_QOS, STREAM_QOS, TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE,
-    TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND, TOPIC_PLANNED_PATH, TOPIC_PLATFORM_POSE, TOPIC_REFERENCE)
+    LATCHED_QOS,
+    OBSERVER_QOS,
+    STREAM_QOS,
+    TOPIC_AXIS_COMMAND,
+    TOPIC_CONTROLLER_STATE,
+    TOPIC_JOINT_STATES,
+    TOPIC_MOTION_COMMAND,
+    TOPIC_PLANNED_PATH,
+    TOPIC_PLATFORM_POSE,
+    TOPIC_REFERENCE,
+)
 from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand, TaskSpaceReference
 
 pytestmark = pytest.mark.graph
@@ -46,7 +61,9 @@ def read_bag(path: Path) -> dict:
 
     out = {"messages": {}, "connections": {}}
     with Reader(path) as reader:
-        info = yaml.safe_load((Path(path) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        info = yaml.safe_load((Path(path) / "metadata.yaml").read_text())[
+            "rosbag2_bagfile_information"
+        ]
         out["custom"] = dict(info.get("custom_data") or {})
         for c in reader.connections:
             out["connections"][c.topic] = c
@@ -72,16 +89,28 @@ class Observer(Node):
     def __init__(self):
         super().__init__("hmt_test_observer")
         self.messages = {t: [] for t in STREAMS}
-        self.counts = {t: 0 for t in (*STREAMS, TOPIC_JOINT_STATES, TOPIC_PLATFORM_POSE, TOPIC_PLANNED_PATH)}
+        self.counts = {
+            t: 0 for t in (*STREAMS, TOPIC_JOINT_STATES, TOPIC_PLATFORM_POSE, TOPIC_PLANNED_PATH)
+        }
         self.finished = False
         from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Path as PathMsg
         from sensor_msgs.msg import JointState
+
         for topic, kind in STREAMS.items():
             self.create_subscription(kind, topic, lambda m, t=topic: self.on(t, m), OBSERVER_QOS)
-        self.create_subscription(JointState, TOPIC_JOINT_STATES, lambda m: self.on(TOPIC_JOINT_STATES, m), OBSERVER_QOS)
-        self.create_subscription(PoseStamped, TOPIC_PLATFORM_POSE, lambda m: self.on(TOPIC_PLATFORM_POSE, m), OBSERVER_QOS)
-        self.create_subscription(PathMsg, TOPIC_PLANNED_PATH, lambda m: self.on(TOPIC_PLANNED_PATH, m), LATCHED_QOS)
+        self.create_subscription(
+            JointState, TOPIC_JOINT_STATES, lambda m: self.on(TOPIC_JOINT_STATES, m), OBSERVER_QOS
+        )
+        self.create_subscription(
+            PoseStamped,
+            TOPIC_PLATFORM_POSE,
+            lambda m: self.on(TOPIC_PLATFORM_POSE, m),
+            OBSERVER_QOS,
+        )
+        self.create_subscription(
+            PathMsg, TOPIC_PLANNED_PATH, lambda m: self.on(TOPIC_PLANNED_PATH, m), LATCHED_QOS
+        )
         self.publisher_info = {}
 
     def on(self, topic, msg):
@@ -95,10 +124,17 @@ class Observer(Node):
 def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_path):
     bag = tmp_path / "bag"
     duration_s = 4.0  # 201 samples: more than the streams' transient-local depth of 100
-    _, nodes = parse_launch(default_launch_file(), {
-        "trajectory": "three", "allocation_strategy": "exact", "record": "true", "bag_path": str(bag),
-        "lockstep_autostart": "false",
-        "gains_file": str(ROOT / "src/hybrid_mt_bringup/config/gains_three.yaml")})
+    _, nodes = parse_launch(
+        default_launch_file(),
+        {
+            "trajectory": "three",
+            "allocation_strategy": "exact",
+            "record": "true",
+            "bag_path": str(bag),
+            "lockstep_autostart": "false",
+            "gains_file": str(ROOT / "src/hybrid_mt_bringup/config/gains_three.yaml"),
+        },
+    )
     for node in nodes:
         if node.name == "trajectory_generator":
             node.params.append(("duration_s", repr(duration_s)))
@@ -114,17 +150,21 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     codes = {}
     try:
         deadline = time.monotonic() + 30
-        while observer.count_subscribers(TOPIC_CONTROLLER_STATE) < 2 and time.monotonic() < deadline:
+        while (
+            observer.count_subscribers(TOPIC_CONTROLLER_STATE) < 2 and time.monotonic() < deadline
+        ):
             rclpy.spin_once(observer, timeout_sec=0.05)  # the observer's and the recorder's
             assert not recorder.dead(), (tmp_path / "logs/recorder.log").read_text()
         graph.start()
         # Start the run (the driver waits for /hmt/start) once every publisher is up and the
         # recorder has had time to match them: nothing can then be published before it listens.
         from std_srvs.srv import Trigger
+
         start = observer.create_client(Trigger, "/hmt/start")
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (start.service_is_ready() and all(
-                observer.count_publishers(t) > 0 for t in STREAMS)):
+        while time.monotonic() < deadline and not (
+            start.service_is_ready() and all(observer.count_publishers(t) > 0 for t in STREAMS)
+        ):
             rclpy.spin_once(observer, timeout_sec=0.05)
         settle = time.monotonic()
         while time.monotonic() - settle < 2.5:  # two discovery announcement periods (1 s)
@@ -160,7 +200,9 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
     mcap = bag / meta["relative_file_paths"][0]
     data = mcap.read_bytes()
-    assert data[:8] == MCAP_MAGIC and data[-8:] == MCAP_MAGIC  # header and footer: closed completely
+    assert (
+        data[:8] == MCAP_MAGIC and data[-8:] == MCAP_MAGIC
+    )  # header and footer: closed completely
     topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
     recorded = read_bag(bag)
     sidecar = json.loads((bag / "counts.json").read_text())
@@ -168,20 +210,37 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     assert recorded["custom"]["hmt.trajectory"] == "three"
     assert json.loads(recorded["custom"]["hmt.gains"])["kc"][0] > 0
 
-    # Every message the graph published: the observer's independent counts, the bag's, the sidecar's.
+    # Every message the graph published: the observer's independent counts, the bag's, the
+    # sidecar's.
     for topic, count in observer.counts.items():
         assert len(recorded["messages"].get(topic, [])) == count, (topic, count)
         assert topics[topic]["message_count"] == count == sidecar["topics"][topic]["count"], topic
     assert observer.counts[TOPIC_PLANNED_PATH] == 1
-    steps = sorted({deserialize_message(raw, ControllerState).step_index
-                    for _, raw in recorded["messages"][TOPIC_CONTROLLER_STATE]})
+    steps = sorted(
+        {
+            deserialize_message(raw, ControllerState).step_index
+            for _, raw in recorded["messages"][TOPIC_CONTROLLER_STATE]
+        }
+    )
     assert steps == list(range(n))
-    assert len({deserialize_message(raw, AxisCommand).step_index
-                for _, raw in recorded["messages"][TOPIC_AXIS_COMMAND]}) == n - 1
+    assert (
+        len(
+            {
+                deserialize_message(raw, AxisCommand).step_index
+                for _, raw in recorded["messages"][TOPIC_AXIS_COMMAND]
+            }
+        )
+        == n - 1
+    )
     # /clock (volatile): from the first instant the recorder saw, every instant up to the last.
     from rosgraph_msgs.msg import Clock
-    instants = sorted({round((c.clock.sec + c.clock.nanosec * 1e-9) / 0.02) for c in
-                       (deserialize_message(raw, Clock) for _, raw in recorded["messages"]["/clock"])})
+
+    instants = sorted(
+        {
+            round((c.clock.sec + c.clock.nanosec * 1e-9) / 0.02)
+            for c in (deserialize_message(raw, Clock) for _, raw in recorded["messages"]["/clock"])
+        }
+    )
     assert instants == list(range(instants[0], n)) and instants[0] <= 1, instants[:5]
     assert "/diagnostics" in recorded["messages"]
 
@@ -191,9 +250,14 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
         assert back == observer.messages[topic], topic
     # The same through rosbags alone, with the definitions stored in the bag.
     store = report.bag_typestore(list(recorded["connections"].values()))
-    first, last = observer.messages[TOPIC_CONTROLLER_STATE][0], observer.messages[TOPIC_CONTROLLER_STATE][-1]
-    for mine, (_, raw) in ((first, recorded["messages"][TOPIC_CONTROLLER_STATE][0]),
-                           (last, recorded["messages"][TOPIC_CONTROLLER_STATE][-1])):
+    first, last = (
+        observer.messages[TOPIC_CONTROLLER_STATE][0],
+        observer.messages[TOPIC_CONTROLLER_STATE][-1],
+    )
+    for mine, (_, raw) in (
+        (first, recorded["messages"][TOPIC_CONTROLLER_STATE][0]),
+        (last, recorded["messages"][TOPIC_CONTROLLER_STATE][-1]),
+    ):
         theirs = store.deserialize_cdr(raw, "hybrid_mt_msgs/msg/ControllerState")
         assert theirs.step_index == mine.step_index and theirs.mode == mine.mode
         for field in ("x", "y", "z", "alpha", "beta", "gamma"):
@@ -207,15 +271,22 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     for topic, infos in observer.publisher_info.items():
         assert infos, topic
         published = infos[0].topic_type_hash
-        assert topics[topic]["topic_metadata"]["type_description_hash"] == \
-            f"RIHS{published.version:02d}_{published.value.hex()}", topic
+        assert (
+            topics[topic]["topic_metadata"]["type_description_hash"]
+            == f"RIHS{published.version:02d}_{published.value.hex()}"
+        ), topic
         offered = topics[topic]["topic_metadata"]["offered_qos_profiles"]
         assert offered and offered[0]["reliability"] == "reliable"
-        assert offered[0]["durability"] == ("volatile" if topic == "/clock" else "transient_local"), topic
+        assert offered[0]["durability"] == (
+            "volatile" if topic == "/clock" else "transient_local"
+        ), topic
     # The stored definition is the installed .msg text with its dependencies (rosbag2's layout).
     definition = recorded["connections"][TOPIC_CONTROLLER_STATE].msgdef.data
     assert definition.startswith((ROOT / "src/hybrid_mt_msgs/msg/ControllerState.msg").read_text())
-    assert "\nMSG: hybrid_mt_msgs/TaskVector\n" in definition and "\nMSG: std_msgs/Header\n" in definition
+    assert (
+        "\nMSG: hybrid_mt_msgs/TaskVector\n" in definition
+        and "\nMSG: std_msgs/Header\n" in definition
+    )
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -225,7 +296,9 @@ def test_recorder_closes_the_bag_on_signal(signum, isolated_domain, tmp_path):
     bag = tmp_path / "bag"
     spec = NodeSpec("hybrid_mt_bringup", "recorder", "recorder", params=[("output", str(bag))])
     log = open(tmp_path / "recorder.log", "w")
-    process = subprocess.Popen(spec.command(), env=isolated_domain, stdout=log, stderr=subprocess.STDOUT)
+    process = subprocess.Popen(
+        spec.command(), env=isolated_domain, stdout=log, stderr=subprocess.STDOUT
+    )
     rclpy.init(args=[])
     node = Node("hmt_test_publisher")
     states = node.create_publisher(ControllerState, TOPIC_CONTROLLER_STATE, STREAM_QOS)
@@ -233,13 +306,16 @@ def test_recorder_closes_the_bag_on_signal(signum, isolated_domain, tmp_path):
     sent_states, sent_diag = [], []
     try:
         deadline = time.monotonic() + 30
-        while (states.get_subscription_count() < 1 or diagnostics.get_subscription_count() < 1) \
-                and time.monotonic() < deadline:
+        while (
+            states.get_subscription_count() < 1 or diagnostics.get_subscription_count() < 1
+        ) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.05)
             assert process.poll() is None, (tmp_path / "recorder.log").read_text()
         assert states.get_subscription_count() >= 1
         for k in range(40):
-            msg = ControllerState(step_index=k, mode=ControllerState.MODE_RUNNING, iae_position_mm=0.1 * k)
+            msg = ControllerState(
+                step_index=k, mode=ControllerState.MODE_RUNNING, iae_position_mm=0.1 * k
+            )
             msg.actual_pose.x = 1.5 * k
             states.publish(msg)
             sent_states.append(msg)
@@ -259,12 +335,20 @@ def test_recorder_closes_the_bag_on_signal(signum, isolated_domain, tmp_path):
         rclpy.try_shutdown()
     assert (bag / "metadata.yaml").is_file()
     recorded = read_bag(bag)
-    back = [deserialize_message(raw, ControllerState) for _, raw in recorded["messages"][TOPIC_CONTROLLER_STATE]]
+    back = [
+        deserialize_message(raw, ControllerState)
+        for _, raw in recorded["messages"][TOPIC_CONTROLLER_STATE]
+    ]
     assert back == sent_states
-    assert [deserialize_message(raw, DiagnosticArray) for _, raw in recorded["messages"]["/diagnostics"]] == sent_diag
+    assert [
+        deserialize_message(raw, DiagnosticArray)
+        for _, raw in recorded["messages"]["/diagnostics"]
+    ] == sent_diag
     sidecar = json.loads((bag / "counts.json").read_text())
     assert sidecar["closed_by"] == signal.Signals(signum).name
-    assert sidecar["topics"][TOPIC_CONTROLLER_STATE]["count"] == 40 and sidecar["log_clock"] == "wall"
+    assert (
+        sidecar["topics"][TOPIC_CONTROLLER_STATE]["count"] == 40 and sidecar["log_clock"] == "wall"
+    )
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == 45
 
@@ -287,14 +371,28 @@ def _compare(a, b, path=""):
         assert a == b, (path, a, b)
 
 
-REDUCED = ["--trajectories", "three", "--levels", "US", "CCPM", "--strategies", "fixed", "exact",
-           "--duration", "2"]
+REDUCED = [
+    "--trajectories",
+    "three",
+    "--levels",
+    "US",
+    "CCPM",
+    "--strategies",
+    "fixed",
+    "exact",
+    "--duration",
+    "2",
+]
 
 
 def test_report_from_bags_alone_equals_report_from_simulator_alone(isolated_domain, tmp_path):
     bags_out, sim_out, both_out = tmp_path / "from_bags", tmp_path / "from_sim", tmp_path / "both"
-    assert report.main(["--out", str(bags_out), "--record-graph", "--from-bags-only", *REDUCED]) == 0
-    bag_dirs = sorted(p.name for p in (bags_out / "bags").iterdir() if (p / "metadata.yaml").is_file())
+    assert (
+        report.main(["--out", str(bags_out), "--record-graph", "--from-bags-only", *REDUCED]) == 0
+    )
+    bag_dirs = sorted(
+        p.name for p in (bags_out / "bags").iterdir() if (p / "metadata.yaml").is_file()
+    )
     assert bag_dirs == ["three_CCPM_exact_2s", "three_CCPM_fixed_2s", "three_US_fixed_2s"]
     assert report.main(["--out", str(sim_out), "--simulate", *REDUCED]) == 0
     from_bags = json.loads((bags_out / "report/report.json").read_text())
@@ -304,7 +402,10 @@ def test_report_from_bags_alone_equals_report_from_simulator_alone(isolated_doma
     assert sorted(from_bags["runs"]) == ["three/CCPM/exact", "three/CCPM/fixed", "three/US/fixed"]
     _compare(from_bags["tables"], from_sim["tables"], "tables")
     _compare(from_bags["runs"], from_sim["runs"], "runs")
-    verdicts = lambda r: {c["id"]: (c["verdict"], c["measured"]) for c in r["claims"] if c["id"] != "C14"}
+
+    def verdicts(r):
+        return {c["id"]: (c["verdict"], c["measured"]) for c in r["claims"] if c["id"] != "C14"}
+
     assert verdicts(from_bags) == verdicts(from_sim)
     assert (bags_out / "report/report.md").read_text().count("bag:") >= 3
     # Both sources at once: the report shows their agreement, sample by sample.
@@ -315,13 +416,24 @@ def test_report_from_bags_alone_equals_report_from_simulator_alone(isolated_doma
 
 
 def test_report_figures_are_real_pngs(tmp_path):
-    from PIL import Image
     import matplotlib.image as mpimg
+    from PIL import Image
 
-    assert report.main(["--out", str(tmp_path), "--simulate", "--trajectories", "three", "--duration", "3"]) == 0
+    assert (
+        report.main(
+            ["--out", str(tmp_path), "--simulate", "--trajectories", "three", "--duration", "3"]
+        )
+        == 0
+    )
     figures = sorted((tmp_path / "report/figures").glob("*.png"))
     names = {p.stem for p in figures}
-    assert {"levels_three", "allocation_errors_three", "mu_three", "spatial_three", "orientation_three"} <= names
+    assert {
+        "levels_three",
+        "allocation_errors_three",
+        "mu_three",
+        "spatial_three",
+        "orientation_three",
+    } <= names
     document = json.loads((tmp_path / "report/report.json").read_text())
     assert sorted(document["figures"]) == sorted(str(p) for p in figures)
     for path in figures:
@@ -338,4 +450,7 @@ def test_report_figures_are_real_pngs(tmp_path):
     for table in ("Table 7", "Tables 10 (position) and 11 (orientation)"):
         assert table in text
     assert "| C7 |" in text and "| C13 |" in text
-    assert all(c["verdict"] in ("holds", "does not hold", "partly", "not evaluated") for c in document["claims"])
+    assert all(
+        c["verdict"] in ("holds", "does not hold", "partly", "not evaluated")
+        for c in document["claims"]
+    )

@@ -42,9 +42,12 @@ def _splitter(*parameters: str):
 
 
 def _command(step: int) -> MotionCommand:
-    return MotionCommand(step_index=step, delta_pose=array_to_vector([0.05, 0.02, 0, 0, 0, 0]),
-                         reference_increment=array_to_vector([0.05, 0.02, 0, 0, 0, 0]),
-                         platform_pose=array_to_vector(PlatformGeometry().home_pose()))
+    return MotionCommand(
+        step_index=step,
+        delta_pose=array_to_vector([0.05, 0.02, 0, 0, 0, 0]),
+        reference_increment=array_to_vector([0.05, 0.02, 0, 0, 0, 0]),
+        platform_pose=array_to_vector(PlatformGeometry().home_pose()),
+    )
 
 
 def _answer(mu_x: float) -> AllocateMotion.Response:

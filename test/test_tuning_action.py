@@ -32,8 +32,10 @@ LIB = Path(get_package_prefix("hybrid_mt_ga")) / "lib" / "hybrid_mt_ga"
 
 def write_csv(path: Path, trajectory) -> Path:
     lines = [",".join(CSV_COLUMNS)]
-    lines += [",".join(repr(float(v)) for v in (t, *pose))
-              for t, pose in zip(trajectory.time_s, trajectory.pose)]
+    lines += [
+        ",".join(repr(float(v)) for v in (t, *pose))
+        for t, pose in zip(trajectory.time_s, trajectory.pose)
+    ]
     path.write_text("\n".join(lines) + "\n")
     return path
 
@@ -52,8 +54,9 @@ class Server:
     def __init__(self, env, log_path: Path):
         self.log_path = log_path
         self._log = log_path.open("w")
-        self.process = subprocess.Popen([str(LIB / "gain_tuner")], env=env, stdout=self._log,
-                                        stderr=subprocess.STDOUT)
+        self.process = subprocess.Popen(
+            [str(LIB / "gain_tuner")], env=env, stdout=self._log, stderr=subprocess.STDOUT
+        )
 
     def log(self) -> str:
         self._log.flush()
@@ -78,13 +81,28 @@ def gain_tuner(ros_env, tmp_path):
 
 
 def run_cli(env, *args, timeout_s=60.0):
-    return subprocess.run([str(LIB / "tune_gains"), *map(str, args)], env=env, text=True,
-                          capture_output=True, timeout=timeout_s)
+    return subprocess.run(
+        [str(LIB / "tune_gains"), *map(str, args)],
+        env=env,
+        text=True,
+        capture_output=True,
+        timeout=timeout_s,
+    )
 
 
 def small_cli_args(csv: Path, out: Path):
-    return ["--trajectory", csv, "--population", 6, "--generations", 3, "--seed", SEED,
-            "--output-dir", out]
+    return [
+        "--trajectory",
+        csv,
+        "--population",
+        6,
+        "--generations",
+        3,
+        "--seed",
+        SEED,
+        "--output-dir",
+        out,
+    ]
 
 
 def by_kind(records, kind):
@@ -105,11 +123,18 @@ def test_goal_feedback_and_result_equal_the_in_process_tuner(gain_tuner, start_p
     assert rc == 0, err + gain_tuner.log()
     assert by_kind(records, "accepted") == [{"kind": "accepted", "accepted": True}]
 
-    expected = tune_loopwise(trajectory_from_csv(short_csv), LEVEL_CCPM, DEFAULT_RANGES,
-                             GASettings(population=6, generations=3, seed=SEED), MachineModel(), 20)
+    expected = tune_loopwise(
+        trajectory_from_csv(short_csv),
+        LEVEL_CCPM,
+        DEFAULT_RANGES,
+        GASettings(population=6, generations=3, seed=SEED),
+        MachineModel(),
+        20,
+    )
     feedback = by_kind(records, "feedback")
     assert [(f["level"], f["generation"]) for f in feedback] == [
-        (level, g) for level in (0, 1, 2) for g in (1, 2, 3)]  # exactly one per generation
+        (level, g) for level in (0, 1, 2) for g in (1, 2, 3)
+    ]  # exactly one per generation
     assert {f["generations"] for f in feedback} == {3}
     for level in expected.levels:
         mine = [f for f in feedback if f["level"] == level.level]
@@ -142,11 +167,17 @@ def test_goal_feedback_and_result_equal_the_in_process_tuner(gain_tuner, start_p
 
 
 @pytest.mark.graph
-def test_cancel_returns_the_best_so_far_and_a_second_goal_is_rejected(gain_tuner, start_peer,
-                                                                     short_csv):
+def test_cancel_returns_the_best_so_far_and_a_second_goal_is_rejected(
+    gain_tuner, start_peer, short_csv
+):
     n = 20  # generations per level: CCS has 18 left when the cancel is sent
-    goal = {"trajectory": str(short_csv), "control_level": 255, "population": 6,
-            "generations": n, "seed": SEED}
+    goal = {
+        "trajectory": str(short_csv),
+        "control_level": 255,
+        "population": 6,
+        "generations": n,
+        "seed": SEED,
+    }
     client = start_peer("tuning_client.py", json.dumps(goal), "--cancel-at", 1, 2, "--second-goal")
     rc, records, err = client.finish()
     assert rc == 0, err + gain_tuner.log()
@@ -179,7 +210,14 @@ def fields(csv: Path, **changes) -> GoalFields:
 def test_zero_fields_mean_the_paper_defaults(short_csv):
     job = resolve_goal(GoalFields(trajectory=str(short_csv)))
     s = job.settings
-    assert (s.population, s.generations, s.pc, s.pm, s.elitism, s.seed) == (40, 60, 0.85, 0.006, 0, 0)
+    assert (s.population, s.generations, s.pc, s.pm, s.elitism, s.seed) == (
+        40,
+        60,
+        0.85,
+        0.006,
+        0,
+        0,
+    )
     assert job.bits_per_gain == 20 and job.ranges == DEFAULT_RANGES
     assert (job.start_level, job.up_to_level, job.fixed) == (LEVEL_US, LEVEL_CCPM, None)
     assert resolve_goal(fields(short_csv, control_level=1)).levels == [0, 1]
@@ -188,24 +226,29 @@ def test_zero_fields_mean_the_paper_defaults(short_csv):
     assert held.levels == [1, 2] and list(held.fixed.kc) == [5.0, 5.0, 2.0, 0.0, 0.0, 0.0]
 
 
-@pytest.mark.parametrize("changes, reason", [
-    ({"trajectory": "four"}, "unknown trajectory 'four'"),
-    ({"trajectory": "/no/such/path.csv"}, "no such CSV file"),
-    ({"trajectory": ""}, "trajectory must be one of"),
-    ({"population": 1}, "population must be >= 2"),
-    ({"crossover_rate": 1.5}, "crossover_rate (Pc) must be a probability in [0, 1]"),
-    ({"crossover_rate": math.nan}, "crossover_rate (Pc) must be a probability"),
-    ({"mutation_rate": -0.1}, "mutation_rate (Pm) must be a probability"),
-    ({"control_level": 3}, "control_level must be 0 (US), 1 (CCS), 2 (CCPM) or 255"),
-    ({"bits_per_gain": 53}, "bits_per_gain must be in 1..40"),
-    ({"elitism": 6}, "elitism must be smaller than the population"),
-    ({"range_min": GainArrays(kc=[30.0] * 6)}, "range_min.kc > range_max.kc for x, y, z"),
-    ({"range_max": GainArrays(ke=[math.inf] * 6)}, "range_max.ke is not finite"),
-    ({"range_min": GainArrays(kv=[5.0] * 6), "range_max": GainArrays(kv=[5.0] * 6)},
-     "search range of kv: kv_x: need lower < upper"),
-    ({"fixed_gains": GainArrays(ke=[1.0] * 6)}, "fixed_gains must give Kc, or Kc and Ke"),
-    ({"fixed_gains": GainArrays(kc=[1.0] * 6), "control_level": 0}, "nothing to tune"),
-])
+@pytest.mark.parametrize(
+    "changes, reason",
+    [
+        ({"trajectory": "four"}, "unknown trajectory 'four'"),
+        ({"trajectory": "/no/such/path.csv"}, "no such CSV file"),
+        ({"trajectory": ""}, "trajectory must be one of"),
+        ({"population": 1}, "population must be >= 2"),
+        ({"crossover_rate": 1.5}, "crossover_rate (Pc) must be a probability in [0, 1]"),
+        ({"crossover_rate": math.nan}, "crossover_rate (Pc) must be a probability"),
+        ({"mutation_rate": -0.1}, "mutation_rate (Pm) must be a probability"),
+        ({"control_level": 3}, "control_level must be 0 (US), 1 (CCS), 2 (CCPM) or 255"),
+        ({"bits_per_gain": 53}, "bits_per_gain must be in 1..40"),
+        ({"elitism": 6}, "elitism must be smaller than the population"),
+        ({"range_min": GainArrays(kc=[30.0] * 6)}, "range_min.kc > range_max.kc for x, y, z"),
+        ({"range_max": GainArrays(ke=[math.inf] * 6)}, "range_max.ke is not finite"),
+        (
+            {"range_min": GainArrays(kv=[5.0] * 6), "range_max": GainArrays(kv=[5.0] * 6)},
+            "search range of kv: kv_x: need lower < upper",
+        ),
+        ({"fixed_gains": GainArrays(ke=[1.0] * 6)}, "fixed_gains must give Kc, or Kc and Ke"),
+        ({"fixed_gains": GainArrays(kc=[1.0] * 6), "control_level": 0}, "nothing to tune"),
+    ],
+)
 def test_invalid_goals_are_refused_with_a_reason(short_csv, changes, reason):
     with pytest.raises(GoalError) as error:
         resolve_goal(fields(short_csv, **changes))
@@ -222,8 +265,9 @@ def test_unreachable_and_off_period_trajectories_are_refused(tmp_path):
 
 
 @pytest.mark.graph
-def test_invalid_goal_is_refused_by_the_cli_and_rejected_by_the_server(gain_tuner, start_peer,
-                                                                      ros_env, short_csv, tmp_path):
+def test_invalid_goal_is_refused_by_the_cli_and_rejected_by_the_server(
+    gain_tuner, start_peer, ros_env, short_csv, tmp_path
+):
     out = tmp_path / "out"
     cli = run_cli(ros_env, *small_cli_args(short_csv, out), "--pc", 1.5)
     assert cli.returncode == 2
@@ -252,8 +296,9 @@ def test_cli_without_a_server_exits_2_after_the_timeout(ros_env, short_csv, tmp_
 
 
 @pytest.mark.graph
-def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(gain_tuner, ros_env, short_csv,
-                                                              tmp_path):
+def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(
+    gain_tuner, ros_env, short_csv, tmp_path
+):
     cli = run_cli(ros_env, *small_cli_args(short_csv, tmp_path / "action"))
     assert cli.returncode == 0, cli.stderr + gain_tuner.log()
     assert cli.stderr.count("generation") == 9  # one progress line per generation (not a tty)
@@ -263,12 +308,29 @@ def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(gain_tuner, ros_en
     params = document["ccpm_controller"]["ros__parameters"]
     assert set(params) == {"control_level", "kc", "ke", "kv"}
     assert params["control_level"] == "CCPM"
-    assert all(len(params[k]) == 6 and all(math.isfinite(v) for v in params[k])
-               for k in ("kc", "ke", "kv"))
+    assert all(
+        len(params[k]) == 6 and all(math.isfinite(v) for v in params[k])
+        for k in ("kc", "ke", "kv")
+    )
 
-    assert tuner_cli.main(["--trajectory", str(short_csv), "--population", "6", "--generations",
-                           "3", "--seed", str(SEED), "--output-dir", str(tmp_path / "offline"),
-                           "--quiet"]) == 0
+    assert (
+        tuner_cli.main(
+            [
+                "--trajectory",
+                str(short_csv),
+                "--population",
+                "6",
+                "--generations",
+                "3",
+                "--seed",
+                str(SEED),
+                "--output-dir",
+                str(tmp_path / "offline"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     offline = yaml.safe_load((tmp_path / "offline" / "gains_one_2s.yaml").read_text())
     assert document == offline
 
@@ -284,12 +346,28 @@ def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(gain_tuner, ros_en
 
 @pytest.mark.graph
 def test_cli_ctrl_c_cancels_writes_the_best_so_far_and_a_busy_server_says_why(
-        gain_tuner, ros_env, short_csv, tmp_path):
+    gain_tuner, ros_env, short_csv, tmp_path
+):
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [str(LIB / "tune_gains"), "--trajectory", str(short_csv), "--population", "6",
-         "--generations", str(LONG_RUN), "--seed", str(SEED), "--output-dir", str(out)],
-        env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        [
+            str(LIB / "tune_gains"),
+            "--trajectory",
+            str(short_csv),
+            "--population",
+            "6",
+            "--generations",
+            str(LONG_RUN),
+            "--seed",
+            str(SEED),
+            "--output-dir",
+            str(out),
+        ],
+        env=ros_env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     try:
         lines = []
         for line in process.stderr:  # progress lines, one per generation
@@ -321,12 +399,28 @@ def test_cli_ctrl_c_cancels_writes_the_best_so_far_and_a_busy_server_says_why(
 
 
 @pytest.mark.graph
-def test_server_shutdown_aborts_the_goal_with_the_best_so_far(gain_tuner, ros_env, short_csv,
-                                                              tmp_path):
+def test_server_shutdown_aborts_the_goal_with_the_best_so_far(
+    gain_tuner, ros_env, short_csv, tmp_path
+):
     process = subprocess.Popen(
-        [str(LIB / "tune_gains"), "--trajectory", str(short_csv), "--population", "6",
-         "--generations", str(LONG_RUN), "--seed", str(SEED), "--output-dir", str(tmp_path)],
-        env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        [
+            str(LIB / "tune_gains"),
+            "--trajectory",
+            str(short_csv),
+            "--population",
+            "6",
+            "--generations",
+            str(LONG_RUN),
+            "--seed",
+            str(SEED),
+            "--output-dir",
+            str(tmp_path),
+        ],
+        env=ros_env,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     try:
         lines = []
         for line in process.stderr:
@@ -340,7 +434,9 @@ def test_server_shutdown_aborts_the_goal_with_the_best_so_far(gain_tuner, ros_en
             process.kill()
     stderr = "".join(lines) + rest
     assert process.returncode == 1, stderr + gain_tuner.log()
-    assert "goal aborted: aborted: gain_tuner is shutting down (best gains so far written" in stderr
+    assert (
+        "goal aborted: aborted: gain_tuner is shutting down (best gains so far written" in stderr
+    )
     assert gain_tuner.process.wait(timeout=15) == 0
     summary = json.loads((tmp_path / "tuning_one_2s.json").read_text())
     assert summary["status"] == "aborted" and [lv["level"] for lv in summary["levels"]] == ["US"]

@@ -9,8 +9,13 @@ import pytest
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ["hybrid_mt_msgs", "hybrid_mt_control", "hybrid_mt_ga", "hybrid_mt_sim",
-            "hybrid_mt_bringup"]
+PACKAGES = [
+    "hybrid_mt_msgs",
+    "hybrid_mt_control",
+    "hybrid_mt_ga",
+    "hybrid_mt_sim",
+    "hybrid_mt_bringup",
+]
 
 
 @pytest.mark.parametrize("name", PACKAGES)
@@ -25,6 +30,7 @@ def test_package_xml_is_valid_format_3(name):
 @pytest.mark.parametrize("name", PACKAGES)
 def test_package_is_installed_in_the_ament_index(name):
     from ament_index_python.packages import get_package_prefix
+
     prefix = Path(get_package_prefix(name))
     assert prefix == ROOT / "install" / name
 
@@ -61,13 +67,18 @@ def test_setup_says_clearly_when_the_registry_cannot_be_reached(tmp_path):
     script = _copy_setup_script(tmp_path)
     # Nothing listens on the discard port of loopback: every index request is refused at once.
     env = {k: v for k, v in os.environ.items() if not k.startswith("PIP_")}
-    env.update(PIP_CONFIG_FILE=os.devnull, PIP_INDEX_URL="http://127.0.0.1:9/simple",
-               PIP_NO_CACHE_DIR="1", PYTHON=shutil.which("python3.11") or "python3.11",
-               PATH="/usr/local/bin:/usr/bin:/bin:" + os.environ.get("PATH", ""))
+    env.update(
+        PIP_CONFIG_FILE=os.devnull,
+        PIP_INDEX_URL="http://127.0.0.1:9/simple",
+        PIP_NO_CACHE_DIR="1",
+        PYTHON=shutil.which("python3.11") or "python3.11",
+        PATH="/usr/local/bin:/usr/bin:/bin:" + os.environ.get("PATH", ""),
+    )
     if shutil.which(env["PYTHON"]) is None:
         pytest.skip("no system python3.11 to create a venv with")
-    run = subprocess.run(["bash", str(script)], capture_output=True, text=True, env=env,
-                         timeout=300)
+    run = subprocess.run(
+        ["bash", str(script)], capture_output=True, text=True, env=env, timeout=300
+    )
     assert run.returncode == 1
     assert "Check that the Python package registry is reachable" in run.stderr
     assert "Traceback" not in run.stderr.split("error: installing")[-1]
@@ -78,7 +89,11 @@ def test_the_discovery_profile_is_installed_valid_and_in_use():
 
     from ament_index_python.packages import get_package_share_directory
 
-    installed = Path(get_package_share_directory("hybrid_mt_bringup")) / "config" / "fastdds_single_host.xml"
+    installed = (
+        Path(get_package_share_directory("hybrid_mt_bringup"))
+        / "config"
+        / "fastdds_single_host.xml"
+    )
     root = ET.parse(installed).getroot()
     ns = {"d": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
     participant = root.find("d:profiles/d:participant", ns)
@@ -86,5 +101,8 @@ def test_the_discovery_profile_is_installed_valid_and_in_use():
     config = participant.find("d:rtps/d:builtin/d:discovery_config", ns)
     assert int(config.find("d:initialAnnouncements/d:count", ns).text) == 10
     assert int(config.find("d:leaseAnnouncement/d:sec", ns).text) == 1
-    # tools/env.sh (sourced by make test) points Fast DDS at it, so every node of the tests uses it.
-    assert Path(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_bytes() == installed.read_bytes()
+    # tools/env.sh (sourced by make test) points Fast DDS at it, so every node of the tests uses
+    # it.
+    assert (
+        Path(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]).read_bytes() == installed.read_bytes()
+    )

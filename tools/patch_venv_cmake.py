@@ -14,7 +14,9 @@ import sysconfig
 import numpy
 
 BUILD_MACHINE_PYTHON_INCLUDE = "/opt/python/cp311-cp311/include/python3.11"
-BUILD_MACHINE_NUMPY_INCLUDE = "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+BUILD_MACHINE_NUMPY_INCLUDE = (
+    "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+)
 
 
 def main() -> int:

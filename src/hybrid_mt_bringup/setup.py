@@ -21,11 +21,13 @@ setup(
     maintainer_email="maintainers@hybrid-mt.dev",
     description="Launch files",
     license="Apache-2.0",
-    entry_points={"console_scripts": [
-        "runner = hybrid_mt_bringup.runner:main",
-        "bench = hybrid_mt_bringup.bench:main",
-        "demo = hybrid_mt_bringup.demo:main",
-        "recorder = hybrid_mt_bringup.recorder_node:main",
-        "report = hybrid_mt_bringup.report.cli:main",
-    ]},
+    entry_points={
+        "console_scripts": [
+            "runner = hybrid_mt_bringup.runner:main",
+            "bench = hybrid_mt_bringup.bench:main",
+            "demo = hybrid_mt_bringup.demo:main",
+            "recorder = hybrid_mt_bringup.recorder_node:main",
+            "report = hybrid_mt_bringup.report.cli:main",
+        ]
+    },
 )

@@ -17,9 +17,11 @@ setup(
     maintainer_email="maintainers@hybrid-mt.dev",
     description="Trajectory generator",
     license="Apache-2.0",
-    entry_points={"console_scripts": [
-        "trajectory_generator = hybrid_mt_control.trajectory_generator_node:main",
-        "ccpm_controller = hybrid_mt_control.ccpm_controller_node:main",
-        "ik_splitter = hybrid_mt_control.ik_splitter_node:main",
-    ]},
+    entry_points={
+        "console_scripts": [
+            "trajectory_generator = hybrid_mt_control.trajectory_generator_node:main",
+            "ccpm_controller = hybrid_mt_control.ccpm_controller_node:main",
+            "ik_splitter = hybrid_mt_control.ik_splitter_node:main",
+        ]
+    },
 )

@@ -16,11 +16,13 @@ setup(
     maintainer_email="maintainers@hybrid-mt.dev",
     description="Genetic algorithm of Chin and Chen (2007)",
     license="Apache-2.0",
-    entry_points={"console_scripts": [
-        "tune_offline = hybrid_mt_ga.tuner_cli:main",
-        "mu_allocator = hybrid_mt_ga.mu_allocator_node:main",
-        "gain_tuner = hybrid_mt_ga.gain_tuner_node:main",
-        "tune_gains = hybrid_mt_ga.tune_gains_cli:main",
-        "compare_allocation = hybrid_mt_ga.allocation_cli:main",
-    ]},
+    entry_points={
+        "console_scripts": [
+            "tune_offline = hybrid_mt_ga.tuner_cli:main",
+            "mu_allocator = hybrid_mt_ga.mu_allocator_node:main",
+            "gain_tuner = hybrid_mt_ga.gain_tuner_node:main",
+            "tune_gains = hybrid_mt_ga.tune_gains_cli:main",
+            "compare_allocation = hybrid_mt_ga.allocation_cli:main",
+        ]
+    },
 )

@@ -14,10 +14,12 @@ setup(
     zip_safe=True,
     maintainer="Hybrid MT maintainers",
     maintainer_email="maintainers@hybrid-mt.dev",
-    description="Simulated PCI-8134 motion card and 1 um optical scales of the hybrid machine tool",
+    description="Simulated PCI-8134 motion card and 1 um optical scales of the hybrid machine",
     license="Apache-2.0",
-    entry_points={"console_scripts": [
-        "pci8134_sim = hybrid_mt_sim.pci8134_sim_node:main",
-        "pci8134_sim_ideal = hybrid_mt_sim.ideal_card_node:main",
-    ]},
+    entry_points={
+        "console_scripts": [
+            "pci8134_sim = hybrid_mt_sim.pci8134_sim_node:main",
+            "pci8134_sim_ideal = hybrid_mt_sim.ideal_card_node:main",
+        ]
+    },
 )

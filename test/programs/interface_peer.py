@@ -61,7 +61,7 @@ def run_pub(node: Node, count: int):
     ref_pub = node.create_publisher(TaskSpaceReference, "/hmt/test_reference", 10)
     axis_pub = node.create_publisher(AxisCommand, "/hmt/test_axis_command", 10)
     start = time.monotonic()
-    while (ref_pub.get_subscription_count() == 0 or axis_pub.get_subscription_count() == 0):
+    while ref_pub.get_subscription_count() == 0 or axis_pub.get_subscription_count() == 0:
         rclpy.spin_once(node, timeout_sec=0.05)
         if time.monotonic() - start > DEADLINE_S:
             raise SystemExit("no subscriber appeared")
@@ -75,21 +75,34 @@ def run_pub(node: Node, count: int):
 
 def run_sub(node: Node, count: int):
     got = {"reference": [], "axis": []}
-    node.create_subscription(TaskSpaceReference, "/hmt/test_reference",
-                             lambda m: got["reference"].append(m), 10)
-    node.create_subscription(AxisCommand, "/hmt/test_axis_command",
-                             lambda m: got["axis"].append(m), 10)
+    node.create_subscription(
+        TaskSpaceReference, "/hmt/test_reference", lambda m: got["reference"].append(m), 10
+    )
+    node.create_subscription(
+        AxisCommand, "/hmt/test_axis_command", lambda m: got["axis"].append(m), 10
+    )
     start = time.monotonic()
     while len(got["reference"]) < count or len(got["axis"]) < count:
         rclpy.spin_once(node, timeout_sec=0.05)
         if time.monotonic() - start > DEADLINE_S:
             break
     for m in got["reference"]:
-        emit(kind="reference", equal=(m == reference_sample(m.step_index)), step_index=m.step_index,
-             z=m.pose.z, stamp_ns=m.header.stamp.nanosec, trajectory=m.trajectory)
+        emit(
+            kind="reference",
+            equal=(m == reference_sample(m.step_index)),
+            step_index=m.step_index,
+            z=m.pose.z,
+            stamp_ns=m.header.stamp.nanosec,
+            trajectory=m.trajectory,
+        )
     for m in got["axis"]:
-        emit(kind="axis", equal=(m == axis_sample(m.step_index)), step_index=m.step_index,
-             leg_command=list(m.leg_command), base_command=list(m.base_command))
+        emit(
+            kind="axis",
+            equal=(m == axis_sample(m.step_index)),
+            step_index=m.step_index,
+            leg_command=list(m.leg_command),
+            base_command=list(m.base_command),
+        )
 
 
 def run_alloc_server(node: Node):
@@ -123,8 +136,16 @@ def run_alloc_client(node: Node):
     future = client.call_async(request)
     rclpy.spin_until_future_complete(node, future, timeout_sec=DEADLINE_S)
     r = future.result()
-    emit(kind="response", success=r.success, mu_x=r.mu_x, mu_y=r.mu_y, objective=r.objective_mm2,
-         strategy=r.strategy, evaluations=r.evaluations, message=r.message)
+    emit(
+        kind="response",
+        success=r.success,
+        mu_x=r.mu_x,
+        mu_y=r.mu_y,
+        objective=r.objective_mm2,
+        strategy=r.strategy,
+        evaluations=r.evaluations,
+        message=r.message,
+    )
 
 
 def run_tune_server(node: Node):
@@ -133,8 +154,9 @@ def run_tune_server(node: Node):
         for generation in range(1, 4):
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
-                result = TuneGains.Result(success=False, message="cancelled",
-                                          evaluations=generation - 1)
+                result = TuneGains.Result(
+                    success=False, message="cancelled", evaluations=generation - 1
+                )
                 return result
             feedback = TuneGains.Feedback()
             feedback.generation = generation
@@ -144,14 +166,20 @@ def run_tune_server(node: Node):
             goal_handle.publish_feedback(feedback)
             time.sleep(0.3)
         goal_handle.succeed()
-        result = TuneGains.Result(success=True, message=f"tuned {goal.trajectory}",
-                                  evaluations=goal.population * 3)
+        result = TuneGains.Result(
+            success=True, message=f"tuned {goal.trajectory}", evaluations=goal.population * 3
+        )
         result.gains.kv = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
         result.gains_on_bound = ["kc_x"]
         return result
 
-    ActionServer(node, TuneGains, "/hmt/tune_gains", execute_callback=execute,
-                 cancel_callback=lambda _goal: CancelResponse.ACCEPT)
+    ActionServer(
+        node,
+        TuneGains,
+        "/hmt/tune_gains",
+        execute_callback=execute,
+        cancel_callback=lambda _goal: CancelResponse.ACCEPT,
+    )
     emit(kind="ready")
     executor = MultiThreadedExecutor()
     executor.add_node(node)
@@ -164,8 +192,9 @@ def run_tune_client(node: Node, cancel: bool):
     client = ActionClient(node, TuneGains, "/hmt/tune_gains")
     if not client.wait_for_server(timeout_sec=DEADLINE_S):
         raise SystemExit("action server not available")
-    goal = TuneGains.Goal(trajectory="one", control_level=TuneGains.Goal.LEVEL_ALL,
-                          population=40, seed=7)
+    goal = TuneGains.Goal(
+        trajectory="one", control_level=TuneGains.Goal.LEVEL_ALL, population=40, seed=7
+    )
     feedbacks = []
     send = client.send_goal_async(goal, feedback_callback=lambda f: feedbacks.append(f.feedback))
     rclpy.spin_until_future_complete(node, send, timeout_sec=DEADLINE_S)
@@ -180,11 +209,22 @@ def run_tune_client(node: Node, cancel: bool):
     rclpy.spin_until_future_complete(node, result_future, timeout_sec=DEADLINE_S)
     wrapped = result_future.result()
     for f in feedbacks:
-        emit(kind="feedback", generation=f.generation, best_cost=f.best_cost,
-             kc=list(f.best_gains.kc))
+        emit(
+            kind="feedback",
+            generation=f.generation,
+            best_cost=f.best_cost,
+            kc=list(f.best_gains.kc),
+        )
     r = wrapped.result
-    emit(kind="result", status=wrapped.status, success=r.success, message=r.message,
-         evaluations=r.evaluations, kv=list(r.gains.kv), gains_on_bound=list(r.gains_on_bound))
+    emit(
+        kind="result",
+        status=wrapped.status,
+        success=r.success,
+        message=r.message,
+        evaluations=r.evaluations,
+        kv=list(r.gains.kv),
+        gains_on_bound=list(r.gains_on_bound),
+    )
 
 
 def main():

@@ -14,8 +14,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
-from hybrid_mt_control.graph_interface import (LOOP_QOS, OBSERVER_QOS, TOPIC_CONTROLLER_STATE,
-                                               TOPIC_JOINT_STATES, TOPIC_REFERENCE, make_executor)
+from hybrid_mt_control.graph_interface import (
+    LOOP_QOS,
+    OBSERVER_QOS,
+    TOPIC_CONTROLLER_STATE,
+    TOPIC_JOINT_STATES,
+    TOPIC_REFERENCE,
+    make_executor,
+)
 from hybrid_mt_msgs.msg import ControllerState, TaskSpaceReference
 
 
@@ -25,18 +31,28 @@ def rate(stamps):
 
 def main():
     log_dir = sys.argv[1]
-    _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "clock_mode": "realtime",
-                                                    "allocation_strategy": "exact"})
+    _, nodes = parse_launch(
+        default_launch_file(),
+        {"trajectory": "three", "clock_mode": "realtime", "allocation_strategy": "exact"},
+    )
     rclpy.init(args=[])
     node = Node("hmt_realtime_probe")
     executor = make_executor()
     executor.add_node(node)
     states, arrivals = [], {TOPIC_REFERENCE: [], TOPIC_JOINT_STATES: []}
     node.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, states.append, OBSERVER_QOS)
-    node.create_subscription(TaskSpaceReference, TOPIC_REFERENCE,
-                             lambda m: arrivals[TOPIC_REFERENCE].append(time.monotonic()), LOOP_QOS)
-    node.create_subscription(JointState, TOPIC_JOINT_STATES,
-                             lambda m: arrivals[TOPIC_JOINT_STATES].append(time.monotonic()), LOOP_QOS)
+    node.create_subscription(
+        TaskSpaceReference,
+        TOPIC_REFERENCE,
+        lambda m: arrivals[TOPIC_REFERENCE].append(time.monotonic()),
+        LOOP_QOS,
+    )
+    node.create_subscription(
+        JointState,
+        TOPIC_JOINT_STATES,
+        lambda m: arrivals[TOPIC_JOINT_STATES].append(time.monotonic()),
+        LOOP_QOS,
+    )
     graph = Graph(nodes, log_dir=__import__("pathlib").Path(log_dir)).start()
     dead = {}
     try:
@@ -52,11 +68,18 @@ def main():
         rclpy.try_shutdown()
         graph.stop()
     last = states[-1] if states else None
-    print(json.dumps({"states": len(states), "dead": dead,
-                      "mode": last.mode if last else None,
-                      "hold_reason": last.hold_reason if last else "",
-                      "iae_position_mm": last.iae_position_mm if last else None,
-                      "rates_hz": {t: rate(a[-100:]) for t, a in arrivals.items()}}))
+    print(
+        json.dumps(
+            {
+                "states": len(states),
+                "dead": dead,
+                "mode": last.mode if last else None,
+                "hold_reason": last.hold_reason if last else "",
+                "iae_position_mm": last.iae_position_mm if last else None,
+                "rates_hz": {t: rate(a[-100:]) for t, a in arrivals.items()},
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

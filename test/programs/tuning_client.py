@@ -59,11 +59,15 @@ def main():
     rclpy.init()
     node = rclpy.create_node("tuning_test_client")
     diagnostics = []
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: diagnostics.extend(s for s in m.status
-                                                          if s.hardware_id == "gain_tuner"), 10)
-    client = ActionClient(node, TuneGains, "/hmt/tune_gains",
-                          feedback_sub_qos_profile=QoSProfile(depth=1000))
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: diagnostics.extend(s for s in m.status if s.hardware_id == "gain_tuner"),
+        10,
+    )
+    client = ActionClient(
+        node, TuneGains, "/hmt/tune_gains", feedback_sub_qos_profile=QoSProfile(depth=1000)
+    )
     try:
         if not client.wait_for_server(timeout_sec=DEADLINE_S):
             raise SystemExit("action server not available")
@@ -85,14 +89,23 @@ def main():
         emit(kind="accepted", accepted=handle.accepted)
         if not handle.accepted:
             # The reason: the server publishes /diagnostics at once on a rejection.
-            spin_until(node, lambda: any(kv.key == "last_rejection" and kv.value
-                                         for s in diagnostics for kv in s.values), 5.0)
+            spin_until(
+                node,
+                lambda: any(
+                    kv.key == "last_rejection" and kv.value for s in diagnostics for kv in s.values
+                ),
+                5.0,
+            )
             status = diagnostics[-1]
             values = {kv.key: kv.value for kv in status.values}
             level = status.level
-            emit(kind="diagnostics", level=level[0] if isinstance(level, bytes) else int(level),
-                 message=status.message, last_rejection=values["last_rejection"],
-                 goals_rejected=int(values["goals_rejected"]))
+            emit(
+                kind="diagnostics",
+                level=level[0] if isinstance(level, bytes) else int(level),
+                message=status.message,
+                last_rejection=values["last_rejection"],
+                goals_rejected=int(values["goals_rejected"]),
+            )
             return
         result_future = handle.get_result_async()
         cancel_sent_at = None
@@ -106,22 +119,44 @@ def main():
                 cancel_sent_at = len(feedbacks)
         wrapped = result_future.result()
         for f in feedbacks:
-            emit(kind="feedback", level=f.control_level, generation=f.generation,
-                 generations=f.generations, best_cost=f.best_cost, mean_cost=f.mean_cost,
-                 best_cost_so_far=f.best_cost_so_far, evaluations=f.evaluations,
-                 best_gains=gain_set(f.best_gains))
+            emit(
+                kind="feedback",
+                level=f.control_level,
+                generation=f.generation,
+                generations=f.generations,
+                best_cost=f.best_cost,
+                mean_cost=f.mean_cost,
+                best_cost_so_far=f.best_cost_so_far,
+                evaluations=f.evaluations,
+                best_gains=gain_set(f.best_gains),
+            )
         r = wrapped.result
-        emit(kind="result", status=wrapped.status, success=r.success, message=r.message,
-             gains=gain_set(r.gains), evaluations=r.evaluations, wall_time_s=r.wall_time_s,
-             gains_on_bound=list(r.gains_on_bound), cancel_sent_after_feedbacks=cancel_sent_at,
-             levels=[{"control_level": lv.control_level, "gains": gain_set(lv.gains),
-                      "iae_position_mm": lv.iae_position_mm,
-                      "iae_orientation_rad": lv.iae_orientation_rad,
-                      "er_max_position_mm": lv.er_max_position_mm,
-                      "er_max_orientation_rad": lv.er_max_orientation_rad,
-                      "best_cost": lv.best_cost, "evaluations": lv.evaluations,
-                      "wall_time_s": lv.wall_time_s, "gains_on_bound": list(lv.gains_on_bound)}
-                     for lv in r.levels])
+        emit(
+            kind="result",
+            status=wrapped.status,
+            success=r.success,
+            message=r.message,
+            gains=gain_set(r.gains),
+            evaluations=r.evaluations,
+            wall_time_s=r.wall_time_s,
+            gains_on_bound=list(r.gains_on_bound),
+            cancel_sent_after_feedbacks=cancel_sent_at,
+            levels=[
+                {
+                    "control_level": lv.control_level,
+                    "gains": gain_set(lv.gains),
+                    "iae_position_mm": lv.iae_position_mm,
+                    "iae_orientation_rad": lv.iae_orientation_rad,
+                    "er_max_position_mm": lv.er_max_position_mm,
+                    "er_max_orientation_rad": lv.er_max_orientation_rad,
+                    "best_cost": lv.best_cost,
+                    "evaluations": lv.evaluations,
+                    "wall_time_s": lv.wall_time_s,
+                    "gains_on_bound": list(lv.gains_on_bound),
+                }
+                for lv in r.levels
+            ],
+        )
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -32,9 +32,17 @@ from hybrid_mt_ga.tuning import tune_level
 Figure = dict
 
 
-def figure(name: str, value: float, unit: str, target: str | None = None,
-           met: bool | None = None, **extra) -> Figure:
-    return {"name": name, "value": float(value), "unit": unit, "target": target, "met": met, **extra}
+def figure(
+    name: str, value: float, unit: str, target: str | None = None, met: bool | None = None, **extra
+) -> Figure:
+    return {
+        "name": name,
+        "value": float(value),
+        "unit": unit,
+        "target": target,
+        "met": met,
+        **extra,
+    }
 
 
 def best_time(fn: Callable[[], object], repeats: int) -> float:
@@ -61,10 +69,16 @@ def bench_kinematics() -> list[Figure]:
     start = poses + np.array([0.05, -0.05, 0.05, 1e-3, -1e-3, 1e-3])  # a warm start nearby
     n_loop = 400
     ik_batch = best_time(lambda: inverse_kinematics(poses, geometry), 5) / len(poses)
-    ik_loop = best_time(lambda: [inverse_kinematics(p, geometry) for p in poses[:n_loop]], 3) / n_loop
+    ik_loop = (
+        best_time(lambda: [inverse_kinematics(p, geometry) for p in poses[:n_loop]], 3) / n_loop
+    )
     fk_batch = best_time(lambda: forward_kinematics(lengths, geometry, start), 5) / len(poses)
-    fk_loop = best_time(lambda: [forward_kinematics(lengths[k], geometry, start[k])
-                                 for k in range(n_loop)], 3) / n_loop
+    fk_loop = (
+        best_time(
+            lambda: [forward_kinematics(lengths[k], geometry, start[k]) for k in range(n_loop)], 3
+        )
+        / n_loop
+    )
     # Newton iterations with warm start along trajectory three (platform under the tool).
     traj = paper_trajectory("three")
     platform = traj.pose.copy()
@@ -83,15 +97,23 @@ def bench_kinematics() -> list[Figure]:
         figure("kinematics.fk_batch_throughput", 1 / fk_batch, "poses/s", batch=len(poses)),
         figure("kinematics.fk_loop_throughput", 1 / fk_loop, "poses/s"),
         figure("kinematics.fk_batch_speedup", fk_ratio, "x", ">= 20x the loop", fk_ratio >= 20),
-        figure("kinematics.fk_warm_iterations_median", statistics.median(iterations), "iterations",
-               note="trajectory three, warm start from the previous sample"),
+        figure(
+            "kinematics.fk_warm_iterations_median",
+            statistics.median(iterations),
+            "iterations",
+            note="trajectory three, warm start from the previous sample",
+        ),
         figure("kinematics.fk_warm_iterations_max", max(iterations), "iterations"),
     ]
 
 
 def _random_population(pop: int, seed: int) -> Gains:
     rng = np.random.default_rng(seed)
-    kc, ke, kv = rng.uniform(0.2, 1.5, (pop, 6)), rng.uniform(0, 40, (pop, 6)), rng.uniform(100, 300, (pop, 6))
+    kc, ke, kv = (
+        rng.uniform(0.2, 1.5, (pop, 6)),
+        rng.uniform(0, 40, (pop, 6)),
+        rng.uniform(100, 300, (pop, 6)),
+    )
     for k in (kc, ke, kv):
         k[:, 5] = 0.0
     return Gains(kc, ke, kv)
@@ -121,20 +143,45 @@ def bench_tuning() -> list[Figure]:
     traj = paper_trajectory("three")
     population = _random_population(40, 1)
     batch = best_time(lambda: simulate(traj, population, machine), 2)
-    one_at_a_time = best_time(lambda: [simulate(traj, population.member(k), machine) for k in range(8)], 1) * 5
+    one_at_a_time = (
+        best_time(lambda: [simulate(traj, population.member(k), machine) for k in range(8)], 1) * 5
+    )
     ratio = one_at_a_time / batch
     bookkeeping = ga_bookkeeping_per_generation(repeats=3000)
     started = time.perf_counter()
     outcome = tune_level(traj, 0, Gains.zeros(), settings=GASettings(seed=1), machine=machine)
     level_wall = time.perf_counter() - started
     return [
-        figure("tuning.population_simulation_wall", batch, "s", note="40 gain sets, 501 steps, trajectory three"),
-        figure("tuning.population_simulator_speedup", ratio, "x", ">= 30x one gain set at a time", ratio >= 30),
-        figure("tuning.ga_bookkeeping_per_generation", bookkeeping * 1e3, "ms",
-               "<= 0.2 ms", bookkeeping * 1e3 <= 0.2, note="pop 40, 3 x 20 bits"),
-        figure("tuning.one_level_wall", level_wall, "s", "<= 3 s", level_wall <= 3.0,
-               note="US on trajectory three, pop 40, 60 generations, 20 bits, 501 steps",
-               evaluations=outcome.evaluations),
+        figure(
+            "tuning.population_simulation_wall",
+            batch,
+            "s",
+            note="40 gain sets, 501 steps, trajectory three",
+        ),
+        figure(
+            "tuning.population_simulator_speedup",
+            ratio,
+            "x",
+            ">= 30x one gain set at a time",
+            ratio >= 30,
+        ),
+        figure(
+            "tuning.ga_bookkeeping_per_generation",
+            bookkeeping * 1e3,
+            "ms",
+            "<= 0.2 ms",
+            bookkeeping * 1e3 <= 0.2,
+            note="pop 40, 3 x 20 bits",
+        ),
+        figure(
+            "tuning.one_level_wall",
+            level_wall,
+            "s",
+            "<= 3 s",
+            level_wall <= 3.0,
+            note="US on trajectory three, pop 40, 60 generations, 20 bits, 501 steps",
+            evaluations=outcome.evaluations,
+        ),
     ]
 
 
@@ -151,11 +198,26 @@ def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
     t = np.arange(int(round(duration_s / period_s)) + 1) * period_s
     w = 2 * np.pi / 10.0
     deg = np.pi / 180
-    rows = np.column_stack([t, 8 * (np.cos(w * t) - 1), 8 * np.sin(w * t), 265 + 2 * np.sin(w * t),
-                            2 * deg * np.sin(w * t), 2 * deg * (np.cos(w * t) - 1), 0 * t])
+    rows = np.column_stack(
+        [
+            t,
+            8 * (np.cos(w * t) - 1),
+            8 * np.sin(w * t),
+            265 + 2 * np.sin(w * t),
+            2 * deg * np.sin(w * t),
+            2 * deg * (np.cos(w * t) - 1),
+            0 * t,
+        ]
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(path, rows, delimiter=",", header="t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad",
-               comments="", fmt="%.9f")
+    np.savetxt(
+        path,
+        rows,
+        delimiter=",",
+        header="t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad",
+        comments="",
+        fmt="%.9f",
+    )
     return path
 
 
@@ -180,9 +242,13 @@ def circle_gains(directory: Path, seed: int = 1) -> Path:
     outcome = tune_loopwise(laps, settings=GASettings(seed=seed))
     path = directory / "gains_circle.yaml"
     level = outcome.levels[-1]
-    write_gains_yaml(path, level.gains, LEVEL_CCPM,
-                     f"tuned on two laps of the bench circle, seed {seed}: IAE "
-                     f"{level.iae_position_mm:.4f} mm, Er,max {level.er_max_position_mm:.4f} mm")
+    write_gains_yaml(
+        path,
+        level.gains,
+        LEVEL_CCPM,
+        f"tuned on two laps of the bench circle, seed {seed}: IAE "
+        f"{level.iae_position_mm:.4f} mm, Er,max {level.er_max_position_mm:.4f} mm",
+    )
     return path
 
 
@@ -197,8 +263,13 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     from hybrid_mt_bringup import messaging_floor
     from hybrid_mt_bringup.monitor import wait_until_finished
     from hybrid_mt_bringup.runner import Graph, NodeSpec, default_launch_file, parse_launch
-    from hybrid_mt_control.graph_interface import (LOOP_QOS, SERVICE_ALLOCATE, TOPIC_JOINT_STATES,
-                                                   array_to_vector, make_executor)
+    from hybrid_mt_control.graph_interface import (
+        LOOP_QOS,
+        SERVICE_ALLOCATE,
+        TOPIC_JOINT_STATES,
+        array_to_vector,
+        make_executor,
+    )
     from hybrid_mt_msgs.srv import AllocateMotion
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -208,7 +279,9 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     # +-10 % on a shared machine).
     speeds, floors, finished = [], [], True
     for run in range(LOCKSTEP_RUNS):
-        _, nodes = parse_launch(default_launch_file(), {"trajectory": "three", "allocation_strategy": "ga"})
+        _, nodes = parse_launch(
+            default_launch_file(), {"trajectory": "three", "allocation_strategy": "ga"}
+        )
         graph = Graph(nodes, log_dir=Path(f"out/logs/bench_lockstep_{run}"))
         try:
             # A states-only observer: the speed of the graph, not of the graph plus a recorder of
@@ -220,20 +293,44 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
         finished = finished and record.finished
         floors.append(messaging_floor.measure())
     speed, floor = statistics.median(speeds), statistics.median(floors)
-    figures.append(figure("graph.lockstep_speed_vs_realtime", speed, "x", ">= 10x", speed >= 10,
-                          note=f"median of {LOCKSTEP_RUNS} runs: trajectory three (10 s), CCPM, GA "
-                               "allocation, five processes over DDS, states-only observer",
-                          runs=[round(v, 2) for v in speeds], finished=finished))
-    figures.append(figure("graph.lockstep_messaging_floor_vs_realtime", floor, "x",
-                          note=f"median of {LOCKSTEP_RUNS} runs: the same topics, types, QoS and service "
-                               "with every law taken out (hybrid_mt_bringup.messaging_floor): the most "
-                               "rclpy and Fast DDS allow the graph here", runs=[round(v, 2) for v in floors]))
-    figures.append(figure("graph.lockstep_step_compute_ms", 20.0 / speed - 20.0 / floor, "ms",
-                          note="wall time per step the laws and their shells add to the messaging floor"))
+    figures.append(
+        figure(
+            "graph.lockstep_speed_vs_realtime",
+            speed,
+            "x",
+            ">= 10x",
+            speed >= 10,
+            note=f"median of {LOCKSTEP_RUNS} runs: trajectory three (10 s), CCPM, GA "
+            "allocation, five processes over DDS, states-only observer",
+            runs=[round(v, 2) for v in speeds],
+            finished=finished,
+        )
+    )
+    figures.append(
+        figure(
+            "graph.lockstep_messaging_floor_vs_realtime",
+            floor,
+            "x",
+            note=f"median of {LOCKSTEP_RUNS} runs: the same topics, types, QoS and service "
+            "with every law taken out (hybrid_mt_bringup.messaging_floor): the most "
+            "rclpy and Fast DDS allow the graph here",
+            runs=[round(v, 2) for v in floors],
+        )
+    )
+    figures.append(
+        figure(
+            "graph.lockstep_step_compute_ms",
+            20.0 / speed - 20.0 / floor,
+            "ms",
+            note="wall time per step the laws and their shells add to the messaging floor",
+        )
+    )
 
     # 2. The allocation service's round trip over DDS, from a client in this process.
-    server = Graph([NodeSpec("hybrid_mt_ga", "mu_allocator", "mu_allocator",
-                             params=[("strategy", "ga")])], log_dir=Path("out/logs/bench_service")).start()
+    server = Graph(
+        [NodeSpec("hybrid_mt_ga", "mu_allocator", "mu_allocator", params=[("strategy", "ga")])],
+        log_dir=Path("out/logs/bench_service"),
+    ).start()
     rclpy.init(args=[])
     node = Node("hmt_bench_client")
     executor = make_executor()
@@ -249,9 +346,12 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
             for n in range(1, 501):
                 platform = traj.pose[n].copy()
                 platform[:2] = 0.0
-                request = AllocateMotion.Request(step_index=n, strategy=strategy,
-                                                 delta_pose=array_to_vector(traj.increments[n]),
-                                                 platform_pose=array_to_vector(platform))
+                request = AllocateMotion.Request(
+                    step_index=n,
+                    strategy=strategy,
+                    delta_pose=array_to_vector(traj.increments[n]),
+                    platform_pose=array_to_vector(platform),
+                )
                 started = time.perf_counter()
                 future = client.call_async(request)
                 while not future.done():
@@ -259,8 +359,14 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
                 rtts.append(time.perf_counter() - started)
             rtts_ms = np.array(rtts[20:]) * 1e3  # the first calls warm up discovery and caches
             p99 = float(np.percentile(rtts_ms, 99))
-            figures.append(figure(f"graph.allocation_service_rtt_{strategy}_median", np.median(rtts_ms), "ms"))
-            figures.append(figure(f"graph.allocation_service_rtt_{strategy}_p99", p99, "ms", "< 2 ms", p99 < 2.0))
+            figures.append(
+                figure(f"graph.allocation_service_rtt_{strategy}_median", np.median(rtts_ms), "ms")
+            )
+            figures.append(
+                figure(
+                    f"graph.allocation_service_rtt_{strategy}_p99", p99, "ms", "< 2 ms", p99 < 2.0
+                )
+            )
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -268,11 +374,17 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
 
     # 3. Realtime: the control period's jitter over realtime_s, with the other core kept busy.
     csv = _circle_csv(Path("out/bench/circle.csv"), realtime_s + 5.0)
-    _, nodes = parse_launch(default_launch_file(), {
-        "trajectory": str(csv.resolve()), "clock_mode": "realtime", "allocation_strategy": "exact",
-        "gains_file": str(circle_gains(Path("out/bench")).resolve()),
-        # Ahead of the busy core's loop, as a controller is run on a shared machine.
-        "process_niceness": str(REALTIME_NICENESS)})
+    _, nodes = parse_launch(
+        default_launch_file(),
+        {
+            "trajectory": str(csv.resolve()),
+            "clock_mode": "realtime",
+            "allocation_strategy": "exact",
+            "gains_file": str(circle_gains(Path("out/bench")).resolve()),
+            # Ahead of the busy core's loop, as a controller is run on a shared machine.
+            "process_niceness": str(REALTIME_NICENESS),
+        },
+    )
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     graph = Graph(nodes, log_dir=Path("out/logs/bench_realtime")).start()
     rclpy.init(args=[])
@@ -280,19 +392,30 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     executor = make_executor()
     executor.add_node(node)
     stamps, diag = [], {}
-    node.create_subscription(JointState, TOPIC_JOINT_STATES,
-                             lambda m: stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9), LOOP_QOS)
+    node.create_subscription(
+        JointState,
+        TOPIC_JOINT_STATES,
+        lambda m: stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
+        LOOP_QOS,
+    )
     from diagnostic_msgs.msg import DiagnosticArray
-    from hybrid_mt_msgs.msg import ControllerState
+
     from hybrid_mt_control.graph_interface import OBSERVER_QOS, TOPIC_CONTROLLER_STATE
+    from hybrid_mt_msgs.msg import ControllerState
+
     states = []
     node.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, states.append, OBSERVER_QOS)
-    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diag.update(
-        {s.name: {kv.key: kv.value for kv in s.values} for s in m.status}), 50)
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values} for s in m.status}),
+        50,
+    )
     try:
         deadline = time.monotonic() + 60
         while not (states and "hmt: pci8134_sim" in diag) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+
         # The window starts once the controller runs: the driver's count so far is start-up
         # (readings out before the other processes were up), not an overrun of the loop.
         def driver_count(key: str, missing: str) -> int:
@@ -317,23 +440,48 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     intervals_ms = np.diff(np.array(stamps[first:])) * 1e3
     jitter = np.abs(intervals_ms - 20.0)
     figures += [
-        figure("graph.realtime_period_jitter_median", np.median(jitter), "ms",
-               note=f"{realtime_s:g} s, other core busy, loop nodes at nice {REALTIME_NICENESS}"),
-        figure("graph.realtime_period_jitter_p99", np.percentile(jitter, 99), "ms", "< 2 ms",
-               bool(np.percentile(jitter, 99) < 2.0)),
+        figure(
+            "graph.realtime_period_jitter_median",
+            np.median(jitter),
+            "ms",
+            note=f"{realtime_s:g} s, other core busy, loop nodes at nice {REALTIME_NICENESS}",
+        ),
+        figure(
+            "graph.realtime_period_jitter_p99",
+            np.percentile(jitter, 99),
+            "ms",
+            "< 2 ms",
+            bool(np.percentile(jitter, 99) < 2.0),
+        ),
         figure("graph.realtime_period_jitter_max", jitter.max(), "ms"),
-        figure("graph.realtime_late_commands", late, "commands", "0", late == 0,
-               note="instants whose axis command missed the driver's 8 ms compute window (a card "
-                    "deadline: it may act a card cycle later), driver's count; start-up excluded",
-               startup_late=late_before),
-        figure("graph.realtime_overruns", overruns, "periods", "0 overruns", overruns == 0,
-               note="instants whose axis command had not come by the next instant's readings (or "
-                    "never came): the control period overran; start-up excluded",
-               startup_overruns=overrun_before),
+        figure(
+            "graph.realtime_late_commands",
+            late,
+            "commands",
+            "0",
+            late == 0,
+            note="instants whose axis command missed the driver's 8 ms compute window (a card "
+            "deadline: it may act a card cycle later), driver's count; start-up excluded",
+            startup_late=late_before,
+        ),
+        figure(
+            "graph.realtime_overruns",
+            overruns,
+            "periods",
+            "0 overruns",
+            overruns == 0,
+            note="instants whose axis command had not come by the next instant's readings (or "
+            "never came): the control period overran; start-up excluded",
+            startup_overruns=overrun_before,
+        ),
         figure("graph.realtime_holds", holds, "holds", "0", holds == 0),
-        figure("graph.realtime_cpu_steal", steal, "ms",
-               note="CPU time the hypervisor took from this VM during the window, all cores "
-                    "(/proc/stat steal): stalls no process here can prevent"),
+        figure(
+            "graph.realtime_cpu_steal",
+            steal,
+            "ms",
+            note="CPU time the hypervisor took from this VM during the window, all cores "
+            "(/proc/stat steal): stalls no process here can prevent",
+        ),
         figure("graph.realtime_periods", len(intervals_ms), "periods"),
     ]
     return figures
@@ -351,17 +499,26 @@ def _steal_ms() -> float:
 
 def get_share(package: str) -> str:
     from ament_index_python.packages import get_package_share_directory
+
     return get_package_share_directory(package)
 
 
-BENCHES = {"kinematics": bench_kinematics, "tuning": bench_tuning, "allocation": bench_allocation,
-           "graph": bench_graph}
+BENCHES = {
+    "kinematics": bench_kinematics,
+    "tuning": bench_tuning,
+    "allocation": bench_allocation,
+    "graph": bench_graph,
+}
 
 
 def machine_info() -> dict:
-    return {"platform": platform.platform(), "python": sys.version.split()[0],
-            "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-            "numpy": np.__version__}
+    return {
+        "platform": platform.platform(),
+        "python": sys.version.split()[0],
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "numpy": np.__version__,
+    }
 
 
 def main(argv=None) -> int:
@@ -378,9 +535,14 @@ def main(argv=None) -> int:
             existing[fig["name"]] = fig
             mark = "" if fig["met"] is None else ("  [met]" if fig["met"] else "  [NOT MET]")
             target = f"  target {fig['target']}" if fig["target"] else ""
-            print(f"  {fig['name']:<48} {fig['value']:>14.6g} {fig['unit']}{target}{mark}", flush=True)
+            print(
+                f"  {fig['name']:<48} {fig['value']:>14.6g} {fig['unit']}{target}{mark}",
+                flush=True,
+            )
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps({"machine": machine_info(), "figures": list(existing.values())}, indent=2))
+    args.output.write_text(
+        json.dumps({"machine": machine_info(), "figures": list(existing.values())}, indent=2)
+    )
     print(f"bench: wrote {args.output}")
     return 0
 

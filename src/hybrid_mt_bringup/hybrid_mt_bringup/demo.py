@@ -29,7 +29,10 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
     if not path.exists():
         print(f"demo: no gains file {path}: tuning trajectory {trajectory} with the GA first")
         from hybrid_mt_ga import tuner_cli
-        rc = tuner_cli.main(["--trajectory", trajectory, "--seed", str(seed), "--output-dir", str(path.parent)])
+
+        rc = tuner_cli.main(
+            ["--trajectory", trajectory, "--seed", str(seed), "--output-dir", str(path.parent)]
+        )
         if rc != 0:
             raise SystemExit(f"demo: tuning failed ({rc})")
     else:
@@ -38,9 +41,17 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
 
 
 def run_graph(trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float):
-    _, nodes = parse_launch(default_launch_file(), {
-        "trajectory": trajectory, "allocation_strategy": strategy, "clock_mode": "lockstep",
-        "control_level": "CCPM", "gains_file": str(gains.resolve()), "lockstep_autostart": "false"})
+    _, nodes = parse_launch(
+        default_launch_file(),
+        {
+            "trajectory": trajectory,
+            "allocation_strategy": strategy,
+            "clock_mode": "lockstep",
+            "control_level": "CCPM",
+            "gains_file": str(gains.resolve()),
+            "lockstep_autostart": "false",
+        },
+    )
     graph = Graph(nodes, log_dir=log_dir)
     try:
         record = wait_until_finished(graph, timeout_s, start=graph.start, start_lockstep=True)
@@ -62,43 +73,79 @@ def main(argv=None) -> int:
 
     rows = []
     for strategy, label in STRATEGIES:
-        print(f"demo: running the graph (lockstep, trajectory {args.trajectory}, {label}) ...", flush=True)
-        record = run_graph(args.trajectory, strategy, gains, args.out / "logs" / f"demo_{strategy}",
-                           args.timeout)
+        print(
+            f"demo: running the graph (lockstep, trajectory {args.trajectory}, {label}) ...",
+            flush=True,
+        )
+        record = run_graph(
+            args.trajectory, strategy, gains, args.out / "logs" / f"demo_{strategy}", args.timeout
+        )
         if not record.finished:
-            print(f"demo: the graph did not finish: {record.summary()} (logs in {args.out / 'logs'})",
-                  file=sys.stderr)
+            print(
+                f"demo: the graph did not finish: {record.summary()} "
+                f"(logs in {args.out / 'logs'})",
+                file=sys.stderr,
+            )
             return 1
         last = record.last
-        rows.append({"run": label, "strategy": strategy, "steps": len(record.states),
-                     "iae_position_mm": last.iae_position_mm, "er_max_position_mm": last.er_max_position_mm,
-                     "iae_orientation_rad": last.iae_orientation_rad,
-                     "er_max_orientation_rad": last.er_max_orientation_rad,
-                     "wall_time_s": record.wall_time_s, "speed_vs_realtime": record.speed_vs_realtime()})
+        rows.append(
+            {
+                "run": label,
+                "strategy": strategy,
+                "steps": len(record.states),
+                "iae_position_mm": last.iae_position_mm,
+                "er_max_position_mm": last.er_max_position_mm,
+                "iae_orientation_rad": last.iae_orientation_rad,
+                "er_max_orientation_rad": last.er_max_orientation_rad,
+                "wall_time_s": record.wall_time_s,
+                "speed_vs_realtime": record.speed_vs_realtime(),
+            }
+        )
         print(f"demo:   {record.summary()}")
 
     lines = [f"# Demo: trajectory {args.trajectory} through the node graph (lockstep)", ""]
     if tuning:
-        lines += ["## Off-line tuned levels (in-process simulator, form of Table 7)", "",
-                  "| level | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) |",
-                  "|---|---|---|---|---|"]
+        lines += [
+            "## Off-line tuned levels (in-process simulator, form of Table 7)",
+            "",
+            "| level | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) |",
+            "|---|---|---|---|---|",
+        ]
         for lv in tuning["levels"]:
-            lines.append(f"| {lv['level']} | {lv['iae_position_mm']:.4f} | {lv['er_max_position_mm']:.4f} | "
-                         f"{lv['iae_orientation_rad']:.5f} | {lv['er_max_orientation_rad']:.5f} |")
+            lines.append(
+                f"| {lv['level']} | {lv['iae_position_mm']:.4f} | {lv['er_max_position_mm']:.4f} "
+                "| "
+                f"{lv['iae_orientation_rad']:.5f} | {lv['er_max_orientation_rad']:.5f} |"
+            )
         lines.append("")
-    lines += ["## Motion allocation through the graph (form of Tables 10 and 11)", "",
-              "| run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) | x real time |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        "## Motion allocation through the graph (form of Tables 10 and 11)",
+        "",
+        "| run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) "
+        "| x real time |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| {r['run']} | {r['iae_position_mm']:.4f} | {r['er_max_position_mm']:.4f} | "
-                     f"{r['iae_orientation_rad']:.5f} | {r['er_max_orientation_rad']:.5f} | "
-                     f"{r['speed_vs_realtime']:.1f} |")
+        lines.append(
+            f"| {r['run']} | {r['iae_position_mm']:.4f} | {r['er_max_position_mm']:.4f} | "
+            f"{r['iae_orientation_rad']:.5f} | {r['er_max_orientation_rad']:.5f} | "
+            f"{r['speed_vs_realtime']:.1f} |"
+        )
     text = "\n".join(lines) + "\n"
     out_dir = args.out / "demo"
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.md").write_text(text)
-    (out_dir / "results.json").write_text(json.dumps({"trajectory": args.trajectory, "gains_file": str(gains),
-                                                      "tuning": tuning, "graph_runs": rows}, indent=2))
+    (out_dir / "results.json").write_text(
+        json.dumps(
+            {
+                "trajectory": args.trajectory,
+                "gains_file": str(gains),
+                "tuning": tuning,
+                "graph_runs": rows,
+            },
+            indent=2,
+        )
+    )
     print()
     print(text)
     print(f"demo: wrote {out_dir / 'results.md'} and {out_dir / 'results.json'}")

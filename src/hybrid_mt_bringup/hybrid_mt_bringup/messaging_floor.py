@@ -37,11 +37,21 @@ def _node(role: str, steps: int):
     from rosgraph_msgs.msg import Clock as ClockMsg
     from sensor_msgs.msg import JointState
 
-    from hybrid_mt_control.graph_interface import (CLOCK_QOS, JOINT_NAMES, LOOP_QOS, SERVICE_ALLOCATE,
-                                                   STREAM_QOS, TOPIC_AXIS_COMMAND, TOPIC_CONTROLLER_STATE,
-                                                   TOPIC_JOINT_STATES, TOPIC_MOTION_COMMAND,
-                                                   TOPIC_PLATFORM_POSE, TOPIC_REFERENCE, stamp_to_step,
-                                                   step_to_stamp)
+    from hybrid_mt_control.graph_interface import (
+        CLOCK_QOS,
+        JOINT_NAMES,
+        LOOP_QOS,
+        SERVICE_ALLOCATE,
+        STREAM_QOS,
+        TOPIC_AXIS_COMMAND,
+        TOPIC_CONTROLLER_STATE,
+        TOPIC_JOINT_STATES,
+        TOPIC_MOTION_COMMAND,
+        TOPIC_PLATFORM_POSE,
+        TOPIC_REFERENCE,
+        stamp_to_step,
+        step_to_stamp,
+    )
     from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand, TaskSpaceReference
     from hybrid_mt_msgs.srv import AllocateMotion
 
@@ -68,7 +78,9 @@ def _node(role: str, steps: int):
                 current[0] += 1
                 publish_instant(current[0])
 
-        def resend() -> None:  # a sample lost while the graph starts up (the real driver does this too)
+        def resend() -> (
+            None
+        ):  # a sample lost while the graph starts up (the real driver does this too)
             if current[0] >= 0:
                 publish_instant(current[0])
 
@@ -80,9 +92,12 @@ def _node(role: str, steps: int):
             publish_instant(0)
 
         def ready() -> bool:  # the chain and the observer are matched
-            return (joint_pub.get_subscription_count() >= 1 and clock_pub.get_subscription_count() >= 1
-                    and node.count_publishers(TOPIC_AXIS_COMMAND) >= 1
-                    and node.count_subscribers(TOPIC_CONTROLLER_STATE) >= 1)
+            return (
+                joint_pub.get_subscription_count() >= 1
+                and clock_pub.get_subscription_count() >= 1
+                and node.count_publishers(TOPIC_AXIS_COMMAND) >= 1
+                and node.count_subscribers(TOPIC_CONTROLLER_STATE) >= 1
+            )
     elif role == "generator":
         ref_pub = node.create_publisher(TaskSpaceReference, TOPIC_REFERENCE, STREAM_QOS)
 
@@ -112,7 +127,9 @@ def _node(role: str, steps: int):
             state = ControllerState()
             state.header.stamp = msg.header.stamp
             state.step_index = n
-            state.mode = ControllerState.MODE_FINISHED if n == steps - 1 else ControllerState.MODE_RUNNING
+            state.mode = (
+                ControllerState.MODE_FINISHED if n == steps - 1 else ControllerState.MODE_RUNNING
+            )
             state_pub.publish(state)
 
         node.create_subscription(JointState, TOPIC_JOINT_STATES, on_readings, LOOP_QOS)
@@ -135,12 +152,17 @@ def _node(role: str, steps: int):
                 future.set_result(AllocateMotion.Response(success=True, mu_x=1.0, mu_y=1.0))
                 on_answer(msg, future)
                 return
-            request = AllocateMotion.Request(step_index=msg.step_index, delta_pose=msg.reference_increment,
-                                             platform_pose=msg.platform_pose, strategy="ga")
+            request = AllocateMotion.Request(
+                step_index=msg.step_index,
+                delta_pose=msg.reference_increment,
+                platform_pose=msg.platform_pose,
+                strategy="ga",
+            )
             client.call_async(request).add_done_callback(lambda f, m=msg: on_answer(m, f))
 
         node.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, on_command, LOOP_QOS)
     elif role == "allocator":
+
         def on_request(request, response):
             response.success, response.mu_x, response.mu_y = True, 1.0, 1.0
             return response
@@ -186,8 +208,17 @@ def measure(steps: int = 501, timeout_s: float = 120.0) -> float:
         def start(self):
             for role in ROLES:
                 self.processes[role] = subprocess.Popen(
-                    [sys.executable, "-m", "hybrid_mt_bringup.messaging_floor", "--role", role,
-                     "--steps", str(steps)], env=self.env)
+                    [
+                        sys.executable,
+                        "-m",
+                        "hybrid_mt_bringup.messaging_floor",
+                        "--role",
+                        role,
+                        "--steps",
+                        str(steps),
+                    ],
+                    env=self.env,
+                )
             return self
 
     graph = _Processes([])

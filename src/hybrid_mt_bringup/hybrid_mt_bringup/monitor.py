@@ -16,16 +16,20 @@ from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import (
     OBSERVER_QOS,
-    make_executor,
     TOPIC_AXIS_COMMAND,
     TOPIC_CONTROLLER_STATE,
     TOPIC_MOTION_COMMAND,
+    make_executor,
     vector_to_array,
 )
 from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand
 
-MODE_NAMES = {ControllerState.MODE_IDLE: "IDLE", ControllerState.MODE_RUNNING: "RUNNING",
-              ControllerState.MODE_HOLD: "HOLD", ControllerState.MODE_FINISHED: "FINISHED"}
+MODE_NAMES = {
+    ControllerState.MODE_IDLE: "IDLE",
+    ControllerState.MODE_RUNNING: "RUNNING",
+    ControllerState.MODE_HOLD: "HOLD",
+    ControllerState.MODE_FINISHED: "FINISHED",
+}
 
 
 @dataclass
@@ -47,7 +51,9 @@ class RunRecord:
     def speed_vs_realtime(self, period_s: float = 0.02) -> float:
         """Machine time covered per wall second between the first and the last state."""
         span = self.last_state_at - self.first_state_at
-        return (len(self.states) - 1) * period_s / span if span > 0 and len(self.states) > 1 else 0.0
+        return (
+            (len(self.states) - 1) * period_s / span if span > 0 and len(self.states) > 1 else 0.0
+        )
 
     @property
     def last(self) -> ControllerState | None:
@@ -57,14 +63,32 @@ class RunRecord:
         return np.array([vector_to_array(self.states[n].actual_pose) for n in sorted(self.states)])
 
     def platform_pose(self) -> np.ndarray:
-        return np.array([vector_to_array(self.states[n].platform_pose) for n in sorted(self.states)])
+        return np.array(
+            [vector_to_array(self.states[n].platform_pose) for n in sorted(self.states)]
+        )
 
     def contour_errors(self) -> tuple[np.ndarray, np.ndarray]:
         steps = sorted(self.motion)
-        pos = np.array([[self.motion[n].position_contour_error.x, self.motion[n].position_contour_error.y,
-                         self.motion[n].position_contour_error.z] for n in steps])
-        ori = np.array([[self.motion[n].orientation_contour_error.x, self.motion[n].orientation_contour_error.y,
-                         self.motion[n].orientation_contour_error.z] for n in steps])
+        pos = np.array(
+            [
+                [
+                    self.motion[n].position_contour_error.x,
+                    self.motion[n].position_contour_error.y,
+                    self.motion[n].position_contour_error.z,
+                ]
+                for n in steps
+            ]
+        )
+        ori = np.array(
+            [
+                [
+                    self.motion[n].orientation_contour_error.x,
+                    self.motion[n].orientation_contour_error.y,
+                    self.motion[n].orientation_contour_error.z,
+                ]
+                for n in steps
+            ]
+        )
         return pos, ori
 
     def mu(self) -> np.ndarray:
@@ -74,12 +98,17 @@ class RunRecord:
         last = self.last
         if last is None:
             return "no controller state received" + (f"; dead: {self.dead}" if self.dead else "")
-        outcome = "FINISHED" if self.finished else ("HOLD: " + self.hold_reason if self.held else
-                                                    MODE_NAMES.get(last.mode, "?"))
-        text = (f"{outcome} at step {last.step_index} after {self.wall_time_s:.2f} s "
-                f"({self.speed_vs_realtime():.1f}x real time once running): "
-                f"IAE {last.iae_position_mm:.4f} mm / {last.iae_orientation_rad:.5f} rad, "
-                f"Er,max {last.er_max_position_mm:.4f} mm / {last.er_max_orientation_rad:.5f} rad")
+        outcome = (
+            "FINISHED"
+            if self.finished
+            else ("HOLD: " + self.hold_reason if self.held else MODE_NAMES.get(last.mode, "?"))
+        )
+        text = (
+            f"{outcome} at step {last.step_index} after {self.wall_time_s:.2f} s "
+            f"({self.speed_vs_realtime():.1f}x real time once running): "
+            f"IAE {last.iae_position_mm:.4f} mm / {last.iae_orientation_rad:.5f} rad, "
+            f"Er,max {last.er_max_position_mm:.4f} mm / {last.er_max_orientation_rad:.5f} rad"
+        )
         return text + (f"; dead: {self.dead}" if self.dead else "")
 
 
@@ -92,12 +121,22 @@ class GraphMonitor(Node):
     def __init__(self, record: RunRecord, record_commands: bool = True):
         super().__init__("hmt_monitor")
         self.record = record
-        self.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, self.on_state, OBSERVER_QOS)
+        self.create_subscription(
+            ControllerState, TOPIC_CONTROLLER_STATE, self.on_state, OBSERVER_QOS
+        )
         if record_commands:
-            self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND,
-                                     lambda m: record.motion.__setitem__(m.step_index, m), OBSERVER_QOS)
-            self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND,
-                                     lambda m: record.axis.__setitem__(m.step_index, m), OBSERVER_QOS)
+            self.create_subscription(
+                MotionCommand,
+                TOPIC_MOTION_COMMAND,
+                lambda m: record.motion.__setitem__(m.step_index, m),
+                OBSERVER_QOS,
+            )
+            self.create_subscription(
+                AxisCommand,
+                TOPIC_AXIS_COMMAND,
+                lambda m: record.axis.__setitem__(m.step_index, m),
+                OBSERVER_QOS,
+            )
 
     def on_state(self, msg: ControllerState) -> None:
         now = time.monotonic()
@@ -118,12 +157,14 @@ def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
     from std_srvs.srv import Trigger
 
     from hybrid_mt_control.graph_interface import SERVICE_START
+
     client = node.create_client(Trigger, SERVICE_START)
     deadline = time.monotonic() + timeout_s
     topics = (TOPIC_CONTROLLER_STATE, TOPIC_MOTION_COMMAND, TOPIC_AXIS_COMMAND)
     try:
         while time.monotonic() < deadline and not (
-                client.service_is_ready() and all(node.count_publishers(t) > 0 for t in topics)):
+            client.service_is_ready() and all(node.count_publishers(t) > 0 for t in topics)
+        ):
             executor.spin_once(timeout_sec=0.05)
         future = client.call_async(Trigger.Request())
         while time.monotonic() < deadline and not future.done():
@@ -133,8 +174,14 @@ def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
         node.destroy_client(client)
 
 
-def wait_until_finished(graph, timeout_s: float, stop: dict | None = None, start=None,
-                        start_lockstep: bool = False, record_commands: bool = True) -> RunRecord:
+def wait_until_finished(
+    graph,
+    timeout_s: float,
+    stop: dict | None = None,
+    start=None,
+    start_lockstep: bool = False,
+    record_commands: bool = True,
+) -> RunRecord:
     """Spin a monitor until the controller finishes or holds, a node dies, or time runs out.
 
     ``graph`` needs a ``dead()`` method (runner.Graph). Pass ``start`` (e.g. ``graph.start``) to

@@ -83,8 +83,12 @@ BAG_VERSION = 9
 COUNTS_FILE = "counts.json"
 CUSTOM_PREFIX = "hmt."
 
-DEFAULT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+DEFAULT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 #: topic -> (type name, subscription QoS) of every topic the graph publishes (docs/graph.md).
 GRAPH_TOPICS: dict[str, tuple[str, QoSProfile]] = {
@@ -103,12 +107,14 @@ DEFAULT_TOPICS = tuple(GRAPH_TOPICS)
 
 # -- message definitions and type hashes ------------------------------------------------------
 
+
 def share_directories(package: str) -> list[Path]:
     """Where ``package``'s share directory may be: the ament index first, then the prefix of this
     Python (the venv holds the ROS wheels' share/ but is not always on AMENT_PREFIX_PATH)."""
     out = []
     try:
         from ament_index_python.packages import get_package_share_directory
+
         out.append(Path(get_package_share_directory(package)))
     except Exception:  # PackageNotFoundError, or no ament index at all
         pass
@@ -127,10 +133,25 @@ def _interface_file(type_name: str, suffix: str) -> Path | None:
 
 
 _TYPE_NAME = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/)?([a-zA-Z0-9_]+)$")
-# rosbag2 (Jazzy) LocalMessageDefinitionSource: field types of a .msg ("pkg/Type" in "pkg/Type[] x").
+# rosbag2 (Jazzy) LocalMessageDefinitionSource: field types of a .msg ("pkg/Type" in "pkg/Type[]
+# x").
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
-_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-               "int32", "uint32", "int64", "uint64", "string"}
+_PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+}
 DELIMITER = "=" * 80 + "\n"
 
 
@@ -191,7 +212,8 @@ def installed_type_hash(type_name: str) -> str | None:
 
 
 def project_typestore():
-    """A rosbags typestore: Jazzy's standard types plus hybrid_mt_msgs from its installed .msg files."""
+    """A rosbags typestore: Jazzy's standard types plus hybrid_mt_msgs from its installed .msg
+    files."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -212,7 +234,14 @@ def message_class(type_name: str):
 
 def offered_qos(infos) -> list:
     """rosbags Qos list of the publishers in ``infos`` (rclpy TopicEndpointInfo)."""
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     def time_of(duration) -> "QosTime":
         ns = int(duration.nanoseconds)
@@ -227,12 +256,19 @@ def offered_qos(infos) -> list:
     out = []
     for info in infos:
         q = info.qos_profile
-        out.append(Qos(enum(QosHistory, q.history, QosHistory.UNKNOWN), int(q.depth),
-                       enum(QosReliability, q.reliability, QosReliability.UNKNOWN),
-                       enum(QosDurability, q.durability, QosDurability.UNKNOWN),
-                       time_of(q.deadline), time_of(q.lifespan),
-                       enum(QosLiveliness, q.liveliness, QosLiveliness.UNKNOWN),
-                       time_of(q.liveliness_lease_duration), bool(q.avoid_ros_namespace_conventions)))
+        out.append(
+            Qos(
+                enum(QosHistory, q.history, QosHistory.UNKNOWN),
+                int(q.depth),
+                enum(QosReliability, q.reliability, QosReliability.UNKNOWN),
+                enum(QosDurability, q.durability, QosDurability.UNKNOWN),
+                time_of(q.deadline),
+                time_of(q.lifespan),
+                enum(QosLiveliness, q.liveliness, QosLiveliness.UNKNOWN),
+                time_of(q.liveliness_lease_duration),
+                bool(q.avoid_ros_namespace_conventions),
+            )
+        )
     return out
 
 
@@ -250,10 +286,14 @@ def gains_from_file(path: str) -> dict | None:
 
 # -- the node ---------------------------------------------------------------------------------
 
+
 class BagRecorder(Node):
     def __init__(self):
-        super().__init__("recorder", allow_undeclared_parameters=True,
-                         automatically_declare_parameters_from_overrides=True)
+        super().__init__(
+            "recorder",
+            allow_undeclared_parameters=True,
+            automatically_declare_parameters_from_overrides=True,
+        )
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         output = self._parameter("output", "")
@@ -291,8 +331,11 @@ class BagRecorder(Node):
                 self.pending.append(topic)
         if self.pending:
             self.create_timer(0.5, self._discover)
-        self.get_logger().info(f"recording {len(topics)} topics into {self.path} "
-                               f"(MCAP, rosbag2 v{BAG_VERSION}, log time: {custom[CUSTOM_PREFIX + 'log_clock']} clock)")
+        self.get_logger().info(
+            f"recording {len(topics)} topics into {self.path} "
+            f"(MCAP, rosbag2 v{BAG_VERSION}, log time: {custom[CUSTOM_PREFIX + 'log_clock']} "
+            "clock)"
+        )
 
     def _parameter(self, name: str, default):
         if not self.has_parameter(name):
@@ -301,12 +344,17 @@ class BagRecorder(Node):
         return default if value is None else value
 
     def _use_sim_time(self) -> bool:
-        return bool(self.get_parameter("use_sim_time").value) if self.has_parameter("use_sim_time") else False
+        return (
+            bool(self.get_parameter("use_sim_time").value)
+            if self.has_parameter("use_sim_time")
+            else False
+        )
 
     def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
         self.types[topic] = type_name
-        self.create_subscription(message_class(type_name), topic,
-                                 lambda msg, t=topic: self.on_message(t, msg), qos)
+        self.create_subscription(
+            message_class(type_name), topic, lambda msg, t=topic: self.on_message(t, msg), qos
+        )
 
     def _discover(self) -> None:
         """Subscribe to requested topics outside the graph table once their type is known."""
@@ -317,11 +365,22 @@ class BagRecorder(Node):
             if topic not in known or not known[topic]:
                 continue
             infos = self.get_publishers_info_by_topic(topic)
-            reliable = infos and all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            latched = infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            reliable = infos and all(
+                i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos
+            )
+            latched = infos and all(
+                i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+            )
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=100,
+                reliability=ReliabilityPolicy.RELIABLE
+                if reliable
+                else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL
+                if latched
+                else DurabilityPolicy.VOLATILE,
+            )
             try:
                 self._subscribe(topic, known[topic][0], qos)
             except (ImportError, AttributeError, ValueError) as exc:
@@ -340,13 +399,19 @@ class BagRecorder(Node):
             rihs01 = installed_type_hash(type_name) or ""
         installed = installed_type_hash(type_name)
         if installed and installed != rihs01:
-            self.warnings.append(f"{topic}: rosbags type hash {rihs01} differs from the installed "
-                                 f"{installed}; storing the installed one")
+            self.warnings.append(
+                f"{topic}: rosbags type hash {rihs01} differs from the installed "
+                f"{installed}; storing the installed one"
+            )
             self.get_logger().warning(self.warnings[-1])
             rihs01 = installed
         connection = self.writer.add_connection(
-            topic, type_name, msgdef=msgdef or "", rihs01=rihs01 or "",
-            offered_qos_profiles=offered_qos(self.get_publishers_info_by_topic(topic)))
+            topic,
+            type_name,
+            msgdef=msgdef or "",
+            rihs01=rihs01 or "",
+            offered_qos_profiles=offered_qos(self.get_publishers_info_by_topic(topic)),
+        )
         self.connections[topic] = connection
         return connection
 
@@ -374,7 +439,9 @@ class BagRecorder(Node):
             "log_clock": "sim" if self._use_sim_time() else "wall",
             "wall_duration_s": time.time() - self.wall_start,
             "total": sum(self.counts.values()),
-            "topics": {t: {"type": self.types.get(t, ""), "count": n} for t, n in self.counts.items()},
+            "topics": {
+                t: {"type": self.types.get(t, ""), "count": n} for t, n in self.counts.items()
+            },
             "warnings": self.warnings,
         }
         (self.path / COUNTS_FILE).write_text(json.dumps(summary, indent=2) + "\n")
@@ -385,9 +452,11 @@ class BagRecorder(Node):
 def _executor():
     try:
         from hybrid_mt_control.graph_interface import make_executor
+
         return make_executor()
     except ImportError:
         from rclpy.executors import SingleThreadedExecutor
+
         return SingleThreadedExecutor()
 
 

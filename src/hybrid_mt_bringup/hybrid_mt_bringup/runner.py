@@ -37,22 +37,47 @@ class LaunchError(ValueError):
 
 
 def default_launch_file() -> Path:
-    return Path(get_package_share_directory("hybrid_mt_bringup")) / "launch" / "hybrid_mt.launch.yaml"
+    return (
+        Path(get_package_share_directory("hybrid_mt_bringup")) / "launch" / "hybrid_mt.launch.yaml"
+    )
 
 
 def _safe_eval(expression: str):
     tree = ast.parse(expression, mode="eval")
-    allowed = (ast.Expression, ast.Compare, ast.BoolOp, ast.UnaryOp, ast.IfExp, ast.Constant,
-               ast.Eq, ast.NotEq, ast.And, ast.Or, ast.Not, ast.Lt, ast.Gt, ast.LtE, ast.GtE,
-               ast.BinOp, ast.Add, ast.Sub, ast.Mult, ast.Div, ast.USub)
+    allowed = (
+        ast.Expression,
+        ast.Compare,
+        ast.BoolOp,
+        ast.UnaryOp,
+        ast.IfExp,
+        ast.Constant,
+        ast.Eq,
+        ast.NotEq,
+        ast.And,
+        ast.Or,
+        ast.Not,
+        ast.Lt,
+        ast.Gt,
+        ast.LtE,
+        ast.GtE,
+        ast.BinOp,
+        ast.Add,
+        ast.Sub,
+        ast.Mult,
+        ast.Div,
+        ast.USub,
+    )
     for node in ast.walk(tree):
         if not isinstance(node, allowed):
-            raise LaunchError(f"$(eval) supports literals, comparisons and if/else only: {expression!r}")
+            raise LaunchError(
+                f"$(eval) supports literals, comparisons and if/else only: {expression!r}"
+            )
     return eval(compile(tree, "<launch eval>", "eval"), {"__builtins__": {}}, {})
 
 
 def substitute(text: str, variables: dict[str, str]) -> str:
     """Resolve $(var), $(find-pkg-share) and $(eval) substitutions, innermost first."""
+
     def one(match: re.Match) -> str:
         kind, _, argument = match.group(1).strip().partition(" ")
         argument = argument.strip()
@@ -110,7 +135,9 @@ class NodeSpec:
         """Where `ros2 run` finds it: <package prefix>/lib/<package>/<executable>."""
         path = Path(get_package_prefix(self.package)) / "lib" / self.package / self.executable
         if not os.access(path, os.X_OK):
-            raise LaunchError(f"executable {self.executable!r} not found in package {self.package!r} ({path})")
+            raise LaunchError(
+                f"executable {self.executable!r} not found in package {self.package!r} ({path})"
+            )
         return path
 
     def command(self) -> list[str]:
@@ -122,7 +149,9 @@ class NodeSpec:
         for file in self.params_files:
             cmd += ["--params-file", file]
         if self.params:
-            values = {key: yaml.safe_load(value) if value != "" else "" for key, value in self.params}
+            values = {
+                key: yaml.safe_load(value) if value != "" else "" for key, value in self.params
+            }
             directory = Path(tempfile.gettempdir()) / "hmt-launch-params"
             directory.mkdir(parents=True, exist_ok=True)
             handle, path = tempfile.mkstemp(prefix=f"{self.name}-", suffix=".yaml", dir=directory)
@@ -144,7 +173,7 @@ def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str],
     nodes: list[NodeSpec] = []
     declared = set()
     for entry in entries:
-        (kind, body), = entry.items()
+        ((kind, body),) = entry.items()
         if kind == "arg":
             name = body["name"]
             declared.add(name)
@@ -157,8 +186,11 @@ def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str],
         elif kind == "node":
             if not _node_enabled(body, variables):
                 continue
-            spec = NodeSpec(substitute(body["pkg"], variables), substitute(body["exec"], variables),
-                            substitute(body.get("name", body["exec"]), variables))
+            spec = NodeSpec(
+                substitute(body["pkg"], variables),
+                substitute(body["exec"], variables),
+                substitute(body.get("name", body["exec"]), variables),
+            )
             for param in body.get("param", []):
                 if "from" in param:
                     spec.params_files.append(substitute(param["from"], variables))
@@ -169,15 +201,19 @@ def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str],
             raise LaunchError(f"{path}: unsupported launch entry {kind!r}")
     unknown = set(overrides) - declared
     if unknown:
-        raise LaunchError(f"unknown launch argument(s): {', '.join(sorted(unknown))}; "
-                          f"declared: {', '.join(sorted(declared))}")
+        raise LaunchError(
+            f"unknown launch argument(s): {', '.join(sorted(unknown))}; "
+            f"declared: {', '.join(sorted(declared))}"
+        )
     return variables, nodes
 
 
 class Graph:
     """The started processes of a launch description; stops them on exit."""
 
-    def __init__(self, nodes: list[NodeSpec], env: dict | None = None, log_dir: Path | None = None):
+    def __init__(
+        self, nodes: list[NodeSpec], env: dict | None = None, log_dir: Path | None = None
+    ):
         self.nodes = nodes
         self.env = dict(os.environ if env is None else env)
         self.log_dir = log_dir
@@ -187,9 +223,14 @@ class Graph:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         for spec in self.nodes:
-            out = open(self.log_dir / f"{spec.name}.log", "w") if self.log_dir else subprocess.DEVNULL
-            self.processes[spec.name] = subprocess.Popen(spec.command(), env=self.env, stdout=out,
-                                                         stderr=subprocess.STDOUT)
+            out = (
+                open(self.log_dir / f"{spec.name}.log", "w")
+                if self.log_dir
+                else subprocess.DEVNULL
+            )
+            self.processes[spec.name] = subprocess.Popen(
+                spec.command(), env=self.env, stdout=out, stderr=subprocess.STDOUT
+            )
         return self
 
     def dead(self) -> dict[str, int]:
@@ -198,7 +239,11 @@ class Graph:
 
     def stop(self, grace_s: float = 5.0) -> dict[str, int]:
         """SIGINT every node (rclpy shuts down cleanly on it), then SIGTERM, then SIGKILL."""
-        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+        for sig, wait_s in (
+            (signal.SIGINT, grace_s),
+            (signal.SIGTERM, 2.0),
+            (signal.SIGKILL, 2.0),
+        ):
             alive = [p for p in self.processes.values() if p.poll() is None]
             for p in alive:
                 p.send_signal(sig)
@@ -231,15 +276,21 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="runner", description=__doc__.splitlines()[0])
     parser.add_argument("arguments", nargs="*", help="launch arguments, name:=value")
     parser.add_argument("--launch-file", type=Path, default=None)
-    parser.add_argument("--until-finished", action="store_true",
-                        help="stop the graph when the controller reports FINISHED or HOLD")
+    parser.add_argument(
+        "--until-finished",
+        action="store_true",
+        help="stop the graph when the controller reports FINISHED or HOLD",
+    )
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds before giving up")
     parser.add_argument("--log-dir", type=Path, default=Path("out/logs"))
     args = parser.parse_args(argv)
     try:
         overrides = parse_overrides(args.arguments)
-        gated = args.until_finished and overrides.get("clock_mode", "lockstep") == "lockstep" \
+        gated = (
+            args.until_finished
+            and overrides.get("clock_mode", "lockstep") == "lockstep"
             and "lockstep_autostart" not in overrides
+        )
         if gated:  # the monitor starts the run once it sees every publisher: nothing is missed
             overrides["lockstep_autostart"] = "false"
         variables, nodes = parse_launch(args.launch_file or default_launch_file(), overrides)
@@ -259,9 +310,14 @@ def main(argv=None) -> int:
     try:
         if args.until_finished:
             from hybrid_mt_bringup.monitor import wait_until_finished
-            outcome = wait_until_finished(graph, args.timeout, stop,
-                                          start=lambda: (graph.start(), print(f"runner: started {started}")),
-                                          start_lockstep=gated)
+
+            outcome = wait_until_finished(
+                graph,
+                args.timeout,
+                stop,
+                start=lambda: (graph.start(), print(f"runner: started {started}")),
+                start_lockstep=gated,
+            )
             print(f"runner: {outcome.summary()}")
             return 0 if outcome.finished else 1
         graph.start()

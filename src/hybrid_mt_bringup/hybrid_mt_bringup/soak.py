@@ -38,9 +38,15 @@ def main(argv=None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     duration_s = args.minutes * 60.0
     csv = _circle_csv(args.output.parent / "loop.csv", duration_s + 30.0)
-    _, nodes = parse_launch(default_launch_file(), {
-        "trajectory": str(csv.resolve()), "clock_mode": "realtime", "allocation_strategy": args.allocation,
-        "gains_file": str(circle_gains(args.output.parent).resolve())})
+    _, nodes = parse_launch(
+        default_launch_file(),
+        {
+            "trajectory": str(csv.resolve()),
+            "clock_mode": "realtime",
+            "allocation_strategy": args.allocation,
+            "gains_file": str(circle_gains(args.output.parent).resolve()),
+        },
+    )
     graph = Graph(nodes, log_dir=args.output.parent / "logs").start()
     rclpy.init(args=[])
     node = Node("hmt_soak_probe")
@@ -48,9 +54,15 @@ def main(argv=None) -> int:
     executor.add_node(node)
     last = {"state": None}
     diag: dict = {}
-    node.create_subscription(ControllerState, TOPIC_CONTROLLER_STATE, lambda m: last.update(state=m), OBSERVER_QOS)
-    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diag.update(
-        {s.name: {kv.key: kv.value for kv in s.values} for s in m.status}), 50)
+    node.create_subscription(
+        ControllerState, TOPIC_CONTROLLER_STATE, lambda m: last.update(state=m), OBSERVER_QOS
+    )
+    node.create_subscription(
+        DiagnosticArray,
+        "/diagnostics",
+        lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values} for s in m.status}),
+        50,
+    )
     samples = []
     try:
         start = time.monotonic()
@@ -62,8 +74,11 @@ def main(argv=None) -> int:
                 break
             if time.monotonic() >= next_report:
                 next_report += 30.0
-                rss = {name: psutil.Process(p.pid).memory_info().rss / 2**20
-                       for name, p in graph.processes.items() if p.poll() is None}
+                rss = {
+                    name: psutil.Process(p.pid).memory_info().rss / 2**20
+                    for name, p in graph.processes.items()
+                    if p.poll() is None
+                }
                 st = last["state"]
                 sample = {
                     "t_s": round(time.monotonic() - start, 1),
@@ -72,10 +87,16 @@ def main(argv=None) -> int:
                     "hold_reason": st.hold_reason if st else "",
                     "iae_position_mm": st.iae_position_mm if st else None,
                     "er_max_position_mm": st.er_max_position_mm if st else None,
-                    "commands_late": int(diag.get("hmt: pci8134_sim", {}).get("commands_late", "0")),
-                    "commands_overrun": int(diag.get("hmt: pci8134_sim", {}).get("commands_overrun", "0")),
+                    "commands_late": int(
+                        diag.get("hmt: pci8134_sim", {}).get("commands_late", "0")
+                    ),
+                    "commands_overrun": int(
+                        diag.get("hmt: pci8134_sim", {}).get("commands_overrun", "0")
+                    ),
                     "holds": int(diag.get("hmt: ccpm_controller", {}).get("holds", "0")),
-                    "allocation_fallbacks": int(diag.get("hmt: ik_splitter", {}).get("allocation_fallbacks", "0")),
+                    "allocation_fallbacks": int(
+                        diag.get("hmt: ik_splitter", {}).get("allocation_fallbacks", "0")
+                    ),
                     "rss_mb": {k: round(v, 1) for k, v in rss.items()},
                 }
                 samples.append(sample)
@@ -88,9 +109,13 @@ def main(argv=None) -> int:
     if len(samples) >= 3:
         first, final = samples[1]["rss_mb"], samples[-1]["rss_mb"]  # after start-up settles
         growth = {k: round(final[k] - first[k], 1) for k in final if k in first}
-    result = {"minutes": args.minutes, "allocation": args.allocation, "samples": samples,
-              "rss_growth_mb_after_first_30s": growth,
-              "final": samples[-1] if samples else None}
+    result = {
+        "minutes": args.minutes,
+        "allocation": args.allocation,
+        "samples": samples,
+        "rss_growth_mb_after_first_30s": growth,
+        "final": samples[-1] if samples else None,
+    }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2))
     print(f"soak: wrote {args.output}; memory growth after the first 30 s (MB): {growth}")

@@ -40,6 +40,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from hybrid_mt_control import supervisor as sv
 from hybrid_mt_control.contour import path_distance
 from hybrid_mt_control.control_law import (
     LEVELS,
@@ -51,17 +52,12 @@ from hybrid_mt_control.control_law import (
     initial_control_state,
 )
 from hybrid_mt_control.graph_interface import (
-    LogThrottle,
-    declare_limit,
-    declare_machine,
-    diagnostic_array,
-    run_node,
     FRAME_BASE,
     LATCHED_QOS,
     LOOP_QOS,
-    STREAM_QOS,
     SERVICE_ESTOP,
     SERVICE_RESET,
+    STREAM_QOS,
     TOPIC_CONTROLLER_STATE,
     TOPIC_ESTOP,
     TOPIC_JOINT_STATES,
@@ -69,11 +65,15 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLANNED_PATH,
     TOPIC_PLATFORM_POSE,
     TOPIC_REFERENCE,
+    LogThrottle,
     array_to_vector,
+    declare_limit,
+    declare_machine,
+    diagnostic_array,
+    run_node,
     stamp_to_step,
     vector_to_array,
 )
-from hybrid_mt_control import supervisor as sv
 from hybrid_mt_control.kinematics import (
     forward_kinematics,
     orientation_quaternion,
@@ -88,15 +88,19 @@ GAIN_NAMES = ("kc", "ke", "kv")
 REFERENCE_CACHE_LIMIT = 2000
 # The supervisor's modes are the message's.
 assert (sv.IDLE, sv.RUNNING, sv.HOLD, sv.FINISHED) == (
-    ControllerState.MODE_IDLE, ControllerState.MODE_RUNNING, ControllerState.MODE_HOLD,
-    ControllerState.MODE_FINISHED)
+    ControllerState.MODE_IDLE,
+    ControllerState.MODE_RUNNING,
+    ControllerState.MODE_HOLD,
+    ControllerState.MODE_FINISHED,
+)
 
 
 class StoredReference(NamedTuple):
     """A reference sample as the controller keeps it: data [4, 6] = pose, rate, acceleration,
     next increment (mm, rad, s); frames [14] = position tangent, normal, curvature, orientation
     tangent, normal, curvature (computed on arrival: references come ahead of their period, so
-    this is off the critical path); and whether it is the last one. ~0.5 KB instead of a message."""
+    this is off the critical path); and whether it is the last one. ~0.5 KB instead of a
+    message."""
 
     data: np.ndarray
     frames: np.ndarray
@@ -106,14 +110,27 @@ class StoredReference(NamedTuple):
     def sample(self) -> ReferenceSample:
         """The law's view of this sample (views into the arrays)."""
         f = self.frames
-        return ReferenceSample(self.data[0], self.data[3], f[0:3], f[3:6], float(f[6]), f[7:10],
-                               f[10:13], float(f[13]))
+        return ReferenceSample(
+            self.data[0],
+            self.data[3],
+            f[0:3],
+            f[3:6],
+            float(f[6]),
+            f[7:10],
+            f[10:13],
+            float(f[13]),
+        )
 
 
 def stored_reference(msg: TaskSpaceReference, period_s: float) -> StoredReference:
     """The compact copy of a reference message, Frenet frames computed exactly as
     ``Trajectory.position_frame`` / ``orientation_frame`` do."""
-    data = np.array([vector_to_array(v) for v in (msg.pose, msg.velocity, msg.acceleration, msg.next_increment)])
+    data = np.array(
+        [
+            vector_to_array(v)
+            for v in (msg.pose, msg.velocity, msg.acceleration, msg.next_increment)
+        ]
+    )
     _pose, rate, accel, _increment = data
     tp, np_, kp = frenet_frame(rate[:3], accel[:3], period_s=period_s)
     to, no, ko = frenet_frame(rate[3:], accel[3:], period_s=period_s)
@@ -122,13 +139,21 @@ def stored_reference(msg: TaskSpaceReference, period_s: float) -> StoredReferenc
 
 
 def pose_stamped(pose: np.ndarray, stamp) -> PoseStamped:
-    """geometry_msgs/PoseStamped of a platform pose; orientation = Eq. 2's rotation as a quaternion."""
+    """geometry_msgs/PoseStamped of a platform pose; orientation = Eq. 2's rotation as a
+    quaternion."""
     msg = PoseStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = FRAME_BASE
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) * 1e-3 for v in pose[:3])
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (
+        float(v) * 1e-3 for v in pose[:3]
+    )
     x, y, z, w = orientation_quaternion(*(float(v) for v in pose[3:]))
-    msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = x, y, z, w
+    (
+        msg.pose.orientation.x,
+        msg.pose.orientation.y,
+        msg.pose.orientation.z,
+        msg.pose.orientation.w,
+    ) = x, y, z, w
     return msg
 
 
@@ -136,57 +161,124 @@ class CcpmController(Node):
     def __init__(self):
         super().__init__("ccpm_controller")
         p = self.declare_parameter
-        self.max_gain = p("max_gain", 1e5, ParameterDescriptor(
-            description="largest accepted value of any gain", read_only=True)).value
+        self.max_gain = p(
+            "max_gain",
+            1e5,
+            ParameterDescriptor(description="largest accepted value of any gain", read_only=True),
+        ).value
         for name in GAIN_NAMES:
-            p(name, [0.0] * 6, ParameterDescriptor(
-                description=f"{name} gains for x, y, z, alpha, beta, gamma (6 values in [0, max_gain])"))
+            p(
+                name,
+                [0.0] * 6,
+                ParameterDescriptor(
+                    description=f"{name} gains for x, y, z, alpha, beta, gamma (6 values in [0, "
+                    "max_gain])"
+                ),
+            )
         p("control_level", "CCPM", ParameterDescriptor(description="US, CCS or CCPM (Table 1)"))
         machine = declare_machine(self)
-        self.period_s = p("control_period_s", machine.control_period_s, ParameterDescriptor(
-            description="control period T, s", floating_point_range=[
-                FloatingPointRange(from_value=0.001, to_value=1.0, step=0.0)])).value
-        self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
-            description="lockstep (process when reference and readings of a step are in) or realtime")).value
-        self.curvature_term = p("curvature_term", machine.curvature_term, ParameterDescriptor(
-            description="add the curvature term to the contour-error estimate")).value
-        self.resolution_mm = p("scale_resolution_mm", machine.scale_resolution_mm, ParameterDescriptor(
-            description="optical scale resolution, mm (readings are whole counts of it)")).value
+        self.period_s = p(
+            "control_period_s",
+            machine.control_period_s,
+            ParameterDescriptor(
+                description="control period T, s",
+                floating_point_range=[
+                    FloatingPointRange(from_value=0.001, to_value=1.0, step=0.0)
+                ],
+            ),
+        ).value
+        self.clock_mode = p(
+            "clock_mode",
+            "lockstep",
+            ParameterDescriptor(
+                description="lockstep (process when reference and readings of a step are in) or "
+                "realtime"
+            ),
+        ).value
+        self.curvature_term = p(
+            "curvature_term",
+            machine.curvature_term,
+            ParameterDescriptor(
+                description="add the curvature term to the contour-error estimate"
+            ),
+        ).value
+        self.resolution_mm = p(
+            "scale_resolution_mm",
+            machine.scale_resolution_mm,
+            ParameterDescriptor(
+                description="optical scale resolution, mm (readings are whole counts of it)"
+            ),
+        ).value
         self.geometry = machine.geometry
         compile_kernels(self.geometry)
         path_distance(np.zeros(3), np.zeros((2, 3)))  # its kernel too, before the first period
-        error = self.validate_gain_parameters({n: self.get_parameter(n).value for n in
-                                               GAIN_NAMES + ("control_level",)})
+        error = self.validate_gain_parameters(
+            {n: self.get_parameter(n).value for n in GAIN_NAMES + ("control_level",)}
+        )
         if error:
             raise ValueError(error)
         self.gains = self.current_gains()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         max_following_mm = declare_limit(
-            self, "max_following_error_mm", machine.max_following_error_mm,
-            "following-error trip: |P_f - P_a| position bound, mm", low=1e-3)
+            self,
+            "max_following_error_mm",
+            machine.max_following_error_mm,
+            "following-error trip: |P_f - P_a| position bound, mm",
+            low=1e-3,
+        )
         max_following_rad = declare_limit(
-            self, "max_following_error_rad", machine.max_following_error_rad,
-            "following-error trip: orientation bound, rad", low=1e-6)
+            self,
+            "max_following_error_rad",
+            machine.max_following_error_rad,
+            "following-error trip: orientation bound, rad",
+            low=1e-6,
+        )
         feedback_timeout_periods = declare_limit(
-            self, "feedback_timeout_periods", machine.feedback_timeout_periods,
-            "realtime: HOLD when no scale reading came for this many periods", low=1)
-        lockstep_feedback_timeout_s = p("lockstep_feedback_timeout_s", 10.0, ParameterDescriptor(
-            description="lockstep: HOLD when no scale reading came for this wall time, s")).value
-        resume_blend_s = p("resume_blend_s", 1.0, ParameterDescriptor(
-            description="after a reset, time over which the reference blends from the actual pose "
-                        "back onto the path, s")).value
-        handshake = p("start_handshake", True, ParameterDescriptor(
-            description="realtime: before step 0, command zero motion until the card driver reports "
-                        "on /diagnostics (commands_accepted > 0) that commands reach it", read_only=True)).value
+            self,
+            "feedback_timeout_periods",
+            machine.feedback_timeout_periods,
+            "realtime: HOLD when no scale reading came for this many periods",
+            low=1,
+        )
+        lockstep_feedback_timeout_s = p(
+            "lockstep_feedback_timeout_s",
+            10.0,
+            ParameterDescriptor(
+                description="lockstep: HOLD when no scale reading came for this wall time, s"
+            ),
+        ).value
+        resume_blend_s = p(
+            "resume_blend_s",
+            1.0,
+            ParameterDescriptor(
+                description="after a reset, time over which the reference blends from the actual "
+                "pose "
+                "back onto the path, s"
+            ),
+        ).value
+        handshake = p(
+            "start_handshake",
+            True,
+            ParameterDescriptor(
+                description="realtime: before step 0, command zero motion until the card driver "
+                "reports "
+                "on /diagnostics (commands_accepted > 0) that commands reach it",
+                read_only=True,
+            ),
+        ).value
         # Realtime only: the path starts once the loop is closed. Discovery between two processes
         # can take seconds; a controller that tracked meanwhile would wind up against a machine
         # that never got its commands (measured here: about 1 start in 4 under load).
         self.driver_accepting = self.clock_mode != "realtime" or not handshake
-        feedback_timeout_s = (feedback_timeout_periods * self.period_s
-                              if self.clock_mode == "realtime" else lockstep_feedback_timeout_s)
-        self.supervisor = sv.Supervisor(self.period_s, max_following_mm, max_following_rad,
-                                        feedback_timeout_s, resume_blend_s)
+        feedback_timeout_s = (
+            feedback_timeout_periods * self.period_s
+            if self.clock_mode == "realtime"
+            else lockstep_feedback_timeout_s
+        )
+        self.supervisor = sv.Supervisor(
+            self.period_s, max_following_mm, max_following_rad, feedback_timeout_s, resume_blend_s
+        )
 
         self.ref_cache: dict[int, StoredReference] = {}
         self.readings: dict[int, JointState] = {}
@@ -207,12 +299,19 @@ class CcpmController(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # Transient-local like the stream: a controller that comes up after the generator has
         # begun (it starts on its first subscriber, which may be an observer) still gets sample 0.
-        self.create_subscription(TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, STREAM_QOS)
+        self.create_subscription(
+            TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, STREAM_QOS
+        )
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self.on_readings, LOOP_QOS)
         self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, LATCHED_QOS)
         self.create_subscription(Bool, TOPIC_ESTOP, self.on_estop_topic, LOOP_QOS)
-        self.handshake_sub = None if self.driver_accepting else self.create_subscription(
-            DiagnosticArray, "/diagnostics", self.on_driver_diagnostics, 50)
+        self.handshake_sub = (
+            None
+            if self.driver_accepting
+            else self.create_subscription(
+                DiagnosticArray, "/diagnostics", self.on_driver_diagnostics, 50
+            )
+        )
         self.create_service(Trigger, SERVICE_ESTOP, self.on_estop_service)
         self.create_service(Trigger, SERVICE_RESET, self.on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -232,7 +331,9 @@ class CcpmController(Node):
         return ""
 
     def on_set_parameters(self, params) -> SetParametersResult:
-        values = {prm.name: prm.value for prm in params if prm.name in GAIN_NAMES + ("control_level",)}
+        values = {
+            prm.name: prm.value for prm in params if prm.name in GAIN_NAMES + ("control_level",)
+        }
         error = self.validate_gain_parameters(values)
         if error:
             self.get_logger().warning(f"rejected parameter change: {error}")
@@ -247,13 +348,23 @@ class CcpmController(Node):
 
     # -- inputs -----------------------------------------------------------------------------------
     def on_path(self, msg: Path) -> None:
-        pts = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]) * 1e3
+        pts = (
+            np.array(
+                [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]
+            )
+            * 1e3
+        )
         self.path_xyz = pts if len(pts) and np.isfinite(pts).all() else None
 
     def on_reference(self, msg: TaskSpaceReference) -> None:
-        why = validate_reference(msg.step_index, msg.total_steps, vector_to_array(msg.pose),
-                                 vector_to_array(msg.velocity), vector_to_array(msg.acceleration),
-                                 vector_to_array(msg.next_increment))
+        why = validate_reference(
+            msg.step_index,
+            msg.total_steps,
+            vector_to_array(msg.pose),
+            vector_to_array(msg.velocity),
+            vector_to_array(msg.acceleration),
+            vector_to_array(msg.next_increment),
+        )
         if why:
             self.reject(f"reference: {why}")
             return
@@ -355,8 +466,13 @@ class CcpmController(Node):
     def on_reset(self, _request, response):
         sup = self.supervisor
         held = self.ref_cache.get(sup.hold_index)
-        result = sup.reset(time.monotonic(), self.next_step, self.last_tool_pose,
-                           self.last_platform_pose, None if held is None else held.data[0])
+        result = sup.reset(
+            time.monotonic(),
+            self.next_step,
+            self.last_tool_pose,
+            self.last_platform_pose,
+            None if held is None else held.data[0],
+        )
         response.success, response.message = result.success, result.message
         if not result.success:
             return response
@@ -369,8 +485,11 @@ class CcpmController(Node):
     # -- the period -------------------------------------------------------------------------------
     def process_ready(self) -> None:
         sup = self.supervisor
-        while (sup.mode != sv.HOLD and self.next_step in self.readings
-               and sup.reference_index(self.next_step) in self.ref_cache):
+        while (
+            sup.mode != sv.HOLD
+            and self.next_step in self.readings
+            and sup.reference_index(self.next_step) in self.ref_cache
+        ):
             n = self.next_step
             self.process(n, self.readings.pop(n))
             self.next_step += 1
@@ -398,8 +517,9 @@ class CcpmController(Node):
             warm = ref.pose.copy()
             warm[:2] -= base_xy
             self.state = initial_control_state(warm)
-        new_state, out = controller_step(self.gains, self.state, ref, legs, base_xy, self.geometry,
-                                         self.curvature_term)
+        new_state, out = controller_step(
+            self.gains, self.state, ref, legs, base_xy, self.geometry, self.curvature_term
+        )
         stamp = reading.header.stamp
         fk_converged = bool(out.fk_converged)
         if fk_converged:
@@ -408,8 +528,11 @@ class CcpmController(Node):
             self.held()
             return
         self.state = new_state
-        sup.period_done(float(np.linalg.norm(out.position_contour_error)),
-                        float(np.linalg.norm(out.orientation_contour_error)), ref_msg.final)
+        sup.period_done(
+            float(np.linalg.norm(out.position_contour_error)),
+            float(np.linalg.norm(out.orientation_contour_error)),
+            ref_msg.final,
+        )
 
         cmd = MotionCommand()
         cmd.header.stamp = stamp
@@ -419,12 +542,16 @@ class CcpmController(Node):
         cmd.delta_pose = array_to_vector(out.command)
         cmd.reference_increment = array_to_vector(ref.increment)
         cmd.platform_pose = array_to_vector(out.platform_pose)
-        cmd.position_contour_error = Vector3(x=float(out.position_contour_error[0]),
-                                             y=float(out.position_contour_error[1]),
-                                             z=float(out.position_contour_error[2]))
-        cmd.orientation_contour_error = Vector3(x=float(out.orientation_contour_error[0]),
-                                                y=float(out.orientation_contour_error[1]),
-                                                z=float(out.orientation_contour_error[2]))
+        cmd.position_contour_error = Vector3(
+            x=float(out.position_contour_error[0]),
+            y=float(out.position_contour_error[1]),
+            z=float(out.position_contour_error[2]),
+        )
+        cmd.orientation_contour_error = Vector3(
+            x=float(out.orientation_contour_error[0]),
+            y=float(out.orientation_contour_error[1]),
+            z=float(out.orientation_contour_error[2]),
+        )
         if not ref_msg.final:
             self.command_pub.publish(cmd)
             self.sent[cmd.step_index] = cmd
@@ -434,8 +561,13 @@ class CcpmController(Node):
 
     def hold_period(self, n: int, legs, base_xy, stamp) -> None:
         """A period in HOLD (realtime): track the actual pose, command zero motion."""
-        fk = forward_kinematics(legs, self.geometry, initial_pose=self.last_platform_pose
-                                if self.last_platform_pose is not None else self.geometry.home_pose())
+        fk = forward_kinematics(
+            legs,
+            self.geometry,
+            initial_pose=self.last_platform_pose
+            if self.last_platform_pose is not None
+            else self.geometry.home_pose(),
+        )
         if bool(fk.converged):
             self.last_platform_pose = fk.pose
             self.last_tool_pose = tool_pose(base_xy, fk.pose)
@@ -454,8 +586,12 @@ class CcpmController(Node):
         if self.last_tool_pose is not None:
             st.actual_pose = array_to_vector(self.last_tool_pose)
             st.platform_pose = array_to_vector(self.last_platform_pose)
-        (st.iae_position_mm, st.iae_orientation_rad, st.er_max_position_mm,
-         st.er_max_orientation_rad) = self.supervisor.indices()
+        (
+            st.iae_position_mm,
+            st.iae_orientation_rad,
+            st.er_max_position_mm,
+            st.er_max_orientation_rad,
+        ) = self.supervisor.indices()
         self.state_pub.publish(st)
 
     def publish_state(self, n: int, ref: ReferenceSample, out) -> None:
@@ -473,27 +609,41 @@ class CcpmController(Node):
         st.orientation_contour_error_rad = float(np.linalg.norm(out.orientation_contour_error))
         if self.path_xyz is not None:
             st.position_path_distance_mm = float(path_distance(out.tool_pose[:3], self.path_xyz))
-        (st.iae_position_mm, st.iae_orientation_rad, st.er_max_position_mm,
-         st.er_max_orientation_rad) = self.supervisor.indices()
+        (
+            st.iae_position_mm,
+            st.iae_orientation_rad,
+            st.er_max_position_mm,
+            st.er_max_orientation_rad,
+        ) = self.supervisor.indices()
         st.fk_iterations = int(out.fk_iterations)
         self.state_pub.publish(st)
 
     def publish_diagnostics(self) -> None:
         sup = self.supervisor
         status = DiagnosticStatus(name="hmt: ccpm_controller", hardware_id="ccpm_controller")
-        status.level = DiagnosticStatus.ERROR if sup.mode == sv.HOLD else (
-            DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK)
+        status.level = (
+            DiagnosticStatus.ERROR
+            if sup.mode == sv.HOLD
+            else (DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK)
+        )
         status.message = sup.hold_reason or (
-            f"last rejected: {self.last_reject}" if self.rejected else "ok")
+            f"last rejected: {self.last_reject}" if self.rejected else "ok"
+        )
         if not self.driver_accepting:
             status.message = "start handshake: waiting for the card driver to accept commands"
-        self.diag_pub.publish(diagnostic_array(self, status, {
-            "mode": sv.MODE_NAMES[sup.mode],
-            "step": str(self.next_step),
-            "inputs_rejected": str(self.rejected),
-            "holds": str(sup.holds),
-            "reference_shift_steps": str(sup.shift),
-        }))
+        self.diag_pub.publish(
+            diagnostic_array(
+                self,
+                status,
+                {
+                    "mode": sv.MODE_NAMES[sup.mode],
+                    "step": str(self.next_step),
+                    "inputs_rejected": str(self.rejected),
+                    "holds": str(sup.holds),
+                    "reference_shift_steps": str(sup.shift),
+                },
+            )
+        )
 
 
 def main(args=None):

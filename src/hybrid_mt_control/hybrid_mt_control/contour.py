@@ -52,7 +52,9 @@ def contour_error_3(reference, actual, tangent, normal, curvature, curvature_ter
 @numba.njit(cache=True)
 def _contour_batch(reference, actual, tangent, normal, curvature, curvature_term, out):
     for k in range(out.shape[0]):
-        contour_error_3(reference[k], actual[k], tangent[k], normal[k], curvature[k], curvature_term, out[k])
+        contour_error_3(
+            reference[k], actual[k], tangent[k], normal[k], curvature[k], curvature_term, out[k]
+        )
 
 
 def contour_error_estimate(
@@ -63,7 +65,8 @@ def contour_error_estimate(
     curvature=None,
     curvature_term: bool = False,
 ) -> np.ndarray:
-    """Contour-error vector(s) [..., 3] of ``actual`` [..., 3] against the path through ``reference``.
+    """Contour-error vector(s) [..., 3] of ``actual`` [..., 3] against the path through
+    ``reference``.
 
     ``tangent`` [..., 3] is the path's unit tangent at the reference (zero where the path stands
     still); with ``curvature_term`` also ``normal`` [..., 3] (unit principal normal) and
@@ -80,8 +83,9 @@ def contour_error_estimate(
     batch = np.broadcast_shapes(*(v.shape[:-1] for v in vectors), kappa.shape)
     flat = [flat_batch(v, batch, (3,)) for v in vectors]
     out = np.empty((flat[0].shape[0], 3))
-    _contour_batch(flat[0], flat[1], flat[2], flat[3], flat_batch(kappa, batch, ()), bool(curvature_term),
-                   out)
+    _contour_batch(
+        flat[0], flat[1], flat[2], flat[3], flat_batch(kappa, batch, ()), bool(curvature_term), out
+    )
     return out.reshape(batch + (3,))
 
 
@@ -120,8 +124,9 @@ def path_distance(points, path) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     path = np.asarray(path, dtype=float)
     if path.ndim != 2 or path.shape[0] < 1 or path.shape[1] != 3 or points.shape[-1:] != (3,):
-        raise ValueError(f"path must have shape [M, 3] and points [..., 3], got {path.shape} and "
-                         f"{points.shape}")
+        raise ValueError(
+            f"path must have shape [M, 3] and points [..., 3], got {path.shape} and {points.shape}"
+        )
     flat = np.ascontiguousarray(points.reshape(-1, 3))
     out = np.empty(flat.shape[0])
     _path_distance_batch(flat, np.ascontiguousarray(path), out)

@@ -6,7 +6,8 @@ Per control period n (T = 0.02 s), for the six task coordinates q in (x, y, z, a
 gamma), with P_f the reference and P_a the actual tool pose (forward kinematics of the leg
 scales plus the base scales, Eq. 13):
 
-    E(n)    = E(n-1) + [P_f(n) - P_a(n)]                          accumulated feeding error (Eq. 20-21)
+    E(n)    = E(n-1) + [P_f(n) - P_a(n)]                          accumulated feeding error (Eq.
+    20-21)
     eps(n)  = contour-error estimate of P_a(n) at P_f(n)           (hybrid_mt_control.contour)
     Dp(n+1) = Kc * E(n) + Ke * eps(n) + Kv * [P_f(n+1) - P_f(n)]   (Eq. 22-23 + pre-compensation)
 
@@ -107,7 +108,9 @@ class Gains:
     def at_level(self, level: int) -> "Gains":
         """These gains with those that ``level`` does not use set to zero (Table 1)."""
         if level not in LEVEL_NAMES:
-            raise ValueError(f"unknown control level {level}; expected one of {sorted(LEVEL_NAMES)}")
+            raise ValueError(
+                f"unknown control level {level}; expected one of {sorted(LEVEL_NAMES)}"
+            )
         ke = self.ke if level >= LEVEL_CCS else np.zeros_like(self.ke)
         kv = self.kv if level >= LEVEL_CCPM else np.zeros_like(self.kv)
         return Gains(self.kc, ke, kv)
@@ -127,13 +130,18 @@ class Gains:
         """{"kc_x": ..., ..., "kv_gamma": ...} of a single gain set."""
         if self.batch_shape:
             raise ValueError("as_dict needs a single gain set")
-        return {f"{name}_{axis}": float(getattr(self, name)[i])
-                for name in ("kc", "ke", "kv") for i, axis in enumerate(GAIN_AXES)}
+        return {
+            f"{name}_{axis}": float(getattr(self, name)[i])
+            for name in ("kc", "ke", "kv")
+            for i, axis in enumerate(GAIN_AXES)
+        }
 
     @classmethod
     def from_dict(cls, values: dict[str, float]) -> "Gains":
-        arrays = {name: np.array([float(values.get(f"{name}_{axis}", 0.0)) for axis in GAIN_AXES])
-                  for name in ("kc", "ke", "kv")}
+        arrays = {
+            name: np.array([float(values.get(f"{name}_{axis}", 0.0)) for axis in GAIN_AXES])
+            for name in ("kc", "ke", "kv")
+        }
         return cls(**arrays)
 
 
@@ -196,16 +204,43 @@ def ccpm_law(kc, ke, kv, accumulated_error, contour_error, increment):
 
 def ccpm_command(gains: Gains, accumulated_error, contour_error, increment) -> np.ndarray:
     """Dp(n+1) = Kc E(n) + Ke eps(n) + Kv [P_f(n+1) - P_f(n)], element by element, [..., 6]."""
-    return ccpm_law(gains.kc, gains.ke, gains.kv, np.asarray(accumulated_error, dtype=float),
-                    np.asarray(contour_error, dtype=float), np.asarray(increment, dtype=float))
+    return ccpm_law(
+        gains.kc,
+        gains.ke,
+        gains.kv,
+        np.asarray(accumulated_error, dtype=float),
+        np.asarray(contour_error, dtype=float),
+        np.asarray(increment, dtype=float),
+    )
 
 
 @numba.njit(cache=True)
-def control_period(kc, ke, kv, accumulated, warm_pose, ref_pose, increment,
-                   position_tangent, position_normal, position_curvature,
-                   orientation_tangent, orientation_normal, orientation_curvature,
-                   leg_lengths_mm, base_xy_mm, base_joints, platform_joints, curvature_term,
-                   fk_max_iterations, command, tool, platform, eps_p, eps_o):
+def control_period(
+    kc,
+    ke,
+    kv,
+    accumulated,
+    warm_pose,
+    ref_pose,
+    increment,
+    position_tangent,
+    position_normal,
+    position_curvature,
+    orientation_tangent,
+    orientation_normal,
+    orientation_curvature,
+    leg_lengths_mm,
+    base_xy_mm,
+    base_joints,
+    platform_joints,
+    curvature_term,
+    fk_max_iterations,
+    command,
+    tool,
+    platform,
+    eps_p,
+    eps_o,
+):
     """One controller period of one machine, compiled: the one implementation of the law, called
     by :func:`controller_step` (the ccpm_controller node) and by the closed-loop simulator.
 
@@ -214,15 +249,30 @@ def control_period(kc, ke, kv, accumulated, warm_pose, ref_pose, increment,
     ``eps_p`` and ``eps_o`` [3]. Returns (fk converged, fk iterations).
     """
     converged, iterations, _residual = pose_forward_kinematics(
-        leg_lengths_mm, warm_pose, base_joints, platform_joints, 1e-9, fk_max_iterations, platform)
+        leg_lengths_mm, warm_pose, base_joints, platform_joints, 1e-9, fk_max_iterations, platform
+    )
     for j in range(6):
         tool[j] = platform[j]
     tool[0] = platform[0] + base_xy_mm[0]  # Eq. 13
     tool[1] = platform[1] + base_xy_mm[1]
-    contour_error_3(ref_pose[:3], tool[:3], position_tangent, position_normal, position_curvature,
-                    curvature_term, eps_p)
-    contour_error_3(ref_pose[3:], tool[3:], orientation_tangent, orientation_normal,
-                    orientation_curvature, curvature_term, eps_o)
+    contour_error_3(
+        ref_pose[:3],
+        tool[:3],
+        position_tangent,
+        position_normal,
+        position_curvature,
+        curvature_term,
+        eps_p,
+    )
+    contour_error_3(
+        ref_pose[3:],
+        tool[3:],
+        orientation_tangent,
+        orientation_normal,
+        orientation_curvature,
+        curvature_term,
+        eps_o,
+    )
     for j in range(6):
         accumulated[j] = accumulated[j] + (ref_pose[j] - tool[j])
         contour = eps_p[j] if j < 3 else eps_o[j - 3]
@@ -234,14 +284,61 @@ def control_period(kc, ke, kv, accumulated, warm_pose, ref_pose, increment,
 
 
 @numba.njit(cache=True)
-def _control_batch(kc, ke, kv, accumulated, warm_pose, ref_pose, increment, tp, np_, kp, to, no, ko,
-                   legs, base_xy, base_joints, platform_joints, curvature_term, fk_max_iterations,
-                   command, tool, platform, eps_p, eps_o, converged, iterations):
+def _control_batch(
+    kc,
+    ke,
+    kv,
+    accumulated,
+    warm_pose,
+    ref_pose,
+    increment,
+    tp,
+    np_,
+    kp,
+    to,
+    no,
+    ko,
+    legs,
+    base_xy,
+    base_joints,
+    platform_joints,
+    curvature_term,
+    fk_max_iterations,
+    command,
+    tool,
+    platform,
+    eps_p,
+    eps_o,
+    converged,
+    iterations,
+):
     for k in range(legs.shape[0]):
         converged[k], iterations[k] = control_period(
-            kc[k], ke[k], kv[k], accumulated[k], warm_pose[k], ref_pose[k], increment[k], tp[k],
-            np_[k], kp[k], to[k], no[k], ko[k], legs[k], base_xy[k], base_joints, platform_joints,
-            curvature_term, fk_max_iterations, command[k], tool[k], platform[k], eps_p[k], eps_o[k])
+            kc[k],
+            ke[k],
+            kv[k],
+            accumulated[k],
+            warm_pose[k],
+            ref_pose[k],
+            increment[k],
+            tp[k],
+            np_[k],
+            kp[k],
+            to[k],
+            no[k],
+            ko[k],
+            legs[k],
+            base_xy[k],
+            base_joints,
+            platform_joints,
+            curvature_term,
+            fk_max_iterations,
+            command[k],
+            tool[k],
+            platform[k],
+            eps_p[k],
+            eps_o[k],
+        )
 
 
 def controller_step(
@@ -264,10 +361,17 @@ def controller_step(
     legs = np.asarray(leg_lengths_mm, dtype=float)
     base_xy = np.asarray(base_xy_mm, dtype=float)
     if legs.shape[-1:] != (6,) or base_xy.shape[-1:] != (2,):
-        raise ValueError(f"leg_lengths_mm must be [..., 6] and base_xy_mm [..., 2], got {legs.shape} "
-                         f"and {base_xy.shape}")
-    batch = np.broadcast_shapes(legs.shape[:-1], base_xy.shape[:-1], gains.batch_shape,
-                                np.shape(state.accumulated_error)[:-1], np.shape(state.platform_pose)[:-1])
+        raise ValueError(
+            f"leg_lengths_mm must be [..., 6] and base_xy_mm [..., 2], got {legs.shape} "
+            f"and {base_xy.shape}"
+        )
+    batch = np.broadcast_shapes(
+        legs.shape[:-1],
+        base_xy.shape[:-1],
+        gains.batch_shape,
+        np.shape(state.accumulated_error)[:-1],
+        np.shape(state.platform_pose)[:-1],
+    )
     six, three, one = (6,), (3,), ()
     accumulated = flat_batch(state.accumulated_error, batch, six)
     warm = flat_batch(state.platform_pose, batch, six)
@@ -277,29 +381,53 @@ def controller_step(
     converged = np.zeros(members, dtype=np.bool_)
     iterations = np.zeros(members, dtype=np.int64)
     _control_batch(
-        flat_batch(gains.kc, batch, six), flat_batch(gains.ke, batch, six),
-        flat_batch(gains.kv, batch, six), accumulated, warm,
-        flat_batch(reference.pose, batch, six), flat_batch(reference.increment, batch, six),
+        flat_batch(gains.kc, batch, six),
+        flat_batch(gains.ke, batch, six),
+        flat_batch(gains.kv, batch, six),
+        accumulated,
+        warm,
+        flat_batch(reference.pose, batch, six),
+        flat_batch(reference.increment, batch, six),
         flat_batch(reference.position_tangent, batch, three),
         flat_batch(reference.position_normal, batch, three),
         flat_batch(reference.position_curvature, batch, one),
         flat_batch(reference.orientation_tangent, batch, three),
         flat_batch(reference.orientation_normal, batch, three),
         flat_batch(reference.orientation_curvature, batch, one),
-        flat_batch(legs, batch, six), flat_batch(base_xy, batch, (2,)), geometry.base_joints,
-        geometry.platform_joints, bool(curvature_term), int(fk_max_iterations),
-        command, tool, platform, eps_p, eps_o, converged, iterations)
+        flat_batch(legs, batch, six),
+        flat_batch(base_xy, batch, (2,)),
+        geometry.base_joints,
+        geometry.platform_joints,
+        bool(curvature_term),
+        int(fk_max_iterations),
+        command,
+        tool,
+        platform,
+        eps_p,
+        eps_o,
+        converged,
+        iterations,
+    )
 
     def shaped(arr: np.ndarray) -> np.ndarray:
         return arr.reshape(batch + arr.shape[1:])
 
     new_state = ControlLawState(shaped(accumulated), shaped(warm))
-    return new_state, ControllerOutput(shaped(command), shaped(tool), shaped(platform), shaped(eps_p),
-                                       shaped(eps_o), shaped(converged), shaped(iterations))
+    return new_state, ControllerOutput(
+        shaped(command),
+        shaped(tool),
+        shaped(platform),
+        shaped(eps_p),
+        shaped(eps_o),
+        shaped(converged),
+        shaped(iterations),
+    )
 
 
 @numba.njit(cache=True)
-def split_period(command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command):
+def split_period(
+    command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command
+):
     """Eq. 24-26 for one machine, compiled: base (mu_x Dx, mu_y Dy) into ``base_command`` [2],
     legs J(P_a,PS) Dp_PS into ``leg_command`` [6] (card units). The one implementation, called by
     :func:`split_motion` (the ik_splitter node) and by the closed-loop simulator."""
@@ -320,14 +448,26 @@ def split_period(command, mu, platform_pose, base_joints, platform_joints, leg_c
 
 
 @numba.njit(cache=True)
-def _split_batch(command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command):
+def _split_batch(
+    command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command
+):
     for k in range(command.shape[0]):
-        split_period(command[k], mu[k], platform_pose[k], base_joints, platform_joints,
-                     leg_command[k], base_command[k])
+        split_period(
+            command[k],
+            mu[k],
+            platform_pose[k],
+            base_joints,
+            platform_joints,
+            leg_command[k],
+            base_command[k],
+        )
 
 
-def split_motion(command, mu, platform_pose, geometry: PlatformGeometry) -> tuple[np.ndarray, np.ndarray]:
-    """Split Dp between base and platform (Eq. 24-25) and map the platform part to the legs (Eq. 26).
+def split_motion(
+    command, mu, platform_pose, geometry: PlatformGeometry
+) -> tuple[np.ndarray, np.ndarray]:
+    """Split Dp between base and platform (Eq. 24-25) and map the platform part to the legs (Eq.
+    26).
 
     command [..., 6] (card units), mu [..., 2] = (mu_x, mu_y) in [0, 1], platform_pose [..., 6]
     (mm, rad). Returns (leg commands [..., 6], base commands [..., 2]), card units.
@@ -336,14 +476,23 @@ def split_motion(command, mu, platform_pose, geometry: PlatformGeometry) -> tupl
     mu = np.asarray(mu, dtype=float)
     platform_pose = np.asarray(platform_pose, dtype=float)
     if command.shape[-1:] != (6,) or mu.shape[-1:] != (2,) or platform_pose.shape[-1:] != (6,):
-        raise ValueError(f"command [..., 6], mu [..., 2] and platform_pose [..., 6] expected, got "
-                         f"{command.shape}, {mu.shape}, {platform_pose.shape}")
+        raise ValueError(
+            f"command [..., 6], mu [..., 2] and platform_pose [..., 6] expected, got "
+            f"{command.shape}, {mu.shape}, {platform_pose.shape}"
+        )
     batch = np.broadcast_shapes(command.shape[:-1], mu.shape[:-1], platform_pose.shape[:-1])
     flat_command = flat_batch(command, batch, (6,))
     legs = np.empty_like(flat_command)
     base = np.empty((flat_command.shape[0], 2))
-    _split_batch(flat_command, flat_batch(mu, batch, (2,)), flat_batch(platform_pose, batch, (6,)),
-                 geometry.base_joints, geometry.platform_joints, legs, base)
+    _split_batch(
+        flat_command,
+        flat_batch(mu, batch, (2,)),
+        flat_batch(platform_pose, batch, (6,)),
+        geometry.base_joints,
+        geometry.platform_joints,
+        legs,
+        base,
+    )
     return legs.reshape(batch + (6,)), base.reshape(batch + (2,))
 
 
@@ -355,7 +504,10 @@ def compile_kernels(geometry: PlatformGeometry) -> None:
     forward_kinematics(legs, geometry, initial_pose=home)
     zero3 = np.zeros(3)
     reference = ReferenceSample(home, np.zeros(6), zero3, zero3, 0.0, zero3, zero3, 0.0)
-    _state, out = controller_step(Gains.zeros(), initial_control_state(home), reference, legs,
-                                  np.zeros(2), geometry)
+    _state, out = controller_step(
+        Gains.zeros(), initial_control_state(home), reference, legs, np.zeros(2), geometry
+    )
     legs_cmd, base_cmd = split_motion(out.command, np.ones(2), out.platform_pose, geometry)
-    axis_command_refusal(legs_cmd, base_cmd, legs, 1.0, 1.0, geometry.stroke_min_mm, geometry.stroke_max_mm)
+    axis_command_refusal(
+        legs_cmd, base_cmd, legs, 1.0, 1.0, geometry.stroke_min_mm, geometry.stroke_max_mm
+    )

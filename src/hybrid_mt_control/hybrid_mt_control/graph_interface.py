@@ -35,10 +35,10 @@ TOPIC_JOINT_STATES = "/hmt/joint_states"
 TOPIC_CONTROLLER_STATE = "/hmt/controller_state"
 TOPIC_PLATFORM_POSE = "/hmt/platform_pose"
 SERVICE_ALLOCATE = "/hmt/allocate_motion"
-TOPIC_ESTOP = "/hmt/estop"                   # std_msgs/Bool, true = stop
-SERVICE_ESTOP = "/hmt/emergency_stop"        # std_srvs/Trigger
-SERVICE_RESET = "/hmt/reset"                 # std_srvs/Trigger: leave HOLD
-SERVICE_START = "/hmt/start"                 # std_srvs/Trigger: start a lockstep run (driver)
+TOPIC_ESTOP = "/hmt/estop"  # std_msgs/Bool, true = stop
+SERVICE_ESTOP = "/hmt/emergency_stop"  # std_srvs/Trigger
+SERVICE_RESET = "/hmt/reset"  # std_srvs/Trigger: leave HOLD
+SERVICE_START = "/hmt/start"  # std_srvs/Trigger: start a lockstep run (driver)
 ACTION_TUNE = "/hmt/tune_gains"
 FRAME_BASE = "hmt_base"
 
@@ -48,20 +48,37 @@ JOINT_NAMES = ("leg_1", "leg_2", "leg_3", "leg_4", "leg_5", "leg_6", "base_x", "
 METRES_PER_MM = 1e-3
 SCALE_COUNTS_PER_METRE = 1e6
 
-STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                        reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+STREAM_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+LOOP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 #: Observers (monitor, recorder) keep a deep queue of their own so a burst does not overflow it.
-OBSERVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+OBSERVER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=2000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 
 def vector_to_array(msg: TaskVector) -> np.ndarray:
@@ -106,9 +123,11 @@ def make_executor():
     import os
 
     from rclpy.executors import SingleThreadedExecutor
+
     if os.environ.get("HMT_EXECUTOR", "events") != "single":
         try:
             from rclpy.experimental import EventsExecutor
+
             return EventsExecutor()
         except ImportError:
             pass
@@ -157,10 +176,17 @@ def declare_machine(node):
 
     from hybrid_mt_control.machine import load_machine
 
-    path = node.declare_parameter("machine_file", "", ParameterDescriptor(
-        description="machine description (config/machine.yaml form) whose values are this node's "
-                    "defaults and whose limits its limit parameters may not exceed; '' = the "
-                    "installed share/hybrid_mt_control/config/machine.yaml", read_only=True)).value
+    path = node.declare_parameter(
+        "machine_file",
+        "",
+        ParameterDescriptor(
+            description="machine description (config/machine.yaml form) whose values are this "
+            "node's "
+            "defaults and whose limits its limit parameters may not exceed; '' = the "
+            "installed share/hybrid_mt_control/config/machine.yaml",
+            read_only=True,
+        ),
+    ).value
     return load_machine(path)
 
 
@@ -171,13 +197,17 @@ def declare_limit(node, name: str, machine_value, description: str, low=0.0):
     running machine."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-    descriptor = ParameterDescriptor(description=f"{description} (at most the machine's {machine_value:g})",
-                                     read_only=True)
+    descriptor = ParameterDescriptor(
+        description=f"{description} (at most the machine's {machine_value:g})", read_only=True
+    )
     if isinstance(machine_value, int):
-        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=machine_value, step=1)]
+        descriptor.integer_range = [
+            IntegerRange(from_value=int(low), to_value=machine_value, step=1)
+        ]
     else:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=float(low),
-                                                              to_value=float(machine_value), step=0.0)]
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float(low), to_value=float(machine_value), step=0.0)
+        ]
     return node.declare_parameter(name, machine_value, descriptor).value
 
 
@@ -193,10 +223,16 @@ def apply_process_niceness(node) -> int:
 
     from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 
-    wanted = node.declare_parameter("process_niceness", 0, ParameterDescriptor(
-        description="nice value of this node's process, all threads (-20..19; below 0 needs "
-                    "CAP_SYS_NICE)", read_only=True,
-        integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)])).value
+    wanted = node.declare_parameter(
+        "process_niceness",
+        0,
+        ParameterDescriptor(
+            description="nice value of this node's process, all threads (-20..19; below 0 needs "
+            "CAP_SYS_NICE)",
+            read_only=True,
+            integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)],
+        ),
+    ).value
     current = os.getpriority(os.PRIO_PROCESS, 0)
     if wanted == current:
         return current
@@ -204,8 +240,10 @@ def apply_process_niceness(node) -> int:
         for tid in os.listdir("/proc/self/task"):  # nice is per thread on Linux
             os.setpriority(os.PRIO_PROCESS, int(tid), wanted)
     except PermissionError:
-        node.get_logger().warning(f"process_niceness {wanted} needs CAP_SYS_NICE (root or ulimit -e); "
-                                  f"running at nice {current}")
+        node.get_logger().warning(
+            f"process_niceness {wanted} needs CAP_SYS_NICE (root or ulimit -e); "
+            f"running at nice {current}"
+        )
         return current
     except (FileNotFoundError, ProcessLookupError):
         os.setpriority(os.PRIO_PROCESS, 0, wanted)  # no /proc: this thread at least
@@ -231,7 +269,11 @@ def run_node(node_class, args=None) -> None:
             import os
             import sys
 
-            print(f"{os.path.basename(sys.argv[0])}: not started: {error}", file=sys.stderr, flush=True)
+            print(
+                f"{os.path.basename(sys.argv[0])}: not started: {error}",
+                file=sys.stderr,
+                flush=True,
+            )
             rclpy.try_shutdown()
             raise SystemExit(2) from None
         apply_process_niceness(node)
@@ -270,7 +312,9 @@ def diagnostic_array(node, status, values: dict | None = None):
     from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 
     if values:
-        status.values = list(status.values) + [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        status.values = list(status.values) + [
+            KeyValue(key=k, value=str(v)) for k, v in values.items()
+        ]
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = node.get_clock().now().to_msg()
     return msg

@@ -35,17 +35,16 @@ from rclpy.node import Node
 
 from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
+    LOOP_QOS,
+    SERVICE_ALLOCATE,
+    STREAM_QOS,
+    TOPIC_AXIS_COMMAND,
+    TOPIC_MOTION_COMMAND,
     LogThrottle,
     declare_limit,
     declare_machine,
     diagnostic_array,
     run_node,
-    JOINT_NAMES,
-    SERVICE_ALLOCATE,
-    LOOP_QOS,
-    STREAM_QOS,
-    TOPIC_AXIS_COMMAND,
-    TOPIC_MOTION_COMMAND,
     vector_to_array,
 )
 from hybrid_mt_control.kinematics import inverse_kinematics
@@ -62,22 +61,52 @@ class IkSplitter(Node):
     def __init__(self):
         super().__init__("ik_splitter")
         p = self.declare_parameter
-        self.use_allocation = p("use_allocation", True, ParameterDescriptor(
-            description="ask the allocation service; false: mu = (1, 1) always")).value
-        self.strategy = p("allocation_strategy", "", ParameterDescriptor(
-            description="strategy asked of the service: '' (its default), ga, exact or fixed")).value
-        self.budget_s = p("allocation_budget_s", 0.005, ParameterDescriptor(
-            description="wall time the service may take before the fallback mu = (1, 1) is used, s")).value
-        self.retry_s = p("allocation_retry_s", 0.25, ParameterDescriptor(
-            description="re-send an unanswered allocation request after this wall time, s, while "
-                        "allocation_budget_s lasts (0: never). Fast DDS drops an answer whose "
-                        "response path is not matched yet, e.g. just after start-up; the service "
-                        "is deterministic per step, so asking again gives the same answer")).value
+        self.use_allocation = p(
+            "use_allocation",
+            True,
+            ParameterDescriptor(
+                description="ask the allocation service; false: mu = (1, 1) always"
+            ),
+        ).value
+        self.strategy = p(
+            "allocation_strategy",
+            "",
+            ParameterDescriptor(
+                description="strategy asked of the service: '' (its default), ga, exact or fixed"
+            ),
+        ).value
+        self.budget_s = p(
+            "allocation_budget_s",
+            0.005,
+            ParameterDescriptor(
+                description="wall time the service may take before the fallback mu = (1, 1) is "
+                "used, s"
+            ),
+        ).value
+        self.retry_s = p(
+            "allocation_retry_s",
+            0.25,
+            ParameterDescriptor(
+                description="re-send an unanswered allocation request after this wall time, s, "
+                "while "
+                "allocation_budget_s lasts (0: never). Fast DDS drops an answer whose "
+                "response path is not matched yet, e.g. just after start-up; the service "
+                "is deterministic per step, so asking again gives the same answer"
+            ),
+        ).value
         machine = declare_machine(self)
-        self.max_leg = declare_limit(self, "max_leg_command", machine.max_leg_command,
-                                     "largest |leg command| per period, card units")
-        self.max_base = declare_limit(self, "max_base_command", machine.max_base_command,
-                                      "largest |base command| per period, card units")
+        self.max_leg = declare_limit(
+            self,
+            "max_leg_command",
+            machine.max_leg_command,
+            "largest |leg command| per period, card units",
+        )
+        self.max_base = declare_limit(
+            self,
+            "max_base_command",
+            machine.max_base_command,
+            "largest |base command| per period, card units",
+        )
         self.geometry = machine.geometry
         compile_kernels(self.geometry)
         self.log = LogThrottle(self.get_logger())
@@ -88,7 +117,9 @@ class IkSplitter(Node):
         self.queue: list[MotionCommand] = []
         self.in_flight = None  # [command, checks done]: the request out, not answered yet
         self.sent: dict[int, AxisCommand] = {}
-        self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = self.retries = 0
+        self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = (
+            self.retries
+        ) = 0
         self.last_refusal = ""
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         # One timer for the budget and the retries, reset once per request and cancelled when it
@@ -104,12 +135,17 @@ class IkSplitter(Node):
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
 
     def on_command(self, msg: MotionCommand) -> None:
-        why = validate_motion_command(vector_to_array(msg.delta_pose), vector_to_array(msg.reference_increment),
-                                      vector_to_array(msg.platform_pose))
+        why = validate_motion_command(
+            vector_to_array(msg.delta_pose),
+            vector_to_array(msg.reference_increment),
+            vector_to_array(msg.platform_pose),
+        )
         if why:
             self.refused += 1
             self.last_refusal = f"step {msg.step_index}: {why}"
-            self.log("warning", "reject", lambda: f"rejected motion command (no motion caused): {why}")
+            self.log(
+                "warning", "reject", lambda: f"rejected motion command (no motion caused): {why}"
+            )
             return
         if msg.step_index in self.sent:  # re-sent by the controller while the driver waits
             self.axis_pub.publish(self.sent[msg.step_index])
@@ -140,8 +176,12 @@ class IkSplitter(Node):
         self.send_request(msg)
 
     def send_request(self, msg: MotionCommand) -> None:
-        request = AllocateMotion.Request(step_index=msg.step_index, delta_pose=msg.reference_increment,
-                                         platform_pose=msg.platform_pose, strategy=self.strategy)
+        request = AllocateMotion.Request(
+            step_index=msg.step_index,
+            delta_pose=msg.reference_increment,
+            platform_pose=msg.platform_pose,
+            strategy=self.strategy,
+        )
         future = self.client.call_async(request)
         future.add_done_callback(lambda f, m=msg: self.on_response(m, f))
 
@@ -151,17 +191,26 @@ class IkSplitter(Node):
         self.in_flight = None
         self.deadline_timer.cancel()
         response = future.result()
-        if response is None or not response.success or not (
-                0.0 <= response.mu_x <= 1.0 and 0.0 <= response.mu_y <= 1.0):
+        if (
+            response is None
+            or not response.success
+            or not (0.0 <= response.mu_x <= 1.0 and 0.0 <= response.mu_y <= 1.0)
+        ):
             self.fallbacks += 1
             why = "no response" if response is None else (response.message or "mu outside [0, 1]")
-            self.log("warning", "allocation_refused", lambda: f"allocation for step {msg.step_index} refused "
-                     f"({why}): mu = (1, 1)")
+            self.log(
+                "warning",
+                "allocation_refused",
+                lambda: f"allocation for step {msg.step_index} refused ({why}): mu = (1, 1)",
+            )
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
         else:
             self.served += 1
-            source = AxisCommand.ALLOCATION_SERVICE if response.allocation_relevant else \
-                AxisCommand.ALLOCATION_IRRELEVANT
+            source = (
+                AxisCommand.ALLOCATION_SERVICE
+                if response.allocation_relevant
+                else AxisCommand.ALLOCATION_IRRELEVANT
+            )
             self.finish(msg, (response.mu_x, response.mu_y), source)
         self.start_next()
 
@@ -176,15 +225,27 @@ class IkSplitter(Node):
         msg = self.in_flight[0]
         if self.in_flight[1] < self.checks_per_budget:
             self.retries += 1
-            self.log("warning", "retry", lambda: f"allocation for step {msg.step_index}: no answer "
-                     f"after {self.retry_s * 1e3:g} ms, asking again")
+            self.log(
+                "warning",
+                "retry",
+                lambda: (
+                    f"allocation for step {msg.step_index}: no answer "
+                    f"after {self.retry_s * 1e3:g} ms, asking again"
+                ),
+            )
             self.send_request(msg)
             return
         self.deadline_timer.cancel()
         self.in_flight = None
         self.fallbacks += 1
-        self.log("warning", "late", lambda: f"allocation for step {msg.step_index} late "
-                 f"(> {self.budget_s * 1e3:g} ms): mu = (1, 1)")
+        self.log(
+            "warning",
+            "late",
+            lambda: (
+                f"allocation for step {msg.step_index} late "
+                f"(> {self.budget_s * 1e3:g} ms): mu = (1, 1)"
+            ),
+        )
         self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
         self.start_next()
 
@@ -192,15 +253,27 @@ class IkSplitter(Node):
         """Why the axis commands of ``step`` must not go out (splitter_policy), or ''."""
         lengths = inverse_kinematics(platform, self.geometry)
         g = self.geometry
-        code, axis = axis_command_refusal(legs, base, lengths, self.max_leg, self.max_base,
-                                          g.stroke_min_mm, g.stroke_max_mm)
-        return refusal_text(step, code, axis, legs, base, lengths, self.max_leg, self.max_base,
-                            g.stroke_min_mm, g.stroke_max_mm)
+        code, axis = axis_command_refusal(
+            legs, base, lengths, self.max_leg, self.max_base, g.stroke_min_mm, g.stroke_max_mm
+        )
+        return refusal_text(
+            step,
+            code,
+            axis,
+            legs,
+            base,
+            lengths,
+            self.max_leg,
+            self.max_base,
+            g.stroke_min_mm,
+            g.stroke_max_mm,
+        )
 
     def finish(self, msg: MotionCommand, mu, source: int) -> None:
         platform = vector_to_array(msg.platform_pose)
-        legs, base = split_motion(vector_to_array(msg.delta_pose), np.array(mu, dtype=float), platform,
-                                  self.geometry)
+        legs, base = split_motion(
+            vector_to_array(msg.delta_pose), np.array(mu, dtype=float), platform, self.geometry
+        )
         why = self.refusal(msg.step_index, legs, base, platform)
         out = AxisCommand()
         out.header = msg.header
@@ -226,16 +299,24 @@ class IkSplitter(Node):
 
     def publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name="hmt: ik_splitter", hardware_id="ik_splitter")
-        status.level = DiagnosticStatus.WARN if (self.fallbacks or self.refused) else DiagnosticStatus.OK
+        status.level = (
+            DiagnosticStatus.WARN if (self.fallbacks or self.refused) else DiagnosticStatus.OK
+        )
         status.message = self.last_refusal or ("allocation fallbacks" if self.fallbacks else "ok")
-        self.diag_pub.publish(diagnostic_array(self, status, {
-            "allocations_served": str(self.served),
-            "allocation_fallbacks": str(self.fallbacks),
-            "allocation_retries": str(self.retries),
-            "allocation_irrelevant": str(self.irrelevant),
-            "commands_refused": str(self.refused),
-            "stop_commands": str(self.stops),
-        }))
+        self.diag_pub.publish(
+            diagnostic_array(
+                self,
+                status,
+                {
+                    "allocations_served": str(self.served),
+                    "allocation_fallbacks": str(self.fallbacks),
+                    "allocation_retries": str(self.retries),
+                    "allocation_irrelevant": str(self.irrelevant),
+                    "commands_refused": str(self.refused),
+                    "stop_commands": str(self.stops),
+                },
+            )
+        )
 
 
 def main(args=None):

@@ -15,7 +15,8 @@ Conventions
 Equations implemented
 ---------------------
 * Eq. 1: ``bE_i = bT_e eE_i`` with ``eE_i = (Le cos phi_i, Le sin phi_i, 0)``.
-* Eq. 2: ``bT_e`` (``rotation_columns``, compiled; ``rotation_matrix`` for arrays), columns n, o, a and translation p = (x, y, z).
+* Eq. 2: ``bT_e`` (``rotation_columns``, compiled; ``rotation_matrix`` for arrays), columns n, o,
+a and translation p = (x, y, z).
 * Eq. 3: ``bB_i = (Lb cos theta_i, Lb sin theta_i, 0)``.
 * Eq. 4: ``L_i = |bE_i - bB_i|`` (``inverse_kinematics``).
 * Eq. 5-7: Newton iteration on ``F_i(P) = |bE_i - bB_i|^2 - L_i^2 = 0`` with the analytic
@@ -110,10 +111,13 @@ class PlatformGeometry:
 
     def __post_init__(self) -> None:
         if self.pairing not in PAIRINGS:
-            raise ValueError(f"unknown pairing {self.pairing!r}; expected one of {sorted(PAIRINGS)}")
+            raise ValueError(
+                f"unknown pairing {self.pairing!r}; expected one of {sorted(PAIRINGS)}"
+            )
         if not 0.0 < self.stroke_min_mm < self.stroke_max_mm:
             raise ValueError(
-                f"stroke limits must satisfy 0 < min < max, got {self.stroke_min_mm}..{self.stroke_max_mm} mm"
+                "stroke limits must satisfy 0 < min < max, got "
+                f"{self.stroke_min_mm}..{self.stroke_max_mm} mm"
             )
         if self.base_radius_mm <= 0.0 or self.platform_radius_mm <= 0.0:
             raise ValueError("radii must be positive")
@@ -130,7 +134,8 @@ class PlatformGeometry:
 
     @property
     def platform_angles_rad(self) -> np.ndarray:
-        """phi_i [6] of Eq. 1 (rad): the platform joint reached by leg i (depends on ``pairing``)."""
+        """phi_i [6] of Eq. 1 (rad): the platform joint reached by leg i (depends on
+        ``pairing``)."""
         return _joint_tables(self)[1]
 
     @property
@@ -140,7 +145,8 @@ class PlatformGeometry:
 
     @property
     def platform_joints(self) -> np.ndarray:
-        """eE_i [6, 3] (Eq. 1), platform frame, mm (z = 0: joints lie in the platform plane). Read-only."""
+        """eE_i [6, 3] (Eq. 1), platform frame, mm (z = 0: joints lie in the platform plane).
+        Read-only."""
         return _joint_tables(self)[3]
 
     def home_pose(self) -> np.ndarray:
@@ -184,7 +190,9 @@ def home_pose(geometry: PlatformGeometry | None = None) -> np.ndarray:
 
 
 def _trig(alpha_rad, beta_rad, gamma_rad):
-    a, b, g = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (alpha_rad, beta_rad, gamma_rad)))
+    a, b, g = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (alpha_rad, beta_rad, gamma_rad))
+    )
     return np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(g), np.sin(g)
 
 
@@ -200,9 +208,17 @@ def rotation_columns(alpha, beta, gamma):
     cb, sb = np.cos(beta), np.sin(beta)
     cg, sg = np.cos(gamma), np.sin(gamma)
     sb_cg, sb_sg = sb * cg, sb * sg
-    return (cb * cg, -sa * sb_cg + ca * sg, ca * sb_cg + sa * sg,
-            -cb * sg, sa * sb_sg + ca * cg, -ca * sb_sg + sa * cg,
-            -sb, -sa * cb, ca * cb)
+    return (
+        cb * cg,
+        -sa * sb_cg + ca * sg,
+        ca * sb_cg + sa * sg,
+        -cb * sg,
+        sa * sb_sg + ca * cg,
+        -ca * sb_sg + sa * cg,
+        -sb,
+        -sa * cb,
+        ca * cb,
+    )
 
 
 @numba.njit(cache=True)
@@ -220,14 +236,22 @@ def rotation_matrix(alpha_rad, beta_rad, gamma_rad) -> np.ndarray:
 
     Equals Rx(alpha) @ Ry(-beta) @ Rz(gamma); orthonormal, det +1.
     """
-    a, b, g = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (alpha_rad, beta_rad, gamma_rad)))
+    a, b, g = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (alpha_rad, beta_rad, gamma_rad))
+    )
     out = np.empty(a.shape + (3, 3))
-    _rotation_batch(np.ascontiguousarray(a).reshape(-1), np.ascontiguousarray(b).reshape(-1),
-                    np.ascontiguousarray(g).reshape(-1), out.reshape(-1, 3, 3))
+    _rotation_batch(
+        np.ascontiguousarray(a).reshape(-1),
+        np.ascontiguousarray(b).reshape(-1),
+        np.ascontiguousarray(g).reshape(-1),
+        out.reshape(-1, 3, 3),
+    )
     return out
 
 
-def orientation_quaternion(alpha_rad: float, beta_rad: float, gamma_rad: float) -> tuple[float, float, float, float]:
+def orientation_quaternion(
+    alpha_rad: float, beta_rad: float, gamma_rad: float
+) -> tuple[float, float, float, float]:
     """Unit quaternion (x, y, z, w), w >= 0, of Eq. 2's rotation for one pose.
 
     Eq. 2 is Rx(alpha) Ry(-beta) Rz(gamma), so q = q_x(alpha) q_y(-beta) q_z(gamma) (Hamilton
@@ -301,7 +325,9 @@ def flat_batch(value, batch_shape: tuple[int, ...], tail: tuple[int, ...]) -> np
 def _as_pose(pose) -> np.ndarray:
     pose = np.asarray(pose, dtype=float)
     if pose.shape[-1:] != (6,):
-        raise ValueError(f"pose must have shape [..., 6] (x, y, z mm; alpha, beta, gamma rad), got {pose.shape}")
+        raise ValueError(
+            f"pose must have shape [..., 6] (x, y, z mm; alpha, beta, gamma rad), got {pose.shape}"
+        )
     return pose
 
 
@@ -342,16 +368,22 @@ def pose_kinematics(pose, base_joints, platform_joints, lengths, jac):
             jac[i, 3] = uz * ry - uy * rz
             jac[i, 4] = -(ux * (ca * rz - sa * ry) + (uy * sa - uz * ca) * rx)
             # R (z cross eE_i) = -eE_y,i n + eE_x,i o
-            jac[i, 5] = (ux * (-ey * n0 + ex * o0) + uy * (-ey * n1 + ex * o1)
-                         + uz * (-ey * n2 + ex * o2))
+            jac[i, 5] = (
+                ux * (-ey * n0 + ex * o0) + uy * (-ey * n1 + ex * o1) + uz * (-ey * n2 + ex * o2)
+            )
 
 
 @numba.njit(cache=True)
 def _kinematics_batch(poses, base_joints, platform_joints, lengths, jacs):
     no_jac = np.empty((0, 6))
     for k in range(poses.shape[0]):
-        pose_kinematics(poses[k], base_joints, platform_joints, lengths[k],
-                        jacs[k] if jacs.shape[0] else no_jac)
+        pose_kinematics(
+            poses[k],
+            base_joints,
+            platform_joints,
+            lengths[k],
+            jacs[k] if jacs.shape[0] else no_jac,
+        )
 
 
 def _flat_kinematics(pose: np.ndarray, geometry: PlatformGeometry, with_jacobian: bool):
@@ -368,13 +400,16 @@ def inverse_kinematics(pose, geometry: PlatformGeometry | None = None) -> np.nda
     return _flat_kinematics(_as_pose(pose), geometry, False)[0]
 
 
-def _lengths_and_jacobian(pose: np.ndarray, geometry: PlatformGeometry) -> tuple[np.ndarray, np.ndarray]:
+def _lengths_and_jacobian(
+    pose: np.ndarray, geometry: PlatformGeometry
+) -> tuple[np.ndarray, np.ndarray]:
     """Leg lengths [..., 6] (mm) and analytic Jacobian dL/dpose [..., 6, 6]."""
     return _flat_kinematics(pose, geometry, True)
 
 
 def leg_jacobian(pose, geometry: PlatformGeometry | None = None) -> np.ndarray:
-    """Analytic Jacobian dL_i/dpose_j [..., 6, 6]: rows legs, columns (x, y, z mm; alpha, beta, gamma rad).
+    """Analytic Jacobian dL_i/dpose_j [..., 6, 6]: rows legs, columns (x, y, z mm; alpha, beta,
+    gamma rad).
 
     Units: translation columns dimensionless (mm/mm), angle columns mm/rad.
     """
@@ -405,7 +440,8 @@ def condition_number(pose, geometry: PlatformGeometry | None = None) -> np.ndarr
 
 
 def stroke_violations(leg_lengths, geometry: PlatformGeometry | None = None) -> np.ndarray:
-    """Bool mask [..., 6]: True where a leg length (mm) is outside [stroke_min, stroke_max] or non-finite."""
+    """Bool mask [..., 6]: True where a leg length (mm) is outside [stroke_min, stroke_max] or
+    non-finite."""
     geometry = geometry or PlatformGeometry()
     lengths = np.asarray(leg_lengths, dtype=float)
     inside = (lengths >= geometry.stroke_min_mm) & (lengths <= geometry.stroke_max_mm)
@@ -514,7 +550,9 @@ def solve_linear_6(a, b, x) -> bool:
 
 
 @numba.njit(cache=True)
-def pose_forward_kinematics(target, start, base_joints, platform_joints, tol_mm, max_iterations, pose):
+def pose_forward_kinematics(
+    target, start, base_joints, platform_joints, tol_mm, max_iterations, pose
+):
     """Newton iteration on Eq. 5-7 for one set of leg lengths ``target`` [6] (mm) from ``start``
     [6]; the solution (or the last finite iterate) goes into ``pose`` [6].
 
@@ -565,19 +603,41 @@ def pose_forward_kinematics(target, start, base_joints, platform_joints, tol_mm,
 
 
 @numba.njit(cache=True)
-def _forward_kinematics_batch(targets, starts, base_joints, platform_joints, tol_mm, max_iterations,
-                              poses, converged, iterations, residual):
+def _forward_kinematics_batch(
+    targets,
+    starts,
+    base_joints,
+    platform_joints,
+    tol_mm,
+    max_iterations,
+    poses,
+    converged,
+    iterations,
+    residual,
+):
     for k in range(targets.shape[0]):
         converged[k], iterations[k], residual[k] = pose_forward_kinematics(
-            targets[k], starts[k], base_joints, platform_joints, tol_mm, max_iterations, poses[k])
+            targets[k], starts[k], base_joints, platform_joints, tol_mm, max_iterations, poses[k]
+        )
 
 
 @numba.njit(cache=True, parallel=True)
-def _forward_kinematics_batch_parallel(targets, starts, base_joints, platform_joints, tol_mm,
-                                       max_iterations, poses, converged, iterations, residual):
+def _forward_kinematics_batch_parallel(
+    targets,
+    starts,
+    base_joints,
+    platform_joints,
+    tol_mm,
+    max_iterations,
+    poses,
+    converged,
+    iterations,
+    residual,
+):
     for k in numba.prange(targets.shape[0]):
         converged[k], iterations[k], residual[k] = pose_forward_kinematics(
-            targets[k], starts[k], base_joints, platform_joints, tol_mm, max_iterations, poses[k])
+            targets[k], starts[k], base_joints, platform_joints, tol_mm, max_iterations, poses[k]
+        )
 
 
 #: Batches at least this large are solved on all cores (below it, starting the threads costs
@@ -617,9 +677,21 @@ def forward_kinematics(
     converged = np.zeros(n, dtype=np.bool_)
     iterations = np.zeros(n, dtype=np.int64)
     residual = np.full(n, np.inf)
-    solve = _forward_kinematics_batch_parallel if n >= PARALLEL_FK_BATCH else _forward_kinematics_batch
-    solve(target, starts, geometry.base_joints, geometry.platform_joints, float(tol_mm),
-          int(max_iterations), pose, converged, iterations, residual)
+    solve = (
+        _forward_kinematics_batch_parallel if n >= PARALLEL_FK_BATCH else _forward_kinematics_batch
+    )
+    solve(
+        target,
+        starts,
+        geometry.base_joints,
+        geometry.platform_joints,
+        float(tol_mm),
+        int(max_iterations),
+        pose,
+        converged,
+        iterations,
+        residual,
+    )
     return FKResult(
         pose=pose.reshape(batch_shape + (6,)),
         converged=converged.reshape(batch_shape),

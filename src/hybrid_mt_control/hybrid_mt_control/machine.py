@@ -33,7 +33,9 @@ def default_machine_file() -> Path:
         from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
         try:
-            path = Path(get_package_share_directory("hybrid_mt_control")) / "config" / "machine.yaml"
+            path = (
+                Path(get_package_share_directory("hybrid_mt_control")) / "config" / "machine.yaml"
+            )
             if path.is_file():
                 return path
         except PackageNotFoundError:
@@ -114,29 +116,42 @@ class MachineConfig:
     def from_document(cls, document, source: str = "machine file") -> MachineConfig:
         """Build from a parsed machine.yaml; every field is required and checked."""
         if not isinstance(document, dict):
-            raise MachineConfigError(f"{source}: expected a mapping of sections, got {type(document).__name__}")
+            raise MachineConfigError(
+                f"{source}: expected a mapping of sections, got {type(document).__name__}"
+            )
         values: dict = {}
         for section, key, attribute, kind, low, strict in _FIELDS:
             where = f"{source}: {section}.ros__parameters.{key}"
-            params = (document.get(section) or {}).get("ros__parameters") if isinstance(
-                document.get(section), dict) else None
+            params = (
+                (document.get(section) or {}).get("ros__parameters")
+                if isinstance(document.get(section), dict)
+                else None
+            )
             if not isinstance(params, dict) or key not in params:
                 raise MachineConfigError(f"{where} is missing")
             values[attribute] = _checked(where, params[key], kind, low, strict)
         if values["pairing"] not in PAIRINGS:
-            raise MachineConfigError(f"{source}: hybrid_mt_machine.ros__parameters.pairing must be one "
-                                     f"of {sorted(PAIRINGS)}, got {values['pairing']!r}")
+            raise MachineConfigError(
+                f"{source}: hybrid_mt_machine.ros__parameters.pairing must be one "
+                f"of {sorted(PAIRINGS)}, got {values['pairing']!r}"
+            )
         if values["plants"] not in PLANT_SETS:
-            raise MachineConfigError(f"{source}: hybrid_mt_machine.ros__parameters.plants must be one "
-                                     f"of {list(PLANT_SETS)}, got {values['plants']!r}")
+            raise MachineConfigError(
+                f"{source}: hybrid_mt_machine.ros__parameters.plants must be one "
+                f"of {list(PLANT_SETS)}, got {values['plants']!r}"
+            )
         if values["stroke_min_mm"] >= values["stroke_max_mm"]:
-            raise MachineConfigError(f"{source}: hybrid_mt_machine stroke_min_mm "
-                                     f"{values['stroke_min_mm']:g} must be below stroke_max_mm "
-                                     f"{values['stroke_max_mm']:g}")
+            raise MachineConfigError(
+                f"{source}: hybrid_mt_machine stroke_min_mm "
+                f"{values['stroke_min_mm']:g} must be below stroke_max_mm "
+                f"{values['stroke_max_mm']:g}"
+            )
         if values["command_wait_s"] >= values["control_period_s"]:
-            raise MachineConfigError(f"{source}: pci8134_sim.ros__parameters.command_wait_s "
-                                     f"{values['command_wait_s']:g} s must be shorter than the control "
-                                     f"period {values['control_period_s']:g} s")
+            raise MachineConfigError(
+                f"{source}: pci8134_sim.ros__parameters.command_wait_s "
+                f"{values['command_wait_s']:g} s must be shorter than the control "
+                f"period {values['control_period_s']:g} s"
+            )
         return cls(**values, source=source)
 
     @classmethod
@@ -146,7 +161,9 @@ class MachineConfig:
         try:
             document = yaml.safe_load(file.read_text())
         except OSError as error:
-            raise MachineConfigError(f"machine file {file}: cannot be read ({error.strerror or error})") from None
+            raise MachineConfigError(
+                f"machine file {file}: cannot be read ({error.strerror or error})"
+            ) from None
         except yaml.YAMLError as error:
             raise MachineConfigError(f"machine file {file}: not YAML ({error})") from None
         return cls.from_document(document, str(file))
@@ -165,9 +182,14 @@ def _checked(where: str, value, kind, low, strict):
         if not isinstance(value, str) or not value:
             raise MachineConfigError(f"{where} must be a non-empty string, got {value!r}")
         return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or (
-            kind is int and not isinstance(value, int)):
-        raise MachineConfigError(f"{where} must be {'an integer' if kind is int else 'a number'}, got {value!r}")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or (kind is int and not isinstance(value, int))
+    ):
+        raise MachineConfigError(
+            f"{where} must be {'an integer' if kind is int else 'a number'}, got {value!r}"
+        )
     if not math.isfinite(value):
         raise MachineConfigError(f"{where} must be finite, got {value!r}")
     if low is not None and (value <= low if strict else value < low):

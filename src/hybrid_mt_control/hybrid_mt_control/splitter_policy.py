@@ -19,13 +19,16 @@ ACCEPTED, AT_STROKE_END, BEYOND_LIMIT = 0, 1, 2
 
 
 @numba.njit(cache=True)
-def axis_command_refusal(leg_command, base_command, leg_lengths, max_leg, max_base, stroke_min,
-                         stroke_max):
+def axis_command_refusal(
+    leg_command, base_command, leg_lengths, max_leg, max_base, stroke_min, stroke_max
+):
     """(code, axis): ACCEPTED and -1, or why the commands of the period must not go out and the
     first axis (0..7, JOINT_NAMES order) that says so. Stroke ends are checked first."""
     for i in range(6):
         v = leg_command[i]
-        if (leg_lengths[i] >= stroke_max and v > 0.0) or (leg_lengths[i] <= stroke_min and v < 0.0):
+        if (leg_lengths[i] >= stroke_max and v > 0.0) or (
+            leg_lengths[i] <= stroke_min and v < 0.0
+        ):
             return AT_STROKE_END, i
     for i in range(8):
         v = leg_command[i] if i < 6 else base_command[i - 6]
@@ -35,15 +38,27 @@ def axis_command_refusal(leg_command, base_command, leg_lengths, max_leg, max_ba
     return ACCEPTED, -1
 
 
-def refusal_text(step: int, code: int, axis: int, leg_command, base_command, leg_lengths,
-                 max_leg: float, max_base: float, stroke_min: float, stroke_max: float) -> str:
+def refusal_text(
+    step: int,
+    code: int,
+    axis: int,
+    leg_command,
+    base_command,
+    leg_lengths,
+    max_leg: float,
+    max_base: float,
+    stroke_min: float,
+    stroke_max: float,
+) -> str:
     """The sentence the node logs and puts in /diagnostics for a refusal ('' if accepted)."""
     if code == ACCEPTED:
         return ""
     name = JOINT_NAMES[axis]
     value = float(leg_command[axis] if axis < 6 else base_command[axis - 6])
     if code == AT_STROKE_END:
-        return (f"step {step}: {name} at {float(leg_lengths[axis]):.3f} mm is at its stroke end "
-                f"[{stroke_min:g}, {stroke_max:g}] mm and the command {value:.6g} drives it further")
+        return (
+            f"step {step}: {name} at {float(leg_lengths[axis]):.3f} mm is at its stroke end "
+            f"[{stroke_min:g}, {stroke_max:g}] mm and the command {value:.6g} drives it further"
+        )
     limit = max_leg if axis < 6 else max_base
     return f"step {step}: {name} command {value:.6g} beyond limit {limit:g}"

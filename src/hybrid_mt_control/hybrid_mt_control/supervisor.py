@@ -28,8 +28,9 @@ MODE_NAMES = {IDLE: "IDLE", RUNNING: "RUNNING", HOLD: "HOLD", FINISHED: "FINISHE
 WATCHDOG_ARM_SAMPLES = 100
 
 
-def following_error_reason(step: int, reference_pose, tool_pose, max_mm: float,
-                           max_rad: float) -> str:
+def following_error_reason(
+    step: int, reference_pose, tool_pose, max_mm: float, max_rad: float
+) -> str:
     """'' or why the period must hold: |P_f - P_a| beyond the position or orientation bound."""
     error = reference_pose - tool_pose
     e_pos, e_ori = float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
@@ -54,8 +55,14 @@ class Supervisor:
     controller. ``step`` arguments are the controller's step counter (instants processed);
     the reference index of a step is ``step - shift``."""
 
-    def __init__(self, period_s: float, max_following_mm: float, max_following_rad: float,
-                 feedback_timeout_s: float, resume_blend_s: float) -> None:
+    def __init__(
+        self,
+        period_s: float,
+        max_following_mm: float,
+        max_following_rad: float,
+        feedback_timeout_s: float,
+        resume_blend_s: float,
+    ) -> None:
         self.period_s = period_s
         self.max_following_mm = max_following_mm
         self.max_following_rad = max_following_rad
@@ -63,15 +70,15 @@ class Supervisor:
         self.resume_blend_s = resume_blend_s
         self.mode = IDLE
         self.hold_reason = ""
-        self.hold_index = 0        # reference index at which HOLD began
+        self.hold_index = 0  # reference index at which HOLD began
         self.holds = 0
-        self.shift = 0             # reference index = step - shift (non-zero after a resume)
+        self.shift = 0  # reference index = step - shift (non-zero after a resume)
         self.blend: tuple[np.ndarray, int, int] | None = None  # (offset, first step, steps)
         self.samples = 0
         self.sum_p = self.sum_o = self.max_p = self.max_o = 0.0
         self.last_reading_s: float | None = None
         self.stale_reading_s: float | None = None  # last reading found too old by a check
-        self.stale_found_at = 0.0                  # ... and when
+        self.stale_found_at = 0.0  # ... and when
 
     def reference_index(self, step: int) -> int:
         return step - self.shift
@@ -97,8 +104,11 @@ class Supervisor:
         """The feedback watchdog, called every period: True when it has just held."""
         # Armed once the loop is established (100 periods processed): start-up, while the other
         # processes are still loading, has gaps that are not a fault.
-        if (self.mode != RUNNING or self.last_reading_s is None
-                or self.samples < WATCHDOG_ARM_SAMPLES):
+        if (
+            self.mode != RUNNING
+            or self.last_reading_s is None
+            or self.samples < WATCHDOG_ARM_SAMPLES
+        ):
             return False
         limit = self.feedback_timeout_s
         silent = now - self.last_reading_s
@@ -113,8 +123,11 @@ class Supervisor:
             return False
         if now - self.stale_found_at < self.period_s:  # a late timer firing twice in a row
             return False
-        return self.hold(f"feedback lost: no scale reading for {silent * 1e3:.1f} ms "
-                         f"(limit {limit * 1e3:.0f} ms)", step)
+        return self.hold(
+            f"feedback lost: no scale reading for {silent * 1e3:.1f} ms "
+            f"(limit {limit * 1e3:.0f} ms)",
+            step,
+        )
 
     # -- a period ---------------------------------------------------------------------------------
     def blended(self, step: int, ref: ReferenceSample) -> ReferenceSample:
@@ -127,17 +140,20 @@ class Supervisor:
         if j >= steps:
             self.blend = None
             return ref
-        return ref._replace(pose=ref.pose + offset * (1.0 - j / steps),
-                            increment=ref.increment - offset / steps)
+        return ref._replace(
+            pose=ref.pose + offset * (1.0 - j / steps), increment=ref.increment - offset / steps
+        )
 
     def check_period(self, step: int, reference_pose, tool_pose, fk_converged: bool) -> bool:
         """After the law ran for ``step``: True (and HOLD) when its result must not be used."""
         if not fk_converged:
-            self.hold(f"forward kinematics did not converge at step {step} "
-                      "(residual leg lengths)", step)
+            self.hold(
+                f"forward kinematics did not converge at step {step} (residual leg lengths)", step
+            )
             return True
-        why = following_error_reason(step, reference_pose, tool_pose, self.max_following_mm,
-                                     self.max_following_rad)
+        why = following_error_reason(
+            step, reference_pose, tool_pose, self.max_following_mm, self.max_following_rad
+        )
         if why:
             self.hold(why, step)
             return True
@@ -158,18 +174,21 @@ class Supervisor:
         return self.sum_p / self.samples, self.sum_o / self.samples, self.max_p, self.max_o
 
     # -- leaving HOLD -----------------------------------------------------------------------------
-    def reset(self, now: float, step: int, tool_pose, platform_pose,
-              held_reference_pose) -> ResetResult:
+    def reset(
+        self, now: float, step: int, tool_pose, platform_pose, held_reference_pose
+    ) -> ResetResult:
         """Resume from HOLD at ``step``, from the actual ``tool_pose`` / ``platform_pose`` (None:
         not known); ``held_reference_pose`` is the pose of the sample where it held (None if it
         is not kept). Refused when not held or when the readings are stale."""
         if self.mode != HOLD:
             return ResetResult(False, "not in HOLD: nothing to reset", None)
         fresh = self.last_reading_s is not None and (
-            now - self.last_reading_s < max(3 * self.period_s, 0.5))
+            now - self.last_reading_s < max(3 * self.period_s, 0.5)
+        )
         if not fresh or tool_pose is None or held_reference_pose is None:
-            return ResetResult(False, "cannot resume: no fresh scale readings (is the card "
-                               "driver running?)", None)
+            return ResetResult(
+                False, "cannot resume: no fresh scale readings (is the card driver running?)", None
+            )
         # Resume the path where it was left, from where the machine actually is: the reference
         # starts at the actual pose and blends back onto the path; the accumulated error
         # restarts at zero, so the command does not jump.
@@ -178,7 +197,9 @@ class Supervisor:
         steps = max(1, int(round(self.resume_blend_s / self.period_s)))
         self.blend = (offset, step, steps)
         self.mode = RUNNING
-        message = f"resumed from '{self.hold_reason}' at path sample {self.hold_index}, offset " \
-                  f"{np.linalg.norm(offset[:3]):.4f} mm blended out over {steps} periods"
+        message = (
+            f"resumed from '{self.hold_reason}' at path sample {self.hold_index}, offset "
+            f"{np.linalg.norm(offset[:3]):.4f} mm blended out over {steps} periods"
+        )
         self.hold_reason = ""
         return ResetResult(True, message, initial_control_state(platform_pose))

@@ -144,7 +144,9 @@ class Trajectory:
         return frenet_frame(self.rate[:, 3:], self.accel[:, 3:], period_s=self.period_s)
 
 
-def frenet_frame(rate, accel, period_s: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frenet_frame(
+    rate, accel, period_s: float | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tangent t = v/|v|, normal n (unit part of a orthogonal to v), curvature |v x a| / |v|^3.
 
     ``rate`` and ``accel`` are [..., 3] (one path part: position or orientation); returns
@@ -175,7 +177,9 @@ def frenet_frame(rate, accel, period_s: float | None = None) -> tuple[np.ndarray
 def _time_axis(duration_s: float, period_s: float) -> np.ndarray:
     n = int(round(duration_s / period_s))
     if abs(n * period_s - duration_s) > 1e-9 * max(1.0, duration_s):
-        raise TrajectoryError(f"duration_s {duration_s} is not a whole number of periods {period_s}")
+        raise TrajectoryError(
+            f"duration_s {duration_s} is not a whole number of periods {period_s}"
+        )
     return np.arange(n + 1) * period_s
 
 
@@ -195,7 +199,9 @@ def paper_trajectory(
     derivatives are exact (analytic).
     """
     if name not in PAPER_TRAJECTORIES:
-        raise TrajectoryError(f"unknown paper trajectory {name!r}; expected one of {PAPER_TRAJECTORIES}")
+        raise TrajectoryError(
+            f"unknown paper trajectory {name!r}; expected one of {PAPER_TRAJECTORIES}"
+        )
     z_datum_mm = Z_DATUM_MM[name] if z_datum_mm is None else float(z_datum_mm)
     t = _time_axis(duration_s, period_s)
     c, s = np.cos(t), np.sin(t)
@@ -215,18 +221,29 @@ def paper_trajectory(
         pose = [zero, zero, zero + 130.0 + z_datum_mm, 7 * deg * c, 7 * deg * s, zero]
         rate = [zero, zero, zero, -7 * deg * s, 7 * deg * c, zero]
         accel = [zero, zero, zero, -7 * deg * c, -7 * deg * s, zero]
-        description = f"x = y = 0, z = 130 + {z_datum_mm:g} mm; alpha = 7 cos t, beta = 7 sin t deg"
+        description = (
+            f"x = y = 0, z = 130 + {z_datum_mm:g} mm; alpha = 7 cos t, beta = 7 sin t deg"
+        )
         active = ("alpha", "beta")
     else:  # three
         pose = [*spiral, t + 130.0 + z_datum_mm, deg * spiral[0], deg * spiral[1], zero]
         rate = [*spiral_rate, zero + 1.0, deg * spiral_rate[0], deg * spiral_rate[1], zero]
         accel = [*spiral_accel, zero, deg * spiral_accel[0], deg * spiral_accel[1], zero]
-        description = (f"x = t cos t, y = t sin t, z = t + 130 + {z_datum_mm:g} mm; "
-                       "alpha = t cos t, beta = t sin t deg")
+        description = (
+            f"x = t cos t, y = t sin t, z = t + 130 + {z_datum_mm:g} mm; "
+            "alpha = t cos t, beta = t sin t deg"
+        )
         active = ("x", "y", "z", "alpha", "beta")
-    return Trajectory(name=name, period_s=period_s, time_s=t, pose=np.stack(pose, axis=-1),
-                      rate=np.stack(rate, axis=-1), accel=np.stack(accel, axis=-1),
-                      description=description, active_axes=active)
+    return Trajectory(
+        name=name,
+        period_s=period_s,
+        time_s=t,
+        pose=np.stack(pose, axis=-1),
+        rate=np.stack(rate, axis=-1),
+        accel=np.stack(accel, axis=-1),
+        description=description,
+        active_axes=active,
+    )
 
 
 def parametric_trajectory(
@@ -252,12 +269,21 @@ def parametric_trajectory(
     behind = np.asarray(pose_of_time(t - step_s), dtype=float)
     rate = (ahead - behind) / (2 * step_s)
     accel = (ahead - 2 * pose + behind) / step_s**2
-    return Trajectory(name=name, period_s=period_s, time_s=t, pose=pose, rate=rate, accel=accel,
-                      description="parametric", active_axes=_moving_axes(pose))
+    return Trajectory(
+        name=name,
+        period_s=period_s,
+        time_s=t,
+        pose=pose,
+        rate=rate,
+        accel=accel,
+        description="parametric",
+        active_axes=_moving_axes(pose),
+    )
 
 
 def trajectory_from_csv(path: str | Path, name: str | None = None) -> Trajectory:
-    """A trajectory from a CSV of samples with header ``t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad``.
+    """A trajectory from a CSV of samples with header
+    ``t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad``.
 
     Samples must be uniformly spaced in time (the period is their spacing). Rates and
     accelerations are second-order finite differences of the samples (numpy.gradient).
@@ -267,13 +293,17 @@ def trajectory_from_csv(path: str | Path, name: str | None = None) -> Trajectory
         reader = csv.reader(f)
         header = [h.strip() for h in next(reader, [])]
         if tuple(header) != CSV_COLUMNS:
-            raise TrajectoryError(f"{path}: header must be {','.join(CSV_COLUMNS)}, got {','.join(header)}")
+            raise TrajectoryError(
+                f"{path}: header must be {','.join(CSV_COLUMNS)}, got {','.join(header)}"
+            )
         rows = []
         for line_no, row in enumerate(reader, start=2):
             if not row:
                 continue
             if len(row) != len(CSV_COLUMNS):
-                raise TrajectoryError(f"{path}:{line_no}: expected {len(CSV_COLUMNS)} values, got {len(row)}")
+                raise TrajectoryError(
+                    f"{path}:{line_no}: expected {len(CSV_COLUMNS)} values, got {len(row)}"
+                )
             try:
                 rows.append([float(v) for v in row])
             except ValueError as exc:
@@ -285,15 +315,26 @@ def trajectory_from_csv(path: str | Path, name: str | None = None) -> Trajectory
     dt = np.diff(t)
     period = float(np.mean(dt))
     if not (period > 0 and np.allclose(dt, period, rtol=1e-6, atol=1e-9)):
-        raise TrajectoryError(f"{path}: samples must be uniformly spaced in t_s (spacing {dt.min()}..{dt.max()} s)")
+        raise TrajectoryError(
+            f"{path}: samples must be uniformly spaced in t_s (spacing {dt.min()}..{dt.max()} s)"
+        )
     rate = np.gradient(pose, period, axis=0, edge_order=2)
     accel = np.gradient(rate, period, axis=0, edge_order=2)
-    return Trajectory(name=name or path.stem, period_s=period, time_s=t - t[0], pose=pose, rate=rate,
-                      accel=accel, description=f"samples of {path.name}", active_axes=_moving_axes(pose))
+    return Trajectory(
+        name=name or path.stem,
+        period_s=period,
+        time_s=t - t[0],
+        pose=pose,
+        rate=rate,
+        accel=accel,
+        description=f"samples of {path.name}",
+        active_axes=_moving_axes(pose),
+    )
 
 
-def load_trajectory(spec: str | Path, period_s: float = 0.02,
-                    duration_s: float = 10.0) -> Trajectory:
+def load_trajectory(
+    spec: str | Path, period_s: float = 0.02, duration_s: float = 10.0
+) -> Trajectory:
     """The trajectory a user names: a paper trajectory ("one", "two", "three") sampled at
     ``period_s`` for ``duration_s``, else a CSV file (``trajectory_from_csv``: its own period
     and length, ``period_s`` and ``duration_s`` do not apply).
@@ -305,8 +346,10 @@ def load_trajectory(spec: str | Path, period_s: float = 0.02,
     if text in PAPER_TRAJECTORIES:
         return paper_trajectory(text, period_s=period_s, duration_s=duration_s)
     if not text.strip() or not Path(text).exists():
-        raise UnknownTrajectoryError(f"unknown trajectory {text!r}: not one of "
-                                     f"{', '.join(PAPER_TRAJECTORIES)} and no such CSV file")
+        raise UnknownTrajectoryError(
+            f"unknown trajectory {text!r}: not one of "
+            f"{', '.join(PAPER_TRAJECTORIES)} and no such CSV file"
+        )
     return trajectory_from_csv(text)
 
 
@@ -353,7 +396,11 @@ def check_feasibility(
         raise TrajectoryError(f"{where}: {LEG_NAMES[leg]} length {legs[k, leg]:.3f} mm {limit}")
     if travel[k].any():
         axis = int(np.argmax(travel[k]))
-        raise TrajectoryError(f"{where}: base_{'xy'[axis]} position {base_xy[k, axis]:.3f} mm "
-                              f"exceeds travel limit +/-{base_travel_mm:.1f} mm")
-    raise TrajectoryError(f"{where}: platform pose is (near) singular, Jacobian condition number "
-                          f"{cond[k]:.4g} exceeds limit {geometry.max_condition_number:.4g}")
+        raise TrajectoryError(
+            f"{where}: base_{'xy'[axis]} position {base_xy[k, axis]:.3f} mm "
+            f"exceeds travel limit +/-{base_travel_mm:.1f} mm"
+        )
+    raise TrajectoryError(
+        f"{where}: platform pose is (near) singular, Jacobian condition number "
+        f"{cond[k]:.4g} exceeds limit {geometry.max_condition_number:.4g}"
+    )

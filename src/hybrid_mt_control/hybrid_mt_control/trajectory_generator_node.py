@@ -1,4 +1,5 @@
-"""`ros2 run hybrid_mt_control trajectory_generator`: the reference trajectory, one sample per period.
+"""`ros2 run hybrid_mt_control trajectory_generator`: the reference trajectory, one sample per
+period.
 
 Publishes /hmt/reference (TaskSpaceReference: pose, rate, acceleration and the coming increment of
 sample n, stamped nT) and, once at start, /hmt/planned_path (nav_msgs/Path, latched, positions
@@ -27,8 +28,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from hybrid_mt_control.ccpm_controller_node import pose_stamped
 from hybrid_mt_control.graph_interface import (
-    declare_machine,
-    run_node,
     CLOCK_QOS,
     FRAME_BASE,
     LATCHED_QOS,
@@ -36,6 +35,8 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLANNED_PATH,
     TOPIC_REFERENCE,
     array_to_vector,
+    declare_machine,
+    run_node,
     stamp_to_step,
     step_to_stamp,
 )
@@ -62,22 +63,46 @@ class TrajectoryGenerator(Node):
     def __init__(self):
         super().__init__("trajectory_generator")
         p = self.declare_parameter
-        spec = p("trajectory", "three", ParameterDescriptor(
-            description="one, two, three (paper, Sec. 4.4) or a CSV path", read_only=True)).value
+        spec = p(
+            "trajectory",
+            "three",
+            ParameterDescriptor(
+                description="one, two, three (paper, Sec. 4.4) or a CSV path", read_only=True
+            ),
+        ).value
         machine = declare_machine(self)
-        period = p("control_period_s", machine.control_period_s, ParameterDescriptor(description="sample period T, s",
-                                                                  read_only=True)).value
-        duration = p("duration_s", 10.0, ParameterDescriptor(description="duration of a paper trajectory, s",
-                                                              read_only=True)).value
-        self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
-            description="lockstep (follow /clock) or realtime (wall timer)", read_only=True)).value
-        self.lookahead = p("lookahead_samples", 10, ParameterDescriptor(
-            description="samples published ahead of the current instant (0..50)", read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=50, step=1)])).value
+        period = p(
+            "control_period_s",
+            machine.control_period_s,
+            ParameterDescriptor(description="sample period T, s", read_only=True),
+        ).value
+        duration = p(
+            "duration_s",
+            10.0,
+            ParameterDescriptor(description="duration of a paper trajectory, s", read_only=True),
+        ).value
+        self.clock_mode = p(
+            "clock_mode",
+            "lockstep",
+            ParameterDescriptor(
+                description="lockstep (follow /clock) or realtime (wall timer)", read_only=True
+            ),
+        ).value
+        self.lookahead = p(
+            "lookahead_samples",
+            10,
+            ParameterDescriptor(
+                description="samples published ahead of the current instant (0..50)",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=0, to_value=50, step=1)],
+            ),
+        ).value
         self.trajectory = load_trajectory(spec, period, duration)
         if abs(self.trajectory.period_s - period) > 1e-9:
-            raise ValueError(f"trajectory {spec!r} is sampled every {self.trajectory.period_s} s, "
-                             f"control_period_s is {period} s")
+            raise ValueError(
+                f"trajectory {spec!r} is sampled every {self.trajectory.period_s} s, "
+                f"control_period_s is {period} s"
+            )
         check_feasibility(self.trajectory, machine.geometry, base_travel_mm=machine.base_travel_mm)
         self.period_s = period
         self.published = -1
@@ -88,15 +113,21 @@ class TrajectoryGenerator(Node):
         if self.clock_mode == "lockstep":
             self.create_subscription(ClockMsg, "/clock", self.on_clock, CLOCK_QOS)
         else:
-            self.create_timer(period, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"trajectory {self.trajectory.name}: {self.trajectory.description}, "
-                               f"{self.trajectory.n_samples} samples, {self.clock_mode}")
+            self.create_timer(
+                period, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
+        self.get_logger().info(
+            f"trajectory {self.trajectory.name}: {self.trajectory.description}, "
+            f"{self.trajectory.n_samples} samples, {self.clock_mode}"
+        )
 
     def publish_path(self) -> None:
         path = Path()
         path.header.frame_id = FRAME_BASE
-        path.poses = [pose_stamped(pose, reference_message(self.trajectory, n).header.stamp)
-                      for n, pose in enumerate(self.trajectory.pose)]
+        path.poses = [
+            pose_stamped(pose, reference_message(self.trajectory, n).header.stamp)
+            for n, pose in enumerate(self.trajectory.pose)
+        ]
         self.path_pub.publish(path)
 
     def publish_sample(self, n: int) -> None:
@@ -108,7 +139,9 @@ class TrajectoryGenerator(Node):
         last = self.trajectory.n_samples - 1
         if n <= self.published and n == self._last_clock:
             if n <= last:
-                self.publish_sample(n)  # the same instant again: the graph is waiting at n, re-send
+                self.publish_sample(
+                    n
+                )  # the same instant again: the graph is waiting at n, re-send
             return
         self._last_clock = n
         for k in range(self.published + 1, min(n + self.lookahead, last) + 1):

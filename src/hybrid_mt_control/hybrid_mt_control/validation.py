@@ -110,17 +110,41 @@ def _rates(field: str, values, lin: float, ang: float, unit_lin: str, unit_ang: 
     return ""
 
 
-def validate_reference(step_index, total_steps, pose, velocity, acceleration, next_increment,
-                       limits: Limits = DEFAULT_LIMITS) -> str:
+def validate_reference(
+    step_index,
+    total_steps,
+    pose,
+    velocity,
+    acceleration,
+    next_increment,
+    limits: Limits = DEFAULT_LIMITS,
+) -> str:
     """A TaskSpaceReference sample."""
     step, total = _number(step_index), _number(total_steps)
     if step is None or total is None or not (0 <= step < total <= limits.max_steps):
         return f"step_index {step_index!r} must be in [0, total_steps = {total_steps!r})"
-    return (validate_task_pose("pose", pose, limits)
-            or _rates("velocity", velocity, limits.speed_mm_s, limits.angular_speed_rad_s, "mm/s", "rad/s")
-            or _rates("acceleration", acceleration, limits.accel_mm_s2, limits.angular_accel_rad_s2,
-                      "mm/s^2", "rad/s^2")
-            or _rates("next_increment", next_increment, limits.increment_mm, limits.increment_rad, "mm", "rad"))
+    return (
+        validate_task_pose("pose", pose, limits)
+        or _rates(
+            "velocity", velocity, limits.speed_mm_s, limits.angular_speed_rad_s, "mm/s", "rad/s"
+        )
+        or _rates(
+            "acceleration",
+            acceleration,
+            limits.accel_mm_s2,
+            limits.angular_accel_rad_s2,
+            "mm/s^2",
+            "rad/s^2",
+        )
+        or _rates(
+            "next_increment",
+            next_increment,
+            limits.increment_mm,
+            limits.increment_rad,
+            "mm",
+            "rad",
+        )
+    )
 
 
 def validate_joint_state(names, positions_m, limits: Limits = DEFAULT_LIMITS) -> str:
@@ -137,26 +161,44 @@ def validate_joint_state(names, positions_m, limits: Limits = DEFAULT_LIMITS) ->
     for name, v in zip(JOINTS, values):
         mm = v * 1e3
         if name.startswith("leg"):
-            why = _bound(f"joint_states.position.{name}", mm, limits.leg_min_mm, limits.leg_max_mm, "mm")
+            why = _bound(
+                f"joint_states.position.{name}", mm, limits.leg_min_mm, limits.leg_max_mm, "mm"
+            )
         else:
-            why = _bound(f"joint_states.position.{name}", mm, -limits.base_travel_mm, limits.base_travel_mm, "mm")
+            why = _bound(
+                f"joint_states.position.{name}",
+                mm,
+                -limits.base_travel_mm,
+                limits.base_travel_mm,
+                "mm",
+            )
         if why:
             return why
     return ""
 
 
-def validate_motion_command(delta_pose, reference_increment, platform_pose,
-                            limits: Limits = DEFAULT_LIMITS) -> str:
-    """A MotionCommand before it is split: finite, bounded command; plausible increment and pose."""
+def validate_motion_command(
+    delta_pose, reference_increment, platform_pose, limits: Limits = DEFAULT_LIMITS
+) -> str:
+    """A MotionCommand before it is split: finite, bounded command; plausible increment and
+    pose."""
     values, why = _vector("delta_pose", delta_pose, 6)
     if why:
         return why
     for name, v in zip(AXES, values):
-        why = _bound(f"delta_pose.{name}", v, -limits.max_command, limits.max_command, "card units")
+        why = _bound(
+            f"delta_pose.{name}", v, -limits.max_command, limits.max_command, "card units"
+        )
         if why:
             return why
-    return (_rates("reference_increment", reference_increment, limits.increment_mm, limits.increment_rad, "mm", "rad")
-            or validate_task_pose("platform_pose", platform_pose, limits))
+    return _rates(
+        "reference_increment",
+        reference_increment,
+        limits.increment_mm,
+        limits.increment_rad,
+        "mm",
+        "rad",
+    ) or validate_task_pose("platform_pose", platform_pose, limits)
 
 
 def validate_axis_command(leg_command, base_command, max_command: float) -> str:
@@ -176,8 +218,9 @@ def validate_axis_command(leg_command, base_command, max_command: float) -> str:
 
 def validate_allocation_request(delta_pose, platform_pose, limits: Limits = DEFAULT_LIMITS) -> str:
     """An AllocateMotion request: a plausible step at a pose inside the envelope."""
-    return (_rates("delta_pose", delta_pose, limits.increment_mm, limits.increment_rad, "mm", "rad")
-            or validate_task_pose("platform_pose", platform_pose, limits))
+    return _rates(
+        "delta_pose", delta_pose, limits.increment_mm, limits.increment_rad, "mm", "rad"
+    ) or validate_task_pose("platform_pose", platform_pose, limits)
 
 
 def validate_gains(name: str, values: Sequence, max_gain: float) -> str:

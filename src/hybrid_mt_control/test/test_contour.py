@@ -26,8 +26,12 @@ def _finite(lo, hi):
 
 
 vec3 = st.tuples(_finite(-100, 100), _finite(-100, 100), _finite(-100, 100)).map(np.array)
-direction = st.tuples(_finite(-1, 1), _finite(-1, 1), _finite(-1, 1)).map(np.array).filter(
-    lambda v: np.linalg.norm(v) > 0.1).map(lambda v: v / np.linalg.norm(v))
+direction = (
+    st.tuples(_finite(-1, 1), _finite(-1, 1), _finite(-1, 1))
+    .map(np.array)
+    .filter(lambda v: np.linalg.norm(v) > 0.1)
+    .map(lambda v: v / np.linalg.norm(v))
+)
 
 
 def _norm(v):
@@ -45,13 +49,15 @@ def _rotation(seed):
 # Straight lines and standing still
 # ------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("curvature_term", [False, True])
 def test_lag_along_axis_aligned_line_is_exactly_zero(curvature_term):
     t = np.array([0.0, 1.0, 0.0])
     ref = np.array([3.0, 7.0, 260.0])
     actual = ref - np.array([0.0, 2.5, 0.0])
-    eps = contour_error_estimate(ref, actual, t, normal=np.zeros(3), curvature=0.0,
-                                 curvature_term=curvature_term)
+    eps = contour_error_estimate(
+        ref, actual, t, normal=np.zeros(3), curvature=0.0, curvature_term=curvature_term
+    )
     np.testing.assert_array_equal(eps, 0.0)
 
 
@@ -81,7 +87,8 @@ def test_standing_still_path_counts_the_whole_error(ref, actual):
     np.testing.assert_array_equal(contour_error_estimate(ref, actual, zero), ref - actual)
     np.testing.assert_array_equal(
         contour_error_estimate(ref, actual, zero, normal=zero, curvature=0.0, curvature_term=True),
-        ref - actual)
+        ref - actual,
+    )
 
 
 def test_trajectory_two_position_part_counts_the_whole_error():
@@ -94,9 +101,11 @@ def test_trajectory_two_position_part_counts_the_whole_error():
 
 
 def test_start_from_rest_counts_the_whole_error_with_the_curvature_term():
-    """A parametric trajectory starting from rest (x = t^2 + t^3, y = t^4): at the resting sample the
+    """A parametric trajectory starting from rest (x = t^2 + t^3, y = t^4): at the resting sample
+    the
     whole error counts, also with the curvature term (a frame built from the 1e-8 mm/s derivative
     error had a curvature of 2e8 1/mm and turned a 1 um error into a 100 mm 'contour error')."""
+
     def from_rest(t):
         z = np.zeros_like(t)
         return np.stack([t**2 + t**3, t**4, z + 265.0, z, z, z], axis=-1)
@@ -105,7 +114,9 @@ def test_start_from_rest_counts_the_whole_error_with_the_curvature_term():
     tangent, normal, curvature = traj.position_frame()
     ref = traj.pose[0, :3]
     actual = ref - np.array([1e-3, 1e-3, 0.0])
-    eps = contour_error_estimate(ref, actual, tangent[0], normal[0], curvature[0], curvature_term=True)
+    eps = contour_error_estimate(
+        ref, actual, tangent[0], normal[0], curvature[0], curvature_term=True
+    )
     np.testing.assert_array_equal(eps, ref - actual)
 
 
@@ -140,6 +151,7 @@ def test_batch_broadcasting_and_missing_curvature_inputs():
 # i.e. kappa s^2 / 2 without the term, and kappa^2 |d| s^2 / 2 + kappa^3 s^4 / 8 with it (no
 # s^3 term on a circle: by symmetry, the s^3 error of the term needs torsion, see the helix).
 
+
 def _circle_case(radius, theta0, s, d, seed):
     """(reference, actual, tangent, normal, curvature, centre) of a circle in a rotated plane."""
     rot = _rotation(seed)
@@ -150,7 +162,9 @@ def _circle_case(radius, theta0, s, d, seed):
 
     ref = on_plane(radius * np.array([math.cos(theta0), math.sin(theta0), 0.0]))
     phi = s / radius
-    actual = on_plane((radius + d) * np.array([math.cos(theta0 - phi), math.sin(theta0 - phi), 0.0]))
+    actual = on_plane(
+        (radius + d) * np.array([math.cos(theta0 - phi), math.sin(theta0 - phi), 0.0])
+    )
     tangent = rot @ np.array([-math.sin(theta0), math.cos(theta0), 0.0])
     normal = rot @ np.array([-math.cos(theta0), -math.sin(theta0), 0.0])
     return ref, actual, tangent, normal, 1.0 / radius, centre
@@ -183,13 +197,20 @@ def test_circle_estimate_against_exact_radial_distance(case):
     rho, phi = radius + d, ks
     delta1 = np.dot(eps1, normal) - d
     delta2 = np.dot(eps2, normal) - d
-    np.testing.assert_allclose(delta1, -2 * rho * math.sin(phi / 2) ** 2, rtol=1e-7, atol=round_off)
-    np.testing.assert_allclose(delta2, 2 * rho * math.sin(phi / 2) ** 2 * (d - rho * math.sin(phi / 2) ** 2) / radius,
-                               rtol=1e-6, atol=round_off)
+    np.testing.assert_allclose(
+        delta1, -2 * rho * math.sin(phi / 2) ** 2, rtol=1e-7, atol=round_off
+    )
+    np.testing.assert_allclose(
+        delta2,
+        2 * rho * math.sin(phi / 2) ** 2 * (d - rho * math.sin(phi / 2) ** 2) / radius,
+        rtol=1e-6,
+        atol=round_off,
+    )
     np.testing.assert_allclose(eps1, np.dot(eps1, normal) * normal, atol=round_off)
     np.testing.assert_allclose(eps2, np.dot(eps2, normal) * normal, atol=round_off)
     # The first-order error really is ~ kappa s^2 / 2, and the term removes most of it:
-    # |delta2| / |delta1| = |d - rho sin^2(phi/2)| / R <= kappa |d| + (1 + kappa d) kappa^2 s^2 / 4 < 0.2.
+    # |delta2| / |delta1| = |d - rho sin^2(phi/2)| / R <= kappa |d| + (1 + kappa d) kappa^2 s^2 / 4
+    # < 0.2.
     assert abs(delta1) >= bound1 * (1 - ks**2 / 12) - round_off
     assert abs(delta2) <= 0.2 * abs(delta1) + round_off
 
@@ -205,7 +226,9 @@ def test_circle_error_orders_on_a_grid(radius, ks, kd):
     ref, actual, tangent, normal, curvature, centre = _circle_case(radius, 0.3, s, d, seed=1)
     exact = abs(radius - _norm(actual - centre))
     err1 = abs(_norm(contour_error_estimate(ref, actual, tangent)) - exact)
-    err2 = abs(_norm(contour_error_estimate(ref, actual, tangent, normal, curvature, True)) - exact)
+    err2 = abs(
+        _norm(contour_error_estimate(ref, actual, tangent, normal, curvature, True)) - exact
+    )
     tiny = 1e-11
     lead1 = (1 + kappa * d) * kappa * s**2 / 2
     assert err1 <= lead1 + tiny
@@ -214,7 +237,15 @@ def test_circle_error_orders_on_a_grid(radius, ks, kd):
     if d == 0.0:
         assert err2 <= kappa**3 * s**4 / 8 + tiny
     else:
-        assert err2 <= (1 + kappa * d) * kappa**2 * s**2 * (abs(d) + (1 + kappa * d) * kappa * s**2 / 4) / 2 + tiny
+        assert (
+            err2
+            <= (1 + kappa * d)
+            * kappa**2
+            * s**2
+            * (abs(d) + (1 + kappa * d) * kappa * s**2 / 4)
+            / 2
+            + tiny
+        )
     assert err2 <= 0.2 * lead1 + tiny
 
 
@@ -243,6 +274,7 @@ def test_curvature_term_sign_matters():
 # tested with margins 5 % and 25 % for the higher orders, for kappa s <= 0.5, kappa d <= 0.05
 # and |tau| <= kappa.
 
+
 def _helix(a, b):
     c = math.hypot(a, b)
 
@@ -262,8 +294,12 @@ def _exact_distance_to_helix(r, point, u_near, c):
     """min over u of |r(u) - point|, by bounded scalar minimisation near u_near (and a dense scan
     that makes sure the bounded search is around the global minimum of the neighbourhood)."""
     half = 2.0 / c  # 2 mm of arc either side
-    res = minimize_scalar(lambda u: float(np.sum((r(u) - point) ** 2)), bounds=(u_near - half, u_near + half),
-                          method="bounded", options={"xatol": 1e-13, "maxiter": 2000})
+    res = minimize_scalar(
+        lambda u: float(np.sum((r(u) - point) ** 2)),
+        bounds=(u_near - half, u_near + half),
+        method="bounded",
+        options={"xatol": 1e-13, "maxiter": 2000},
+    )
     assert res.success
     assert u_near - half < res.x < u_near + half
     dense = np.linspace(u_near - 4 * half, u_near + 4 * half, 4001)
@@ -309,7 +345,8 @@ def test_helix_estimate_against_numerically_exact_distance(case):
 @pytest.mark.parametrize("ks", [0.05, 0.1, 0.2, 0.4])
 @pytest.mark.parametrize("a,b", [(5.0, 2.0), (10.0, -10.0), (3.0, 1.0)])
 def test_helix_point_on_path_curvature_term_leaves_torsion_order_s3(a, b, ks):
-    """A point exactly on the helix (d = 0, exact distance 0): without the term |eps| ~ kappa s^2 / 2,
+    """A point exactly on the helix (d = 0, exact distance 0): without the term |eps| ~ kappa s^2
+    / 2,
     with it |eps| ~ kappa |tau| s^3 / 6 (the binormal drift), much smaller."""
     r, tangent, normal, c, kappa, tau = _helix(a, b)
     u0 = 1.1
@@ -326,7 +363,8 @@ def test_helix_point_on_path_curvature_term_leaves_torsion_order_s3(a, b, ks):
 
 
 def test_module_frame_with_estimate_on_trajectory_one_lag():
-    """Frames from the trajectory module: a machine exactly on the spiral of trajectory one, lagging
+    """Frames from the trajectory module: a machine exactly on the spiral of trajectory one,
+    lagging
     by m samples, has a true distance ~ 0; the curvature term removes most of the estimate."""
     traj = paper_trajectory("one")
     tangent, normal, curvature = traj.position_frame()
@@ -334,8 +372,12 @@ def test_module_frame_with_estimate_on_trajectory_one_lag():
     for n in (100, 250, 480):
         for m in (1, 3, 5):
             e1 = _norm(contour_error_estimate(path[n], path[n - m], tangent[n]))
-            e2 = _norm(contour_error_estimate(path[n], path[n - m], tangent[n], normal[n], curvature[n], True))
-            s = np.sum(_norm(np.diff(path[n - m:n + 1], axis=0)))
+            e2 = _norm(
+                contour_error_estimate(
+                    path[n], path[n - m], tangent[n], normal[n], curvature[n], True
+                )
+            )
+            s = np.sum(_norm(np.diff(path[n - m : n + 1], axis=0)))
             assert e1 <= 1.1 * curvature[n] * s**2 / 2 + 1e-12
             assert e2 <= 0.2 * e1
 
@@ -343,6 +385,7 @@ def test_module_frame_with_estimate_on_trajectory_one_lag():
 # ------------------------------------------------------------------------------------------
 # path_distance
 # ------------------------------------------------------------------------------------------
+
 
 def _segment_distance(p, a, b):
     """Distance from p to segment ab, scalar Python arithmetic."""
@@ -356,15 +399,21 @@ def _segment_distance(p, a, b):
 def _brute_force(points, path):
     if len(path) == 1:
         return np.array([math.dist(p, path[0]) for p in points])
-    return np.array([min(_segment_distance(p, path[i], path[i + 1]) for i in range(len(path) - 1))
-                     for p in points])
+    return np.array(
+        [
+            min(_segment_distance(p, path[i], path[i + 1]) for i in range(len(path) - 1))
+            for p in points
+        ]
+    )
 
 
 point3 = st.tuples(_finite(-10, 10), _finite(-10, 10), _finite(-10, 10))
 polylines = st.lists(point3, min_size=1, max_size=8).flatmap(
     # repeat some vertices: zero-length segments must work
     lambda pts: st.lists(st.sampled_from(pts), min_size=len(pts), max_size=len(pts) + 3).map(
-        lambda extra: pts + extra if len(pts) > 1 else pts))
+        lambda extra: pts + extra if len(pts) > 1 else pts
+    )
+)
 
 
 @PROPERTY
@@ -396,8 +445,11 @@ def test_path_distance_against_dense_sampling(path, points):
 
 
 @PROPERTY
-@given(polylines.filter(lambda p: len(p) > 1), st.lists(_finite(0.0, 1.0), min_size=1, max_size=6),
-       st.integers(0, 1000))
+@given(
+    polylines.filter(lambda p: len(p) > 1),
+    st.lists(_finite(0.0, 1.0), min_size=1, max_size=6),
+    st.integers(0, 1000),
+)
 def test_path_distance_is_zero_on_the_path(path, lams, pick):
     path_arr = np.array(path)
     seg = pick % (len(path) - 1)
@@ -426,16 +478,21 @@ def test_sampled_circle_within_documented_chord_error():
     radius, n = 5.0, 40
     h = 2 * math.pi * radius / n
     theta = np.linspace(0.0, 2 * math.pi, n + 1)
-    path = np.stack([radius * np.cos(theta), radius * np.sin(theta), np.zeros_like(theta)], axis=-1)
+    path = np.stack(
+        [radius * np.cos(theta), radius * np.sin(theta), np.zeros_like(theta)], axis=-1
+    )
     mids = (theta[:-1] + theta[1:]) / 2
-    true_points = np.stack([radius * np.cos(mids), radius * np.sin(mids), np.zeros_like(mids)], axis=-1)
+    true_points = np.stack(
+        [radius * np.cos(mids), radius * np.sin(mids), np.zeros_like(mids)], axis=-1
+    )
     dist = path_distance(true_points, path)
     assert np.all(dist <= h**2 / (8 * radius) + 1e-12)
     assert np.all(dist >= 0.99 * h**2 / (8 * radius))
 
 
 def test_path_distance_pitfall_machine_barely_moving_looks_accurate():
-    """A machine that barely leaves the start of trajectory one's spiral stays near the start of the
+    """A machine that barely leaves the start of trajectory one's spiral stays near the start of
+    the
     path, so its nearest distance to the path is small, while the estimate at the reference point
     (the paper's contour error) is large: the two measures must not be confused."""
     traj = paper_trajectory("one")
@@ -455,6 +512,7 @@ def test_path_distance_pitfall_machine_barely_moving_looks_accurate():
 # ------------------------------------------------------------------------------------------
 # IAE and Er,max
 # ------------------------------------------------------------------------------------------
+
 
 def test_iae_and_er_max_on_hand_made_arrays():
     e = np.array([0.5, -1.5, 2.0, 0.0])

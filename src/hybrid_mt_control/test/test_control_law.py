@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hybrid_mt_control.control_law import (
     LEVEL_CCPM,
@@ -23,8 +24,11 @@ RNG = np.random.default_rng(11)
 
 
 def random_gains(batch=()):
-    return Gains(RNG.uniform(0, 2, batch + (6,)), RNG.uniform(0, 50, batch + (6,)),
-                 RNG.uniform(0, 300, batch + (6,)))
+    return Gains(
+        RNG.uniform(0, 2, batch + (6,)),
+        RNG.uniform(0, 50, batch + (6,)),
+        RNG.uniform(0, 300, batch + (6,)),
+    )
 
 
 def test_command_is_the_printed_law_element_by_element():
@@ -61,8 +65,16 @@ def test_gains_dict_round_trip():
 
 def _reference(pose, increment, tangent=(1.0, 0.0, 0.0)):
     zero3 = np.zeros(3)
-    return ReferenceSample(np.asarray(pose, float), np.asarray(increment, float), np.asarray(tangent),
-                           zero3, 0.0, zero3, zero3, 0.0)
+    return ReferenceSample(
+        np.asarray(pose, float),
+        np.asarray(increment, float),
+        np.asarray(tangent),
+        zero3,
+        0.0,
+        zero3,
+        zero3,
+        0.0,
+    )
 
 
 def test_controller_step_accumulates_feeding_error_and_projects_contour_error():
@@ -93,20 +105,29 @@ def test_zero_kv_makes_ccpm_exactly_ccs():
     gains = random_gains((5,))
     ccs = Gains(gains.kc, gains.ke, np.zeros((5, 6)))
     e, eps, inc = RNG.normal(size=(3, 5, 6))
-    np.testing.assert_array_equal(ccpm_command(ccs, e, eps, inc), ccpm_command(gains.at_level(LEVEL_CCS), e, eps, inc))
+    np.testing.assert_array_equal(
+        ccpm_command(ccs, e, eps, inc), ccpm_command(gains.at_level(LEVEL_CCS), e, eps, inc)
+    )
 
 
 @settings(max_examples=200, deadline=None, database=None)
-@given(mu_x=st.floats(0, 1), mu_y=st.floats(0, 1),
-       command=st.lists(st.floats(-100, 100), min_size=6, max_size=6))
-def test_split_gives_the_base_mu_of_xy_and_the_legs_the_jacobian_image_of_the_rest(mu_x, mu_y, command):
+@given(
+    mu_x=st.floats(0, 1),
+    mu_y=st.floats(0, 1),
+    command=st.lists(st.floats(-100, 100), min_size=6, max_size=6),
+)
+def test_split_gives_the_base_mu_of_xy_and_the_legs_the_jacobian_image_of_the_rest(
+    mu_x, mu_y, command
+):
     command = np.array(command)
     pose = HOME + np.array([0.5, -0.3, 2.0, 0.01, -0.02, 0.005])
     legs, base = split_motion(command, [mu_x, mu_y], pose, GEOMETRY)
     np.testing.assert_array_equal(base, [mu_x * command[0], mu_y * command[1]])
     platform_part = command.copy()
     platform_part[:2] = command[:2] - base
-    np.testing.assert_allclose(legs, leg_jacobian(pose, GEOMETRY) @ platform_part, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(
+        legs, leg_jacobian(pose, GEOMETRY) @ platform_part, rtol=1e-12, atol=1e-9
+    )
 
 
 def test_split_with_mu_one_leaves_platform_xy_to_the_base():

@@ -36,6 +36,7 @@ PROPERTY = settings(database=None, deadline=None, max_examples=200)
 # Strategies: the reachable workspace used in the project's tests
 # ------------------------------------------------------------------------------------------
 
+
 def _finite(lo, hi):
     return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
 
@@ -77,17 +78,26 @@ def spiral_path(z_datum_mm):
     t = np.round(np.arange(0.0, 10.0 + 1e-9, 0.02), 12)
     zeros = np.zeros_like(t)
     return t, np.column_stack(
-        [t * np.cos(t), t * np.sin(t), z_datum_mm + t, np.radians(t * np.cos(t)), np.radians(t * np.sin(t)), zeros]
+        [
+            t * np.cos(t),
+            t * np.sin(t),
+            z_datum_mm + t,
+            np.radians(t * np.cos(t)),
+            np.radians(t * np.sin(t)),
+            zeros,
+        ]
     )
 
 
-# Home minus 7.5 mm: centre of the datum range (-13 .. -2 mm below home) that keeps the spiral in stroke.
+# Home minus 7.5 mm: centre of the datum range (-13 .. -2 mm below home) that keeps the spiral in
+# stroke.
 PATH_Z_DATUM_MM = HOME_Z_MM - 7.5
 
 
 # ------------------------------------------------------------------------------------------
 # Geometry
 # ------------------------------------------------------------------------------------------
+
 
 def test_joint_layout_matches_paper_geometry():
     base, platform = GEOMETRY.base_joints, GEOMETRY.platform_joints
@@ -127,6 +137,7 @@ def test_home_pose_is_level_centred_mid_stroke():
 # Eq. 2
 # ------------------------------------------------------------------------------------------
 
+
 def _rx(a):
     return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
 
@@ -151,7 +162,14 @@ def test_rotation_matrix_orthonormal_det_plus_one(alpha, beta, gamma):
 
 def test_rotation_matrix_printed_elements():
     a, b, g = 0.3, -0.2, 0.7
-    ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
+    ca, sa, cb, sb, cg, sg = (
+        math.cos(a),
+        math.sin(a),
+        math.cos(b),
+        math.sin(b),
+        math.cos(g),
+        math.sin(g),
+    )
     expected = [
         [cb * cg, -cb * sg, -sb],
         [-sa * sb * cg + ca * sg, sa * sb * sg + ca * cg, -sa * cb],
@@ -183,6 +201,7 @@ def test_rotation_matrix_derivatives_match_finite_differences(alpha, beta, gamma
 # Inverse kinematics, hand-computed
 # ------------------------------------------------------------------------------------------
 
+
 def _base_joint(i):
     t = math.radians([-9, 9, 111, 129, 231, 249][i])
     return 150.0 * math.cos(t), 150.0 * math.sin(t), 0.0
@@ -196,7 +215,9 @@ def _platform_joint(i):
 def test_ik_pure_z_offset_all_legs_equal():
     z = 250.0
     h2 = 150.0**2 + 120.0**2 - 2 * 150.0 * 120.0 * math.cos(math.radians(42.0))
-    np.testing.assert_allclose(inverse_kinematics([0, 0, z, 0, 0, 0]), math.sqrt(h2 + z * z), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        inverse_kinematics([0, 0, z, 0, 0, 0]), math.sqrt(h2 + z * z), rtol=0, atol=1e-12
+    )
 
 
 def test_ik_pure_x_offset_leg_1_by_hand():
@@ -236,6 +257,7 @@ def test_ik_pose_shape_is_checked():
 # ------------------------------------------------------------------------------------------
 # Jacobian and batch behaviour
 # ------------------------------------------------------------------------------------------
+
 
 @PROPERTY
 @given(reachable_poses)
@@ -288,6 +310,7 @@ def test_batch_shapes_are_preserved():
 # Forward kinematics
 # ------------------------------------------------------------------------------------------
 
+
 @PROPERTY
 @given(reachable_poses)
 def test_fk_inverts_ik_cold_start_from_home(pose):
@@ -317,7 +340,8 @@ def test_fk_default_start_is_home_and_exact_start_takes_zero_steps():
 
 
 def test_fk_impossible_lengths_report_non_convergence_without_raising():
-    # Six 1 mm legs would put each platform joint within 1 mm of a base joint: no rigid platform fits.
+    # Six 1 mm legs would put each platform joint within 1 mm of a base joint: no rigid platform
+    # fits.
     result = forward_kinematics(np.full(6, 1.0), GEOMETRY, HOME)
     assert not result.converged
     assert result.residual_mm > 1.0
@@ -330,7 +354,9 @@ def test_fk_one_iteration_from_far_start_is_not_converged_and_returns_last_itera
     far = HOME - np.array([15.0, -10.0, 10.0, 0.1, -0.1, 0.15])
     one = forward_kinematics(lengths, GEOMETRY, far, max_iterations=1)
     assert not one.converged and one.iterations == 1
-    assert one.residual_mm == pytest.approx(np.max(np.abs(inverse_kinematics(one.pose) - lengths)), abs=0)
+    assert one.residual_mm == pytest.approx(
+        np.max(np.abs(inverse_kinematics(one.pose) - lengths)), abs=0
+    )
     # "last iterate": continuing from it equals iterating from the start without a stop
     rest = forward_kinematics(lengths, GEOMETRY, one.pose)
     full = forward_kinematics(lengths, GEOMETRY, far)
@@ -351,13 +377,17 @@ def test_fk_non_finite_inputs_and_mixed_batch():
     np.testing.assert_array_equal(result.pose[1], HOME)
     # the good members are unaffected by the bad ones
     for k in (0, 3):
-        np.testing.assert_array_equal(result.pose[k], forward_kinematics(lengths[k], GEOMETRY, HOME).pose)
+        np.testing.assert_array_equal(
+            result.pose[k], forward_kinematics(lengths[k], GEOMETRY, HOME).pose
+        )
 
 
 def test_fk_singular_jacobian_is_reported_not_raised():
     singular = PlatformGeometry(pairing="same_angle")
     target = singular.home_pose() + np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-    result = forward_kinematics(inverse_kinematics(target, singular), singular, singular.home_pose())
+    result = forward_kinematics(
+        inverse_kinematics(target, singular), singular, singular.home_pose()
+    )
     assert isinstance(result.converged, np.ndarray) and result.converged.shape == ()
     assert not result.converged  # Newton wanders off along the null space; it says so
     assert np.all(np.isfinite(result.pose))  # last finite iterate, no exception, no NaN
@@ -420,9 +450,12 @@ def test_spiral_path_at_home_datum_leaves_the_stroke():
 # Limits and singularities
 # ------------------------------------------------------------------------------------------
 
+
 def test_stroke_violations_mask():
     lengths = np.array([[258.0, 308.0, 257.999, 308.001, np.nan, 283.0]])
-    np.testing.assert_array_equal(stroke_violations(lengths), [[False, False, True, True, True, False]])
+    np.testing.assert_array_equal(
+        stroke_violations(lengths), [[False, False, True, True, True, False]]
+    )
 
 
 def test_check_pose_accepts_reachable_and_returns_lengths():
@@ -444,9 +477,13 @@ def test_check_pose_names_the_offending_leg():
     lengths = inverse_kinematics(pose)
     first_bad = int(np.argmax(stroke_violations(lengths)))
     assert lengths[first_bad] < 258.0
-    with pytest.raises(KinematicsError, match=(
-        rf"^{LEG_NAMES[first_bad]} length {lengths[first_bad]:.3f} mm is below stroke min 258\.0 mm$"
-    )):
+    with pytest.raises(
+        KinematicsError,
+        match=(
+            rf"^{LEG_NAMES[first_bad]} length {lengths[first_bad]:.3f} mm is below stroke min "
+            r"258\.0 mm$"
+        ),
+    ):
         check_pose(pose)
 
 
@@ -506,9 +543,12 @@ def test_rotational_singularity_outside_stroke_is_refused():
 # Eq. 13
 # ------------------------------------------------------------------------------------------
 
+
 def test_tool_pose_adds_base_xy():
     platform = np.array([1.0, 2.0, 270.0, 0.1, 0.2, 0.3])
-    np.testing.assert_array_equal(tool_pose([10.0, -5.0], platform), [11.0, -3.0, 270.0, 0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(
+        tool_pose([10.0, -5.0], platform), [11.0, -3.0, 270.0, 0.1, 0.2, 0.3]
+    )
     batch = tool_pose(np.zeros((7, 2)) + [1.0, 2.0], np.broadcast_to(platform, (7, 6)))
     assert batch.shape == (7, 6)
     np.testing.assert_array_equal(batch[:, :2], [[2.0, 4.0]] * 7)
@@ -525,8 +565,12 @@ def test_orientation_quaternion_is_the_rotation_of_eq_2(alpha, beta, gamma):
 
     q = np.array(orientation_quaternion(alpha, beta, gamma))
     assert abs(np.linalg.norm(q) - 1.0) < 1e-15 * 4 and q[3] >= 0.0
-    np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rotation_matrix(alpha, beta, gamma),
-                               rtol=0, atol=1e-15 * 8)
+    np.testing.assert_allclose(
+        Rotation.from_quat(q).as_matrix(),
+        rotation_matrix(alpha, beta, gamma),
+        rtol=0,
+        atol=1e-15 * 8,
+    )
     expected = Rotation.from_matrix(rotation_matrix(alpha, beta, gamma)).as_quat()
     expected = expected if expected[3] >= 0 else -expected
     np.testing.assert_allclose(q, expected, rtol=0, atol=1e-14)

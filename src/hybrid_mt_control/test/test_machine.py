@@ -16,24 +16,47 @@ def _document():
 def test_the_shipped_machine_is_the_papers():
     machine = MachineConfig.load()
     assert machine.geometry == PlatformGeometry()  # Sec. 4.1: radii, joint separation, stroke
-    assert (machine.control_period_s, machine.card_cycle_s, machine.scale_resolution_mm) == (0.02, 0.05, 0.001)
-    assert (machine.max_leg_command, machine.max_base_command, machine.max_card_command) == (300.0, 600.0, 1000.0)
+    assert (machine.control_period_s, machine.card_cycle_s, machine.scale_resolution_mm) == (
+        0.02,
+        0.05,
+        0.001,
+    )
+    assert (machine.max_leg_command, machine.max_base_command, machine.max_card_command) == (
+        300.0,
+        600.0,
+        1000.0,
+    )
     assert machine.plants == "paper"
 
 
-@pytest.mark.parametrize("section, key, value, words", [
-    ("ik_splitter", "max_leg_command", None, "ik_splitter.ros__parameters.max_leg_command is missing"),
-    ("ik_splitter", "max_leg_command", "fast", "must be a number, got 'fast'"),
-    ("ik_splitter", "max_leg_command", -3.0, "max_leg_command = -3.0 must be > 0.0"),
-    ("pci8134_sim", "max_command", float("nan"), "max_command must be finite"),
-    ("ccpm_controller", "feedback_timeout_periods", 2.5, "must be an integer"),
-    ("ccpm_controller", "curvature_term", "yes", "must be true or false"),
-    ("hybrid_mt_machine", "pairing", "odd", "pairing must be one of"),
-    ("hybrid_mt_machine", "plants", "mine", "plants must be one of"),
-    ("hybrid_mt_machine", "stroke_min_mm", 400.0, "stroke_min_mm 400 must be below stroke_max_mm 308"),
-    ("pci8134_sim", "command_wait_s", 0.05, "must be shorter than the control period"),
-])
-def test_a_bad_field_is_refused_naming_the_file_the_field_and_the_limit(section, key, value, words):
+@pytest.mark.parametrize(
+    "section, key, value, words",
+    [
+        (
+            "ik_splitter",
+            "max_leg_command",
+            None,
+            "ik_splitter.ros__parameters.max_leg_command is missing",
+        ),
+        ("ik_splitter", "max_leg_command", "fast", "must be a number, got 'fast'"),
+        ("ik_splitter", "max_leg_command", -3.0, "max_leg_command = -3.0 must be > 0.0"),
+        ("pci8134_sim", "max_command", float("nan"), "max_command must be finite"),
+        ("ccpm_controller", "feedback_timeout_periods", 2.5, "must be an integer"),
+        ("ccpm_controller", "curvature_term", "yes", "must be true or false"),
+        ("hybrid_mt_machine", "pairing", "odd", "pairing must be one of"),
+        ("hybrid_mt_machine", "plants", "mine", "plants must be one of"),
+        (
+            "hybrid_mt_machine",
+            "stroke_min_mm",
+            400.0,
+            "stroke_min_mm 400 must be below stroke_max_mm 308",
+        ),
+        ("pci8134_sim", "command_wait_s", 0.05, "must be shorter than the control period"),
+    ],
+)
+def test_a_bad_field_is_refused_naming_the_file_the_field_and_the_limit(
+    section, key, value, words
+):
     document = copy.deepcopy(_document())
     if value is None:
         del document[section]["ros__parameters"][key]

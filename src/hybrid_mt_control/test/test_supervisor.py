@@ -10,8 +10,13 @@ T = 0.02  # control period, s
 
 
 def make(feedback_timeout_s=3 * T, resume_blend_s=0.1):
-    return sv.Supervisor(T, max_following_mm=10.0, max_following_rad=0.1,
-                         feedback_timeout_s=feedback_timeout_s, resume_blend_s=resume_blend_s)
+    return sv.Supervisor(
+        T,
+        max_following_mm=10.0,
+        max_following_rad=0.1,
+        feedback_timeout_s=feedback_timeout_s,
+        resume_blend_s=resume_blend_s,
+    )
 
 
 def reference(pose, increment=None):
@@ -53,12 +58,14 @@ def test_forward_kinematics_that_did_not_converge_holds():
     run(sup, 2)
     assert sup.check_period(2, POSE, POSE, fk_converged=False)
     assert sup.mode == sv.HOLD
-    assert sup.hold_reason == ("forward kinematics did not converge at step 2 "
-                               "(residual leg lengths)")
+    assert sup.hold_reason == (
+        "forward kinematics did not converge at step 2 (residual leg lengths)"
+    )
 
 
-@pytest.mark.parametrize("periods, final, mode", [
-    (0, False, sv.IDLE), (3, False, sv.RUNNING), (3, True, sv.FINISHED)])
+@pytest.mark.parametrize(
+    "periods, final, mode", [(0, False, sv.IDLE), (3, False, sv.RUNNING), (3, True, sv.FINISHED)]
+)
 def test_an_estop_holds_from_any_state_and_a_second_one_is_not_counted(periods, final, mode):
     sup = make()
     run(sup, periods)
@@ -67,7 +74,11 @@ def test_an_estop_holds_from_any_state_and_a_second_one_is_not_counted(periods, 
     assert sup.mode == mode
     assert sup.estop("topic", 4)
     assert (sup.mode, sup.hold_reason, sup.holds, sup.hold_index) == (
-        sv.HOLD, "e-stop (topic)", 1, 4)
+        sv.HOLD,
+        "e-stop (topic)",
+        1,
+        4,
+    )
     assert not sup.estop("service", 5)
     assert (sup.hold_reason, sup.holds, sup.hold_index) == ("e-stop (topic)", 1, 4)
 
@@ -86,8 +97,8 @@ def test_feedback_loss_trips_on_a_second_check_a_period_after_the_first_found_it
     last = now - T
     assert not sup.check_feedback(last + 3 * T, step)  # not beyond the limit yet
     first = last + 3.5 * T
-    assert not sup.check_feedback(first, step)               # stale: noted, not tripped
-    assert not sup.check_feedback(first + 0.5 * T, step)     # a late timer firing twice
+    assert not sup.check_feedback(first, step)  # stale: noted, not tripped
+    assert not sup.check_feedback(first + 0.5 * T, step)  # a late timer firing twice
     assert sup.check_feedback(first + 1.05 * T, step)
     assert sup.mode == sv.HOLD and sup.hold_index == step
     assert sup.hold_reason == "feedback lost: no scale reading for 91.0 ms (limit 60 ms)"
@@ -114,12 +125,15 @@ def test_reset_is_refused_when_not_held():
     assert sup.mode == sv.RUNNING
 
 
-@pytest.mark.parametrize("silent_s, tool, held, ok", [
-    (0.49, POSE, POSE, True),
-    (0.51, POSE, POSE, False),   # readings stale: max(3 T, 0.5 s) without one
-    (0.0, None, POSE, False),    # no actual pose known
-    (0.0, POSE, None, False),    # the held sample is not kept
-])
+@pytest.mark.parametrize(
+    "silent_s, tool, held, ok",
+    [
+        (0.49, POSE, POSE, True),
+        (0.51, POSE, POSE, False),  # readings stale: max(3 T, 0.5 s) without one
+        (0.0, None, POSE, False),  # no actual pose known
+        (0.0, POSE, None, False),  # the held sample is not kept
+    ],
+)
 def test_reset_is_refused_when_the_readings_are_stale(silent_s, tool, held, ok):
     sup = make()
     now, step = run(sup, 10)
@@ -127,8 +141,9 @@ def test_reset_is_refused_when_the_readings_are_stale(silent_s, tool, held, ok):
     result = sup.reset(now - T + silent_s, step, tool, POSE, held)
     assert result.success == ok
     if not ok:
-        assert result.message == ("cannot resume: no fresh scale readings "
-                                  "(is the card driver running?)")
+        assert result.message == (
+            "cannot resume: no fresh scale readings (is the card driver running?)"
+        )
         assert sup.mode == sv.HOLD and sup.hold_reason == "e-stop (service)"
 
 
@@ -151,7 +166,8 @@ def test_reset_resumes_from_the_actual_pose_blending_the_offset_out():
     result = sup.reset(now, step, actual_tool, actual_platform, POSE)
     assert result.success and result.message == (
         "resumed from 'following error 11.000 mm exceeds 10 mm at step 20' at path sample 20, "
-        f"offset {np.linalg.norm([0.5, -0.25, 2.0]):.4f} mm blended out over 5 periods")
+        f"offset {np.linalg.norm([0.5, -0.25, 2.0]):.4f} mm blended out over 5 periods"
+    )
     assert sup.mode == sv.RUNNING and sup.hold_reason == ""
     assert sup.shift == 30 and sup.reference_index(step) == 20
     # The accumulated error restarts; the law's warm start is the actual platform pose.

@@ -44,17 +44,30 @@ PROPERTY = settings(database=None, deadline=None, derandomize=True, max_examples
 # The printed formulas (Sec. 4.4), written out independently of the module
 # ------------------------------------------------------------------------------------------
 
+
 def printed_pose(name, t, z_datum_mm):
     """[N, 6] pose of the paper's trajectory ``name`` with z = printed z + z_datum_mm."""
     zero = np.zeros_like(t)
     if name == "one":
         cols = [t * np.cos(t), t * np.sin(t), 3.0 * t + 260.0 + z_datum_mm, zero, zero, zero]
     elif name == "two":
-        cols = [zero, zero, zero + 130.0 + z_datum_mm,
-                7.0 * np.cos(t) * math.pi / 180.0, 7.0 * np.sin(t) * math.pi / 180.0, zero]
+        cols = [
+            zero,
+            zero,
+            zero + 130.0 + z_datum_mm,
+            7.0 * np.cos(t) * math.pi / 180.0,
+            7.0 * np.sin(t) * math.pi / 180.0,
+            zero,
+        ]
     else:
-        cols = [t * np.cos(t), t * np.sin(t), t + 130.0 + z_datum_mm,
-                t * np.cos(t) * math.pi / 180.0, t * np.sin(t) * math.pi / 180.0, zero]
+        cols = [
+            t * np.cos(t),
+            t * np.sin(t),
+            t + 130.0 + z_datum_mm,
+            t * np.cos(t) * math.pi / 180.0,
+            t * np.sin(t) * math.pi / 180.0,
+            zero,
+        ]
     return np.stack(cols, axis=-1)
 
 
@@ -83,6 +96,7 @@ FOURTH_DERIVATIVE_BOUND = {
 # The three paper trajectories: sampling, formulas, derivatives
 # ------------------------------------------------------------------------------------------
 
+
 def test_documented_z_datum():
     assert Z_DATUM_MM == {"one": -10.0, "two": 127.5, "three": 127.5}
     assert PAPER_TRAJECTORIES == ("one", "two", "three")
@@ -102,7 +116,9 @@ def test_paper_trajectory_sampling(name):
 def test_paper_trajectory_matches_printed_formulas_with_datum(name):
     traj = paper_trajectory(name)
     t = np.arange(N_SAMPLES) * H
-    np.testing.assert_allclose(traj.pose, printed_pose(name, t, Z_DATUM_MM[name]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        traj.pose, printed_pose(name, t, Z_DATUM_MM[name]), rtol=0, atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
@@ -112,8 +128,12 @@ def test_explicit_datum_shifts_only_z(name, datum):
     t = np.arange(N_SAMPLES) * H
     np.testing.assert_allclose(traj.pose, printed_pose(name, t, datum), rtol=0, atol=1e-12)
     default = paper_trajectory(name)
-    np.testing.assert_allclose(traj.pose[:, 2] - default.pose[:, 2], datum - Z_DATUM_MM[name], atol=1e-12)
-    np.testing.assert_array_equal(np.delete(traj.pose, 2, axis=1), np.delete(default.pose, 2, axis=1))
+    np.testing.assert_allclose(
+        traj.pose[:, 2] - default.pose[:, 2], datum - Z_DATUM_MM[name], atol=1e-12
+    )
+    np.testing.assert_array_equal(
+        np.delete(traj.pose, 2, axis=1), np.delete(default.pose, 2, axis=1)
+    )
     np.testing.assert_array_equal(traj.rate, default.rate)
     np.testing.assert_array_equal(traj.accel, default.accel)
 
@@ -142,7 +162,9 @@ def test_analytic_rate_and_accel_agree_with_finite_differences(name):
     fd_rate = np.gradient(traj.pose, H, axis=0, edge_order=2)
     fd_accel = np.gradient(traj.rate, H, axis=0, edge_order=2)
     assert np.all(np.abs(fd_rate - traj.rate) <= tol_rate), np.abs(fd_rate - traj.rate).max(axis=0)
-    assert np.all(np.abs(fd_accel - traj.accel) <= tol_accel), np.abs(fd_accel - traj.accel).max(axis=0)
+    assert np.all(np.abs(fd_accel - traj.accel) <= tol_accel), np.abs(fd_accel - traj.accel).max(
+        axis=0
+    )
     # The tolerance is meaningful: a rate off by 1 % would fail somewhere.
     assert np.any(np.abs(0.01 * traj.rate) > tol_rate)
 
@@ -158,27 +180,40 @@ def test_frenet_frame_is_orthonormal_where_moving(name, part):
     tangent, normal, curvature = getattr(traj, f"{part}_frame")()
     cols = slice(0, 3) if part == "position" else slice(3, 6)
     moving = _speed(traj.rate[:, cols]) > 0.0
-    expected_moving = {("one", "position"): True, ("one", "orientation"): False,
-                       ("two", "position"): False, ("two", "orientation"): True,
-                       ("three", "position"): True, ("three", "orientation"): True}[(name, part)]
+    expected_moving = {
+        ("one", "position"): True,
+        ("one", "orientation"): False,
+        ("two", "position"): False,
+        ("two", "orientation"): True,
+        ("three", "position"): True,
+        ("three", "orientation"): True,
+    }[(name, part)]
     assert moving.all() if expected_moving else not moving.any()
     np.testing.assert_allclose(_speed(tangent[moving]), 1.0, atol=1e-12)
     # The tangent points along the rate.
-    np.testing.assert_allclose(tangent[moving] * _speed(traj.rate[moving, cols])[:, None],
-                               traj.rate[moving, cols], atol=1e-12)
+    np.testing.assert_allclose(
+        tangent[moving] * _speed(traj.rate[moving, cols])[:, None],
+        traj.rate[moving, cols],
+        atol=1e-12,
+    )
     bends = _speed(normal) > 0.0
     assert bends[moving].all() if expected_moving else not bends.any()
     np.testing.assert_allclose(_speed(normal[bends]), 1.0, atol=1e-12)
     np.testing.assert_allclose(np.sum(normal[bends] * tangent[bends], axis=-1), 0.0, atol=1e-12)
     # The normal is on the side the path bends to: accel . n = kappa |v|^2 > 0.
     a_dot_n = np.sum(traj.accel[bends, cols] * normal[bends], axis=-1)
-    np.testing.assert_allclose(a_dot_n, curvature[bends] * _speed(traj.rate[bends, cols]) ** 2, rtol=1e-10)
+    np.testing.assert_allclose(
+        a_dot_n, curvature[bends] * _speed(traj.rate[bends, cols]) ** 2, rtol=1e-10
+    )
     # Standing still: no tangent, normal or curvature.
-    assert not tangent[~moving].any() and not normal[~moving].any() and not curvature[~moving].any()
+    assert (
+        not tangent[~moving].any() and not normal[~moving].any() and not curvature[~moving].any()
+    )
 
 
 def test_trajectory_one_curvature_matches_analytic_spiral():
-    """kappa = |r' x r''| / |r'|^3 of r(t) = (t cos t, t sin t, 3t), derivatives written out here."""
+    """kappa = |r' x r''| / |r'|^3 of r(t) = (t cos t, t sin t, 3t), derivatives written out
+    here."""
     traj = paper_trajectory("one")
     t = np.arange(N_SAMPLES) * H
     c, s = np.cos(t), np.sin(t)
@@ -191,7 +226,8 @@ def test_trajectory_one_curvature_matches_analytic_spiral():
     # The principal normal is parallel to (r' x r'') x r'.
     n_expected = np.cross(np.cross(r1, r2), r1)
     np.testing.assert_allclose(normal, n_expected / _speed(n_expected)[:, None], atol=1e-12)
-    # Spot check: at t = 0 the spiral has |r'| = sqrt(10), |r' x r''| = |(1,0,3) x (0,2,0)| = sqrt(40).
+    # Spot check: at t = 0 the spiral has |r'| = sqrt(10), |r' x r''| = |(1,0,3) x (0,2,0)| =
+    # sqrt(40).
     assert curvature[0] == pytest.approx(math.sqrt(40.0) / 10.0**1.5, rel=1e-12)
 
 
@@ -224,12 +260,14 @@ def test_start_from_rest_has_no_frame_at_the_resting_sample():
     assert not normal_o.any() and not curvature_o.any()
     # Without the period the bare frame function keeps the absolute threshold only.
     from hybrid_mt_control.trajectories import frenet_frame
+
     assert frenet_frame(traj.rate[:, :3], traj.accel[:, :3])[2][0] > 1e6
 
 
 def test_start_from_rest_in_a_csv_has_no_frame_at_the_resting_sample(tmp_path):
-    """The one-sided edge difference gives |v| ~ 2 h^2 = 8e-4 mm/s at the resting first sample: still
-    derivative error (< 0.1 |a| T), so no frame there; inside, the curvature is close to the true one."""
+    """The one-sided edge difference gives |v| ~ 2 h^2 = 8e-4 mm/s at the resting first sample:
+    still derivative error (< 0.1 |a| T), so no frame there; inside, the curvature is close to
+    the true one."""
     t = np.arange(51) * H
     path = _write_csv(tmp_path / "rest.csv", [[ti, *pi] for ti, pi in zip(t, _from_rest(t))])
     traj = trajectory_from_csv(path)
@@ -273,8 +311,14 @@ def test_increments_of_a_custom_trajectory_by_hand():
     pose = np.zeros((3, 6))
     pose[:, 0] = [1.0, 4.0, 9.0]
     pose[:, 4] = [0.5, 0.25, 0.0]
-    traj = Trajectory(name="hand", period_s=0.1, time_s=np.array([0.0, 0.1, 0.2]), pose=pose,
-                      rate=np.zeros((3, 6)), accel=np.zeros((3, 6)))
+    traj = Trajectory(
+        name="hand",
+        period_s=0.1,
+        time_s=np.array([0.0, 0.1, 0.2]),
+        pose=pose,
+        rate=np.zeros((3, 6)),
+        accel=np.zeros((3, 6)),
+    )
     expected = np.zeros((3, 6))
     expected[:, 0] = [3.0, 5.0, 0.0]
     expected[:, 4] = [-0.25, -0.25, 0.0]
@@ -284,6 +328,7 @@ def test_increments_of_a_custom_trajectory_by_hand():
 # ------------------------------------------------------------------------------------------
 # Feasibility
 # ------------------------------------------------------------------------------------------
+
 
 def _platform_legs(traj, platform_xy=(0.0, 0.0)):
     """Leg lengths with the base taking all x-y motion, computed here with the kinematics."""
@@ -340,13 +385,24 @@ def _rising_tilting(sign, phase):
     z0 = GEOMETRY.home_pose()[2]
 
     def pose_of_time(t):
-        return np.stack([3.0 * np.sin(t), 2.0 * np.cos(t), z0 + 3.0 * t,
-                         sign * 3.0 * DEG * np.sin(t + phase), 2.0 * DEG * np.cos(t + phase),
-                         DEG * np.sin(2.0 * t)], axis=-1)
+        return np.stack(
+            [
+                3.0 * np.sin(t),
+                2.0 * np.cos(t),
+                z0 + 3.0 * t,
+                sign * 3.0 * DEG * np.sin(t + phase),
+                2.0 * DEG * np.cos(t + phase),
+                DEG * np.sin(2.0 * t),
+            ],
+            axis=-1,
+        )
+
     return pose_of_time
 
 
-@pytest.mark.parametrize("sign,phase", [(1, 0.0), (1, 2.0), (1, 4.0), (-1, 0.0), (-1, 2.0), (-1, 4.0)])
+@pytest.mark.parametrize(
+    "sign,phase", [(1, 0.0), (1, 2.0), (1, 4.0), (-1, 0.0), (-1, 2.0), (-1, 4.0)]
+)
 def test_too_high_parametric_trajectory_refused_at_first_bad_sample(sign, phase):
     traj = parametric_trajectory("rising", _rising_tilting(sign, phase), duration_s=10.0)
     legs = _platform_legs(traj)
@@ -365,12 +421,15 @@ def test_too_high_parametric_trajectory_refused_at_first_bad_sample(sign, phase)
     assert check_feasibility(head).shape == (k, 6)
 
 
-@pytest.mark.parametrize("axis,speed,travel,platform_xy", [
-    (0, 30.0, 100.0, (0.0, 0.0)),
-    (1, -40.0, 50.0, (0.0, 0.0)),
-    (0, 30.0, 100.0, (6.0, 0.0)),
-    (1, 25.0, 80.0, (0.0, -4.0)),
-])
+@pytest.mark.parametrize(
+    "axis,speed,travel,platform_xy",
+    [
+        (0, 30.0, 100.0, (0.0, 0.0)),
+        (1, -40.0, 50.0, (0.0, 0.0)),
+        (0, 30.0, 100.0, (6.0, 0.0)),
+        (1, 25.0, 80.0, (0.0, -4.0)),
+    ],
+)
 def test_base_travel_violation_names_axis_and_limit(axis, speed, travel, platform_xy):
     home = GEOMETRY.home_pose()
 
@@ -389,7 +448,9 @@ def test_base_travel_violation_names_axis_and_limit(axis, speed, travel, platfor
     assert f"base_{'xy'[axis]} position {base[k]:.3f} mm" in msg
     assert f"exceeds travel limit +/-{travel:.1f} mm" in msg
     # Just inside the travel: fine.
-    ok = check_feasibility(traj, base_travel_mm=float(np.abs(base).max()) + 1e-6, platform_xy_mm=platform_xy)
+    ok = check_feasibility(
+        traj, base_travel_mm=float(np.abs(base).max()) + 1e-6, platform_xy_mm=platform_xy
+    )
     assert ok.shape == (N_SAMPLES, 6)
 
 
@@ -402,7 +463,9 @@ def test_platform_offset_moves_legs_not_base():
 
 def test_condition_number_limit_refused():
     strict = PlatformGeometry(max_condition_number=2.0)  # the default layout has about 3.4..4.1
-    with pytest.raises(TrajectoryError, match=r"sample 0 \(t = 0.000 s\).*condition number .* exceeds limit 2\b"):
+    with pytest.raises(
+        TrajectoryError, match=r"sample 0 \(t = 0.000 s\).*condition number .* exceeds limit 2\b"
+    ):
         check_feasibility(paper_trajectory("one"), geometry=strict)
 
 
@@ -410,26 +473,35 @@ def test_condition_number_limit_refused():
 # Parametric trajectories
 # ------------------------------------------------------------------------------------------
 
+
 def test_parametric_derivatives_match_analytic_ones():
-    """Central differences with step 1e-4 s: rate error ~ step^2 |f'''| / 6 ~ 2e-8 (tolerance 1e-6);
+    """Central differences with step 1e-4 s: rate error ~ step^2 |f'''| / 6 ~ 2e-8 (tolerance
+    1e-6);
     accel error is dominated by round-off ~ 4 eps |f| / step^2 (~ 4e-5 mm/s^2 for z ~ 267 mm), so
     its tolerance is 1e-6 + 8 eps max|f| / step^2 per axis."""
     step = 1e-4
-    param = parametric_trajectory("three-lambda", trajectory_three_of_time, duration_s=10.0, step_s=step)
+    param = parametric_trajectory(
+        "three-lambda", trajectory_three_of_time, duration_s=10.0, step_s=step
+    )
     exact = paper_trajectory("three")
     np.testing.assert_allclose(param.time_s, exact.time_s, atol=1e-12)
     np.testing.assert_allclose(param.pose, exact.pose, rtol=0, atol=1e-12)
     np.testing.assert_allclose(param.rate, exact.rate, rtol=0, atol=1e-6)
     accel_tol = 1e-6 + 8 * EPS * np.abs(exact.pose).max(axis=0) / step**2
-    assert np.all(np.abs(param.accel - exact.accel) <= accel_tol), np.abs(param.accel - exact.accel).max(axis=0)
+    assert np.all(np.abs(param.accel - exact.accel) <= accel_tol), np.abs(
+        param.accel - exact.accel
+    ).max(axis=0)
     # x, y and the angles are small numbers: there the accel is good to 1e-6 as well.
-    np.testing.assert_allclose(param.accel[:, [0, 1, 3, 4, 5]], exact.accel[:, [0, 1, 3, 4, 5]], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(
+        param.accel[:, [0, 1, 3, 4, 5]], exact.accel[:, [0, 1, 3, 4, 5]], rtol=0, atol=1e-6
+    )
     assert param.active_axes == ("x", "y", "z", "alpha", "beta")
     assert param.period_s == H and param.n_samples == N_SAMPLES
 
 
 def test_parametric_helix_frame_matches_analytic_frenet_frame():
-    """r(t) = (a cos t, a sin t, b t): kappa = a / (a^2 + b^2), T = r'/|r'|, N = -(cos t, sin t, 0)."""
+    """r(t) = (a cos t, a sin t, b t): kappa = a / (a^2 + b^2), T = r'/|r'|, N = -(cos t, sin t,
+    0)."""
     a, b = 6.0, 2.5
 
     def helix(t):
@@ -441,13 +513,17 @@ def test_parametric_helix_frame_matches_analytic_frenet_frame():
     t = traj.time_s
     r1 = np.stack([-a * np.sin(t), a * np.cos(t), np.full_like(t, b)], axis=-1)
     np.testing.assert_allclose(tangent, r1 / math.hypot(a, b), atol=1e-7)
-    np.testing.assert_allclose(normal, np.stack([-np.cos(t), -np.sin(t), 0 * t], axis=-1), atol=1e-5)
+    np.testing.assert_allclose(
+        normal, np.stack([-np.cos(t), -np.sin(t), 0 * t], axis=-1), atol=1e-5
+    )
     np.testing.assert_allclose(curvature, a / (a * a + b * b), rtol=1e-5)
     assert traj.active_axes == ("x", "y", "z")
 
 
 def test_parametric_wrong_shape_refused():
-    with pytest.raises(TrajectoryError, match=r"pose_of_time must return shape \[51, 6\], got \(6, 51\)"):
+    with pytest.raises(
+        TrajectoryError, match=r"pose_of_time must return shape \[51, 6\], got \(6, 51\)"
+    ):
         parametric_trajectory("bad", lambda t: np.zeros((6, t.size)), duration_s=1.0)
 
 
@@ -464,6 +540,7 @@ def test_parametric_non_finite_sample_refused_with_index():
 # ------------------------------------------------------------------------------------------
 # CSV trajectories
 # ------------------------------------------------------------------------------------------
+
 
 def _write_csv(path, rows, header=CSV_COLUMNS):
     with path.open("w", newline="") as f:
@@ -522,8 +599,9 @@ def test_load_trajectory_takes_a_paper_name_or_a_csv_path(tmp_path):
 def test_load_trajectory_names_an_unknown_spec_and_the_choices(spec):
     with pytest.raises(UnknownTrajectoryError) as info:
         load_trajectory(spec)
-    assert str(info.value) == (f"unknown trajectory {spec!r}: not one of one, two, three "
-                               "and no such CSV file")
+    assert str(info.value) == (
+        f"unknown trajectory {spec!r}: not one of one, two, three and no such CSV file"
+    )
     assert isinstance(info.value, TrajectoryError)  # callers that catch TrajectoryError still do
 
 
@@ -602,9 +680,20 @@ def _empty(path):
     return r": header must be t_s,x_mm"
 
 
-@pytest.mark.parametrize("make", [_bad_header, _missing_column, _extra_column, _non_numeric,
-                                  _non_uniform, _decreasing_time, _too_few, _empty],
-                         ids=lambda f: f.__name__.strip("_"))
+@pytest.mark.parametrize(
+    "make",
+    [
+        _bad_header,
+        _missing_column,
+        _extra_column,
+        _non_numeric,
+        _non_uniform,
+        _decreasing_time,
+        _too_few,
+        _empty,
+    ],
+    ids=lambda f: f.__name__.strip("_"),
+)
 def test_malformed_csv_refused_naming_file_line_and_problem(tmp_path, make):
     path = tmp_path / "bad.csv"
     pattern = make(path)
@@ -627,14 +716,21 @@ def test_csv_non_finite_value_refused_with_sample_index(tmp_path):
 # The Trajectory container
 # ------------------------------------------------------------------------------------------
 
+
 def _arrays(n=10):
     t = np.arange(n) * H
     return t, np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6))
 
 
-@pytest.mark.parametrize("field,sample,axis,value", [
-    ("pose", 7, 2, np.nan), ("rate", 3, 5, np.inf), ("accel", 0, 0, -np.inf), ("pose", 9, 4, np.inf),
-])
+@pytest.mark.parametrize(
+    "field,sample,axis,value",
+    [
+        ("pose", 7, 2, np.nan),
+        ("rate", 3, 5, np.inf),
+        ("accel", 0, 0, -np.inf),
+        ("pose", 9, 4, np.inf),
+    ],
+)
 def test_non_finite_samples_refused_with_index(field, sample, axis, value):
     t, pose, rate, accel = _arrays()
     arrays = {"pose": pose, "rate": rate, "accel": accel}
@@ -665,7 +761,9 @@ def test_malformed_containers_refused():
     with pytest.raises(TrajectoryError, match=r"rate must have shape \[10, 6\], got \(10, 5\)"):
         Trajectory(name="x", period_s=H, time_s=t, pose=pose, rate=rate[:, :5], accel=accel)
     with pytest.raises(TrajectoryError, match="at least 2 samples, got 1"):
-        Trajectory(name="x", period_s=H, time_s=t[:1], pose=pose[:1], rate=rate[:1], accel=accel[:1])
+        Trajectory(
+            name="x", period_s=H, time_s=t[:1], pose=pose[:1], rate=rate[:1], accel=accel[:1]
+        )
     for bad in (0.0, -0.02, np.nan, np.inf):
         with pytest.raises(TrajectoryError, match="period_s must be finite and > 0"):
             Trajectory(name="x", period_s=bad, time_s=t, pose=pose, rate=rate, accel=accel)

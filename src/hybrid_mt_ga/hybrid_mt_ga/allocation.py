@@ -72,6 +72,8 @@ import numpy as np
 
 from hybrid_mt_control.kinematics import PlatformGeometry, flat_batch
 from hybrid_mt_ga import engine
+from hybrid_mt_ga.engine import run_ga
+from hybrid_mt_ga.genome import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, GASettings
 from hybrid_mt_ga.objective import (
     PARAMS_SIZE,
     batch_coefficients,
@@ -80,8 +82,6 @@ from hybrid_mt_ga.objective import (
     objective_at,
     population_objective,
 )
-from hybrid_mt_ga.engine import run_ga
-from hybrid_mt_ga.genome import ALLOCATION_LAYOUT, ALLOCATION_SETTINGS, GASettings
 
 __all__ = [
     "STRATEGIES",
@@ -159,7 +159,11 @@ def _as_mu(name: str, value) -> tuple[float, float]:
 
 
 def _as_index(name: str, value) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, np.integer))
+        or value < 0
+    ):
         raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
     return int(value)
 
@@ -205,8 +209,13 @@ def base_step(delta, mu) -> np.ndarray:
 def _request_params(delta, pose, geometry: PlatformGeometry) -> np.ndarray:
     """objective.leg_coefficients of one request (lists or arrays [6])."""
     params = np.empty(PARAMS_SIZE)
-    leg_coefficients(np.asarray(delta, dtype=float), np.asarray(pose, dtype=float),
-                     geometry.base_joints, geometry.platform_joints, params)
+    leg_coefficients(
+        np.asarray(delta, dtype=float),
+        np.asarray(pose, dtype=float),
+        geometry.base_joints,
+        geometry.platform_joints,
+        params,
+    )
     return params
 
 
@@ -214,11 +223,14 @@ def _broadcast_requests(delta: np.ndarray, pose: np.ndarray) -> tuple[int, ...]:
     try:
         return np.broadcast_shapes(delta.shape, pose.shape)
     except ValueError:
-        raise ValueError(f"delta {delta.shape} and platform_pose {pose.shape} do not broadcast") from None
+        raise ValueError(
+            f"delta {delta.shape} and platform_pose {pose.shape} do not broadcast"
+        ) from None
 
 
-def allocation_objective(delta, platform_pose, mu,
-                         geometry: Optional[PlatformGeometry] = None) -> np.ndarray:
+def allocation_objective(
+    delta, platform_pose, mu, geometry: Optional[PlatformGeometry] = None
+) -> np.ndarray:
     """f(mu) of Eq. 14 in mm^2 (exact IK; objective.population_objective), for any batch.
 
     ``delta``, ``platform_pose`` [..., 6] (broadcast against each other: the request batch);
@@ -236,8 +248,13 @@ def allocation_objective(delta, platform_pose, mu,
     batch = np.broadcast_shapes(requests, mu_arr.shape[:-2])
     k = mu_arr.shape[-2]
     params = np.empty((int(np.prod(batch, dtype=int)), PARAMS_SIZE))
-    batch_coefficients(flat_batch(delta, batch, (6,)), flat_batch(pose, batch, (6,)),
-                       geometry.base_joints, geometry.platform_joints, params)
+    batch_coefficients(
+        flat_batch(delta, batch, (6,)),
+        flat_batch(pose, batch, (6,)),
+        geometry.base_joints,
+        geometry.platform_joints,
+        params,
+    )
     flat_out = np.empty((params.shape[0], k))
     batch_objective(flat_batch(mu_arr, batch, (k, 2)), params, flat_out)
     out = flat_out.reshape(batch + (k,))
@@ -257,8 +274,9 @@ def _value_at_one(params: np.ndarray) -> float:
     return objective_at(params, 0.0, 0.0, _NO_DERIVATIVES)
 
 
-def _box_qp(hxx: float, hxy: float, hyy: float, kx: float, ky: float,
-            ux: float, uy: float) -> tuple[float, float]:
+def _box_qp(
+    hxx: float, hxy: float, hyy: float, kx: float, ky: float, ux: float, uy: float
+) -> tuple[float, float]:
     """Global minimiser of m(t) = 1/2 t^T H t + k^T t over [0, ux] x [0, uy].
 
     Any quadratic (also an indefinite or singular one) attains its minimum over a box at the
@@ -291,7 +309,9 @@ def _box_qp(hxx: float, hxy: float, hyy: float, kx: float, ky: float,
     return best
 
 
-def _solve_exact(params: np.ndarray, ux: float, uy: float) -> tuple[float, float, float, float, int]:
+def _solve_exact(
+    params: np.ndarray, ux: float, uy: float
+) -> tuple[float, float, float, float, int]:
     """Minimise f over t = 1 - mu in [0, ux] x [0, uy] (ux, uy in {0, 1}: 0 freezes an axis).
 
     Returns (t_x, t_y, f(t), f(0, 0), evaluations). f and its analytic derivatives come from
@@ -315,8 +335,7 @@ def _solve_exact(params: np.ndarray, ux: float, uy: float) -> tuple[float, float
     evaluations = 1
     for _ in range(_MAX_NEWTON):
         # Minimise the model over the box; in absolute t' it is 1/2 t'^T H t' + k^T t'.
-        nx, ny = _box_qp(hxx, hxy, hyy, gx - hxx * tx - hxy * ty, gy - hxy * tx - hyy * ty,
-                         ux, uy)
+        nx, ny = _box_qp(hxx, hxy, hyy, gx - hxx * tx - hxy * ty, gy - hxy * tx - hyy * ty, ux, uy)
         step = max(abs(nx - tx), abs(ny - ty))
         if step <= _STEP_TOL:
             break
@@ -366,12 +385,15 @@ def _solve_exact(params: np.ndarray, ux: float, uy: float) -> tuple[float, float
 
 def _active(dx: float, dy: float) -> tuple[float, float]:
     """Upper bound of t = 1 - mu per axis: 1 if the axis has a step, 0 (mu frozen at 1) if not."""
-    return (1.0 if abs(dx) > XY_STEP_THRESHOLD_MM else 0.0,
-            1.0 if abs(dy) > XY_STEP_THRESHOLD_MM else 0.0)
+    return (
+        1.0 if abs(dx) > XY_STEP_THRESHOLD_MM else 0.0,
+        1.0 if abs(dy) > XY_STEP_THRESHOLD_MM else 0.0,
+    )
 
 
-def _exact_request(delta: list[float], pose: list[float],
-                   geometry: PlatformGeometry) -> tuple[float, float, float, float, int]:
+def _exact_request(
+    delta: list[float], pose: list[float], geometry: PlatformGeometry
+) -> tuple[float, float, float, float, int]:
     """(mu_x, mu_y, f(mu), f(1, 1), evaluations) of one relevant request."""
     dx, dy = delta[0], delta[1]
     ux, uy = _active(dx, dy)
@@ -418,8 +440,14 @@ def _cost_function(params: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     return cost
 
 
-def _ga_request(delta: list[float], pose: list[float], geometry: PlatformGeometry, seed: int,
-                step_index: int, settings: GASettings):
+def _ga_request(
+    delta: list[float],
+    pose: list[float],
+    geometry: PlatformGeometry,
+    seed: int,
+    step_index: int,
+    settings: GASettings,
+):
     """(mu_x, mu_y, f(mu), f(1, 1), evaluations, generation of the best) of one relevant
     request: engine's loop around the compiled objective (engine.evolve_compiled); a
     fitness transform given as a Python callable runs in engine.run_ga (the same loop)."""
@@ -428,7 +456,8 @@ def _ga_request(delta: list[float], pose: list[float], geometry: PlatformGeometr
     rng = ga_rng(seed, step_index)
     if isinstance(settings.fitness, str):
         values, f_mu, best_generation, evaluations = engine.evolve_compiled(
-            engine.OBJECTIVE_ALLOCATION, params, ALLOCATION_LAYOUT, settings, rng)
+            engine.OBJECTIVE_ALLOCATION, params, ALLOCATION_LAYOUT, settings, rng
+        )
     else:
         result = run_ga(_cost_function(params), ALLOCATION_LAYOUT, settings, rng=rng)
         values, f_mu = result.best_values, result.best_cost
@@ -473,13 +502,23 @@ class AllocationResult(NamedTuple):
         return np.array([self.mu_x, self.mu_y])
 
 
-_IRRELEVANT = (f"no x-y part in the step (|dx|, |dy| <= {XY_STEP_THRESHOLD_MM:g} mm): "
-               "the allocation is irrelevant")
+_IRRELEVANT = (
+    f"no x-y part in the step (|dx|, |dy| <= {XY_STEP_THRESHOLD_MM:g} mm): "
+    "the allocation is irrelevant"
+)
 
 
-def allocate(strategy: str, delta, platform_pose, geometry: Optional[PlatformGeometry] = None, *,
-             seed: int = 0, step_index: int = 0, fixed_mu=(1.0, 1.0),
-             ga_settings: GASettings = ALLOCATION_SETTINGS) -> AllocationResult:
+def allocate(
+    strategy: str,
+    delta,
+    platform_pose,
+    geometry: Optional[PlatformGeometry] = None,
+    *,
+    seed: int = 0,
+    step_index: int = 0,
+    fixed_mu=(1.0, 1.0),
+    ga_settings: GASettings = ALLOCATION_SETTINGS,
+) -> AllocationResult:
     """Allocate one step ``delta`` [6] (mm, rad) at the platform pose ``platform_pose`` [6].
 
     ``strategy``: "ga", "exact" or "fixed" (module docstring). ``seed``, ``step_index``: the GA
@@ -501,27 +540,41 @@ def allocate(strategy: str, delta, platform_pose, geometry: Optional[PlatformGeo
         f_mu = objective_at(params, (1.0 - mx) * d[0], (1.0 - my) * d[1], _NO_DERIVATIVES)
         f_11 = _value_at_one(params)
         msg = f"fixed mu = ({mx:g}, {my:g})" + ("" if relevant else f"; {_IRRELEVANT}")
-        return AllocationResult(mx, my, f_mu, f_11, relevant, strategy, 0,
-                                time.perf_counter() - t_start, msg)
+        return AllocationResult(
+            mx, my, f_mu, f_11, relevant, strategy, 0, time.perf_counter() - t_start, msg
+        )
 
     if not relevant:
         f_11 = _value_at_one(_request_params(d, p, geometry))
-        return AllocationResult(1.0, 1.0, f_11, f_11, False, strategy, 0,
-                                time.perf_counter() - t_start, f"{_IRRELEVANT}; mu = (1, 1)")
+        return AllocationResult(
+            1.0,
+            1.0,
+            f_11,
+            f_11,
+            False,
+            strategy,
+            0,
+            time.perf_counter() - t_start,
+            f"{_IRRELEVANT}; mu = (1, 1)",
+        )
 
     if strategy == "exact":
         mx, my, f_mu, f_11, evaluations = _exact_request(d, p, geometry)
         msg = "exact minimiser of f on [0, 1]^2"
     else:
-        mx, my, f_mu, f_11, evaluations, best_generation = _ga_request(d, p, geometry, seed, step_index,
-                                                                       ga_settings)
-        msg = (f"GA (Table 8), stream [seed {seed}, step {step_index}]: best of {evaluations} "
-               f"evaluations, first seen in generation {best_generation}")
+        mx, my, f_mu, f_11, evaluations, best_generation = _ga_request(
+            d, p, geometry, seed, step_index, ga_settings
+        )
+        msg = (
+            f"GA (Table 8), stream [seed {seed}, step {step_index}]: best of {evaluations} "
+            f"evaluations, first seen in generation {best_generation}"
+        )
     dead = [name for name, on in (("mu_x", ux), ("mu_y", uy)) if not on]
     if dead:
         msg += f"; {dead[0]} = 1: no step on that axis"
-    return AllocationResult(mx, my, f_mu, f_11, True, strategy, evaluations,
-                            time.perf_counter() - t_start, msg)
+    return AllocationResult(
+        mx, my, f_mu, f_11, True, strategy, evaluations, time.perf_counter() - t_start, msg
+    )
 
 
 def compile_kernels(geometry: Optional[PlatformGeometry] = None) -> None:
@@ -532,8 +585,13 @@ def compile_kernels(geometry: Optional[PlatformGeometry] = None) -> None:
         allocate(strategy, [0.1, 0.1, 0.0, 0.0, 0.0, 0.0], geometry.home_pose(), geometry)
 
 
-def make_allocator(strategy: str, geometry: Optional[PlatformGeometry] = None, seed: int = 0,
-                   fixed_mu=(1.0, 1.0), ga_settings: GASettings = ALLOCATION_SETTINGS):
+def make_allocator(
+    strategy: str,
+    geometry: Optional[PlatformGeometry] = None,
+    seed: int = 0,
+    fixed_mu=(1.0, 1.0),
+    ga_settings: GASettings = ALLOCATION_SETTINGS,
+):
     """A ``closed_loop.Allocator``: allocator(step_index, reference_increment [6],
     platform_pose [P, 6]) -> mu [P, 2].
 

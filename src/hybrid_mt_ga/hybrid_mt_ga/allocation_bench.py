@@ -86,9 +86,11 @@ __all__ = [
 ]
 
 
-def trajectory_three_requests(geometry: Optional[PlatformGeometry] = None,
-                              duration_s: float = 10.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(step indices [N], deltas [N, 6], platform poses [N, 6]) of trajectory three's relevant steps.
+def trajectory_three_requests(
+    geometry: Optional[PlatformGeometry] = None, duration_s: float = 10.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(step indices [N], deltas [N, 6], platform poses [N, 6]) of trajectory three's relevant
+    steps.
 
     delta = P_f(n+1) - P_f(n) (mm, rad); the platform at its reference-following pose: x = y = 0
     (the base carries x-y, mu = 1 motion), z and angles of the reference. The last sample (zero
@@ -104,8 +106,13 @@ def trajectory_three_requests(geometry: Optional[PlatformGeometry] = None,
 
 
 def _summary(times: np.ndarray) -> dict:
-    return {"median_s": float(np.median(times)), "p99_s": float(np.percentile(times, 99)),
-            "mean_s": float(np.mean(times)), "max_s": float(np.max(times)), "n_calls": int(times.size)}
+    return {
+        "median_s": float(np.median(times)),
+        "p99_s": float(np.percentile(times, 99)),
+        "mean_s": float(np.mean(times)),
+        "max_s": float(np.max(times)),
+        "n_calls": int(times.size),
+    }
 
 
 def _time_calls(fn, n_calls: int, n_warmup: int) -> np.ndarray:
@@ -120,8 +127,9 @@ def _time_calls(fn, n_calls: int, n_warmup: int) -> np.ndarray:
     return times
 
 
-def ga_per_call(n_calls: int = 2000, seed: int = 0,
-                geometry: Optional[PlatformGeometry] = None) -> dict:
+def ga_per_call(
+    n_calls: int = 2000, seed: int = 0, geometry: Optional[PlatformGeometry] = None
+) -> dict:
     """Wall time of ``allocate("ga", ...)`` (Table 8 GA, engine.run_ga) per call, over
     trajectory-three steps taken in turn; call k uses step_index k."""
     geometry = geometry or PlatformGeometry()
@@ -132,8 +140,10 @@ def ga_per_call(n_calls: int = 2000, seed: int = 0,
         allocate("ga", deltas[k % n], poses[k % n], geometry, seed=seed, step_index=k)
 
     out = _summary(_time_calls(call, n_calls, 20))
-    out.update(strategy="ga", evaluations_per_call=ALLOCATION_SETTINGS.population
-               * ALLOCATION_SETTINGS.generations)
+    out.update(
+        strategy="ga",
+        evaluations_per_call=ALLOCATION_SETTINGS.population * ALLOCATION_SETTINGS.generations,
+    )
     return out
 
 
@@ -149,9 +159,12 @@ def exact_per_call(n_calls: int = 2000, geometry: Optional[PlatformGeometry] = N
         evaluations.append(allocate("exact", deltas[k % n], poses[k % n], geometry).evaluations)
 
     out = _summary(_time_calls(call, n_calls, 50))
-    out.update(strategy="exact", target_median_s=5e-5,
-               evaluations_median=float(np.median(evaluations)),
-               evaluations_max=int(np.max(evaluations)))
+    out.update(
+        strategy="exact",
+        target_median_s=5e-5,
+        evaluations_median=float(np.median(evaluations)),
+        evaluations_max=int(np.max(evaluations)),
+    )
     out["met"] = out["median_s"] <= out["target_median_s"]
     return out
 
@@ -165,8 +178,13 @@ _BIT_WEIGHTS[:10, 0] = 2.0 ** np.arange(9, -1, -1)
 _BIT_WEIGHTS[10:, 1] = 2.0 ** np.arange(9, -1, -1)
 
 
-def pygad_allocation(delta, platform_pose, geometry: Optional[PlatformGeometry] = None,
-                     seed: int = 0, step_index: int = 0) -> dict:
+def pygad_allocation(
+    delta,
+    platform_pose,
+    geometry: Optional[PlatformGeometry] = None,
+    seed: int = 0,
+    step_index: int = 0,
+) -> dict:
     """One allocation by the Table 8 GA configured in PyGAD (see the module docstring).
 
     Returns {"mu": [2], "objective_mm2", "evaluations"}; construction of the pygad.GA object is
@@ -215,8 +233,9 @@ def pygad_allocation(delta, platform_pose, geometry: Optional[PlatformGeometry] 
     return {"mu": best["mu"], "objective_mm2": best["cost"], "evaluations": best["evaluations"]}
 
 
-def pygad_per_call(n_calls: int = 200, seed: int = 0,
-                   geometry: Optional[PlatformGeometry] = None) -> dict:
+def pygad_per_call(
+    n_calls: int = 200, seed: int = 0, geometry: Optional[PlatformGeometry] = None
+) -> dict:
     """Wall time of ``pygad_allocation`` per call over trajectory-three steps, and the quality
     of its answers relative to the exact minimiser (f(PyGAD) / f(exact), median and worst)."""
     geometry = geometry or PlatformGeometry()
@@ -236,14 +255,21 @@ def pygad_per_call(n_calls: int = 200, seed: int = 0,
         exact = allocate("exact", deltas[k % n], poses[k % n], geometry).objective_mm2
         quality.append(f / exact)
     out = _summary(times)
-    out.update(strategy="pygad", evaluations_per_call=int(np.median(evaluations)),
-               objective_ratio_median=float(np.median(quality)),
-               objective_ratio_worst=float(np.max(quality)))
+    out.update(
+        strategy="pygad",
+        evaluations_per_call=int(np.median(evaluations)),
+        objective_ratio_median=float(np.median(quality)),
+        objective_ratio_worst=float(np.max(quality)),
+    )
     return out
 
 
-def ga_vs_pygad(n_calls_ga: int = 2000, n_calls_pygad: int = 200, seed: int = 0,
-                geometry: Optional[PlatformGeometry] = None) -> dict:
+def ga_vs_pygad(
+    n_calls_ga: int = 2000,
+    n_calls_pygad: int = 200,
+    seed: int = 0,
+    geometry: Optional[PlatformGeometry] = None,
+) -> dict:
     """Our GA (``allocate("ga")``) and the PyGAD configuration, timed interleaved in this process
     (one PyGAD call, then n_calls_ga // n_calls_pygad of ours, repeated), so that a change of
     machine load affects both alike; speed-up = ratio of the medians (target >= 15)."""
@@ -268,9 +294,14 @@ def ga_vs_pygad(n_calls_ga: int = 2000, n_calls_pygad: int = 200, seed: int = 0,
             k_ga += 1
     ours_s, theirs_s = _summary(np.array(ours)), _summary(np.array(theirs))
     ratio = theirs_s["median_s"] / ours_s["median_s"]
-    return {"ga": ours_s, "pygad": theirs_s, "speedup_median": ratio,
-            "speedup_p99": theirs_s["p99_s"] / ours_s["p99_s"], "target_speedup": 15.0,
-            "met": ratio >= 15.0}
+    return {
+        "ga": ours_s,
+        "pygad": theirs_s,
+        "speedup_median": ratio,
+        "speedup_p99": theirs_s["p99_s"] / ours_s["p99_s"],
+        "target_speedup": 15.0,
+        "met": ratio >= 15.0,
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -278,7 +309,9 @@ def ga_vs_pygad(n_calls_ga: int = 2000, n_calls_pygad: int = 200, seed: int = 0,
 # --------------------------------------------------------------------------------------------
 
 
-def objective_ratio_trajectory_three(seed: int = 0, geometry: Optional[PlatformGeometry] = None) -> dict:
+def objective_ratio_trajectory_three(
+    seed: int = 0, geometry: Optional[PlatformGeometry] = None
+) -> dict:
     """f(GA) / f(exact) over every relevant step of trajectory three (platform x, y = 0, z and
     angles of the reference: the mu = 1 motion), GA stream (seed, step index n).
 
@@ -319,8 +352,9 @@ def objective_ratio_trajectory_three(seed: int = 0, geometry: Optional[PlatformG
     }
 
 
-def platform_drift_trajectory_three(strategy: str = "exact", seed: int = 0,
-                                    geometry: Optional[PlatformGeometry] = None) -> dict:
+def platform_drift_trajectory_three(
+    strategy: str = "exact", seed: int = 0, geometry: Optional[PlatformGeometry] = None
+) -> dict:
     """Follow the allocation kinematically along trajectory three: P_PS(n+1) = P_PS(n) +
     Dp_PS(mu_n), with mu_n allocated at the current P_PS(n) (no dynamics, no control).
 
@@ -367,10 +401,23 @@ def all_figures(quick: bool = False) -> dict:
     }
 
 
-def _figure(name: str, value: float, unit: str, target: Optional[str] = None,
-            met: Optional[bool] = None, **extra) -> dict:
+def _figure(
+    name: str,
+    value: float,
+    unit: str,
+    target: Optional[str] = None,
+    met: Optional[bool] = None,
+    **extra,
+) -> dict:
     """One entry in the ``make bench`` format: name, value, unit, target (text), met."""
-    return {"name": name, "value": float(value), "unit": unit, "target": target, "met": met, **extra}
+    return {
+        "name": name,
+        "value": float(value),
+        "unit": unit,
+        "target": target,
+        "met": met,
+        **extra,
+    }
 
 
 def figures(quick: bool = False) -> list[dict]:
@@ -390,29 +437,79 @@ def figures(quick: bool = False) -> list[dict]:
     drift_xy = max(abs(v) for v in drift["platform_x_range_mm"] + drift["platform_y_range_mm"])
     note3 = "trajectory three, platform at x = y = 0 (mu = 1 motion), every relevant step"
     return [
-        _figure("allocation.exact_per_call_median", exact["median_s"] * ms, "ms", "<= 0.05 ms",
-                exact["median_s"] <= 5e-5, n_calls=exact["n_calls"]),
+        _figure(
+            "allocation.exact_per_call_median",
+            exact["median_s"] * ms,
+            "ms",
+            "<= 0.05 ms",
+            exact["median_s"] <= 5e-5,
+            n_calls=exact["n_calls"],
+        ),
         _figure("allocation.exact_per_call_p99", exact["p99_s"] * ms, "ms"),
-        _figure("allocation.ga_per_call_median", ga["median_s"] * ms, "ms", "<= 0.3 ms",
-                ga["median_s"] <= 3e-4, note="Table 8 GA (engine.run_ga), 200 evaluations, allocate() call"),
-        _figure("allocation.ga_per_call_p99", ga["p99_s"] * ms, "ms", "<= 1 ms (the paper's budget: 20 ms)",
-                ga["p99_s"] <= 1e-3),
-        _figure("allocation.pygad_per_call_median", pg["median_s"] * ms, "ms",
-                note="same GA in PyGAD 3.9.2, see allocation_bench docstring"),
-        _figure("allocation.ga_speedup_vs_pygad", versus["speedup_median"], "x", ">= 15x",
-                versus["speedup_median"] >= 15.0, p99_ratio=versus["speedup_p99"]),
-        _figure("allocation.pygad_over_exact_objective_median", quality["objective_ratio_median"],
-                "ratio"),
-        _figure("allocation.ga_over_exact_objective_median", ratio["ga_over_exact_median"], "ratio",
-                note=note3),
+        _figure(
+            "allocation.ga_per_call_median",
+            ga["median_s"] * ms,
+            "ms",
+            "<= 0.3 ms",
+            ga["median_s"] <= 3e-4,
+            note="Table 8 GA (engine.run_ga), 200 evaluations, allocate() call",
+        ),
+        _figure(
+            "allocation.ga_per_call_p99",
+            ga["p99_s"] * ms,
+            "ms",
+            "<= 1 ms (the paper's budget: 20 ms)",
+            ga["p99_s"] <= 1e-3,
+        ),
+        _figure(
+            "allocation.pygad_per_call_median",
+            pg["median_s"] * ms,
+            "ms",
+            note="same GA in PyGAD 3.9.2, see allocation_bench docstring",
+        ),
+        _figure(
+            "allocation.ga_speedup_vs_pygad",
+            versus["speedup_median"],
+            "x",
+            ">= 15x",
+            versus["speedup_median"] >= 15.0,
+            p99_ratio=versus["speedup_p99"],
+        ),
+        _figure(
+            "allocation.pygad_over_exact_objective_median",
+            quality["objective_ratio_median"],
+            "ratio",
+        ),
+        _figure(
+            "allocation.ga_over_exact_objective_median",
+            ratio["ga_over_exact_median"],
+            "ratio",
+            note=note3,
+        ),
         _figure("allocation.ga_over_exact_objective_p95", ratio["ga_over_exact_p95"], "ratio"),
         _figure("allocation.ga_over_exact_objective_worst", ratio["ga_over_exact_worst"], "ratio"),
-        _figure("allocation.exact_over_without_allocation_min", ratio["exact_over_without_min"], "ratio",
-                note="best gain of allocation at all: f(exact) / f(1, 1), smallest over the steps"),
-        _figure("allocation.ga_worse_than_without_fraction", ratio["ga_worse_than_without_fraction"],
-                "fraction", note="steps where f(GA) > f(1, 1)"),
-        _figure("allocation.exact_off_one_one_fraction", ratio["exact_off_one_one_fraction"],
-                "fraction"),
-        _figure("allocation.exact_platform_drift_max_xy", drift_xy, "mm",
-                note="platform x-y excursion following exact allocation kinematically, trajectory three"),
+        _figure(
+            "allocation.exact_over_without_allocation_min",
+            ratio["exact_over_without_min"],
+            "ratio",
+            note="best gain of allocation at all: f(exact) / f(1, 1), smallest over the steps",
+        ),
+        _figure(
+            "allocation.ga_worse_than_without_fraction",
+            ratio["ga_worse_than_without_fraction"],
+            "fraction",
+            note="steps where f(GA) > f(1, 1)",
+        ),
+        _figure(
+            "allocation.exact_off_one_one_fraction",
+            ratio["exact_off_one_one_fraction"],
+            "fraction",
+        ),
+        _figure(
+            "allocation.exact_platform_drift_max_xy",
+            drift_xy,
+            "mm",
+            note="platform x-y excursion following exact allocation kinematically, trajectory "
+            "three",
+        ),
     ]

@@ -42,6 +42,7 @@ def default_gains_dir() -> Path:
     if all((local / f"gains_{t}.yaml").exists() for t in ("one", "three")):
         return local
     from ament_index_python.packages import get_package_share_directory
+
     return Path(get_package_share_directory("hybrid_mt_bringup")) / "config"
 
 
@@ -55,12 +56,18 @@ def objective_ratios(trajectory, platform_poses: np.ndarray, seed: int) -> dict:
         if ga.relevant and exact.objective_mm2 > 0:
             ratios.append(ga.objective_mm2 / exact.objective_mm2)
     r = np.array(ratios)
-    return {"steps": int(r.size), "median": float(np.median(r)), "p95": float(np.percentile(r, 95)),
-            "worst": float(r.max())}
+    return {
+        "steps": int(r.size),
+        "median": float(np.median(r)),
+        "p95": float(np.percentile(r, 95)),
+        "worst": float(r.max()),
+    }
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="compare_allocation", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="compare_allocation", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--gains-dir", type=Path, default=None)
     parser.add_argument("--output-dir", type=Path, default=Path("out/allocation"))
     parser.add_argument("--seed", type=int, default=1, help="seed of the online GA's streams")
@@ -70,8 +77,12 @@ def main(argv=None) -> int:
     out = args.output_dir
     out.mkdir(parents=True, exist_ok=True)
     results: dict = {"gains_dir": str(gains_dir), "seed": args.seed, "trajectories": {}}
-    lines = ["# Motion allocation (form of Tables 9, 10, 11)", "",
-             f"In-process closed loop, CCPM gains from {gains_dir}, GA seed {args.seed}.", ""]
+    lines = [
+        "# Motion allocation (form of Tables 9, 10, 11)",
+        "",
+        f"In-process closed loop, CCPM gains from {gains_dir}, GA seed {args.seed}.",
+        "",
+    ]
     for name in ("one", "three"):
         try:
             gains = read_gains_file(gains_dir / f"gains_{name}.yaml").applied()
@@ -83,41 +94,74 @@ def main(argv=None) -> int:
         for strategy, _label in STRATEGIES:
             res = simulate(trajectory, gains, machine, make_allocator(strategy, seed=args.seed))
             runs[strategy] = res
-            np.savetxt(out / f"mu_{name}_{strategy}.csv",
-                       np.column_stack([trajectory.time_s, res.mu[0]]), delimiter=",",
-                       header="t_s,mu_x,mu_y", comments="")
-        entry = {s: {"iae_position_mm": float(r.iae_position[0]), "er_max_position_mm": float(r.er_max_position[0]),
-                     "iae_orientation_rad": float(r.iae_orientation[0]),
-                     "er_max_orientation_rad": float(r.er_max_orientation[0]),
-                     "diverged_at": int(r.diverged_at[0]),
-                     "mu_mean": [float(v) for v in np.nanmean(r.mu[0, :-1], axis=0)],
-                     "mu_min": [float(v) for v in np.nanmin(r.mu[0, :-1], axis=0)]}
-                 for s, r in runs.items()}
-        entry["ga_over_exact_objective"] = objective_ratios(trajectory, runs["ga"].platform_pose[0], args.seed)
+            np.savetxt(
+                out / f"mu_{name}_{strategy}.csv",
+                np.column_stack([trajectory.time_s, res.mu[0]]),
+                delimiter=",",
+                header="t_s,mu_x,mu_y",
+                comments="",
+            )
+        entry = {
+            s: {
+                "iae_position_mm": float(r.iae_position[0]),
+                "er_max_position_mm": float(r.er_max_position[0]),
+                "iae_orientation_rad": float(r.iae_orientation[0]),
+                "er_max_orientation_rad": float(r.er_max_orientation[0]),
+                "diverged_at": int(r.diverged_at[0]),
+                "mu_mean": [float(v) for v in np.nanmean(r.mu[0, :-1], axis=0)],
+                "mu_min": [float(v) for v in np.nanmin(r.mu[0, :-1], axis=0)],
+            }
+            for s, r in runs.items()
+        }
+        entry["ga_over_exact_objective"] = objective_ratios(
+            trajectory, runs["ga"].platform_pose[0], args.seed
+        )
         results["trajectories"][name] = entry
         table = {"one": 9, "three": 10}[name]
-        lines += [f"## Trajectory {name} (position: Table {table})", "",
-                  "| run | IAE (mm) | Er,max (mm) | paper IAE | paper Er,max |", "|---|---|---|---|---|"]
+        lines += [
+            f"## Trajectory {name} (position: Table {table})",
+            "",
+            "| run | IAE (mm) | Er,max (mm) | paper IAE | paper Er,max |",
+            "|---|---|---|---|---|",
+        ]
         for strategy, label in STRATEGIES:
             e = entry[strategy]
             paper = PAPER[name].get(strategy)
             ptxt = f"{paper[0]} | {paper[1]}" if paper else "- | -"
-            lines.append(f"| {label} | {e['iae_position_mm']:.4f} | {e['er_max_position_mm']:.4f} | {ptxt} |")
+            lines.append(
+                f"| {label} | {e['iae_position_mm']:.4f} | {e['er_max_position_mm']:.4f} | {ptxt} "
+                "|"
+            )
         if name == "three":
-            lines += ["", "Orientation (Table 11, rad; the paper's unit is not stated):", "",
-                      "| run | IAE | Er,max | paper IAE | paper Er,max |", "|---|---|---|---|---|"]
+            lines += [
+                "",
+                "Orientation (Table 11, rad; the paper's unit is not stated):",
+                "",
+                "| run | IAE | Er,max | paper IAE | paper Er,max |",
+                "|---|---|---|---|---|",
+            ]
             for strategy, label in STRATEGIES:
                 e = entry[strategy]
                 paper = PAPER["three_orientation"].get(strategy)
                 ptxt = f"{paper[0]} | {paper[1]}" if paper else "- | -"
-                lines.append(f"| {label} | {e['iae_orientation_rad']:.5f} | {e['er_max_orientation_rad']:.5f} | {ptxt} |")
+                lines.append(
+                    f"| {label} | {e['iae_orientation_rad']:.5f} | "
+                    f"{e['er_max_orientation_rad']:.5f} | {ptxt} |"
+                )
         q = entry["ga_over_exact_objective"]
-        lines += ["", f"GA objective / exact objective over {q['steps']} steps: median {q['median']:.6f}, "
-                      f"95th percentile {q['p95']:.6f}, worst {q['worst']:.6f}.", ""]
+        lines += [
+            "",
+            f"GA objective / exact objective over {q['steps']} steps: median {q['median']:.6f}, "
+            f"95th percentile {q['p95']:.6f}, worst {q['worst']:.6f}.",
+            "",
+        ]
     (out / "allocation.json").write_text(json.dumps(results, indent=2))
     (out / "allocation_tables.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
-    print(f"compare_allocation: wrote {out / 'allocation_tables.md'}, {out / 'allocation.json'} and mu_*.csv")
+    print(
+        f"compare_allocation: wrote {out / 'allocation_tables.md'}, {out / 'allocation.json'} and "
+        "mu_*.csv"
+    )
     return 0
 
 

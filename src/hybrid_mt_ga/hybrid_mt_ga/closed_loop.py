@@ -35,8 +35,8 @@ import numpy as np
 
 from hybrid_mt_control.control_law import Gains, control_period, split_period
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics, pose_kinematics
-from hybrid_mt_control.splitter_policy import axis_command_refusal
 from hybrid_mt_control.machine import MachineConfig, load_machine
+from hybrid_mt_control.splitter_policy import axis_command_refusal
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_sim.card import CardTiming
 from hybrid_mt_sim.driver_policy import soft_limit_held_steps, soft_limit_outward
@@ -56,7 +56,9 @@ class fixed_allocator:  # noqa: N801 - used like the factory functions of the ot
     def __init__(self, mu_x: float = 1.0, mu_y: float = 1.0) -> None:
         self.mu = np.array([mu_x, mu_y], dtype=float)
 
-    def __call__(self, step_index: int, increment: np.ndarray, platform_pose: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, step_index: int, increment: np.ndarray, platform_pose: np.ndarray
+    ) -> np.ndarray:
         return np.broadcast_to(self.mu, platform_pose.shape[:-1] + (2,))
 
 
@@ -73,15 +75,20 @@ class MachineModel:
     another machine file."""
 
     geometry: PlatformGeometry = field(default_factory=lambda: _machine().geometry)
-    card_timing: CardTiming = field(default_factory=lambda: CardTiming(
-        control_period_s=_machine().control_period_s, card_cycle_s=_machine().card_cycle_s))
+    card_timing: CardTiming = field(
+        default_factory=lambda: CardTiming(
+            control_period_s=_machine().control_period_s, card_cycle_s=_machine().card_cycle_s
+        )
+    )
     plant_bank: Optional[DiscretePlantBank] = None
     scale_resolution_mm: float = field(default_factory=lambda: _machine().scale_resolution_mm)
     base_travel_mm: float = field(default_factory=lambda: _machine().base_travel_mm)
     #: A run whose tool error |P_f - P_a| exceeds these stops there: the controller's
     #: following-error HOLD (mm, rad).
     runaway_position_mm: float = field(default_factory=lambda: _machine().max_following_error_mm)
-    runaway_orientation_rad: float = field(default_factory=lambda: _machine().max_following_error_rad)
+    runaway_orientation_rad: float = field(
+        default_factory=lambda: _machine().max_following_error_rad
+    )
     #: The card driver's soft limits act this far inside the stroke ends and the base travel.
     soft_limit_margin_mm: float = field(default_factory=lambda: _machine().soft_limit_margin_mm)
     #: The splitter's per-period limits (card units): a period beyond them is a stop.
@@ -91,7 +98,9 @@ class MachineModel:
 
     def __post_init__(self) -> None:
         if self.plant_bank is None:
-            object.__setattr__(self, "plant_bank", DiscretePlantBank.from_paper(self.card_timing.step_s))
+            object.__setattr__(
+                self, "plant_bank", DiscretePlantBank.from_paper(self.card_timing.step_s)
+            )
 
     @property
     def period_s(self) -> float:
@@ -100,15 +109,20 @@ class MachineModel:
     @classmethod
     def from_config(cls, config: MachineConfig, **overrides) -> MachineModel:
         """The machine of a machine file (``MachineConfig.load(path)``)."""
-        values: dict[str, Any] = dict(geometry=config.geometry,
-                      card_timing=CardTiming(control_period_s=config.control_period_s,
-                                             card_cycle_s=config.card_cycle_s),
-                      scale_resolution_mm=config.scale_resolution_mm,
-                      base_travel_mm=config.base_travel_mm, curvature_term=config.curvature_term,
-                      runaway_position_mm=config.max_following_error_mm,
-                      runaway_orientation_rad=config.max_following_error_rad,
-                      max_leg_command=config.max_leg_command, max_base_command=config.max_base_command,
-                      soft_limit_margin_mm=config.soft_limit_margin_mm)
+        values: dict[str, Any] = dict(
+            geometry=config.geometry,
+            card_timing=CardTiming(
+                control_period_s=config.control_period_s, card_cycle_s=config.card_cycle_s
+            ),
+            scale_resolution_mm=config.scale_resolution_mm,
+            base_travel_mm=config.base_travel_mm,
+            curvature_term=config.curvature_term,
+            runaway_position_mm=config.max_following_error_mm,
+            runaway_orientation_rad=config.max_following_error_rad,
+            max_leg_command=config.max_leg_command,
+            max_base_command=config.max_base_command,
+            soft_limit_margin_mm=config.soft_limit_margin_mm,
+        )
         values.update(overrides)
         return cls(**values)
 
@@ -151,16 +165,34 @@ def start_configuration(trajectory: Trajectory, geometry: PlatformGeometry):
 
 
 #: Why a member stopped (index = reason code of the compiled loop; 0: it did not).
-DIVERGENCE_REASONS = ("", "non-finite scale reading", "leg left the stroke", "base beyond travel",
-                      "forward kinematics did not converge",
-                      "following error beyond the controller's limit (HOLD)", "non-finite command")
+DIVERGENCE_REASONS = (
+    "",
+    "non-finite scale reading",
+    "leg left the stroke",
+    "base beyond travel",
+    "forward kinematics did not converge",
+    "following error beyond the controller's limit (HOLD)",
+    "non-finite command",
+)
 
 
 @numba.njit(cache=True)
 def _sense_and_control(m, n, machine, reference, gains, state, scratch):
     """Scales -> FK -> contour errors -> law for member m at instant n; 0 or a reason code."""
-    (base_joints, platform_joints, stroke_min, stroke_max, base0, base_travel, runaway_p,
-     runaway_o, offsets, resolution, curvature_term, fk_max_iterations) = machine[:12]
+    (
+        base_joints,
+        platform_joints,
+        stroke_min,
+        stroke_max,
+        base0,
+        base_travel,
+        runaway_p,
+        runaway_o,
+        offsets,
+        resolution,
+        curvature_term,
+        fk_max_iterations,
+    ) = machine[:12]
     ref_pose, increment, tp, np_, kp, to, no, ko = reference
     displacement, accumulated, warm = state[0], state[4], state[5]
     readings, command, tool, platform, eps_p, eps_o, fk_iterations = scratch[:7]
@@ -175,10 +207,31 @@ def _sense_and_control(m, n, machine, reference, gains, state, scratch):
         if abs(readings[m, 6 + j] - base0[j]) > base_travel:
             return 3
     converged, fk_iterations[m] = control_period(
-        gains[0][m], gains[1][m], gains[2][m], accumulated[m], warm[m], ref_pose[n], increment[n],
-        tp[n], np_[n], kp[n], to[n], no[n], ko[n], readings[m, :6], readings[m, 6:], base_joints,
-        platform_joints, curvature_term, fk_max_iterations, command[m], tool[m], platform[m],
-        eps_p[m], eps_o[m])
+        gains[0][m],
+        gains[1][m],
+        gains[2][m],
+        accumulated[m],
+        warm[m],
+        ref_pose[n],
+        increment[n],
+        tp[n],
+        np_[n],
+        kp[n],
+        to[n],
+        no[n],
+        ko[n],
+        readings[m, :6],
+        readings[m, 6:],
+        base_joints,
+        platform_joints,
+        curvature_term,
+        fk_max_iterations,
+        command[m],
+        tool[m],
+        platform[m],
+        eps_p[m],
+        eps_o[m],
+    )
     if not converged:
         return 4
     err_p = err_o = 0.0
@@ -194,21 +247,40 @@ def _sense_and_control(m, n, machine, reference, gains, state, scratch):
 def _actuate(m, n, mu, machine, state, scratch, history, stops):
     """Split, the splitter's limits, and card/plants for member m over control period n; 0 or a
     reason code."""
-    base_joints, platform_joints, stroke_min, stroke_max = machine[0], machine[1], machine[2], machine[3]
+    base_joints, platform_joints, stroke_min, stroke_max = (
+        machine[0],
+        machine[1],
+        machine[2],
+        machine[3],
+    )
     ad, bd, cd, dd, card_boundary, steps_per_period, max_leg, max_base = machine[12:20]
     offsets, soft_low, soft_high = machine[8], machine[20], machine[21]
     steps_per_card, card_phase = machine[22], machine[23]
     displacement, plant_state, latched, pending = state[:4]
     readings, command, tool, platform, eps_p, eps_o, fk_iterations, axis_command = scratch
-    split_period(command[m], mu, platform[m], base_joints, platform_joints, axis_command[m, :6],
-                 axis_command[m, 6:])
+    split_period(
+        command[m],
+        mu,
+        platform[m],
+        base_joints,
+        platform_joints,
+        axis_command[m, :6],
+        axis_command[m, 6:],
+    )
     for a in range(8):
         if not np.isfinite(axis_command[m, a]):
             return 6
     lengths = np.empty(6)
     pose_kinematics(platform[m], base_joints, platform_joints, lengths, np.empty((0, 6)))
-    code, _axis = axis_command_refusal(axis_command[m, :6], axis_command[m, 6:], lengths, max_leg,
-                                       max_base, stroke_min, stroke_max)
+    code, _axis = axis_command_refusal(
+        axis_command[m, :6],
+        axis_command[m, 6:],
+        lengths,
+        max_leg,
+        max_base,
+        stroke_min,
+        stroke_max,
+    )
     if code != 0:  # as the ik_splitter node: that period's axis command is a stop
         stops[m, 0] += 1
         for a in range(8):
@@ -228,10 +300,27 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
         pending[m, a] = axis_command[m, a]  # the card keeps the newest command (card.card_submit)
     h_fk[m, n] = fk_iterations[m]
     # The card driver's own soft limits (driver_policy), on the command as the driver gets it.
-    held = soft_limit_held_steps(n * steps_per_period, steps_per_period, steps_per_card, card_phase)
+    held = soft_limit_held_steps(
+        n * steps_per_period, steps_per_period, steps_per_card, card_phase
+    )
     outward = np.zeros(8, dtype=np.bool_)
-    if soft_limit_outward(ad, bd, cd, dd, plant_state[m], displacement[m], offsets, soft_low,
-                          soft_high, axis_command[m], held, outward) > 0:
+    if (
+        soft_limit_outward(
+            ad,
+            bd,
+            cd,
+            dd,
+            plant_state[m],
+            displacement[m],
+            offsets,
+            soft_low,
+            soft_high,
+            axis_command[m],
+            held,
+            outward,
+        )
+        > 0
+    ):
         stops[m, 1] += 1
         for a in range(8):
             if outward[a]:
@@ -245,8 +334,9 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
 
 
 @numba.njit(cache=True, parallel=True)
-def _run_fixed(n_stop, mu, machine, reference, gains, state, scratch, history, diverged_at, reason,
-               stops):
+def _run_fixed(
+    n_stop, mu, machine, reference, gains, state, scratch, history, diverged_at, reason, stops
+):
     """Every member over samples 0..n_stop-1 with a constant allocation mu [P, 2]; members are
     independent, so they run on all cores (each writes only its own rows)."""
     for m in numba.prange(mu.shape[0]):
@@ -284,8 +374,10 @@ def _actuate_all(n, mu, machine, state, scratch, history, diverged_at, reason, s
 def _reference_arrays(trajectory: Trajectory) -> tuple[np.ndarray, ...]:
     tp, np_, kp = trajectory.position_frame()
     to, no, ko = trajectory.orientation_frame()
-    return tuple(np.ascontiguousarray(a, dtype=float)
-                 for a in (trajectory.pose, trajectory.increments, tp, np_, kp, to, no, ko))
+    return tuple(
+        np.ascontiguousarray(a, dtype=float)
+        for a in (trajectory.pose, trajectory.increments, tp, np_, kp, to, no, ko)
+    )
 
 
 def simulate(
@@ -303,8 +395,10 @@ def simulate(
     machine = machine or MachineModel()
     allocator = allocator or fixed_allocator()
     if abs(trajectory.period_s - machine.period_s) > 1e-12:
-        raise ValueError(f"trajectory period {trajectory.period_s} s differs from the control period "
-                         f"{machine.period_s} s")
+        raise ValueError(
+            f"trajectory period {trajectory.period_s} s differs from the control period "
+            f"{machine.period_s} s"
+        )
     if gains.batch_shape == ():
         gains = Gains(gains.kc[None], gains.ke[None], gains.kv[None])
     if len(gains.batch_shape) != 1:
@@ -316,56 +410,136 @@ def simulate(
     if bank.n_axes != n_axes:
         raise ValueError(f"the plant bank has {bank.n_axes} axes, the machine {n_axes}")
     if abs(bank.dt_s - timing.step_s) > 1e-12 * timing.step_s:
-        raise ValueError(f"plant step {bank.dt_s} s differs from the card's simulation step {timing.sim_step_s} s")
+        raise ValueError(
+            f"plant step {bank.dt_s} s differs from the card's simulation step "
+            f"{timing.sim_step_s} s"
+        )
 
     platform0, base0, legs0 = start_configuration(trajectory, geometry)
     scales = OpticalScales.for_machine(legs0, base0, machine.scale_resolution_mm)
     spc = timing.steps_per_control_period
-    card_boundary = np.array([timing.is_card_boundary(k) for k in range(n_samples * spc)], dtype=np.bool_)
+    card_boundary = np.array(
+        [timing.is_card_boundary(k) for k in range(n_samples * spc)], dtype=np.bool_
+    )
     offsets = np.array(scales.zero_offsets_mm, dtype=float)
     margin, travel = float(machine.soft_limit_margin_mm), float(machine.base_travel_mm)
     soft_low = np.concatenate([np.full(6, geometry.stroke_min_mm), offsets[6:] - travel]) + margin
     soft_high = np.concatenate([np.full(6, geometry.stroke_max_mm), offsets[6:] + travel]) - margin
-    constants = (geometry.base_joints, geometry.platform_joints, float(geometry.stroke_min_mm),
-                 float(geometry.stroke_max_mm), np.ascontiguousarray(base0, dtype=float),
-                 float(machine.base_travel_mm), float(machine.runaway_position_mm),
-                 float(machine.runaway_orientation_rad), offsets,
-                 float(scales.resolution_mm), bool(machine.curvature_term), 50,
-                 bank.ad, bank.bd, bank.cd, bank.dd, card_boundary, int(spc),
-                 float(machine.max_leg_command), float(machine.max_base_command),
-                 soft_low, soft_high, int(timing.steps_per_card_cycle), int(timing.card_phase_steps))
+    constants = (
+        geometry.base_joints,
+        geometry.platform_joints,
+        float(geometry.stroke_min_mm),
+        float(geometry.stroke_max_mm),
+        np.ascontiguousarray(base0, dtype=float),
+        float(machine.base_travel_mm),
+        float(machine.runaway_position_mm),
+        float(machine.runaway_orientation_rad),
+        offsets,
+        float(scales.resolution_mm),
+        bool(machine.curvature_term),
+        50,
+        bank.ad,
+        bank.bd,
+        bank.cd,
+        bank.dd,
+        card_boundary,
+        int(spc),
+        float(machine.max_leg_command),
+        float(machine.max_base_command),
+        soft_low,
+        soft_high,
+        int(timing.steps_per_card_cycle),
+        int(timing.card_phase_steps),
+    )
     reference = _reference_arrays(trajectory)
-    gain_arrays = tuple(np.ascontiguousarray(getattr(gains, k), dtype=float) for k in ("kc", "ke", "kv"))
-    state = (np.zeros((pop, n_axes)), bank.initial_state(pop), np.zeros((pop, n_axes)),
-             np.zeros((pop, n_axes)), np.zeros((pop, 6)), np.tile(platform0, (pop, 1)))
-    scratch = (np.zeros((pop, n_axes)), np.zeros((pop, 6)), np.zeros((pop, 6)), np.zeros((pop, 6)),
-               np.zeros((pop, 3)), np.zeros((pop, 3)), np.zeros(pop, dtype=np.int64),
-               np.zeros((pop, n_axes)))
+    gain_arrays = tuple(
+        np.ascontiguousarray(getattr(gains, k), dtype=float) for k in ("kc", "ke", "kv")
+    )
+    state = (
+        np.zeros((pop, n_axes)),
+        bank.initial_state(pop),
+        np.zeros((pop, n_axes)),
+        np.zeros((pop, n_axes)),
+        np.zeros((pop, 6)),
+        np.tile(platform0, (pop, 1)),
+    )
+    scratch = (
+        np.zeros((pop, n_axes)),
+        np.zeros((pop, 6)),
+        np.zeros((pop, 6)),
+        np.zeros((pop, 6)),
+        np.zeros((pop, 3)),
+        np.zeros((pop, 3)),
+        np.zeros(pop, dtype=np.int64),
+        np.zeros((pop, n_axes)),
+    )
     nan = np.nan
-    history = (np.full((pop, n_samples, 6), nan), np.full((pop, n_samples, 6), nan),
-               np.full((pop, n_samples, 2), nan), np.full((pop, n_samples, 3), nan),
-               np.full((pop, n_samples, 3), nan), np.full((pop, n_samples, n_axes), nan),
-               np.full((pop, n_samples, 2), nan), np.zeros((pop, n_samples), dtype=np.int64))
+    history = (
+        np.full((pop, n_samples, 6), nan),
+        np.full((pop, n_samples, 6), nan),
+        np.full((pop, n_samples, 2), nan),
+        np.full((pop, n_samples, 3), nan),
+        np.full((pop, n_samples, 3), nan),
+        np.full((pop, n_samples, n_axes), nan),
+        np.full((pop, n_samples, 2), nan),
+        np.zeros((pop, n_samples), dtype=np.int64),
+    )
     diverged_at = np.full(pop, -1, dtype=np.int64)
     reason = np.zeros(pop, dtype=np.int64)
     stops = np.zeros((pop, 2), dtype=np.int64)  # splitter stops, driver soft-limit stops
 
     if isinstance(allocator, fixed_allocator):
-        mu = np.array(np.broadcast_to(allocator.mu, (pop, 2)), order="C")  # a writable copy: one signature
-        _run_fixed(n_samples, mu, constants, reference, gain_arrays, state, scratch, history,
-                   diverged_at, reason, stops)
+        mu = np.array(
+            np.broadcast_to(allocator.mu, (pop, 2)), order="C"
+        )  # a writable copy: one signature
+        _run_fixed(
+            n_samples,
+            mu,
+            constants,
+            reference,
+            gain_arrays,
+            state,
+            scratch,
+            history,
+            diverged_at,
+            reason,
+            stops,
+        )
     else:
         platform_now = scratch[3]
         for n in range(n_samples):
-            _sense_all(n, constants, reference, gain_arrays, state, scratch, platform0, diverged_at, reason)
+            _sense_all(
+                n,
+                constants,
+                reference,
+                gain_arrays,
+                state,
+                scratch,
+                platform0,
+                diverged_at,
+                reason,
+            )
             if (diverged_at >= 0).all():
                 break
-            mu = np.array(allocator(n, reference[1][n], platform_now.copy()), dtype=float, order="C")
+            mu = np.array(
+                allocator(n, reference[1][n], platform_now.copy()), dtype=float, order="C"
+            )
             if mu.shape != (pop, 2):
-                raise ValueError(f"the allocator returned mu of shape {mu.shape}, expected {(pop, 2)}")
+                raise ValueError(
+                    f"the allocator returned mu of shape {mu.shape}, expected {(pop, 2)}"
+                )
             _actuate_all(n, mu, constants, state, scratch, history, diverged_at, reason, stops)
 
-    tool_hist, platform_hist, base_hist, eps_p_hist, eps_o_hist, cmd_hist, mu_hist, fk_iter_hist = history
+    (
+        tool_hist,
+        platform_hist,
+        base_hist,
+        eps_p_hist,
+        eps_o_hist,
+        cmd_hist,
+        mu_hist,
+        fk_iter_hist,
+    ) = history
     eps_p = np.linalg.norm(eps_p_hist, axis=-1)
     eps_o = np.linalg.norm(eps_o_hist, axis=-1)
     ok = diverged_at < 0
@@ -376,6 +550,22 @@ def simulate(
         max_p = np.where(ok, np.max(np.where(ok[:, None], eps_p, 0.0), axis=1), inf)
         max_o = np.where(ok, np.max(np.where(ok[:, None], eps_o, 0.0), axis=1), inf)
     reasons = tuple(DIVERGENCE_REASONS[int(r)] for r in reason)
-    return SimulationResult(trajectory.time_s, tool_hist, platform_hist, base_hist, eps_p_hist,
-                            eps_o_hist, cmd_hist, mu_hist, fk_iter_hist, iae_p, iae_o, max_p, max_o,
-                            diverged_at, reasons, stops[:, 0].copy(), stops[:, 1].copy())
+    return SimulationResult(
+        trajectory.time_s,
+        tool_hist,
+        platform_hist,
+        base_hist,
+        eps_p_hist,
+        eps_o_hist,
+        cmd_hist,
+        mu_hist,
+        fk_iter_hist,
+        iae_p,
+        iae_o,
+        max_p,
+        max_o,
+        diverged_at,
+        reasons,
+        stops[:, 0].copy(),
+        stops[:, 1].copy(),
+    )

@@ -175,18 +175,28 @@ def _python_cost(slot: int, values: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(costs)
 
 
-def _python_record(slot, generation, gen_best, mean_cost, n_finite, values, genes, best_so_far,
-                   evaluations) -> bool:
+def _python_record(
+    slot, generation, gen_best, mean_cost, n_finite, values, genes, best_so_far, evaluations
+) -> bool:
     run = _PYTHON_RUNS[slot]
-    record = GenerationRecord(int(generation), float(gen_best), float(mean_cost), int(n_finite),
-                              values.copy(), genes.copy(), float(best_so_far), int(evaluations))
+    record = GenerationRecord(
+        int(generation),
+        float(gen_best),
+        float(mean_cost),
+        int(n_finite),
+        values.copy(),
+        genes.copy(),
+        float(best_so_far),
+        int(evaluations),
+    )
     run.history.append(record)
     return True if run.callback is None else run.callback(int(generation), record) is not False
 
 
 def _python_fitness(slot: int, costs: np.ndarray, finite: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(_fitness(costs, np.where(finite, costs, np.inf), finite,
-                                         _PYTHON_RUNS[slot].transform, 0.0))
+    return np.ascontiguousarray(
+        _fitness(costs, np.where(finite, costs, np.inf), finite, _PYTHON_RUNS[slot].transform, 0.0)
+    )
 
 
 # Each Python call in its own small function: objmode blocks inside _evolve's loop (with its
@@ -199,11 +209,21 @@ def _objmode_cost(slot, values):
 
 
 @numba.njit(cache=True)
-def _objmode_record(slot, generation, gen_best, mean_cost, n_finite, values, genes, best_so_far,
-                    evaluations):
+def _objmode_record(
+    slot, generation, gen_best, mean_cost, n_finite, values, genes, best_so_far, evaluations
+):
     with numba.objmode(proceed="boolean"):
-        proceed = _python_record(slot, generation, gen_best, mean_cost, n_finite, values, genes,
-                                 best_so_far, evaluations)
+        proceed = _python_record(
+            slot,
+            generation,
+            gen_best,
+            mean_cost,
+            n_finite,
+            values,
+            genes,
+            best_so_far,
+            evaluations,
+        )
     return proceed
 
 
@@ -215,8 +235,24 @@ def _objmode_fitness(slot, costs, finite):
 
 
 @numba.njit(cache=True)
-def _evolve(objective, slot, params, rng, generations, n_pop, layout_args, fitness_code, eps,
-            has_target, target, n_elite, thresholds, m, c, rel_tol):
+def _evolve(
+    objective,
+    slot,
+    params,
+    rng,
+    generations,
+    n_pop,
+    layout_args,
+    fitness_code,
+    eps,
+    has_target,
+    target,
+    n_elite,
+    thresholds,
+    m,
+    c,
+    rel_tol,
+):
     """The paper's generational loop (section 3.1), the one implementation: random generation
     0; per generation decode, evaluate (``objective``), rank (non-finite costs last), keep the
     best ever seen, stop on the target, a cancel or the last generation, else fitness, scale,
@@ -261,8 +297,10 @@ def _evolve(objective, slot, params, rng, generations, n_pop, layout_args, fitne
         i_best = np.argmin(ranked)
         gen_best = ranked[i_best]
         if fitness_code == 0 and gen_best < 0.0:
-            raise ValueError("a cost < 0: the 'inverse' fitness needs costs >= 0; use "
-                             "GASettings(fitness='offset')")
+            raise ValueError(
+                "a cost < 0: the 'inverse' fitness needs costs >= 0; use "
+                "GASettings(fitness='offset')"
+            )
         if generation == 0 or gen_best < best_cost:
             best_cost, best_generation = gen_best, generation
             best_values[:] = values[i_best]
@@ -270,8 +308,17 @@ def _evolve(objective, slot, params, rng, generations, n_pop, layout_args, fitne
         proceed = True
         if objective == 0:
             gen_values, gen_genes = values[i_best], genes[i_best]
-            proceed = _objmode_record(slot, generation, gen_best, mean_cost, n_finite,
-                                      gen_values, gen_genes, best_cost, evaluated * n_pop)
+            proceed = _objmode_record(
+                slot,
+                generation,
+                gen_best,
+                mean_cost,
+                n_finite,
+                gen_values,
+                gen_genes,
+                best_cost,
+                evaluated * n_pop,
+            )
         if has_target and best_cost <= target:
             stop = 1
             break
@@ -291,13 +338,19 @@ def _evolve(objective, slot, params, rng, generations, n_pop, layout_args, fitne
         else:
             fitness = _objmode_fitness(slot, costs, finite)
         elite = np.argsort(ranked, kind="mergesort")[:n_elite] if n_elite else no_elite
-        genes = _next_generation(genes, fitness, rng.random(thresholds.size + m), thresholds,
-                                 m, c, rel_tol, elite)
+        genes = _next_generation(
+            genes, fitness, rng.random(thresholds.size + m), thresholds, m, c, rel_tol, elite
+        )
     return best_values, best_cost, best_genes, best_generation, stop, evaluated, genes
 
 
-def evolve_compiled(objective: int, params: np.ndarray, layout: GenomeLayout,
-                    settings: GASettings, rng: np.random.Generator):
+def evolve_compiled(
+    objective: int,
+    params: np.ndarray,
+    layout: GenomeLayout,
+    settings: GASettings,
+    rng: np.random.Generator,
+):
     """_evolve around a compiled objective (no history, no callback): (best values, best cost,
     generation of the best, evaluations). For the online allocation, where a Python loop around
     the generations was most of the 0.3 ms budget."""
@@ -306,17 +359,33 @@ def evolve_compiled(objective: int, params: np.ndarray, layout: GenomeLayout,
     step = _stepper_for(settings.population, layout.total_bits, settings)
     has_target = settings.target_cost is not None
     values, cost, _, best_generation, _, evaluated, _ = _evolve(
-        objective, -1, params, rng, settings.generations, settings.population,
-        layout.kernel_arguments(), _FITNESS_CODES[settings.fitness], float(settings.fitness_eps),
-        has_target, float(settings.target_cost) if has_target else 0.0, settings.elitism,
-        step.thresholds, step.m, step.c, _SCALING_REL_TOL)
+        objective,
+        -1,
+        params,
+        rng,
+        settings.generations,
+        settings.population,
+        layout.kernel_arguments(),
+        _FITNESS_CODES[settings.fitness],
+        float(settings.fitness_eps),
+        has_target,
+        float(settings.target_cost) if settings.target_cost is not None else 0.0,
+        settings.elitism,
+        step.thresholds,
+        step.m,
+        step.c,
+        _SCALING_REL_TOL,
+    )
     return values, float(cost), int(best_generation), int(evaluated) * settings.population
 
 
-def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
-           settings: GASettings = GAIN_TUNING_SETTINGS,
-           rng: Optional[np.random.Generator] = None,
-           callback: Optional[Callback] = None) -> GAResult:
+def run_ga(
+    cost_fn: CostFunction,
+    layout: GenomeLayout,
+    settings: GASettings = GAIN_TUNING_SETTINGS,
+    rng: Optional[np.random.Generator] = None,
+    callback: Optional[Callback] = None,
+) -> GAResult:
     """Minimise ``cost_fn`` over ``layout`` with the paper's GA (section 3.1; the loop is
     ``_evolve``).
 
@@ -346,15 +415,35 @@ def run_ga(cost_fn: CostFunction, layout: GenomeLayout,
     _PYTHON_RUNS[slot] = run
     try:
         values, cost, genes, best_generation, stop, evaluated, final = _evolve(
-            OBJECTIVE_PYTHON, slot, np.empty(0), rng, settings.generations, n_pop,
-            layout.kernel_arguments(), _FITNESS_CODES.get(settings.fitness, 2)
-            if isinstance(settings.fitness, str) else 2, float(settings.fitness_eps),
-            has_target, float(settings.target_cost) if has_target else 0.0, settings.elitism,
-            step.thresholds, step.m, step.c, _SCALING_REL_TOL)
+            OBJECTIVE_PYTHON,
+            slot,
+            np.empty(0),
+            rng,
+            settings.generations,
+            n_pop,
+            layout.kernel_arguments(),
+            _FITNESS_CODES.get(settings.fitness, 2) if isinstance(settings.fitness, str) else 2,
+            float(settings.fitness_eps),
+            has_target,
+            float(settings.target_cost) if settings.target_cost is not None else 0.0,
+            settings.elitism,
+            step.thresholds,
+            step.m,
+            step.c,
+            _SCALING_REL_TOL,
+        )
     finally:
         del _PYTHON_RUNS[slot]
-    return GAResult(best_values=values, best_cost=float(cost), best_genes=genes,
-                    best_generation=int(best_generation), stop_reason=_STOP_REASONS[stop],
-                    evaluations=int(evaluated) * n_pop, generations=len(run.history),
-                    history=run.history, final_genes=final,
-                    wall_time=time.perf_counter() - t_start, names=layout.names)
+    return GAResult(
+        best_values=values,
+        best_cost=float(cost),
+        best_genes=genes,
+        best_generation=int(best_generation),
+        stop_reason=_STOP_REASONS[stop],
+        evaluations=int(evaluated) * n_pop,
+        generations=len(run.history),
+        history=run.history,
+        final_genes=final,
+        wall_time=time.perf_counter() - t_start,
+        names=layout.names,
+    )

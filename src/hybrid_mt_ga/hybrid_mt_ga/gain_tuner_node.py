@@ -58,24 +58,34 @@ SHUTDOWN_GRACE_S = 10.0
 
 
 def gains_to_msg(gains: Gains) -> GainSet:
-    return GainSet(kc=[float(v) for v in gains.kc], ke=[float(v) for v in gains.ke],
-                   kv=[float(v) for v in gains.kv])
+    return GainSet(
+        kc=[float(v) for v in gains.kc],
+        ke=[float(v) for v in gains.ke],
+        kv=[float(v) for v in gains.kv],
+    )
 
 
 def msg_to_gains(msg: GainSet) -> Gains:
-    return Gains(kc=np.array(msg.kc, dtype=float), ke=np.array(msg.ke, dtype=float),
-                 kv=np.array(msg.kv, dtype=float))
+    return Gains(
+        kc=np.array(msg.kc, dtype=float),
+        ke=np.array(msg.ke, dtype=float),
+        kv=np.array(msg.kv, dtype=float),
+    )
 
 
 def level_to_msg(level: LevelOutcome) -> LevelResult:
     return LevelResult(
-        control_level=level.level, gains=gains_to_msg(level.gains),
+        control_level=level.level,
+        gains=gains_to_msg(level.gains),
         iae_position_mm=float(level.iae_position_mm),
         iae_orientation_rad=float(level.iae_orientation_rad),
         er_max_position_mm=float(level.er_max_position_mm),
         er_max_orientation_rad=float(level.er_max_orientation_rad),
-        best_cost=float(level.best_cost), evaluations=int(level.evaluations),
-        wall_time_s=float(level.wall_time_s), gains_on_bound=list(level.gains_on_bound))
+        best_cost=float(level.best_cost),
+        evaluations=int(level.evaluations),
+        wall_time_s=float(level.wall_time_s),
+        gains_on_bound=list(level.gains_on_bound),
+    )
 
 
 def outcome_to_result(outcome: TuningOutcome, wall_time_s: float) -> TuneGains.Result:
@@ -120,28 +130,46 @@ class BestSoFar:
 class GainTuner(Node):
     def __init__(self):
         super().__init__("gain_tuner")
-        weight = self.declare_parameter("orientation_weight_mm_per_rad", 0.0, ParameterDescriptor(
-            description="weight of the orientation IAE (mm per rad) in the cost of trajectories "
-                        "moving position and orientation; 0 = the platform radius",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)],
-            read_only=True)).value
+        weight = self.declare_parameter(
+            "orientation_weight_mm_per_rad",
+            0.0,
+            ParameterDescriptor(
+                description="weight of the orientation IAE (mm per rad) in the cost of "
+                "trajectories "
+                "moving position and orientation; 0 = the platform radius",
+                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)],
+                read_only=True,
+            ),
+        ).value
         self.orientation_weight = float(weight) if weight > 0.0 else None
         self.machine = MachineModel()
         self._lock = threading.Lock()
         self._stopping = threading.Event()
         self._job: Optional[TuningJob] = None  # the accepted goal, until its execution ends
         self._progress = ""
-        self.counts = dict.fromkeys(("accepted", "rejected", "succeeded", "cancelled", "aborted"), 0)
+        self.counts = dict.fromkeys(
+            ("accepted", "rejected", "succeeded", "cancelled", "aborted"), 0
+        )
         self.last_rejection = ""
         self._last_event_rejected = False
         group = ReentrantCallbackGroup()
         self._server = ActionServer(
-            self, TuneGains, ACTION_TUNE, execute_callback=self.execute,
-            goal_callback=self.on_goal, cancel_callback=self.on_cancel,
-            callback_group=group, feedback_pub_qos_profile=FEEDBACK_QOS)
+            self,
+            TuneGains,
+            ACTION_TUNE,
+            execute_callback=self.execute,
+            goal_callback=self.on_goal,
+            cancel_callback=self.on_cancel,
+            callback_group=group,
+            feedback_pub_qos_profile=FEEDBACK_QOS,
+        )
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(1.0, self.publish_diagnostics, callback_group=group,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(
+            1.0,
+            self.publish_diagnostics,
+            callback_group=group,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
         self.get_logger().info(f"gain_tuner ready on {ACTION_TUNE}")
 
     @property
@@ -160,8 +188,10 @@ class GainTuner(Node):
                 if self._stopping.is_set():
                     raise GoalError("gain_tuner is shutting down")
                 if self._job is not None:
-                    raise GoalError(f"busy: one goal at a time, and a goal is running "
-                                    f"({self._progress or self._job.describe()})")
+                    raise GoalError(
+                        f"busy: one goal at a time, and a goal is running "
+                        f"({self._progress or self._job.describe()})"
+                    )
                 job = resolve_goal(goal, self.machine)
             except GoalError as exc:
                 self.counts["rejected"] += 1
@@ -202,19 +232,25 @@ class GainTuner(Node):
 
         def on_generation(level: int, generation: int, record: GenerationRecord):
             feedback = TuneGains.Feedback(
-                control_level=level, generation=generation + 1, generations=generations,
-                best_cost=float(record.best_cost), mean_cost=float(record.mean_cost),
+                control_level=level,
+                generation=generation + 1,
+                generations=generations,
+                best_cost=float(record.best_cost),
+                mean_cost=float(record.mean_cost),
                 best_cost_so_far=float(record.best_cost_so_far),
                 best_gains=gains_to_msg(best.update(level, record)),
-                evaluations=int(record.evaluations))
+                evaluations=int(record.evaluations),
+            )
             try:
                 goal_handle.publish_feedback(feedback)
             except Exception as exc:  # noqa: BLE001 - e.g. the context is gone: stop tuning
                 failure.append(f"feedback could not be published: {exc}")
                 return False
-            self._progress = (f"trajectory {job.trajectory.name}, {LEVEL_NAMES[level]} generation "
-                              f"{generation + 1}/{generations}, best cost so far "
-                              f"{record.best_cost_so_far:.6g}")
+            self._progress = (
+                f"trajectory {job.trajectory.name}, {LEVEL_NAMES[level]} generation "
+                f"{generation + 1}/{generations}, best cost so far "
+                f"{record.best_cost_so_far:.6g}"
+            )
             if goal_handle.is_cancel_requested or self._stopping.is_set():
                 return False
             return None
@@ -234,21 +270,26 @@ class GainTuner(Node):
             result.success, result.message = False, MESSAGE_CANCELLED
             self.counts["cancelled"] += 1
             goal_handle.canceled()
-            self.get_logger().info(f"goal cancelled after {outcome.evaluations} evaluations "
-                                   f"({wall:.1f} s); returned the best so far ({levels})")
+            self.get_logger().info(
+                f"goal cancelled after {outcome.evaluations} evaluations "
+                f"({wall:.1f} s); returned the best so far ({levels})"
+            )
         elif outcome.cancelled:  # the server is shutting down, or feedback failed
             reason = failure[0] if failure else "gain_tuner is shutting down"
             result.success, result.message = False, f"aborted: {reason}"
             self.counts["aborted"] += 1
             goal_handle.abort()
-            self.get_logger().warning(f"goal aborted ({reason}); returned the best so far ({levels})")
+            self.get_logger().warning(
+                f"goal aborted ({reason}); returned the best so far ({levels})"
+            )
         else:
             result.success = True
             result.message = f"tuned trajectory {job.trajectory.name}: {levels}"
             self.counts["succeeded"] += 1
             goal_handle.succeed()
-            self.get_logger().info(f"{result.message} ({outcome.evaluations} evaluations, "
-                                   f"{wall:.1f} s)")
+            self.get_logger().info(
+                f"{result.message} ({outcome.evaluations} evaluations, {wall:.1f} s)"
+            )
         return result
 
     # -- diagnostics ---------------------------------------------------------------------------
@@ -268,8 +309,10 @@ class GainTuner(Node):
         else:
             status.level = DiagnosticStatus.OK
             status.message = f"tuning: {progress}" if running else "idle"
-        status.values = [KeyValue(key="state", value="tuning" if running else "idle"),
-                         KeyValue(key="progress", value=progress)]
+        status.values = [
+            KeyValue(key="state", value="tuning" if running else "idle"),
+            KeyValue(key="progress", value=progress),
+        ]
         status.values += [KeyValue(key=f"goals_{k}", value=str(v)) for k, v in counts.items()]
         status.values.append(KeyValue(key="last_rejection", value=last_rejection))
         msg = DiagnosticArray(status=[status])

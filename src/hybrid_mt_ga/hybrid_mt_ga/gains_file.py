@@ -23,8 +23,13 @@ import yaml
 from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS, Gains
 
 __all__ = [
-    "CONTROLLER_NODE", "GainsFile", "GainsFileError", "gain_lists", "gains_from_parameters",
-    "read_gains_file", "write_gains_file",
+    "CONTROLLER_NODE",
+    "GainsFile",
+    "GainsFileError",
+    "gain_lists",
+    "gains_from_parameters",
+    "read_gains_file",
+    "write_gains_file",
 ]
 
 CONTROLLER_NODE = "ccpm_controller"
@@ -93,19 +98,23 @@ def gains_from_parameters(params, where: str) -> GainsFile:
                 raise TypeError
             arr = np.array(value, dtype=float)
         except (TypeError, ValueError):
-            raise GainsFileError(f"{where}.{family} must be a list of {len(GAIN_AXES)} numbers, "
-                                 f"got {value!r}") from None
+            raise GainsFileError(
+                f"{where}.{family} must be a list of {len(GAIN_AXES)} numbers, got {value!r}"
+            ) from None
         if arr.shape != (len(GAIN_AXES),):
-            raise GainsFileError(f"{where}.{family} must have {len(GAIN_AXES)} values "
-                                 f"({', '.join(GAIN_AXES)}), got {arr.size}")
+            raise GainsFileError(
+                f"{where}.{family} must have {len(GAIN_AXES)} values "
+                f"({', '.join(GAIN_AXES)}), got {arr.size}"
+            )
         bad = [GAIN_AXES[i] for i in np.flatnonzero(~np.isfinite(arr))]
         if bad:
             raise GainsFileError(f"{where}.{family} is not finite for {', '.join(bad)}")
         arrays[family] = arr
     level = params.get("control_level")
     if level is not None and level not in LEVELS:
-        raise GainsFileError(f"{where}.control_level must be one of {', '.join(LEVELS)}, "
-                             f"got {level!r}")
+        raise GainsFileError(
+            f"{where}.control_level must be one of {', '.join(LEVELS)}, got {level!r}"
+        )
     return GainsFile(Gains(arrays["kc"], arrays["ke"], arrays["kv"]), level)
 
 

@@ -89,7 +89,8 @@ class VariableSpec:
             raise ValueError(f"{self.name}: bits must be an integer, got {self.bits!r}")
         if not 1 <= int(self.bits) <= MAX_BITS_PER_VARIABLE:
             raise ValueError(
-                f"{self.name}: bits must be in 1..{MAX_BITS_PER_VARIABLE}, got {self.bits}")
+                f"{self.name}: bits must be in 1..{MAX_BITS_PER_VARIABLE}, got {self.bits}"
+            )
         lower, upper = float(self.lower), float(self.upper)
         if not (math.isfinite(lower) and math.isfinite(upper)):
             raise ValueError(f"{self.name}: range must be finite, got [{lower}, {upper}]")
@@ -101,7 +102,8 @@ class VariableSpec:
         if (upper - lower) / ((1 << int(self.bits)) - 1) < MIN_STEP_IN_ULPS * ulp:
             raise ValueError(
                 f"{self.name}: {self.bits} bits over [{lower}, {upper}] is finer than float64 "
-                f"can represent (step below {MIN_STEP_IN_ULPS:g} ulp); use fewer bits")
+                f"can represent (step below {MIN_STEP_IN_ULPS:g} ulp); use fewer bits"
+            )
         object.__setattr__(self, "bits", int(self.bits))
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
@@ -157,7 +159,8 @@ class GenomeLayout:
 
         offsets = np.concatenate(([0], np.cumsum(self.bits)))
         self.slices: tuple[slice, ...] = tuple(
-            slice(int(offsets[j]), int(offsets[j + 1])) for j in range(self.n_vars))
+            slice(int(offsets[j]), int(offsets[j + 1])) for j in range(self.n_vars)
+        )
 
         self.lower = np.array([v.lower for v in self.variables], dtype=float)
         self.upper = np.array([v.upper for v in self.variables], dtype=float)
@@ -188,14 +191,24 @@ class GenomeLayout:
         self._end_fix = tuple(end_fix)
         self._end_fix_mask = np.isin(np.arange(self.n_vars), end_fix)
         self._add_lower = bool(np.any(self.lower != 0.0))
-        for arr in (self.lower, self.upper, self.span, self.max_code, self.step,
-                    self._end_fix_mask):
+        for arr in (
+            self.lower,
+            self.upper,
+            self.span,
+            self.max_code,
+            self.step,
+            self._end_fix_mask,
+        ):
             arr.setflags(write=False)
 
     @classmethod
-    def uniform(cls, names: Sequence[str], bits: int,
-                lower: Union[float, Sequence[float]],
-                upper: Union[float, Sequence[float]]) -> "GenomeLayout":
+    def uniform(
+        cls,
+        names: Sequence[str],
+        bits: int,
+        lower: Union[float, Sequence[float]],
+        upper: Union[float, Sequence[float]],
+    ) -> "GenomeLayout":
         """Layout with the same string length for every variable (as in Tables 2-8)."""
         n = len(names)
         lows = np.broadcast_to(np.asarray(lower, dtype=float), (n,))
@@ -210,8 +223,7 @@ class GenomeLayout:
     def _as_gene_matrix(self, genes: np.ndarray) -> tuple[np.ndarray, bool]:
         g = np.asarray(genes)
         if g.ndim not in (1, 2) or g.shape[-1] != self.total_bits:
-            raise ValueError(
-                f"genes must be shaped [..., {self.total_bits}], got {g.shape}")
+            raise ValueError(f"genes must be shaped [..., {self.total_bits}], got {g.shape}")
         if g.dtype != np.bool_:
             if not np.all((g == 0) | (g == 1)):
                 raise ValueError("genes must contain only 0 and 1")
@@ -243,8 +255,15 @@ class GenomeLayout:
 
     def kernel_arguments(self) -> tuple:
         """The layout as _decode_kernel takes it after the genes (for compiled GA loops)."""
-        return (self._weights, self.step, self.lower, self._add_lower, self._end_fix_mask,
-                self.upper, self.max_code)
+        return (
+            self._weights,
+            self.step,
+            self.lower,
+            self._add_lower,
+            self._end_fix_mask,
+            self.upper,
+            self.max_code,
+        )
 
     # -- encoding ------------------------------------------------------------------------
     def encode(self, values: np.ndarray) -> np.ndarray:
@@ -329,17 +348,20 @@ class GASettings:
             if not (isinstance(p, (int, float, np.floating)) and 0.0 <= float(p) <= 1.0):
                 raise ValueError(f"{name} must be a probability in [0, 1], got {p!r}")
         if self.scaling_c is not None and not (
-                math.isfinite(float(self.scaling_c)) and float(self.scaling_c) > 1.0):
+            math.isfinite(float(self.scaling_c)) and float(self.scaling_c) > 1.0
+        ):
             raise ValueError(f"scaling_c must be > 1 (or None), got {self.scaling_c!r}")
         if not is_int(self.elitism) or not 0 <= self.elitism < self.population:
             raise ValueError(
-                f"elitism must be an integer in [0, population), got {self.elitism!r}")
+                f"elitism must be an integer in [0, population), got {self.elitism!r}"
+            )
         if self.target_cost is not None and math.isnan(float(self.target_cost)):
             raise ValueError("target_cost must not be NaN")
         if isinstance(self.fitness, str):
             if self.fitness not in ("inverse", "offset"):
                 raise ValueError(
-                    f"fitness must be 'inverse', 'offset' or a callable, got {self.fitness!r}")
+                    f"fitness must be 'inverse', 'offset' or a callable, got {self.fitness!r}"
+                )
         elif not callable(self.fitness):
             raise ValueError("fitness must be 'inverse', 'offset' or a callable")
         if not (math.isfinite(float(self.fitness_eps)) and float(self.fitness_eps) > 0.0):

@@ -19,8 +19,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import (
-    LogThrottle,
     SERVICE_ALLOCATE,
+    LogThrottle,
     declare_machine,
     diagnostic_array,
     run_node,
@@ -35,15 +35,32 @@ class MuAllocator(Node):
     def __init__(self):
         super().__init__("mu_allocator")
         p = self.declare_parameter
-        self.strategy = p("strategy", "ga", ParameterDescriptor(
-            description=f"default allocation strategy: one of {STRATEGIES}")).value
-        self.seed = p("seed", 1, ParameterDescriptor(
-            description="seed of the GA's per-step random streams",
-            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)])).value
-        self.fixed_mu = list(p("fixed_mu", [1.0, 1.0], ParameterDescriptor(
-            description="(mu_x, mu_y) of the fixed strategy, each in [0, 1]")).value)
+        self.strategy = p(
+            "strategy",
+            "ga",
+            ParameterDescriptor(description=f"default allocation strategy: one of {STRATEGIES}"),
+        ).value
+        self.seed = p(
+            "seed",
+            1,
+            ParameterDescriptor(
+                description="seed of the GA's per-step random streams",
+                integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
+            ),
+        ).value
+        self.fixed_mu = list(
+            p(
+                "fixed_mu",
+                [1.0, 1.0],
+                ParameterDescriptor(
+                    description="(mu_x, mu_y) of the fixed strategy, each in [0, 1]"
+                ),
+            ).value
+        )
         if self.strategy not in STRATEGIES:
-            raise ValueError(f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}")
+            raise ValueError(
+                f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}"
+            )
         self.geometry = declare_machine(self).geometry
         compile_kernels(self.geometry)
         self.log = LogThrottle(self.get_logger())
@@ -52,7 +69,9 @@ class MuAllocator(Node):
         self.last_reject = ""
         self.create_service(AllocateMotion, SERVICE_ALLOCATE, self.on_request)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(
+            1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.get_logger().info(f"mu_allocator ready: strategy {self.strategy}, seed {self.seed}")
 
     def on_request(self, request: AllocateMotion.Request, response: AllocateMotion.Response):
@@ -65,14 +84,24 @@ class MuAllocator(Node):
             why = validate_allocation_request(delta, pose)
             if why:
                 raise ValueError(why)
-            result = allocate(strategy, delta, pose, self.geometry, seed=self.seed,
-                              step_index=request.step_index, fixed_mu=self.fixed_mu)
+            result = allocate(
+                strategy,
+                delta,
+                pose,
+                self.geometry,
+                seed=self.seed,
+                step_index=request.step_index,
+                fixed_mu=self.fixed_mu,
+            )
         except ValueError as exc:
             self.rejected += 1
             self.last_reject = str(exc)
             why = str(exc)
-            self.log("warning", "reject", lambda: f"rejected allocation request for step "
-                     f"{request.step_index}: {why}")
+            self.log(
+                "warning",
+                "reject",
+                lambda: f"rejected allocation request for step {request.step_index}: {why}",
+            )
             response.success = False
             response.message = str(exc)
             response.mu_x = response.mu_y = 1.0
@@ -98,13 +127,21 @@ class MuAllocator(Node):
         status.level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
         status.message = f"last rejected: {self.last_reject}" if self.rejected else "ok"
         if times.size:
-            status.values += [KeyValue(key="solve_time_median_ms", value=f"{np.median(times):.4f}"),
-                              KeyValue(key="solve_time_max_ms", value=f"{times.max():.4f}")]
-        self.diag_pub.publish(diagnostic_array(self, status, {
-            "strategy": self.strategy,
-            "requests_served": str(self.served),
-            "requests_rejected": str(self.rejected),
-        }))
+            status.values += [
+                KeyValue(key="solve_time_median_ms", value=f"{np.median(times):.4f}"),
+                KeyValue(key="solve_time_max_ms", value=f"{times.max():.4f}"),
+            ]
+        self.diag_pub.publish(
+            diagnostic_array(
+                self,
+                status,
+                {
+                    "strategy": self.strategy,
+                    "requests_served": str(self.served),
+                    "requests_rejected": str(self.rejected),
+                },
+            )
+        )
 
 
 def main(args=None):

@@ -19,8 +19,14 @@ import numpy as np
 
 from hybrid_mt_control.kinematics import rotation_columns
 
-__all__ = ["PARAMS_SIZE", "batch_coefficients", "batch_objective", "leg_coefficients", "objective_at",
-           "population_objective"]
+__all__ = [
+    "PARAMS_SIZE",
+    "batch_coefficients",
+    "batch_objective",
+    "leg_coefficients",
+    "objective_at",
+    "population_objective",
+]
 
 #: Length of one request's parameter vector: dx, dy and five per-leg coefficients.
 PARAMS_SIZE = 32
@@ -30,15 +36,21 @@ _LSQ, _LEN, _A, _B, _C = 2, 8, 14, 20, 26
 @numba.njit(cache=True)
 def leg_coefficients(delta, pose, base_joints, platform_joints, params):
     """``params`` [PARAMS_SIZE] of the request ``delta``, ``pose`` [6] (Eq. 1-3 via
-    kinematics.rotation_columns): v_i the leg vector at P_PS, r_i its change by (Dz, Da, Db, Dg)."""
+    kinematics.rotation_columns): v_i the leg vector at P_PS, r_i its change by
+    (Dz, Da, Db, Dg)."""
     n0x, n0y, n0z, o0x, o0y, o0z, _, _, _ = rotation_columns(pose[3], pose[4], pose[5])
     n1x, n1y, n1z, o1x, o1y, o1z, _, _, _ = rotation_columns(
-        pose[3] + delta[3], pose[4] + delta[4], pose[5] + delta[5])
+        pose[3] + delta[3], pose[4] + delta[4], pose[5] + delta[5]
+    )
     params[0], params[1] = delta[0], delta[1]
     for i in range(6):
         ex, ey = platform_joints[i, 0], platform_joints[i, 1]  # both joint sets have z = 0
         x0, y0, z0 = ex * n0x + ey * o0x, ex * n0y + ey * o0y, ex * n0z + ey * o0z
-        vx, vy, vz = x0 + pose[0] - base_joints[i, 0], y0 + pose[1] - base_joints[i, 1], z0 + pose[2]
+        vx, vy, vz = (
+            x0 + pose[0] - base_joints[i, 0],
+            y0 + pose[1] - base_joints[i, 1],
+            z0 + pose[2],
+        )
         rx = ex * n1x + ey * o1x - x0
         ry = ex * n1y + ey * o1y - y0
         rz = ex * n1z + ey * o1z - z0 + delta[2]
@@ -90,8 +102,9 @@ def population_objective(values, params, out):
     one call per generation)."""
     none = np.empty(0)
     for k in range(values.shape[0]):
-        out[k] = objective_at(params, (1.0 - values[k, 0]) * params[0],
-                              (1.0 - values[k, 1]) * params[1], none)
+        out[k] = objective_at(
+            params, (1.0 - values[k, 0]) * params[0], (1.0 - values[k, 1]) * params[1], none
+        )
 
 
 @numba.njit(cache=True)

@@ -56,7 +56,7 @@ def _block_sum(a, lo, n):
         for i in range(n):
             res += a[lo + i]
         return res
-    r = a[lo:lo + 8].copy()
+    r = a[lo : lo + 8].copy()
     i = 8
     while i < n - (n % 8):
         for j in range(8):
@@ -77,10 +77,10 @@ def _pairwise_sum(a):
     (numba's cache does not reload self-recursive functions safely)."""
     if a.size <= 128:
         return _block_sum(a, 0, a.size)
-    los = np.empty(128, dtype=np.int64)   # ranges still to do: start, length, expanded?
+    los = np.empty(128, dtype=np.int64)  # ranges still to do: start, length, expanded?
     ns = np.empty(128, dtype=np.int64)
     expanded = np.empty(128, dtype=np.bool_)
-    sums = np.empty(128)                  # sums of finished ranges, left before right
+    sums = np.empty(128)  # sums of finished ranges, left before right
     top, n_sums = 0, 0
     los[0], ns[0], expanded[0] = 0, a.size, False
     while top >= 0:
@@ -227,8 +227,13 @@ def _next_generation(genes, fitness, u, thresholds, m, c, rel_tol, elite):
 # --------------------------------------------------------------------------------------------
 
 
-def _fitness(costs: np.ndarray, ranked: np.ndarray, finite: Optional[np.ndarray],
-             transform: FitnessTransform, eps: float) -> np.ndarray:
+def _fitness(
+    costs: np.ndarray,
+    ranked: np.ndarray,
+    finite: Optional[np.ndarray],
+    transform: FitnessTransform,
+    eps: float,
+) -> np.ndarray:
     """Unchecked core of :func:`cost_to_fitness`.
 
     ``ranked`` is costs with non-finite -> +inf; ``finite`` the finiteness mask, or None when
@@ -248,6 +253,7 @@ def _fitness(costs: np.ndarray, ranked: np.ndarray, finite: Optional[np.ndarray]
         return f
     if finite is None:
         finite = np.ones(costs.shape, dtype=bool)
+    assert callable(transform), transform  # the named transforms returned above
     f = np.array(transform(np.where(finite, costs, np.nan)), dtype=float)
     if f.shape != costs.shape:
         raise ValueError(f"fitness transform returned shape {f.shape}, expected {costs.shape}")
@@ -257,8 +263,9 @@ def _fitness(costs: np.ndarray, ranked: np.ndarray, finite: Optional[np.ndarray]
     return f
 
 
-def cost_to_fitness(costs: np.ndarray, transform: FitnessTransform = "inverse",
-                    eps: float = 1e-12) -> np.ndarray:
+def cost_to_fitness(
+    costs: np.ndarray, transform: FitnessTransform = "inverse", eps: float = 1e-12
+) -> np.ndarray:
     """Turn costs to minimise (IAE, leg motion) into a non-negative fitness to maximise.
 
     ``"inverse"`` (default): f = 1 / (eps + cost); needs cost >= 0 (raises ``ValueError``
@@ -330,8 +337,7 @@ def linear_scaling(fitness: np.ndarray, c: float = 2.0) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def roulette_wheel_selection(fitness: np.ndarray, n: int,
-                             rng: np.random.Generator) -> np.ndarray:
+def roulette_wheel_selection(fitness: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """Indices of ``n`` strings picked by the roulette wheel (paper 3.1(6)).
 
     p_i = f_i / sum f, q_i = p_1 + ... + p_i; each of ``n`` independent spins draws r in [0, 1)
@@ -376,16 +382,22 @@ def bit_flip_mutation(genes: np.ndarray, pm: float, rng: np.random.Generator) ->
 
 
 @functools.lru_cache(maxsize=64)
-def _stepper(n_pop: int, n_bits: int, elitism: int, scaling_c: Optional[float], pc: float,
-             pm: float) -> "_Stepper":
+def _stepper(
+    n_pop: int, n_bits: int, elitism: int, scaling_c: Optional[float], pc: float, pm: float
+) -> "_Stepper":
     """Cached :class:`_Stepper` (its set-up is a noticeable part of a 10-generation run)."""
     return _Stepper(n_pop, n_bits, elitism, scaling_c, pc, pm)
 
 
 def _stepper_for(n_pop: int, n_bits: int, settings: GASettings) -> "_Stepper":
-    return _stepper(n_pop, n_bits, settings.elitism,
-                    None if settings.scaling_c is None else float(settings.scaling_c),
-                    float(settings.pc), float(settings.pm))
+    return _stepper(
+        n_pop,
+        n_bits,
+        settings.elitism,
+        None if settings.scaling_c is None else float(settings.scaling_c),
+        float(settings.pc),
+        float(settings.pm),
+    )
 
 
 class _Stepper:
@@ -393,8 +405,15 @@ class _Stepper:
 
     __slots__ = ("n_elite", "m", "c", "n_draws", "thresholds", "no_elite")
 
-    def __init__(self, n_pop: int, n_bits: int, elitism: int, scaling_c: Optional[float],
-                 pc: float, pm: float):
+    def __init__(
+        self,
+        n_pop: int,
+        n_bits: int,
+        elitism: int,
+        scaling_c: Optional[float],
+        pc: float,
+        pm: float,
+    ):
         self.n_elite = elitism
         self.m = m = n_pop - elitism  # children made by selection
         n_pairs = m // 2
@@ -408,20 +427,37 @@ class _Stepper:
         self.thresholds.setflags(write=False)
         self.no_elite = np.empty(0, dtype=np.intp)
 
-    def __call__(self, genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
-                 elite: Optional[np.ndarray]) -> np.ndarray:
+    def __call__(
+        self,
+        genes: np.ndarray,
+        fitness: np.ndarray,
+        rng: np.random.Generator,
+        elite: Optional[np.ndarray],
+    ) -> np.ndarray:
         u = rng.random(self.n_draws)
         if not self.n_elite:
             elite = self.no_elite
         elif elite is None:
-            elite = np.argsort(-fitness, kind="stable")[:self.n_elite]
-        return _next_generation(genes, fitness, u, self.thresholds, self.m, self.c,
-                                _SCALING_REL_TOL, np.asarray(elite, dtype=np.intp))
+            elite = np.argsort(-fitness, kind="stable")[: self.n_elite]
+        return _next_generation(
+            genes,
+            fitness,
+            u,
+            self.thresholds,
+            self.m,
+            self.c,
+            _SCALING_REL_TOL,
+            np.asarray(elite, dtype=np.intp),
+        )
 
 
-def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
-                     settings: GASettings = GAIN_TUNING_SETTINGS,
-                     elite: Optional[np.ndarray] = None) -> np.ndarray:
+def bookkeeping_step(
+    genes: np.ndarray,
+    fitness: np.ndarray,
+    rng: np.random.Generator,
+    settings: GASettings = GAIN_TUNING_SETTINGS,
+    elite: Optional[np.ndarray] = None,
+) -> np.ndarray:
     """Next generation from an evaluated one: scale -> select -> crossover -> mutate.
 
     ``genes`` ``[population, bits]`` bool, ``fitness`` ``[population]`` raw fitness >= 0 (from
@@ -440,11 +476,13 @@ def bookkeeping_step(genes: np.ndarray, fitness: np.ndarray, rng: np.random.Gene
     genes = np.asarray(genes, dtype=bool)
     fitness = np.asarray(fitness, dtype=float)
     if genes.ndim != 2 or fitness.shape != (genes.shape[0],):
-        raise ValueError(f"need genes [n, bits] and fitness [n], got {genes.shape}, "
-                         f"{fitness.shape}")
+        raise ValueError(
+            f"need genes [n, bits] and fitness [n], got {genes.shape}, {fitness.shape}"
+        )
     if genes.shape[0] != settings.population:
-        raise ValueError(f"genes has {genes.shape[0]} rows, settings.population is "
-                         f"{settings.population}")
+        raise ValueError(
+            f"genes has {genes.shape[0]} rows, settings.population is {settings.population}"
+        )
     # min >= 0 also rejects NaN; max finite rejects inf (two cheap reductions)
     if not (float(_min_reduce(fitness)) >= 0.0 and math.isfinite(float(_max_reduce(fitness)))):
         raise ValueError("fitness must be finite and >= 0 (see cost_to_fitness)")

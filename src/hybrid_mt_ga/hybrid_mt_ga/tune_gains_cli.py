@@ -46,8 +46,11 @@ from hybrid_mt_msgs.action import TuneGains
 
 EXIT_OK, EXIT_STOPPED, EXIT_INVALID = 0, 1, 2
 _EMPTY = np.zeros(0)
-_STATUS_NAMES = {GoalStatus.STATUS_SUCCEEDED: "succeeded", GoalStatus.STATUS_CANCELED: "cancelled",
-                 GoalStatus.STATUS_ABORTED: "aborted"}
+_STATUS_NAMES = {
+    GoalStatus.STATUS_SUCCEEDED: "succeeded",
+    GoalStatus.STATUS_CANCELED: "cancelled",
+    GoalStatus.STATUS_ABORTED: "aborted",
+}
 
 
 def level_arg(text: str) -> int:
@@ -60,26 +63,45 @@ def level_arg(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected US, CCS, CCPM, ALL or a number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected US, CCS, CCPM, ALL or a number, got {text!r}"
+        ) from None
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="tune_gains", description=__doc__.splitlines()[0])
-    parser.add_argument("--trajectory", default="three",
-                        help="one, two, three, or a CSV path (t_s,x_mm,...,gamma_rad) readable "
-                             "by the server (sent as an absolute path)")
-    parser.add_argument("--level", type=level_arg, default=LEVEL_ALL,
-                        help="tune up to this level: US, CCS, CCPM or ALL (= CCPM; default)")
+    parser.add_argument(
+        "--trajectory",
+        default="three",
+        help="one, two, three, or a CSV path (t_s,x_mm,...,gamma_rad) readable "
+        "by the server (sent as an absolute path)",
+    )
+    parser.add_argument(
+        "--level",
+        type=level_arg,
+        default=LEVEL_ALL,
+        help="tune up to this level: US, CCS, CCPM or ALL (= CCPM; default)",
+    )
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--population", type=int, default=0, help="0 = paper default 40")
     parser.add_argument("--generations", type=int, default=0, help="0 = paper default 60")
-    parser.add_argument("--bits", type=int, default=0, help="string bits per gain, 0 = paper default 20")
-    parser.add_argument("--pc", type=float, default=0.0, help="crossover rate, 0 = paper default 0.85")
-    parser.add_argument("--pm", type=float, default=0.0, help="mutation rate, 0 = paper default 0.006")
+    parser.add_argument(
+        "--bits", type=int, default=0, help="string bits per gain, 0 = paper default 20"
+    )
+    parser.add_argument(
+        "--pc", type=float, default=0.0, help="crossover rate, 0 = paper default 0.85"
+    )
+    parser.add_argument(
+        "--pm", type=float, default=0.0, help="mutation rate, 0 = paper default 0.006"
+    )
     parser.add_argument("--elitism", type=int, default=0, help="0 = paper-exact (no elite)")
     parser.add_argument("--output-dir", type=Path, default=Path("out/tuning"))
-    parser.add_argument("--timeout", type=float, default=10.0,
-                        help="seconds to wait for the action server and its goal response")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=10.0,
+        help="seconds to wait for the action server and its goal response",
+    )
     return parser.parse_args(argv)
 
 
@@ -87,18 +109,31 @@ def goal_fields(args: argparse.Namespace) -> GoalFields:
     spec = args.trajectory
     if spec not in PAPER_TRAJECTORIES and spec.strip():
         spec = os.path.abspath(os.path.expanduser(spec))  # the server's cwd is not ours
-    return GoalFields(trajectory=spec, control_level=args.level, population=args.population,
-                      generations=args.generations, bits_per_gain=args.bits,
-                      crossover_rate=args.pc, mutation_rate=args.pm, elitism=args.elitism,
-                      seed=args.seed)
+    return GoalFields(
+        trajectory=spec,
+        control_level=args.level,
+        population=args.population,
+        generations=args.generations,
+        bits_per_gain=args.bits,
+        crossover_rate=args.pc,
+        mutation_rate=args.pm,
+        elitism=args.elitism,
+        seed=args.seed,
+    )
 
 
 def goal_message(fields: GoalFields) -> TuneGains.Goal:
     goal = TuneGains.Goal(
-        trajectory=fields.trajectory, control_level=fields.control_level,
-        population=fields.population, generations=fields.generations,
-        bits_per_gain=fields.bits_per_gain, crossover_rate=float(fields.crossover_rate),
-        mutation_rate=float(fields.mutation_rate), elitism=fields.elitism, seed=fields.seed)
+        trajectory=fields.trajectory,
+        control_level=fields.control_level,
+        population=fields.population,
+        generations=fields.generations,
+        bits_per_gain=fields.bits_per_gain,
+        crossover_rate=float(fields.crossover_rate),
+        mutation_rate=float(fields.mutation_rate),
+        elitism=fields.elitism,
+        seed=fields.seed,
+    )
     for name in ("range_min", "range_max", "fixed_gains"):
         source, target = getattr(fields, name), getattr(goal, name)
         for family in ("kc", "ke", "kv"):
@@ -106,34 +141,52 @@ def goal_message(fields: GoalFields) -> TuneGains.Goal:
     return goal
 
 
-def outcome_from_result(result: TuneGains.Result, job: TuningJob, cancelled: bool,
-                        history: dict[int, list]) -> TuningOutcome:
+def outcome_from_result(
+    result: TuneGains.Result, job: TuningJob, cancelled: bool, history: dict[int, list]
+) -> TuningOutcome:
     """The server's result as a TuningOutcome (what tune_offline's summary() reads), with the
     per-generation history rebuilt from the feedback."""
     levels = []
     for i, lv in enumerate(result.levels):
         last = i == len(result.levels) - 1
-        records = [GenerationRecord(generation=f.generation - 1, best_cost=f.best_cost,
-                                    mean_cost=f.mean_cost, n_finite=-1, best_values=_EMPTY,
-                                    best_genes=_EMPTY, best_cost_so_far=f.best_cost_so_far,
-                                    evaluations=f.evaluations)
-                   for f in sorted(history.get(lv.control_level, []), key=lambda f: f.generation)]
-        levels.append(LevelOutcome(
-            level=lv.control_level, gains=msg_to_gains(lv.gains),
-            iae_position_mm=lv.iae_position_mm, iae_orientation_rad=lv.iae_orientation_rad,
-            er_max_position_mm=lv.er_max_position_mm, er_max_orientation_rad=lv.er_max_orientation_rad,
-            best_cost=lv.best_cost, evaluations=lv.evaluations, wall_time_s=lv.wall_time_s,
-            gains_on_bound=list(lv.gains_on_bound),
-            stop_reason="cancelled" if cancelled and last else "max_generations",
-            history=records))
+        records = [
+            GenerationRecord(
+                generation=f.generation - 1,
+                best_cost=f.best_cost,
+                mean_cost=f.mean_cost,
+                n_finite=-1,
+                best_values=_EMPTY,
+                best_genes=_EMPTY,
+                best_cost_so_far=f.best_cost_so_far,
+                evaluations=f.evaluations,
+            )
+            for f in sorted(history.get(lv.control_level, []), key=lambda f: f.generation)
+        ]
+        levels.append(
+            LevelOutcome(
+                level=lv.control_level,
+                gains=msg_to_gains(lv.gains),
+                iae_position_mm=lv.iae_position_mm,
+                iae_orientation_rad=lv.iae_orientation_rad,
+                er_max_position_mm=lv.er_max_position_mm,
+                er_max_orientation_rad=lv.er_max_orientation_rad,
+                best_cost=lv.best_cost,
+                evaluations=lv.evaluations,
+                wall_time_s=lv.wall_time_s,
+                gains_on_bound=list(lv.gains_on_bound),
+                stop_reason="cancelled" if cancelled and last else "max_generations",
+                history=records,
+            )
+        )
     return TuningOutcome(job.trajectory.name, job.settings.seed, levels)
 
 
 class TuneGainsClient:
     def __init__(self, node, args: argparse.Namespace, job: TuningJob, fields: GoalFields):
         self.node, self.args, self.job, self.fields = node, args, job, fields
-        self.client = ActionClient(node, TuneGains, ACTION_TUNE,
-                                   feedback_sub_qos_profile=FEEDBACK_QOS)
+        self.client = ActionClient(
+            node, TuneGains, ACTION_TUNE, feedback_sub_qos_profile=FEEDBACK_QOS
+        )
         self.history: dict[int, list] = {}
         self.interrupts = 0
         self.rejections_seen = None  # goals_rejected in the server's latest /diagnostics
@@ -158,9 +211,11 @@ class TuneGainsClient:
     def on_feedback(self, wrapped):
         f = wrapped.feedback
         self.history.setdefault(f.control_level, []).append(f)
-        line = (f"  {LEVEL_NAMES.get(f.control_level, f.control_level):>4}  generation "
-                f"{f.generation:3d}/{f.generations}  best cost {f.best_cost:.6g}  mean "
-                f"{f.mean_cost:.6g}  best so far {f.best_cost_so_far:.6g}")
+        line = (
+            f"  {LEVEL_NAMES.get(f.control_level, f.control_level):>4}  generation "
+            f"{f.generation:3d}/{f.generations}  best cost {f.best_cost:.6g}  mean "
+            f"{f.mean_cost:.6g}  best so far {f.best_cost_so_far:.6g}"
+        )
         sys.stderr.write(f"\r{line}   " if self.tty else line + "\n")
         sys.stderr.flush()
 
@@ -174,15 +229,24 @@ class TuneGainsClient:
 
     def run(self) -> int:
         args, job = self.args, self.job
-        if not self.spin_until(lambda: self.client.server_is_ready() or self.interrupts,
-                               args.timeout) or self.interrupts:
+        if (
+            not self.spin_until(
+                lambda: self.client.server_is_ready() or self.interrupts, args.timeout
+            )
+            or self.interrupts
+        ):
             if not self.interrupts:
-                print(f"tune_gains: no action server on {ACTION_TUNE} within {args.timeout:g} s "
-                      "(is gain_tuner running, in this ROS_DOMAIN_ID?)", file=sys.stderr)
+                print(
+                    f"tune_gains: no action server on {ACTION_TUNE} within {args.timeout:g} s "
+                    "(is gain_tuner running, in this ROS_DOMAIN_ID?)",
+                    file=sys.stderr,
+                )
             return EXIT_INVALID
         print(f"tune_gains: sending goal to {ACTION_TUNE}: {job.describe()}")
         rejections_before = self.rejections_seen
-        send = self.client.send_goal_async(goal_message(self.fields), feedback_callback=self.on_feedback)
+        send = self.client.send_goal_async(
+            goal_message(self.fields), feedback_callback=self.on_feedback
+        )
         if not self.spin_until(send.done, args.timeout):
             print(f"tune_gains: no goal response within {args.timeout:g} s", file=sys.stderr)
             return EXIT_INVALID
@@ -192,8 +256,13 @@ class TuneGainsClient:
             # then every second; a CLI just started may match the publisher only after the first).
             # A status counting no more rejections than before the goal was sent (or none, when
             # no status had come before) was published before this rejection: wait for a newer one.
-            self.spin_until(lambda: self.rejections_seen is not None
-                            and self.rejections_seen > (rejections_before or 0), 5.0)
+            self.spin_until(
+                lambda: (
+                    self.rejections_seen is not None
+                    and self.rejections_seen > (rejections_before or 0)
+                ),
+                5.0,
+            )
             reason = self.last_rejection or "see the gain_tuner log"
             print(f"tune_gains: goal rejected by the server: {reason}", file=sys.stderr)
             return EXIT_INVALID
@@ -203,12 +272,16 @@ class TuneGainsClient:
             rclpy.spin_once(self.node, timeout_sec=0.05)
             if self.interrupts and not cancel_sent:
                 cancel_sent = True
-                sys.stderr.write(("\n" if self.tty else "") + "tune_gains: cancelling; waiting for "
-                                 "the best gains so far (Ctrl-C again to stop waiting)\n")
+                sys.stderr.write(
+                    ("\n" if self.tty else "") + "tune_gains: cancelling; waiting for "
+                    "the best gains so far (Ctrl-C again to stop waiting)\n"
+                )
                 handle.cancel_goal_async()
             if self.interrupts > 1:
-                print("tune_gains: stopped waiting; the goal was cancelled, nothing written",
-                      file=sys.stderr)
+                print(
+                    "tune_gains: stopped waiting; the goal was cancelled, nothing written",
+                    file=sys.stderr,
+                )
                 return EXIT_STOPPED
         if self.tty:
             sys.stderr.write("\n")
@@ -220,37 +293,58 @@ class TuneGainsClient:
         status_name = _STATUS_NAMES.get(status, f"status {status}")
         cancelled = status == GoalStatus.STATUS_CANCELED or result.message == MESSAGE_CANCELLED
         if not result.levels:
-            print(f"tune_gains: goal {status_name}: {result.message}; no gains to write",
-                  file=sys.stderr)
+            print(
+                f"tune_gains: goal {status_name}: {result.message}; no gains to write",
+                file=sys.stderr,
+            )
             return EXIT_STOPPED
         outcome = outcome_from_result(result, job, cancelled, self.history)
         for lv in outcome.levels:
-            print(f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
-                  f"{lv.iae_orientation_rad:.5f} rad, "
-                  f"Er,max {lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad, "
-                  f"{lv.evaluations} evaluations, {lv.wall_time_s:.1f} s"
-                  + (f", on bound: {', '.join(lv.gains_on_bound)}" if lv.gains_on_bound else ""))
+            print(
+                f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
+                f"{lv.iae_orientation_rad:.5f} rad, "
+                f"Er,max {lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad, "
+                f"{lv.evaluations} evaluations, {lv.wall_time_s:.1f} s"
+                + (f", on bound: {', '.join(lv.gains_on_bound)}" if lv.gains_on_bound else "")
+            )
         final_level = outcome.levels[-1].level
-        note = (f"\nCANCELLED in {LEVEL_NAMES[final_level]}: the best gains found before the cancel."
-                if cancelled else "")
+        note = (
+            f"\nCANCELLED in {LEVEL_NAMES[final_level]}: the best gains found before the cancel."
+            if cancelled
+            else ""
+        )
         yaml_path = out_dir / f"gains_{job.trajectory.name}.yaml"
-        write_gains_file(yaml_path, outcome.gains, final_level,
-                         f"CCPM gains tuned by gain_tuner ({ACTION_TUNE}) on trajectory "
-                         f"{job.trajectory.name}, seed {job.settings.seed}.{note}\n"
-                         "Arrays ordered x, y, z, alpha, beta, gamma.")
+        write_gains_file(
+            yaml_path,
+            outcome.gains,
+            final_level,
+            f"CCPM gains tuned by gain_tuner ({ACTION_TUNE}) on trajectory "
+            f"{job.trajectory.name}, seed {job.settings.seed}.{note}\n"
+            "Arrays ordered x, y, z, alpha, beta, gamma.",
+        )
         document = summary(outcome, job.settings)
-        document.update(status=status_name, success=bool(result.success), message=result.message,
-                        bits_per_gain=job.bits_per_gain, server_wall_time_s=result.wall_time_s,
-                        action=ACTION_TUNE)
+        document.update(
+            status=status_name,
+            success=bool(result.success),
+            message=result.message,
+            bits_per_gain=job.bits_per_gain,
+            server_wall_time_s=result.wall_time_s,
+            action=ACTION_TUNE,
+        )
         json_path = out_dir / f"tuning_{job.trajectory.name}.json"
         json_path.write_text(json.dumps(document, indent=2))
         print(f"  wrote {yaml_path} and {json_path}")
         if status == GoalStatus.STATUS_SUCCEEDED and result.success:
-            print(f"tune_gains: {result.message} ({result.evaluations} evaluations, "
-                  f"{result.wall_time_s:.1f} s)")
+            print(
+                f"tune_gains: {result.message} ({result.evaluations} evaluations, "
+                f"{result.wall_time_s:.1f} s)"
+            )
             return EXIT_OK
-        print(f"tune_gains: goal {status_name}: {result.message} (best gains so far written, "
-              f"{LEVEL_NAMES[final_level]} reached)", file=sys.stderr)
+        print(
+            f"tune_gains: goal {status_name}: {result.message} (best gains so far written, "
+            f"{LEVEL_NAMES[final_level]} reached)",
+            file=sys.stderr,
+        )
         return EXIT_STOPPED
 
 

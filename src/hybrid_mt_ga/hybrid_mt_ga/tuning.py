@@ -20,7 +20,14 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_CCPM, LEVEL_CCS, LEVEL_NAMES, LEVEL_US, Gains
+from hybrid_mt_control.control_law import (
+    GAIN_AXES,
+    LEVEL_CCPM,
+    LEVEL_CCS,
+    LEVEL_NAMES,
+    LEVEL_US,
+    Gains,
+)
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, SimulationResult, simulate
 from hybrid_mt_ga.engine import GAResult, GenerationRecord, run_ga
@@ -66,8 +73,9 @@ DEFAULT_RANGES = GainRanges(
 )
 
 
-def tuning_cost(result: SimulationResult, trajectory: Trajectory,
-                orientation_weight_mm_per_rad: float) -> np.ndarray:
+def tuning_cost(
+    result: SimulationResult, trajectory: Trajectory, orientation_weight_mm_per_rad: float
+) -> np.ndarray:
     """The GA's cost [P] for a simulated population (see module docstring)."""
     moves_position = any(a in trajectory.active_axes for a in ("x", "y", "z"))
     moves_orientation = any(a in trajectory.active_axes for a in ("alpha", "beta", "gamma"))
@@ -156,18 +164,24 @@ def tune_level(
     """Tune the gain family of ``level`` (Kc for US, Ke for CCS, Kv for CCPM) with the others
     held at ``fixed`` (a single gain set); returns the best gains found (the best ever seen)."""
     machine = machine or MachineModel()
-    weight = (machine.geometry.platform_radius_mm if orientation_weight_mm_per_rad is None
-              else float(orientation_weight_mm_per_rad))
+    weight = (
+        machine.geometry.platform_radius_mm
+        if orientation_weight_mm_per_rad is None
+        else float(orientation_weight_mm_per_rad)
+    )
     family = LEVEL_GAIN[level]
     axes = tuned_axes(trajectory)
     lo, hi = ranges.bounds(family)
-    layout = GenomeLayout([VariableSpec(f"{family}_{GAIN_AXES[i]}", bits_per_gain, lo[i], hi[i])
-                           for i in axes])
+    layout = GenomeLayout(
+        [VariableSpec(f"{family}_{GAIN_AXES[i]}", bits_per_gain, lo[i], hi[i]) for i in axes]
+    )
     base = fixed.at_level(level)
 
     def population_gains(values: np.ndarray) -> Gains:
-        arrays = {name: np.repeat(getattr(base, name)[None], values.shape[0], axis=0)
-                  for name in ("kc", "ke", "kv")}
+        arrays = {
+            name: np.repeat(getattr(base, name)[None], values.shape[0], axis=0)
+            for name in ("kc", "ke", "kv")
+        }
         arrays[family][:, axes] = values
         return Gains(**arrays)
 
@@ -181,15 +195,26 @@ def tune_level(
     final = simulate(trajectory, best, machine)
     wall = time.perf_counter() - started
     # The GA cannot tell a bound from a point a hair inside it: within 1 % of the span counts.
-    on_bound = [name for name, value, spec in zip(layout.names, ga.best_values, layout.variables)
-                if min(value - spec.lower, spec.upper - value) <= ON_BOUND_FRACTION * (spec.upper - spec.lower)]
+    on_bound = [
+        name
+        for name, value, spec in zip(layout.names, ga.best_values, layout.variables)
+        if min(value - spec.lower, spec.upper - value)
+        <= ON_BOUND_FRACTION * (spec.upper - spec.lower)
+    ]
     return LevelOutcome(
-        level=level, gains=best,
-        iae_position_mm=float(final.iae_position[0]), iae_orientation_rad=float(final.iae_orientation[0]),
+        level=level,
+        gains=best,
+        iae_position_mm=float(final.iae_position[0]),
+        iae_orientation_rad=float(final.iae_orientation[0]),
         er_max_position_mm=float(final.er_max_position[0]),
         er_max_orientation_rad=float(final.er_max_orientation[0]),
-        best_cost=float(ga.best_cost), evaluations=int(ga.evaluations) + 1, wall_time_s=wall,
-        gains_on_bound=on_bound, stop_reason=ga.stop_reason.value, history=list(ga.history))
+        best_cost=float(ga.best_cost),
+        evaluations=int(ga.evaluations) + 1,
+        wall_time_s=wall,
+        gains_on_bound=on_bound,
+        stop_reason=ga.stop_reason.value,
+        history=list(ga.history),
+    )
 
 
 def tune_loopwise(
@@ -218,10 +243,21 @@ def tune_loopwise(
         raise ValueError("start_level above US needs the fixed gains of the lower levels")
     levels: list[LevelOutcome] = []
     for level in range(start_level, up_to_level + 1):
-        level_settings = replace(settings, seed=None if settings.seed is None else settings.seed + level)
+        level_settings = replace(
+            settings, seed=None if settings.seed is None else settings.seed + level
+        )
         level_callback = None if callback is None else (lambda g, r, _l=level: callback(_l, g, r))
-        outcome = tune_level(trajectory, level, gains, ranges, level_settings, machine,
-                             bits_per_gain, orientation_weight_mm_per_rad, level_callback)
+        outcome = tune_level(
+            trajectory,
+            level,
+            gains,
+            ranges,
+            level_settings,
+            machine,
+            bits_per_gain,
+            orientation_weight_mm_per_rad,
+            level_callback,
+        )
         levels.append(outcome)
         gains = outcome.gains
         if outcome.stop_reason == "cancelled":

@@ -19,7 +19,14 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_CCPM, LEVEL_CCS, LEVEL_NAMES, LEVEL_US, Gains
+from hybrid_mt_control.control_law import (
+    GAIN_AXES,
+    LEVEL_CCPM,
+    LEVEL_CCS,
+    LEVEL_NAMES,
+    LEVEL_US,
+    Gains,
+)
 from hybrid_mt_control.trajectories import (
     PAPER_TRAJECTORIES,
     Trajectory,
@@ -57,13 +64,22 @@ __all__ = [
 #: TuneGains.Goal.LEVEL_ALL (tune US, CCS and CCPM in turn).
 LEVEL_ALL = 255
 #: Goal control_level -> highest level tuned.
-GOAL_LEVELS = {LEVEL_US: LEVEL_US, LEVEL_CCS: LEVEL_CCS, LEVEL_CCPM: LEVEL_CCPM, LEVEL_ALL: LEVEL_CCPM}
+GOAL_LEVELS = {
+    LEVEL_US: LEVEL_US,
+    LEVEL_CCS: LEVEL_CCS,
+    LEVEL_CCPM: LEVEL_CCPM,
+    LEVEL_ALL: LEVEL_CCPM,
+}
 FAMILIES = ("kc", "ke", "kv")
 _PAPER = GASettings()
 #: What a zero field of the goal means (Tables 2, 4, 6).
-DEFAULTS = {"population": _PAPER.population, "generations": _PAPER.generations,
-            "bits_per_gain": BITS_PER_GAIN, "crossover_rate": _PAPER.pc,
-            "mutation_rate": _PAPER.pm}
+DEFAULTS = {
+    "population": _PAPER.population,
+    "generations": _PAPER.generations,
+    "bits_per_gain": BITS_PER_GAIN,
+    "crossover_rate": _PAPER.pc,
+    "mutation_rate": _PAPER.pm,
+}
 #: Largest population accepted: the simulator holds the whole population's histories at once,
 #: so an unbounded population would let one goal exhaust the server's memory.
 MAX_POPULATION = 10_000
@@ -112,7 +128,7 @@ class TuningJob:
     trajectory: Trajectory
     start_level: int
     up_to_level: int
-    fixed: Optional[Gains]            # gains of the levels below start_level (None from US)
+    fixed: Optional[Gains]  # gains of the levels below start_level (None from US)
     settings: GASettings
     bits_per_gain: int
     ranges: GainRanges
@@ -124,22 +140,34 @@ class TuningJob:
 
     def describe(self) -> str:
         s = self.settings
-        levels = "..".join(dict.fromkeys((LEVEL_NAMES[self.start_level],
-                                          LEVEL_NAMES[self.up_to_level])))
-        return (f"trajectory {self.trajectory.name} ({self.trajectory_spec}), levels {levels}, "
-                f"population {s.population}, {s.generations} generations, {self.bits_per_gain} bits, "
-                f"Pc {s.pc:g}, Pm {s.pm:g}, elitism {s.elitism}, seed {s.seed}")
+        levels = "..".join(
+            dict.fromkeys((LEVEL_NAMES[self.start_level], LEVEL_NAMES[self.up_to_level]))
+        )
+        return (
+            f"trajectory {self.trajectory.name} ({self.trajectory_spec}), levels {levels}, "
+            f"population {s.population}, {s.generations} generations, {self.bits_per_gain} bits, "
+            f"Pc {s.pc:g}, Pm {s.pm:g}, elitism {s.elitism}, seed {s.seed}"
+        )
 
-    def run(self, machine: MachineModel | None = None,
-            orientation_weight_mm_per_rad: float | None = None,
-            callback: Optional[Callable[[int, int, GenerationRecord], Optional[bool]]] = None,
-            ) -> TuningOutcome:
+    def run(
+        self,
+        machine: MachineModel | None = None,
+        orientation_weight_mm_per_rad: float | None = None,
+        callback: Optional[Callable[[int, int, GenerationRecord], Optional[bool]]] = None,
+    ) -> TuningOutcome:
         """The tune_loopwise call this goal stands for (what gain_tuner runs)."""
-        return tune_loopwise(self.trajectory, self.up_to_level, self.ranges, self.settings,
-                             machine, self.bits_per_gain, start_level=self.start_level,
-                             fixed=self.fixed,
-                             orientation_weight_mm_per_rad=orientation_weight_mm_per_rad,
-                             callback=callback)
+        return tune_loopwise(
+            self.trajectory,
+            self.up_to_level,
+            self.ranges,
+            self.settings,
+            machine,
+            self.bits_per_gain,
+            start_level=self.start_level,
+            fixed=self.fixed,
+            orientation_weight_mm_per_rad=orientation_weight_mm_per_rad,
+            callback=callback,
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -162,8 +190,10 @@ def _probability(goal, name: str) -> float:
     except (TypeError, ValueError):
         raise GoalError(f"{name} must be a number, got {value!r}") from None
     if not 0.0 <= p <= 1.0:  # also false for NaN
-        raise GoalError(f"{name} ({_SYMBOL[name]}) must be a probability in [0, 1] (0 = paper default "
-                        f"{DEFAULTS[name]:g}), got {p!r}")
+        raise GoalError(
+            f"{name} ({_SYMBOL[name]}) must be a probability in [0, 1] (0 = paper default "
+            f"{DEFAULTS[name]:g}), got {p!r}"
+        )
     return p if p != 0.0 else DEFAULTS[name]
 
 
@@ -192,8 +222,10 @@ def _trajectory(spec: str, machine: MachineModel) -> Trajectory:
     except (OSError, ValueError, csv.Error) as exc:  # TrajectoryError is a ValueError
         raise GoalError(f"trajectory {spec!r} cannot be read: {exc}") from None
     if abs(trajectory.period_s - machine.period_s) > 1e-12:
-        raise GoalError(f"trajectory {spec!r} is sampled every {trajectory.period_s:g} s, the "
-                        f"control period is {machine.period_s:g} s")
+        raise GoalError(
+            f"trajectory {spec!r} is sampled every {trajectory.period_s:g} s, the "
+            f"control period is {machine.period_s:g} s"
+        )
     try:
         check_feasibility(trajectory, machine.geometry, machine.base_travel_mm)
     except TrajectoryError as exc:
@@ -210,34 +242,53 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
     machine = machine or MachineModel()
     spec = getattr(goal, "trajectory")
     if not isinstance(spec, str) or not spec.strip():
-        raise GoalError(f"trajectory must be one of {', '.join(PAPER_TRAJECTORIES)} or a CSV path, "
-                        f"got {spec!r}")
+        raise GoalError(
+            f"trajectory must be one of {', '.join(PAPER_TRAJECTORIES)} or a CSV path, "
+            f"got {spec!r}"
+        )
     level = getattr(goal, "control_level")
-    if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or int(level) not in GOAL_LEVELS:
-        raise GoalError(f"control_level must be 0 (US), 1 (CCS), 2 (CCPM) or 255 (LEVEL_ALL), "
-                        f"got {level!r}")
+    if (
+        isinstance(level, bool)
+        or not isinstance(level, (int, np.integer))
+        or int(level) not in GOAL_LEVELS
+    ):
+        raise GoalError(
+            f"control_level must be 0 (US), 1 (CCS), 2 (CCPM) or 255 (LEVEL_ALL), got {level!r}"
+        )
     up_to = GOAL_LEVELS[int(level)]
 
     population = _uint(goal, "population") or DEFAULTS["population"]
     if population < 2:
-        raise GoalError(f"population must be >= 2 (0 = paper default {DEFAULTS['population']}), "
-                        f"got {population}")
+        raise GoalError(
+            f"population must be >= 2 (0 = paper default {DEFAULTS['population']}), "
+            f"got {population}"
+        )
     if population > MAX_POPULATION:
         raise GoalError(f"population must be <= {MAX_POPULATION}, got {population}")
     generations = _uint(goal, "generations") or DEFAULTS["generations"]
     bits = _uint(goal, "bits_per_gain") or DEFAULTS["bits_per_gain"]
     if bits > MAX_BITS_PER_VARIABLE:
-        raise GoalError(f"bits_per_gain must be in 1..{MAX_BITS_PER_VARIABLE} (0 = paper default "
-                        f"{DEFAULTS['bits_per_gain']}), got {bits}")
+        raise GoalError(
+            f"bits_per_gain must be in 1..{MAX_BITS_PER_VARIABLE} (0 = paper default "
+            f"{DEFAULTS['bits_per_gain']}), got {bits}"
+        )
     pc = _probability(goal, "crossover_rate")
     pm = _probability(goal, "mutation_rate")
     elitism = _uint(goal, "elitism")
     if elitism >= population:
-        raise GoalError(f"elitism must be smaller than the population ({population}), got {elitism}")
+        raise GoalError(
+            f"elitism must be smaller than the population ({population}), got {elitism}"
+        )
     seed = _uint(goal, "seed", _UINT64_MAX)
     try:
-        settings = GASettings(population=population, generations=generations, pc=pc, pm=pm,
-                              elitism=elitism, seed=seed)
+        settings = GASettings(
+            population=population,
+            generations=generations,
+            pc=pc,
+            pm=pm,
+            elitism=elitism,
+            seed=seed,
+        )
     except ValueError as exc:  # the checks above should make this unreachable
         raise GoalError(str(exc)) from None
 
@@ -261,12 +312,16 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
     given = [bool(fixed_arrays[f].any()) for f in FAMILIES]
     start = given.index(False) if False in given else len(FAMILIES)
     if any(given[start:]):
-        raise GoalError("fixed_gains must give Kc, or Kc and Ke (the levels below the first "
-                        f"tuned one); got {' and '.join(f for f, g in zip(FAMILIES, given) if g)}")
+        raise GoalError(
+            "fixed_gains must give Kc, or Kc and Ke (the levels below the first "
+            f"tuned one); got {' and '.join(f for f, g in zip(FAMILIES, given) if g)}"
+        )
     if start > up_to:
-        raise GoalError(f"nothing to tune: fixed_gains already holds "
-                        f"{', '.join(FAMILIES[:start])}, but control_level stops at "
-                        f"{LEVEL_NAMES[up_to]}")
+        raise GoalError(
+            f"nothing to tune: fixed_gains already holds "
+            f"{', '.join(FAMILIES[:start])}, but control_level stops at "
+            f"{LEVEL_NAMES[up_to]}"
+        )
     fixed = Gains(**fixed_arrays) if start > LEVEL_US else None
 
     trajectory = _trajectory(spec, machine)
@@ -277,11 +332,19 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
         family = LEVEL_GAIN[lv]
         f_lo, f_hi = ranges.bounds(family)
         try:
-            GenomeLayout([VariableSpec(f"{family}_{GAIN_AXES[i]}", bits, f_lo[i], f_hi[i])
-                          for i in axes])
+            GenomeLayout(
+                [VariableSpec(f"{family}_{GAIN_AXES[i]}", bits, f_lo[i], f_hi[i]) for i in axes]
+            )
         except ValueError as exc:
             raise GoalError(f"search range of {family}: {exc}") from None
-    return TuningJob(trajectory_spec=spec, trajectory=trajectory, start_level=start,
-                     up_to_level=up_to, fixed=fixed, settings=settings, bits_per_gain=bits,
-                     ranges=ranges, default_range_families=tuple(defaulted))
-
+    return TuningJob(
+        trajectory_spec=spec,
+        trajectory=trajectory,
+        start_level=start,
+        up_to_level=up_to,
+        fixed=fixed,
+        settings=settings,
+        bits_per_gain=bits,
+        ranges=ranges,
+        default_range_families=tuple(defaulted),
+    )

@@ -48,7 +48,9 @@ def warm() -> float:
     trajectory = paper_trajectory("three", duration_s=0.2)
     gains = Gains(np.full((2, 6), 0.5), np.zeros((2, 6)), np.zeros((2, 6)))
     simulate(trajectory, gains, machine)  # the whole-run kernel (fixed allocation)
-    simulate(trajectory, gains, machine, lambda n, inc, pose: np.ones((pose.shape[0], 2)))  # per step
+    simulate(
+        trajectory, gains, machine, lambda n, inc, pose: np.ones((pose.shape[0], 2))
+    )  # per step
     return time.perf_counter() - started
 
 

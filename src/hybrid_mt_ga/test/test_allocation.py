@@ -87,10 +87,22 @@ def on_lattice(mu):
 # ------------------------------------------------------------------------------------------
 
 finite = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
-poses = st.tuples(finite(-10, 10), finite(-10, 10), finite(-8, 8), finite(-0.08, 0.08),
-                  finite(-0.08, 0.08), finite(-0.08, 0.08)).map(lambda v: HOME + np.array(v))
-steps = st.tuples(finite(-3, 3), finite(-3, 3), finite(-1, 1), finite(-0.02, 0.02),
-                  finite(-0.02, 0.02), finite(-0.02, 0.02)).map(np.array)
+poses = st.tuples(
+    finite(-10, 10),
+    finite(-10, 10),
+    finite(-8, 8),
+    finite(-0.08, 0.08),
+    finite(-0.08, 0.08),
+    finite(-0.08, 0.08),
+).map(lambda v: HOME + np.array(v))
+steps = st.tuples(
+    finite(-3, 3),
+    finite(-3, 3),
+    finite(-1, 1),
+    finite(-0.02, 0.02),
+    finite(-0.02, 0.02),
+    finite(-0.02, 0.02),
+).map(np.array)
 mus = st.lists(st.tuples(finite(0, 1), finite(0, 1)), min_size=1, max_size=6).map(np.array)
 
 
@@ -112,8 +124,12 @@ def test_objective_batches_and_shapes():
     batched = allocation_objective(deltas, pose_batch, mu, GEOMETRY)
     assert batched.shape == (4, 5)
     for k in range(4):
-        np.testing.assert_allclose(batched[k], independent_objective(deltas[k], pose_batch[k], mu[k]),
-                                   rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            batched[k],
+            independent_objective(deltas[k], pose_batch[k], mu[k]),
+            rtol=1e-9,
+            atol=1e-12,
+        )
         # a single mu [2] gives one value per request
         assert allocation_objective(deltas[k], pose_batch[k], mu[k, 0]).shape == ()
     # shared candidates [K, 2] broadcast against a request batch [N]
@@ -148,7 +164,9 @@ def test_objective_kernel_against_hand_computed_values():
     dz = 0.7
     by_hand = 6.0 * (math.sqrt(h2 + (z + dz) ** 2) - math.sqrt(h2 + z**2)) ** 2
     delta = np.array([0.3, -0.2, dz, 0.0, 0.0, 0.0])
-    assert allocation_objective(delta, HOME, [1.0, 1.0], GEOMETRY) == pytest.approx(by_hand, rel=1e-13)
+    assert allocation_objective(delta, HOME, [1.0, 1.0], GEOMETRY) == pytest.approx(
+        by_hand, rel=1e-13
+    )
     # ... and with the platform taking all of a 2 mm x step (mu_x = 0), leg i moves from length
     # L to |(h_i,x + 2, h_i,y, z)|, h_i the horizontal leg vector at home
     e, b = GEOMETRY.platform_joints, GEOMETRY.base_joints
@@ -173,9 +191,11 @@ def test_objective_derivatives_are_the_finite_differences():
         return objective_at(params, u + du, w + dw, none)
 
     grad = [(fd(h, 0) - fd(-h, 0)) / (2 * h), (fd(0, h) - fd(0, -h)) / (2 * h)]
-    hess = [(fd(h, 0) - 2 * f + fd(-h, 0)) / h**2,
-            (fd(h, h) - fd(h, -h) - fd(-h, h) + fd(-h, -h)) / (4 * h * h),
-            (fd(0, h) - 2 * f + fd(0, -h)) / h**2]
+    hess = [
+        (fd(h, 0) - 2 * f + fd(-h, 0)) / h**2,
+        (fd(h, h) - fd(h, -h) - fd(-h, h) + fd(-h, -h)) / (4 * h * h),
+        (fd(0, h) - 2 * f + fd(0, -h)) / h**2,
+    ]
     np.testing.assert_allclose(d[:2], grad, rtol=1e-6, atol=1e-12)
     np.testing.assert_allclose(d[2:], hess, rtol=1e-4, atol=1e-9)
 
@@ -204,15 +224,18 @@ def test_exact_is_never_worse_than_a_dense_grid(size):
         # the reported objectives are f(mu) and f(1, 1)
         assert result.objective_mm2 == pytest.approx(f_exact, rel=1e-12)
         assert result.objective_without_allocation_mm2 == pytest.approx(
-            float(allocation_objective(delta, pose, np.ones(2))), rel=1e-12)
+            float(allocation_objective(delta, pose, np.ones(2))), rel=1e-12
+        )
         assert result.objective_mm2 <= result.objective_without_allocation_mm2
         off_one += bool(np.any(result.mu < 1.0 - 1e-9))
     assert off_one > n // 4  # the test is not trivial: many optima are away from (1, 1)
 
 
 def test_exact_handles_steps_on_one_axis_only():
-    for delta in (np.array([0.0, 0.25, 0.02, 0.004, -0.003, 0.0]),
-                  np.array([0.3, 0.0, -0.01, -0.002, 0.004, 0.001])):
+    for delta in (
+        np.array([0.0, 0.25, 0.02, 0.004, -0.003, 0.0]),
+        np.array([0.3, 0.0, -0.01, -0.002, 0.004, 0.001]),
+    ):
         result = allocate("exact", delta, POSE, GEOMETRY)
         frozen = 0 if delta[0] == 0.0 else 1
         assert result.mu[frozen] == 1.0
@@ -293,8 +316,9 @@ def test_ga_results_on_lattice_in_box_and_not_better_than_exact():
         assert on_lattice(ga.mu)
         assert ga.evaluations == ALLOCATION_SETTINGS.population * ALLOCATION_SETTINGS.generations
         assert ga.objective_mm2 >= ex.objective_mm2 * (1.0 - 1e-12)
-        assert ga.objective_mm2 == pytest.approx(float(allocation_objective(delta, pose, ga.mu)),
-                                                 rel=1e-12)
+        assert ga.objective_mm2 == pytest.approx(
+            float(allocation_objective(delta, pose, ga.mu)), rel=1e-12
+        )
 
 
 def test_ga_is_the_engine_run_with_the_step_stream():
@@ -305,8 +329,12 @@ def test_ga_is_the_engine_run_with_the_step_stream():
     steps = random_steps(rng, 60, 0.3, 0.05, 0.005)
     for k, (delta, pose) in enumerate(zip(steps, poses)):
         result = allocate("ga", delta, pose, GEOMETRY, seed=7, step_index=k)
-        direct = run_ga(lambda mu: allocation_objective(delta, pose, mu, GEOMETRY), ALLOCATION_LAYOUT,
-                        ALLOCATION_SETTINGS, rng=ga_rng(7, k))
+        direct = run_ga(
+            lambda mu: allocation_objective(delta, pose, mu, GEOMETRY),
+            ALLOCATION_LAYOUT,
+            ALLOCATION_SETTINGS,
+            rng=ga_rng(7, k),
+        )
         assert (result.mu_x, result.mu_y) == tuple(direct.best_values), k
         assert result.objective_mm2 == direct.best_cost, k
         assert result.evaluations == direct.evaluations
@@ -317,9 +345,16 @@ def test_ga_is_the_engine_run_with_the_step_stream():
 def test_other_ga_settings_run_the_same_loop(monkeypatch):
     elitist = dataclasses.replace(ALLOCATION_SETTINGS, elitism=2, target_cost=1e-9)
     result = allocate("ga", STEP, POSE, GEOMETRY, seed=7, step_index=42, ga_settings=elitist)
-    direct = run_ga(lambda mu: allocation_objective(STEP, POSE, mu, GEOMETRY), ALLOCATION_LAYOUT,
-                    elitist, rng=ga_rng(7, 42))
-    assert (result.mu_x, result.mu_y, result.objective_mm2) == (*direct.best_values, direct.best_cost)
+    direct = run_ga(
+        lambda mu: allocation_objective(STEP, POSE, mu, GEOMETRY),
+        ALLOCATION_LAYOUT,
+        elitist,
+        rng=ga_rng(7, 42),
+    )
+    assert (result.mu_x, result.mu_y, result.objective_mm2) == (
+        *direct.best_values,
+        direct.best_cost,
+    )
     assert result.evaluations == direct.evaluations
     # a fitness transform given as a Python callable is evaluated through run_ga
     calls = []
@@ -338,7 +373,9 @@ def test_other_ga_settings_run_the_same_loop(monkeypatch):
 
 def test_ga_repeats_bit_identically_in_any_order_and_differs_across_steps():
     forward = [allocate("ga", STEP, POSE, GEOMETRY, seed=3, step_index=k) for k in range(8)]
-    backward = [allocate("ga", STEP, POSE, GEOMETRY, seed=3, step_index=k) for k in reversed(range(8))]
+    backward = [
+        allocate("ga", STEP, POSE, GEOMETRY, seed=3, step_index=k) for k in reversed(range(8))
+    ]
     for a, b in zip(forward, reversed(backward)):
         assert (a.mu_x, a.mu_y, a.objective_mm2) == (b.mu_x, b.mu_y, b.objective_mm2)
     assert len({(r.mu_x, r.mu_y) for r in forward}) > 1  # step index changes the stream
@@ -372,8 +409,9 @@ def test_irrelevant_step_returns_at_once(monkeypatch, strategy, xy):
     assert not result.relevant and result.evaluations == 0
     assert "irrelevant" in result.message
     assert result.objective_mm2 == result.objective_without_allocation_mm2
-    assert result.objective_mm2 == pytest.approx(float(allocation_objective(delta, POSE, np.ones(2))),
-                                                 rel=1e-12)
+    assert result.objective_mm2 == pytest.approx(
+        float(allocation_objective(delta, POSE, np.ones(2))), rel=1e-12
+    )
     mu = make_allocator(strategy, GEOMETRY, seed=1)(3, delta, np.stack([POSE, HOME]))
     np.testing.assert_array_equal(mu, np.ones((2, 2)))
 
@@ -391,32 +429,41 @@ def test_fixed_strategy_returns_its_constant():
     assert result.objective_mm2 == result.objective_without_allocation_mm2
     half = allocate("fixed", STEP, POSE, GEOMETRY, fixed_mu=(0.5, 0.25))
     assert (half.mu_x, half.mu_y, half.evaluations) == (0.5, 0.25, 0)
-    assert half.objective_mm2 == pytest.approx(float(allocation_objective(STEP, POSE, [0.5, 0.25])),
-                                               rel=1e-12)
+    assert half.objective_mm2 == pytest.approx(
+        float(allocation_objective(STEP, POSE, [0.5, 0.25])), rel=1e-12
+    )
     still = allocate("fixed", np.array([0, 0, 0.02, 0.001, 0, 0]), POSE, fixed_mu=(0.5, 0.25))
     assert (still.mu_x, still.mu_y, still.relevant) == (0.5, 0.25, False)
 
 
-@pytest.mark.parametrize("kwargs, field", [
-    (dict(delta=[0.1, np.nan, 0, 0, 0, 0]), "delta"),
-    (dict(delta=[0.1, 0.2, 0.0]), "delta"),
-    (dict(delta="abc"), "delta"),
-    (dict(platform_pose=[0, 0, np.inf, 0, 0, 0]), "platform_pose"),
-    (dict(platform_pose=np.zeros((2, 6))), "platform_pose"),
-    (dict(strategy="random"), "strategy"),
-    (dict(strategy="fixed", fixed_mu=(1.5, 0.0)), "fixed_mu"),
-    (dict(strategy="fixed", fixed_mu=(np.nan, 0.0)), "fixed_mu"),
-    (dict(seed=-1), "seed"),
-    (dict(step_index=1.5), "step_index"),
-    (dict(step_index=True), "step_index"),
-    (dict(geometry="default"), "geometry"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(delta=[0.1, np.nan, 0, 0, 0, 0]), "delta"),
+        (dict(delta=[0.1, 0.2, 0.0]), "delta"),
+        (dict(delta="abc"), "delta"),
+        (dict(platform_pose=[0, 0, np.inf, 0, 0, 0]), "platform_pose"),
+        (dict(platform_pose=np.zeros((2, 6))), "platform_pose"),
+        (dict(strategy="random"), "strategy"),
+        (dict(strategy="fixed", fixed_mu=(1.5, 0.0)), "fixed_mu"),
+        (dict(strategy="fixed", fixed_mu=(np.nan, 0.0)), "fixed_mu"),
+        (dict(seed=-1), "seed"),
+        (dict(step_index=1.5), "step_index"),
+        (dict(step_index=True), "step_index"),
+        (dict(geometry="default"), "geometry"),
+    ],
+)
 def test_invalid_requests_raise_value_error_naming_the_field(kwargs, field):
     args = dict(strategy="ga", delta=STEP, platform_pose=POSE, geometry=GEOMETRY)
     args.update(kwargs)
     with pytest.raises(ValueError, match=field):
-        allocate(args.pop("strategy"), args.pop("delta"), args.pop("platform_pose"),
-                 args.pop("geometry"), **args)
+        allocate(
+            args.pop("strategy"),
+            args.pop("delta"),
+            args.pop("platform_pose"),
+            args.pop("geometry"),
+            **args,
+        )
 
 
 def test_invalid_inputs_of_the_other_entry_points():
@@ -445,10 +492,13 @@ def test_invalid_inputs_of_the_other_entry_points():
 
 #: Stable gains in this model (kc, ke, kv on x, y, z; alpha, beta; gamma unused), and a second,
 #: slightly different member, so the population axis P = 2 is exercised.
-GAINS = Gains(kc=np.array([[1.0, 1.0, 1.0, 1.0, 1.0, 0.0]] * 2),
-              ke=np.array([[20.0, 20.0, 20.0, 20.0, 20.0, 0.0]] * 2),
-              kv=np.array([[250.0, 250.0, 250.0, 180.0, 180.0, 0.0],
-                           [240.0, 240.0, 240.0, 170.0, 170.0, 0.0]]))
+GAINS = Gains(
+    kc=np.array([[1.0, 1.0, 1.0, 1.0, 1.0, 0.0]] * 2),
+    ke=np.array([[20.0, 20.0, 20.0, 20.0, 20.0, 0.0]] * 2),
+    kv=np.array(
+        [[250.0, 250.0, 250.0, 180.0, 180.0, 0.0], [240.0, 240.0, 240.0, 170.0, 170.0, 0.0]]
+    ),
+)
 
 
 @pytest.fixture(scope="module")
@@ -474,8 +524,9 @@ def test_make_allocator_in_closed_loop(short_three, strategy):
         np.testing.assert_array_equal(result.mu[:, n], mu)  # the history is what we returned
         # each member got what a single allocate() call (e.g. a ROS node) returns
         for k in range(2):
-            single = allocate(strategy, increment, platform_pose[k], GEOMETRY, seed=11,
-                              step_index=n)
+            single = allocate(
+                strategy, increment, platform_pose[k], GEOMETRY, seed=11, step_index=n
+            )
             np.testing.assert_array_equal(mu[k], single.mu)
     if strategy == "fixed":
         np.testing.assert_array_equal(result.mu, 1.0)
@@ -508,10 +559,20 @@ def test_bench_per_call_figures_and_quality():
         assert 0.0 < fig["median_s"] <= fig["p99_s"] <= fig["max_s"]
     ratio = bench.objective_ratio_trajectory_three(seed=0)
     assert ratio["n_steps"] == 500
-    assert 1.0 - 1e-12 <= ratio["ga_over_exact_median"] <= ratio["ga_over_exact_p95"] <= ratio["ga_over_exact_worst"]
+    assert (
+        1.0 - 1e-12
+        <= ratio["ga_over_exact_median"]
+        <= ratio["ga_over_exact_p95"]
+        <= ratio["ga_over_exact_worst"]
+    )
     assert ratio["exact_over_without_min"] <= 1.0
     drift = bench.platform_drift_trajectory_three("exact")
-    assert drift["stroke_mm"][0] <= drift["leg_range_mm"][0] <= drift["leg_range_mm"][1] <= drift["stroke_mm"][1]
+    assert (
+        drift["stroke_mm"][0]
+        <= drift["leg_range_mm"][0]
+        <= drift["leg_range_mm"][1]
+        <= drift["stroke_mm"][1]
+    )
 
 
 def test_pygad_configuration_searches_the_same_lattice():
@@ -521,8 +582,11 @@ def test_pygad_configuration_searches_the_same_lattice():
     out = pygad_allocation(STEP, POSE, GEOMETRY, seed=2, step_index=5)
     assert out["evaluations"] == ALLOCATION_SETTINGS.population * ALLOCATION_SETTINGS.generations
     assert on_lattice(out["mu"]) and np.all((0.0 <= out["mu"]) & (out["mu"] <= 1.0))
-    assert out["objective_mm2"] == pytest.approx(float(allocation_objective(STEP, POSE, out["mu"])),
-                                                 rel=1e-12)
-    assert out["objective_mm2"] >= allocate("exact", STEP, POSE, GEOMETRY).objective_mm2 * (1 - 1e-12)
+    assert out["objective_mm2"] == pytest.approx(
+        float(allocation_objective(STEP, POSE, out["mu"])), rel=1e-12
+    )
+    assert out["objective_mm2"] >= allocate("exact", STEP, POSE, GEOMETRY).objective_mm2 * (
+        1 - 1e-12
+    )
     again = pygad_allocation(STEP, POSE, GEOMETRY, seed=2, step_index=5)
     np.testing.assert_array_equal(again["mu"], out["mu"])

@@ -27,9 +27,15 @@ def test_population_equals_one_gain_set_at_a_time():
     assert (batch.diverged_at < 0).all()
     for k in range(6):
         one = simulate(SHORT_THREE, gains.member(k), MACHINE)
-        for field in ("tool_pose", "position_contour_error", "orientation_contour_error", "axis_command"):
-            np.testing.assert_allclose(getattr(batch, field)[k], getattr(one, field)[0], rtol=0, atol=1e-12,
-                                       err_msg=field)
+        for field in (
+            "tool_pose",
+            "position_contour_error",
+            "orientation_contour_error",
+            "axis_command",
+        ):
+            np.testing.assert_allclose(
+                getattr(batch, field)[k], getattr(one, field)[0], rtol=0, atol=1e-12, err_msg=field
+            )
         assert abs(batch.iae_position[k] - one.iae_position[0]) <= 1e-12
         assert abs(batch.er_max_orientation[k] - one.er_max_orientation[0]) <= 1e-12
 
@@ -53,9 +59,11 @@ def test_a_diverging_member_gets_infinite_indices_and_is_frozen_without_exceptio
     result = simulate(SHORT_THREE, Gains(kc, gains.ke, gains.kv), unlimited)
     assert result.diverged_at[1] > 0 and result.reason[1]
     assert np.isinf(result.iae_position[1]) and np.isinf(result.er_max_orientation[1])
-    assert np.isnan(result.tool_pose[1, result.diverged_at[1]:]).all()
+    assert np.isnan(result.tool_pose[1, result.diverged_at[1] :]).all()
     # The other members are unaffected by the diverging one.
-    alone = simulate(SHORT_THREE, Gains(gains.kc[[0, 2]], gains.ke[[0, 2]], gains.kv[[0, 2]]), unlimited)
+    alone = simulate(
+        SHORT_THREE, Gains(gains.kc[[0, 2]], gains.ke[[0, 2]], gains.kv[[0, 2]]), unlimited
+    )
     np.testing.assert_allclose(result.iae_position[[0, 2]], alone.iae_position, rtol=0, atol=1e-12)
 
 
@@ -66,7 +74,9 @@ def test_the_splitters_limits_turn_a_period_into_a_stop_as_in_the_graph():
     kc[1] = 60.0
     result = simulate(SHORT_THREE, Gains(kc, gains.ke, gains.kv), MACHINE)
     assert result.stop_commands[1] > 0 and list(result.stop_commands[[0, 2]]) == [0, 0]
-    stopped = np.flatnonzero(~np.any(result.axis_command[1], axis=-1) & np.isfinite(result.axis_command[1, :, 0]))
+    stopped = np.flatnonzero(
+        ~np.any(result.axis_command[1], axis=-1) & np.isfinite(result.axis_command[1, :, 0])
+    )
     assert len(stopped) >= result.stop_commands[1]  # a stop is every axis at zero
     # A stop never exceeds a limit; every period sent is within the machine's limits.
     sent = result.axis_command[1][np.isfinite(result.axis_command[1, :, 0])]
@@ -76,8 +86,12 @@ def test_the_splitters_limits_turn_a_period_into_a_stop_as_in_the_graph():
 
 def test_all_members_diverging_ends_the_run_early():
     gains = Gains(np.full((2, 6), 60.0), np.zeros((2, 6)), np.zeros((2, 6)))
-    result = simulate(SHORT_THREE, gains, MachineModel(max_leg_command=1e12, max_base_command=1e12))
-    assert (result.diverged_at > 0).all() and (result.diverged_at < SHORT_THREE.n_samples - 1).all()
+    result = simulate(
+        SHORT_THREE, gains, MachineModel(max_leg_command=1e12, max_base_command=1e12)
+    )
+    assert (result.diverged_at > 0).all() and (
+        result.diverged_at < SHORT_THREE.n_samples - 1
+    ).all()
     assert np.isinf(result.iae_position).all()
 
 
@@ -93,6 +107,7 @@ def test_start_is_on_the_reference_and_readings_are_quantised():
 def test_card_latency_is_visible_in_the_response():
     # With the card cycle equal to the control period the loop reacts sooner: a different run.
     from hybrid_mt_sim.card import CardTiming
+
     fast_card = MachineModel(card_timing=CardTiming(control_period_s=0.02, card_cycle_s=0.02))
     rng = np.random.default_rng(9)
     gains = stable_gains(1, rng).member(0)
@@ -105,7 +120,9 @@ def test_allocator_output_is_used_and_recorded():
     rng = np.random.default_rng(10)
     gains = stable_gains(2, rng)
     result = simulate(SHORT_THREE, gains, MACHINE, fixed_allocator(0.25, 0.75))
-    np.testing.assert_array_equal(result.mu[:, :-1], np.broadcast_to([0.25, 0.75], (2, SHORT_THREE.n_samples - 1, 2)))
+    np.testing.assert_array_equal(
+        result.mu[:, :-1], np.broadcast_to([0.25, 0.75], (2, SHORT_THREE.n_samples - 1, 2))
+    )
     default = simulate(SHORT_THREE, gains, MACHINE)
     assert not np.array_equal(default.tool_pose, result.tool_pose)
 
@@ -120,8 +137,16 @@ def test_the_default_simulated_machine_is_the_machine_file():
 
     config = MachineConfig.load()
     default, built = MachineModel(), MachineModel.from_config(config)
-    for name in ("geometry", "card_timing", "scale_resolution_mm", "base_travel_mm", "curvature_term"):
+    for name in (
+        "geometry",
+        "card_timing",
+        "scale_resolution_mm",
+        "base_travel_mm",
+        "curvature_term",
+    ):
         assert getattr(default, name) == getattr(built, name), name
     assert MACHINE.geometry == config.geometry and MACHINE.base_travel_mm == config.base_travel_mm
     assert (MACHINE.card_timing.control_period_s, MACHINE.card_timing.card_cycle_s) == (
-        config.control_period_s, config.card_cycle_s)
+        config.control_period_s,
+        config.card_cycle_s,
+    )

@@ -12,7 +12,9 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings as hyp_settings, strategies as st
+from hypothesis import given
+from hypothesis import settings as hyp_settings
+from hypothesis import strategies as st
 from scipy import stats
 
 from hybrid_mt_ga import genome, operators
@@ -71,23 +73,43 @@ def test_allocation_preset_is_table_8():
     np.testing.assert_array_equal(ALLOCATION_LAYOUT.upper, [1.0, 1.0])
 
 
-@pytest.mark.parametrize("kwargs", [
-    dict(population=1), dict(population=4.0), dict(generations=0), dict(pc=1.5),
-    dict(pm=-0.1), dict(scaling_c=1.0), dict(scaling_c=0.5), dict(elitism=40),
-    dict(elitism=-1), dict(fitness="log"), dict(fitness=3), dict(fitness_eps=0.0),
-    dict(target_cost=math.nan),
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(population=1),
+        dict(population=4.0),
+        dict(generations=0),
+        dict(pc=1.5),
+        dict(pm=-0.1),
+        dict(scaling_c=1.0),
+        dict(scaling_c=0.5),
+        dict(elitism=40),
+        dict(elitism=-1),
+        dict(fitness="log"),
+        dict(fitness=3),
+        dict(fitness_eps=0.0),
+        dict(target_cost=math.nan),
+    ],
+)
 def test_settings_validation(kwargs):
     with pytest.raises(ValueError):
         GASettings(**kwargs)
 
 
-@pytest.mark.parametrize("args", [
-    ("k", 0, 0.0, 1.0), ("k", 41, 0.0, 1.0), ("k", 10, 1.0, 1.0), ("k", 10, 2.0, 1.0),
-    ("k", 10, 0.0, math.inf), ("", 10, 0.0, 1.0), ("k", 10, -1e308, 1e308),
-    ("k", 30, 8.0, 8.000001),  # lattice finer than float64 around 8
-    ("k", 2.5, 0.0, 1.0),
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("k", 0, 0.0, 1.0),
+        ("k", 41, 0.0, 1.0),
+        ("k", 10, 1.0, 1.0),
+        ("k", 10, 2.0, 1.0),
+        ("k", 10, 0.0, math.inf),
+        ("", 10, 0.0, 1.0),
+        ("k", 10, -1e308, 1e308),
+        ("k", 30, 8.0, 8.000001),  # lattice finer than float64 around 8
+        ("k", 2.5, 0.0, 1.0),
+    ],
+)
 def test_variable_spec_validation(args):
     with pytest.raises(ValueError):
         VariableSpec(*args)
@@ -106,13 +128,16 @@ def test_layout_rejects_duplicate_names():
 def test_decoding_formula_and_msb_first():
     layout = GenomeLayout([VariableSpec("ke", 4, 0.0, 5.0), VariableSpec("kv", 3, 0.0, 2000.0)])
     assert layout.slices == (slice(0, 4), slice(4, 7))
-    genes = np.array([[1, 0, 0, 0, 0, 0, 1],   # b = 8, 1
-                      [0, 0, 0, 1, 1, 0, 0],   # b = 1, 4
-                      [1, 1, 1, 1, 1, 1, 1]], dtype=bool)
+    genes = np.array(
+        [
+            [1, 0, 0, 0, 0, 0, 1],  # b = 8, 1
+            [0, 0, 0, 1, 1, 0, 0],  # b = 1, 4
+            [1, 1, 1, 1, 1, 1, 1],
+        ],
+        dtype=bool,
+    )
     np.testing.assert_array_equal(layout.decode_integers(genes), [[8, 1], [1, 4], [15, 7]])
-    expected = np.array([[5.0 * 8 / 15, 2000.0 / 7],
-                         [5.0 / 15, 2000.0 * 4 / 7],
-                         [5.0, 2000.0]])
+    expected = np.array([[5.0 * 8 / 15, 2000.0 / 7], [5.0 / 15, 2000.0 * 4 / 7], [5.0, 2000.0]])
     np.testing.assert_allclose(layout.decode(genes), expected, rtol=1e-15)
     # A single chromosome decodes to a vector; 0/1 integer arrays are accepted.
     np.testing.assert_allclose(layout.decode(genes[0].astype(np.uint8)), expected[0], rtol=1e-15)
@@ -132,10 +157,14 @@ def test_decoding_is_strictly_increasing_over_all_codes():
     np.testing.assert_allclose(values, codes / 1023.0, rtol=0, atol=1e-15)
 
 
-ranges = st.tuples(
-    st.floats(-1e4, 1e4, allow_nan=False, allow_subnormal=False),
-    st.floats(1e-6, 1e5, allow_nan=False, allow_subnormal=False),
-).map(lambda t: (t[0], t[0] + t[1])).filter(lambda t: t[1] > t[0])
+ranges = (
+    st.tuples(
+        st.floats(-1e4, 1e4, allow_nan=False, allow_subnormal=False),
+        st.floats(1e-6, 1e5, allow_nan=False, allow_subnormal=False),
+    )
+    .map(lambda t: (t[0], t[0] + t[1]))
+    .filter(lambda t: t[1] > t[0])
+)
 
 
 def spec_or_skip(bits, lower, upper):
@@ -164,9 +193,15 @@ def test_decoding_hits_both_range_ends_exactly(rng_, bits):
 
 def test_paper_ranges_need_no_end_fix():
     # Tables 2-8 ranges (and an awkward one) decode with the nudged step alone.
-    layout = GenomeLayout([VariableSpec("ke", 20, 0.0, 5.0), VariableSpec("kv", 20, 0.0, 2000.0),
-                           VariableSpec("kg", 20, 0.0, 100.0), VariableSpec("mu", 10, 0.0, 1.0),
-                           VariableSpec("q", 20, 0.1, 0.3)])
+    layout = GenomeLayout(
+        [
+            VariableSpec("ke", 20, 0.0, 5.0),
+            VariableSpec("kv", 20, 0.0, 2000.0),
+            VariableSpec("kg", 20, 0.0, 100.0),
+            VariableSpec("mu", 10, 0.0, 1.0),
+            VariableSpec("q", 20, 0.1, 0.3),
+        ]
+    )
     assert layout._end_fix == ()
     np.testing.assert_allclose(layout.step, layout.span / layout.max_code, rtol=1e-14)
 
@@ -183,8 +218,9 @@ def test_decoding_end_fix_path():
 
 
 @HYP
-@given(rng_=ranges, bits=st.integers(1, genome.MAX_BITS_PER_VARIABLE),
-       seed=st.integers(0, 2**32 - 1))
+@given(
+    rng_=ranges, bits=st.integers(1, genome.MAX_BITS_PER_VARIABLE), seed=st.integers(0, 2**32 - 1)
+)
 def test_encode_decode_round_trip_on_the_lattice(rng_, bits, seed):
     lower, upper = rng_
     spec = spec_or_skip(bits, lower, upper)
@@ -200,9 +236,10 @@ def test_encode_decode_round_trip_on_the_lattice(rng_, bits, seed):
 
 def test_encode_picks_nearest_lattice_point_and_clips():
     layout = GenomeLayout([VariableSpec("p", 4, 0.0, 15.0)])  # lattice step 1
-    np.testing.assert_array_equal(layout.decode_integers(layout.encode([[6.4], [6.6], [-3.0],
-                                                                        [99.0]])),
-                                  [[6], [7], [0], [15]])
+    np.testing.assert_array_equal(
+        layout.decode_integers(layout.encode([[6.4], [6.6], [-3.0], [99.0]])),
+        [[6], [7], [0], [15]],
+    )
     with pytest.raises(ValueError):
         layout.encode([math.nan])
 
@@ -256,8 +293,9 @@ def test_scaling_worked_examples():
     np.testing.assert_array_equal(linear_scaling([0.1] * 7), [0.1] * 7)
 
 
-fitness_vectors = st.lists(st.floats(0.0, 1e6, allow_nan=False, allow_subnormal=False),
-                           min_size=2, max_size=60).map(np.array)
+fitness_vectors = st.lists(
+    st.floats(0.0, 1e6, allow_nan=False, allow_subnormal=False), min_size=2, max_size=60
+).map(np.array)
 
 
 @HYP
@@ -329,8 +367,9 @@ def test_roulette_interval_rule():
     np.testing.assert_array_equal(operators._roulette(f, r), [0, 0, 1, 1, 3, 3, 4, 4])
     # trailing zero-fitness strings are unreachable even if round-off gave r >= q_last
     f = np.array([1.0, 3.0, 0.0, 0.0])
-    np.testing.assert_array_equal(operators._roulette(f, np.array([0.0, 0.5, 1.0, 1.5])),
-                                  [0, 1, 1, 1])
+    np.testing.assert_array_equal(
+        operators._roulette(f, np.array([0.0, 0.5, 1.0, 1.5])), [0, 1, 1, 1]
+    )
     # a leading zero-fitness string as well
     f = np.array([0.0, 1.0])
     np.testing.assert_array_equal(operators._roulette(f, np.array([0.0, 0.5])), [1, 1])
@@ -354,8 +393,9 @@ def test_uniform_crossover_pair_rate_and_bit_rate():
     swapped = children[0::2]  # ones in the first child = bits taken from the mate
     crossed = swapped.any(axis=1)  # (a crossing pair with an all-zero mask: p = 2^-60)
     assert stats.binomtest(int(crossed.sum()), n_pairs, pc).pvalue > P_MIN
-    assert stats.binomtest(int(swapped[crossed].sum()), int(crossed.sum()) * bits,
-                           0.5).pvalue > P_MIN
+    assert (
+        stats.binomtest(int(swapped[crossed].sum()), int(crossed.sum()) * bits, 0.5).pvalue > P_MIN
+    )
     # each position is swapped at rate 0.5 too (no positional bias in the mask)
     per_position = swapped[crossed].sum(axis=0)
     assert stats.chisquare(per_position).pvalue > P_MIN
@@ -427,11 +467,13 @@ class FixedUniforms:
 def test_bookkeeping_step_uses_documented_stream_layout():
     pop, bits = 6, 4
     s = GASettings(population=pop, generations=2, pc=0.5, pm=0.3, scaling_c=None)
-    genes = np.array([[0, 0, 0, 0], [1, 1, 1, 1], [0, 0, 1, 1], [1, 0, 1, 0], [0, 1, 0, 1],
-                      [1, 1, 0, 0]], dtype=bool)
+    genes = np.array(
+        [[0, 0, 0, 0], [1, 1, 1, 1], [0, 0, 1, 1], [1, 0, 1, 0], [0, 1, 0, 1], [1, 1, 0, 0]],
+        dtype=bool,
+    )
     fitness = np.array([1.0, 1.0, 0.0, 1.0, 0.0, 1.0])  # q = .25 .5 .5 .75 .75 1
-    spins = [0.9, 0.1, 0.3, 0.6, 0.55, 0.2]               # -> 5, 0, 1, 3, 3, 0
-    pair = [0.1, 0.9, 0.4]                                  # cross, no, cross
+    spins = [0.9, 0.1, 0.3, 0.6, 0.55, 0.2]  # -> 5, 0, 1, 3, 3, 0
+    pair = [0.1, 0.9, 0.4]  # cross, no, cross
     mask = [[0.1, 0.9, 0.9, 0.1], [0.1, 0.1, 0.1, 0.1], [0.6, 0.2, 0.6, 0.6]]
     mut = np.full((pop, bits), 0.99)
     mut[2, 3] = 0.0  # one flip: child 2, last bit
@@ -498,8 +540,19 @@ BOWL_OPT = np.array([1.234, -2.5])
 
 
 def history_signature(result):
-    return [(h.generation, h.best_cost, h.mean_cost, h.n_finite, h.best_values.tobytes(),
-             h.best_genes.tobytes(), h.best_cost_so_far, h.evaluations) for h in result.history]
+    return [
+        (
+            h.generation,
+            h.best_cost,
+            h.mean_cost,
+            h.n_finite,
+            h.best_values.tobytes(),
+            h.best_genes.tobytes(),
+            h.best_cost_so_far,
+            h.evaluations,
+        )
+        for h in result.history
+    ]
 
 
 def test_seeded_run_is_bit_identical_and_seeds_differ():
@@ -593,14 +646,20 @@ def test_non_finite_costs_get_worst_fitness_and_never_crash():
     assert any(h.n_finite < 40 for h in r.history)
     assert all(math.isfinite(h.mean_cost) for h in r.history if h.n_finite)
     # a population that diverges entirely keeps going and reports it
-    r = run_ga(lambda v: np.full(len(v), np.nan), BOWL_LAYOUT,
-               GASettings(seed=4, generations=5, elitism=2))
+    r = run_ga(
+        lambda v: np.full(len(v), np.nan),
+        BOWL_LAYOUT,
+        GASettings(seed=4, generations=5, elitism=2),
+    )
     assert r.best_cost == math.inf and r.generations == 5
     assert all(h.n_finite == 0 and math.isnan(h.mean_cost) for h in r.history)
     np.testing.assert_array_equal(r.best_values, r.history[0].best_values)
     # -inf is a failure too, not a perfect score
-    r = run_ga(lambda v: np.where(v[:, 0] > 0, -np.inf, base(v)), BOWL_LAYOUT,
-               GASettings(seed=1, generations=5, fitness="offset"))
+    r = run_ga(
+        lambda v: np.where(v[:, 0] > 0, -np.inf, base(v)),
+        BOWL_LAYOUT,
+        GASettings(seed=1, generations=5, fitness="offset"),
+    )
     assert math.isfinite(r.best_cost)
 
 
@@ -643,8 +702,9 @@ def test_callback_cancels_and_sees_every_generation():
     assert r.generations == 4 and r.evaluations == 160
     assert [s[0] for s in seen] == [0, 1, 2, 3] and all(s[0] == s[1] for s in seen)
     # a callback that always continues changes nothing
-    r_full = run_ga(bowl_cost(BOWL_OPT), BOWL_LAYOUT, GASettings(seed=0),
-                    callback=lambda g, rec: True)
+    r_full = run_ga(
+        bowl_cost(BOWL_OPT), BOWL_LAYOUT, GASettings(seed=0), callback=lambda g, rec: True
+    )
     r_none = run_ga(bowl_cost(BOWL_OPT), BOWL_LAYOUT, GASettings(seed=0))
     assert history_signature(r_full) == history_signature(r_none)
     assert r_full.stop_reason is StopReason.MAX_GENERATIONS
@@ -680,8 +740,12 @@ def _numpy_scaled(f: np.ndarray, c: float) -> np.ndarray:
 
 
 @HYP
-@given(n=st.integers(2, 300), seed=st.integers(0, 2**32 - 1), c=st.floats(1.01, 10.0),
-       ties=st.booleans())
+@given(
+    n=st.integers(2, 300),
+    seed=st.integers(0, 2**32 - 1),
+    c=st.floats(1.01, 10.0),
+    ties=st.booleans(),
+)
 def test_compiled_scaling_is_the_numpy_expression_bit_for_bit(n, seed, c, ties):
     rng = np.random.default_rng(seed)
     f = rng.random(n) ** 3
@@ -695,7 +759,7 @@ def test_compiled_scaling_is_the_numpy_expression_bit_for_bit(n, seed, c, ties):
 def test_compiled_roulette_is_numpys_searchsorted(n, seed, zeros):
     rng = np.random.default_rng(seed)
     f = rng.random(n)
-    f[rng.permutation(n)[:min(zeros, n)]] = 0.0
+    f[rng.permutation(n)[: min(zeros, n)]] = 0.0
     r = rng.random(200)
     picks = operators._roulette(f, r)
     cum = f.cumsum()

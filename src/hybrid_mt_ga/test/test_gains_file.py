@@ -16,14 +16,17 @@ from hybrid_mt_ga.gains_file import (
 )
 
 CONFIG = Path(__file__).resolve().parents[2] / "hybrid_mt_bringup" / "config"
-GAINS = Gains(np.array([0.1, 1 / 3, 2.5e-4, 1.0, 0.0, 0.0]),
-              np.array([1.9197, 1.9286, 1.8181, 0.0071, 0.0194, 0.0]),
-              np.array([1967.0, 1700.2, 1237.9, 2.3056, 3.8527, 0.0]))
+GAINS = Gains(
+    np.array([0.1, 1 / 3, 2.5e-4, 1.0, 0.0, 0.0]),
+    np.array([1.9197, 1.9286, 1.8181, 0.0071, 0.0194, 0.0]),
+    np.array([1967.0, 1700.2, 1237.9, 2.3056, 3.8527, 0.0]),
+)
 
 
 def test_round_trip_is_bit_exact_with_level_and_comment(tmp_path):
-    path = write_gains_file(tmp_path / "sub" / "gains.yaml", GAINS, LEVEL_CCS,
-                            "line one\nline two")
+    path = write_gains_file(
+        tmp_path / "sub" / "gains.yaml", GAINS, LEVEL_CCS, "line one\nline two"
+    )
     text = path.read_text()
     assert text.startswith("# line one\n# line two\nccpm_controller:\n  ros__parameters:\n")
     gains, level = read_gains_file(path)
@@ -70,19 +73,27 @@ def _params(**change):
     return {"ccpm_controller": {"ros__parameters": params}}
 
 
-@pytest.mark.parametrize("document, message", [
-    (_params(kv=None), r"ccpm_controller\.ros__parameters\.kv is missing"),
-    (_params(ke=[1.0] * 5), r"ccpm_controller\.ros__parameters\.ke must have 6 values .*got 5"),
-    (_params(kc="fast"), r"ccpm_controller\.ros__parameters\.kc must be a list of 6 numbers"),
-    (_params(kc=[1, 2, "x", 4, 5, 6]), r"\.kc must be a list of 6 numbers"),
-    (_params(kc=[True] * 6), r"\.kc must be a list of 6 numbers"),
-    (_params(kv=[0.0, float("nan"), 0.0, 0.0, float("inf"), 0.0]),
-     r"\.kv is not finite for y, beta"),
-    (_params(control_level="FAST"), r"control_level must be one of US, CCS, CCPM, got 'FAST'"),
-    ({"gain_tuner": {"ros__parameters": {}}}, r"no ccpm_controller\.ros__parameters section"),
-    ([1, 2], r"no ccpm_controller\.ros__parameters section"),
-    ({"ccpm_controller": {"ros__parameters": [1]}}, r"ros__parameters is not a mapping"),
-])
+@pytest.mark.parametrize(
+    "document, message",
+    [
+        (_params(kv=None), r"ccpm_controller\.ros__parameters\.kv is missing"),
+        (
+            _params(ke=[1.0] * 5),
+            r"ccpm_controller\.ros__parameters\.ke must have 6 values .*got 5",
+        ),
+        (_params(kc="fast"), r"ccpm_controller\.ros__parameters\.kc must be a list of 6 numbers"),
+        (_params(kc=[1, 2, "x", 4, 5, 6]), r"\.kc must be a list of 6 numbers"),
+        (_params(kc=[True] * 6), r"\.kc must be a list of 6 numbers"),
+        (
+            _params(kv=[0.0, float("nan"), 0.0, 0.0, float("inf"), 0.0]),
+            r"\.kv is not finite for y, beta",
+        ),
+        (_params(control_level="FAST"), r"control_level must be one of US, CCS, CCPM, got 'FAST'"),
+        ({"gain_tuner": {"ros__parameters": {}}}, r"no ccpm_controller\.ros__parameters section"),
+        ([1, 2], r"no ccpm_controller\.ros__parameters section"),
+        ({"ccpm_controller": {"ros__parameters": [1]}}, r"ros__parameters is not a mapping"),
+    ],
+)
 def test_malformed_file_refused_naming_file_and_field(tmp_path, document, message):
     path = tmp_path / "bad_gains.yaml"
     path.write_text(yaml.safe_dump(document))

@@ -7,9 +7,9 @@ import yaml
 
 from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_CCS, LEVEL_US
 from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_ga import tuner_cli
 from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.tuning import DEFAULT_RANGES, GainRanges, tune_loopwise
-from hybrid_mt_ga import tuner_cli
 
 SHORT_ONE = paper_trajectory("one", duration_s=2.0)
 SMALL = GASettings(population=8, generations=3, seed=3)
@@ -43,8 +43,13 @@ def test_a_seeded_tuning_is_bit_identical_when_repeated():
 def test_gains_that_end_on_a_bound_are_reported():
     tight = GainRanges(kc=((0.0,) * 6, (0.05,) * 6), ke=DEFAULT_RANGES.ke, kv=DEFAULT_RANGES.kv)
     # 2 bits per gain: the lattice is 0, 1/3, 2/3, 1 of the span, so the GA can sit on the bound.
-    outcome = tune_loopwise(SHORT_ONE, LEVEL_US, ranges=tight, bits_per_gain=2,
-                            settings=GASettings(population=16, generations=6, seed=1))
+    outcome = tune_loopwise(
+        SHORT_ONE,
+        LEVEL_US,
+        ranges=tight,
+        bits_per_gain=2,
+        settings=GASettings(population=16, generations=6, seed=1),
+    )
     # More gain always helps below 0.05 here, so the best ends on the upper bound.
     assert set(outcome.levels[0].gains_on_bound) == {"kc_x", "kc_y", "kc_z"}
 
@@ -62,8 +67,21 @@ def test_cancel_returns_the_best_so_far_and_stops():
 
 
 def test_cli_writes_ros_parameter_yaml_and_json_summary(tmp_path, capsys):
-    rc = tuner_cli.main(["--trajectory", "two", "--population", "6", "--generations", "2",
-                         "--seed", "4", "--quiet", "--output-dir", str(tmp_path)])
+    rc = tuner_cli.main(
+        [
+            "--trajectory",
+            "two",
+            "--population",
+            "6",
+            "--generations",
+            "2",
+            "--seed",
+            "4",
+            "--quiet",
+            "--output-dir",
+            str(tmp_path),
+        ]
+    )
     assert rc == 0
     params = yaml.safe_load((tmp_path / "gains_two.yaml").read_text())
     node = params["ccpm_controller"]["ros__parameters"]
@@ -71,10 +89,16 @@ def test_cli_writes_ros_parameter_yaml_and_json_summary(tmp_path, capsys):
     # Trajectory two tunes only alpha and beta gains (as in the paper).
     assert node["kc"][0] == node["kc"][2] == node["kc"][5] == 0.0
     summary = json.loads((tmp_path / "tuning_two.json").read_text())
-    assert summary["seed"] == 4 and [lv["level"] for lv in summary["levels"]] == ["US", "CCS", "CCPM"]
+    assert summary["seed"] == 4 and [lv["level"] for lv in summary["levels"]] == [
+        "US",
+        "CCS",
+        "CCPM",
+    ]
     assert summary["evaluations"] == sum(lv["evaluations"] for lv in summary["levels"])
-    assert node["kv"] == [summary["levels"][-1]["gains"][f"kv_{a}"] for a in
-                          ("x", "y", "z", "alpha", "beta", "gamma")]
+    assert node["kv"] == [
+        summary["levels"][-1]["gains"][f"kv_{a}"]
+        for a in ("x", "y", "z", "alpha", "beta", "gamma")
+    ]
 
 
 def test_cli_refuses_an_unreachable_trajectory_with_the_reason(tmp_path, capsys):

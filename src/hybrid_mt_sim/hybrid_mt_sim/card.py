@@ -69,7 +69,9 @@ def _seconds_to_ns(value_s: float, field_name: str, allow_zero: bool = False) ->
         raise ValueError(f"{field_name} must be a number of seconds, got {value_s!r}") from None
     if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
         kind = "non-negative" if allow_zero else "positive"
-        raise ValueError(f"{field_name} must be a {kind} finite number of seconds, got {value_s!r}")
+        raise ValueError(
+            f"{field_name} must be a {kind} finite number of seconds, got {value_s!r}"
+        )
     ns_float = value * _NS_PER_S
     ns = round(ns_float)
     if abs(ns_float - ns) > 1e-3:
@@ -113,7 +115,11 @@ class CardTiming:
             object.__setattr__(self, "sim_step_s", step_ns / _NS_PER_S)
         else:
             step_ns = _seconds_to_ns(self.sim_step_s, "sim_step_s")
-        for name, value_ns in (("control_period_s", control_ns), ("card_cycle_s", card_ns), ("card_phase_s", phase_ns)):
+        for name, value_ns in (
+            ("control_period_s", control_ns),
+            ("card_cycle_s", card_ns),
+            ("card_phase_s", phase_ns),
+        ):
             if value_ns % step_ns:
                 raise ValueError(
                     f"{name}={getattr(self, name)!r} s is not an integer multiple of "
@@ -121,19 +127,22 @@ class CardTiming:
                 )
         if phase_ns >= card_ns:
             raise ValueError(
-                f"card_phase_s={self.card_phase_s!r} s must be smaller than card_cycle_s={self.card_cycle_s!r} s"
+                f"card_phase_s={self.card_phase_s!r} s must be smaller than "
+                f"card_cycle_s={self.card_cycle_s!r} s"
             )
         object.__setattr__(self, "steps_per_control_period", control_ns // step_ns)
         object.__setattr__(self, "steps_per_card_cycle", card_ns // step_ns)
         object.__setattr__(self, "card_phase_steps", phase_ns // step_ns)
 
     def is_card_boundary(self, sim_step_index: int) -> bool:
-        """True if the card latches a new command at the start of simulation step ``sim_step_index``."""
+        """True if the card latches a new command at the start of simulation step
+        ``sim_step_index``."""
         k = sim_step_index - self.card_phase_steps
         return k >= 0 and k % self.steps_per_card_cycle == 0
 
     def control_start_step(self, control_index: int) -> int:
-        """Simulation-step index of control instant ``control_index`` (time ``control_index * T``)."""
+        """Simulation-step index of control instant ``control_index`` (time ``control_index *
+        T``)."""
         return control_index * self.steps_per_control_period
 
 
@@ -142,7 +151,8 @@ class CardState:
     """Card output registers, arrays of shape ``[population, axis]``.
 
     ``latched``: the command currently output to the drives (held until the next boundary).
-    ``pending``: the most recent command received from the controller (latched at the next boundary).
+    ``pending``: the most recent command received from the controller (latched at the next
+    boundary).
     """
 
     latched: np.ndarray
@@ -156,15 +166,22 @@ def initial_card_state(population: int, n_axes: int) -> CardState:
 
 
 def card_submit(state: CardState, command: np.ndarray) -> CardState:
-    """The controller writes ``command [population, axis]``; it replaces the pending one (last write wins)."""
+    """The controller writes ``command [population, axis]``; it replaces the pending one (last
+    write wins)."""
     command = np.array(command, dtype=float)  # copy: the caller may reuse its buffer
     if command.shape != state.pending.shape:
-        raise ValueError(f"command must have shape {state.pending.shape} [population, axis], got {command.shape}")
+        raise ValueError(
+            f"command must have shape {state.pending.shape} [population, axis], got "
+            f"{command.shape}"
+        )
     return CardState(latched=state.latched, pending=command)
 
 
-def card_tick(state: CardState, timing: CardTiming, sim_step_index: int) -> tuple[CardState, np.ndarray]:
-    """Start simulation step ``sim_step_index``: latch at a card boundary, return the applied command.
+def card_tick(
+    state: CardState, timing: CardTiming, sim_step_index: int
+) -> tuple[CardState, np.ndarray]:
+    """Start simulation step ``sim_step_index``: latch at a card boundary, return the applied
+    command.
 
     Returns ``(new_state, applied_command [population, axis])``; the applied command is held
     constant over the whole simulation step.
@@ -187,16 +204,26 @@ def held_command_schedule(
     """
     commands = np.asarray(commands, dtype=float)
     if commands.ndim != 3:
-        raise ValueError(f"commands must have shape [population, n_control, axis], got {commands.shape}")
+        raise ValueError(
+            f"commands must have shape [population, n_control, axis], got {commands.shape}"
+        )
     population, n_control, n_axes = commands.shape
-    spc, spk, phase = timing.steps_per_control_period, timing.steps_per_card_cycle, timing.card_phase_steps
+    spc, spk, phase = (
+        timing.steps_per_control_period,
+        timing.steps_per_card_cycle,
+        timing.card_phase_steps,
+    )
     k = np.arange(n_control * spc)
     before_first = k < phase
     last_boundary = phase + ((k - phase) // spk) * spk  # last boundary step at or before k
     control_index = np.where(before_first, 0, last_boundary // spc)  # latest arrival <= boundary
     schedule = commands[:, control_index, :]
     if np.any(before_first):
-        init = np.zeros((population, n_axes)) if initial_latched is None else np.asarray(initial_latched, float)
+        init = (
+            np.zeros((population, n_axes))
+            if initial_latched is None
+            else np.asarray(initial_latched, float)
+        )
         schedule[:, before_first, :] = init[:, None, :]
     return schedule
 
@@ -204,7 +231,8 @@ def held_command_schedule(
 def _check_step_matches(plant_bank: DiscretePlantBank, timing: CardTiming) -> None:
     if not math.isclose(plant_bank.dt_s, timing.step_s, rel_tol=1e-12, abs_tol=0.0):
         raise ValueError(
-            f"plant_bank.dt_s={plant_bank.dt_s!r} s differs from card_timing.sim_step_s={timing.sim_step_s!r} s"
+            f"plant_bank.dt_s={plant_bank.dt_s!r} s differs from "
+            f"card_timing.sim_step_s={timing.sim_step_s!r} s"
         )
 
 
@@ -257,11 +285,16 @@ def simulate_axes(
     commands = np.asarray(commands_per_control_period, dtype=float)
     if commands.ndim != 3 or commands.shape[2] != plant_bank.n_axes:
         raise ValueError(
-            f"commands_per_control_period must have shape [population, n_control, {plant_bank.n_axes}], "
+            "commands_per_control_period must have shape [population, n_control, "
+            f"{plant_bank.n_axes}], "
             f"got {commands.shape}"
         )
     population, n_control, n_axes = commands.shape
-    state = plant_bank.initial_state(population) if initial_state is None else np.asarray(initial_state, float)
+    state = (
+        plant_bank.initial_state(population)
+        if initial_state is None
+        else np.asarray(initial_state, float)
+    )
     card = initial_card_state(population, n_axes) if initial_card is None else initial_card
     out = np.empty((population, n_control + 1, n_axes))
     out[:, 0] = plant_bank.output(state, card.latched)
@@ -292,16 +325,27 @@ class CardDrivenAxes:
 
     def initial(self, population: int = 1) -> tuple[np.ndarray, CardState]:
         """Rest plant state and zeroed card for ``population`` machines."""
-        return self.plant_bank.initial_state(population), initial_card_state(population, self.plant_bank.n_axes)
+        return self.plant_bank.initial_state(population), initial_card_state(
+            population, self.plant_bank.n_axes
+        )
 
     def advance_one_control_period(
-        self, plant_state: np.ndarray, card_state: CardState, new_command: np.ndarray, time_index: int
+        self,
+        plant_state: np.ndarray,
+        card_state: CardState,
+        new_command: np.ndarray,
+        time_index: int,
     ) -> tuple[np.ndarray, CardState, np.ndarray]:
-        """See the module function :func:`advance_one_control_period`; ``time_index`` is the control index."""
+        """See the module function :func:`advance_one_control_period`; ``time_index`` is the
+        control index."""
         return advance_one_control_period(
             self.plant_bank, self.card_timing, plant_state, card_state, new_command, time_index
         )
 
-    def simulate(self, commands_per_control_period: np.ndarray, initial_state: np.ndarray | None = None) -> np.ndarray:
+    def simulate(
+        self, commands_per_control_period: np.ndarray, initial_state: np.ndarray | None = None
+    ) -> np.ndarray:
         """See :func:`simulate_axes`."""
-        return simulate_axes(self.plant_bank, self.card_timing, commands_per_control_period, initial_state)
+        return simulate_axes(
+            self.plant_bank, self.card_timing, commands_per_control_period, initial_state
+        )

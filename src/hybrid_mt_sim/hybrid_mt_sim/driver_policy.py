@@ -50,8 +50,20 @@ def soft_limit_held_steps(sim_step, steps_per_control, steps_per_card, phase_ste
 
 
 @numba.njit(cache=True)
-def soft_limit_outward(ad, bd, cd, dd, plant_state, displacement_mm, offsets_mm, low_mm,
-                       high_mm, command, held_steps, outward):
+def soft_limit_outward(
+    ad,
+    bd,
+    cd,
+    dd,
+    plant_state,
+    displacement_mm,
+    offsets_mm,
+    low_mm,
+    high_mm,
+    command,
+    held_steps,
+    outward,
+):
     """Which axes of one machine must not take ``command [A]``: held ``held_steps`` simulation
     steps from ``plant_state [A, N]`` (plants.plant_step), then zero for STOPPING_STEPS, an
     axis driven outward that leaves ``[low_mm, high_mm]`` (positions = displacement +
@@ -100,32 +112,59 @@ class SoftLimits:
     the scales were zeroed) less ``margin_mm``. An axis that would leave gets zero; the others
     keep theirs. ``stops`` counts the commands that had an axis zeroed."""
 
-    def __init__(self, bank: DiscretePlantBank, timing: CardTiming, offsets_mm,
-                 stroke_mm: tuple[float, float], base_travel_mm: float, margin_mm: float):
+    def __init__(
+        self,
+        bank: DiscretePlantBank,
+        timing: CardTiming,
+        offsets_mm,
+        stroke_mm: tuple[float, float],
+        base_travel_mm: float,
+        margin_mm: float,
+    ):
         offsets = np.asarray(offsets_mm, dtype=float)
         n_legs = offsets.shape[0] - 2
         self.bank, self.timing = bank, timing
         self.offsets_mm = offsets
-        self.low_mm = np.concatenate([np.full(n_legs, stroke_mm[0]),
-                                      offsets[n_legs:] - base_travel_mm]) + margin_mm
-        self.high_mm = np.concatenate([np.full(n_legs, stroke_mm[1]),
-                                       offsets[n_legs:] + base_travel_mm]) - margin_mm
+        self.low_mm = (
+            np.concatenate([np.full(n_legs, stroke_mm[0]), offsets[n_legs:] - base_travel_mm])
+            + margin_mm
+        )
+        self.high_mm = (
+            np.concatenate([np.full(n_legs, stroke_mm[1]), offsets[n_legs:] + base_travel_mm])
+            - margin_mm
+        )
         self.stops = 0
 
-    def apply(self, command: np.ndarray, plant_state: np.ndarray, displacement_mm: np.ndarray,
-              sim_step: int) -> tuple[np.ndarray, np.ndarray]:
+    def apply(
+        self,
+        command: np.ndarray,
+        plant_state: np.ndarray,
+        displacement_mm: np.ndarray,
+        sim_step: int,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(command with the leaving axes zeroed, their indices) for one machine: command and
         displacement ``[1, A]``, plant state ``[1, A, N]``, the command submitted at
         ``sim_step``. The command is returned as given when no axis is zeroed."""
         t = self.timing
-        held = soft_limit_held_steps(sim_step, t.steps_per_control_period,
-                                     t.steps_per_card_cycle, t.card_phase_steps)
+        held = soft_limit_held_steps(
+            sim_step, t.steps_per_control_period, t.steps_per_card_cycle, t.card_phase_steps
+        )
         outward = np.zeros(command.shape[1], dtype=np.bool_)
         b = self.bank
-        count = soft_limit_outward(b.ad, b.bd, b.cd, b.dd, np.ascontiguousarray(plant_state[0]),
-                                   np.ascontiguousarray(displacement_mm[0]), self.offsets_mm,
-                                   self.low_mm, self.high_mm,
-                                   np.ascontiguousarray(command[0], dtype=float), held, outward)
+        count = soft_limit_outward(
+            b.ad,
+            b.bd,
+            b.cd,
+            b.dd,
+            np.ascontiguousarray(plant_state[0]),
+            np.ascontiguousarray(displacement_mm[0]),
+            self.offsets_mm,
+            self.low_mm,
+            self.high_mm,
+            np.ascontiguousarray(command[0], dtype=float),
+            held,
+            outward,
+        )
         if count <= 0:
             return command, np.zeros(0, dtype=int)
         self.stops += 1
@@ -144,8 +183,8 @@ class CommandWindow:
     window's timer)."""
 
     def __init__(self) -> None:
-        self.waiting = False       # readings out, this instant's tick held for its command
-        self.answered = True       # the command of the latest instant has arrived
+        self.waiting = False  # readings out, this instant's tick held for its command
+        self.answered = True  # the command of the latest instant has arrived
         self.readings_stamp: object = None
         self.late = 0
         self.overruns = 0

@@ -34,9 +34,13 @@ class IdealCardSim(Pci8134Sim):
         # Pci8134Sim declares control_period_s before card_cycle_s and reads both right away.
         period = self.get_parameter("control_period_s").value
         if declared.value != period:
-            self.get_logger().info(f"ideal card: card_cycle_s {declared.value:g} s replaced by "
-                                   f"control_period_s {period:g} s")
-            (result,) = self.set_parameters([Parameter("card_cycle_s", Parameter.Type.DOUBLE, period)])
+            self.get_logger().info(
+                f"ideal card: card_cycle_s {declared.value:g} s replaced by "
+                f"control_period_s {period:g} s"
+            )
+            (result,) = self.set_parameters(
+                [Parameter("card_cycle_s", Parameter.Type.DOUBLE, period)]
+            )
             if not result.successful:
                 raise ValueError(f"cannot set card_cycle_s to the control period: {result.reason}")
         return self.get_parameter("card_cycle_s")

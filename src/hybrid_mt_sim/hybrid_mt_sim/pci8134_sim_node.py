@@ -49,23 +49,23 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from hybrid_mt_control.graph_interface import (
+    CLOCK_QOS,
+    JOINT_NAMES,
+    LOOP_QOS,
+    SERVICE_START,
+    STREAM_QOS,
+    TOPIC_AXIS_COMMAND,
+    TOPIC_JOINT_STATES,
     LogThrottle,
     declare_limit,
     declare_machine,
     diagnostic_array,
     run_node,
-    CLOCK_QOS,
-    JOINT_NAMES,
-    SERVICE_START,
-    LOOP_QOS,
-    STREAM_QOS,
-    TOPIC_AXIS_COMMAND,
-    TOPIC_JOINT_STATES,
     step_to_stamp,
 )
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
-from hybrid_mt_control.validation import validate_axis_command
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, load_trajectory
+from hybrid_mt_control.validation import validate_axis_command
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
 from hybrid_mt_sim.driver_policy import (
@@ -78,8 +78,9 @@ from hybrid_mt_sim.plants import DiscretePlantBank
 from hybrid_mt_sim.scales import OpticalScales
 
 
-def _descriptor(text: str, lo: float | None = None,
-                hi: float | None = None) -> ParameterDescriptor:
+def _descriptor(
+    text: str, lo: float | None = None, hi: float | None = None
+) -> ParameterDescriptor:
     d = ParameterDescriptor(description=text)
     if lo is not None:
         d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
@@ -103,53 +104,120 @@ class Pci8134Sim(Node):
     def __init__(self):
         super().__init__("pci8134_sim")
         p = self.declare_parameter
-        self.clock_mode = p("clock_mode", "lockstep", ParameterDescriptor(
-            description="lockstep (this node owns /clock) or realtime (wall timers)")).value
+        self.clock_mode = p(
+            "clock_mode",
+            "lockstep",
+            ParameterDescriptor(
+                description="lockstep (this node owns /clock) or realtime (wall timers)"
+            ),
+        ).value
         machine = declare_machine(self)
-        period = p("control_period_s", machine.control_period_s, _descriptor(
-            "control period T, s", 0.001, 1.0)).value
-        cycle = p("card_cycle_s", machine.card_cycle_s, _descriptor(
-            "PCI-8134 pulse cycle, s", 0.001, 1.0)).value
-        resolution = p("scale_resolution_mm", machine.scale_resolution_mm, _descriptor(
-            "optical scale resolution, mm", 1e-6, 0.1)).value
-        self.max_command = declare_limit(self, "max_command", machine.max_card_command,
-                                         "largest |command| per axis the card accepts, card units")
-        trajectory = p("start_trajectory", "three", ParameterDescriptor(
-            description=f"start at the first sample of this trajectory (one of "
-                        f"{PAPER_TRAJECTORIES} or a trajectory CSV path), or '' to start at "
-                        "initial_platform_pose / initial_base_xy_mm")).value
+        period = p(
+            "control_period_s",
+            machine.control_period_s,
+            _descriptor("control period T, s", 0.001, 1.0),
+        ).value
+        cycle = p(
+            "card_cycle_s",
+            machine.card_cycle_s,
+            _descriptor("PCI-8134 pulse cycle, s", 0.001, 1.0),
+        ).value
+        resolution = p(
+            "scale_resolution_mm",
+            machine.scale_resolution_mm,
+            _descriptor("optical scale resolution, mm", 1e-6, 0.1),
+        ).value
+        self.max_command = declare_limit(
+            self,
+            "max_command",
+            machine.max_card_command,
+            "largest |command| per axis the card accepts, card units",
+        )
+        trajectory = p(
+            "start_trajectory",
+            "three",
+            ParameterDescriptor(
+                description=f"start at the first sample of this trajectory (one of "
+                f"{PAPER_TRAJECTORIES} or a trajectory CSV path), or '' to start at "
+                "initial_platform_pose / initial_base_xy_mm"
+            ),
+        ).value
         geometry = machine.geometry
-        pose = p("initial_platform_pose", geometry.home_pose().tolist(), ParameterDescriptor(
-            description="platform pose at power-up when start_trajectory is '': x, y, z mm, "
-                        "alpha, beta, gamma rad")).value
-        base = p("initial_base_xy_mm", [0.0, 0.0], ParameterDescriptor(
-            description="base position at power-up when start_trajectory is '', mm")).value
-        self.resend_s = p("lockstep_resend_s", 0.2, _descriptor(
-            "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0)).value
+        pose = p(
+            "initial_platform_pose",
+            geometry.home_pose().tolist(),
+            ParameterDescriptor(
+                description="platform pose at power-up when start_trajectory is '': x, y, z mm, "
+                "alpha, beta, gamma rad"
+            ),
+        ).value
+        base = p(
+            "initial_base_xy_mm",
+            [0.0, 0.0],
+            ParameterDescriptor(
+                description="base position at power-up when start_trajectory is '', mm"
+            ),
+        ).value
+        self.resend_s = p(
+            "lockstep_resend_s",
+            0.2,
+            _descriptor(
+                "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0
+            ),
+        ).value
         leg_limits_mm = (geometry.stroke_min_mm, geometry.stroke_max_mm)
-        self.base_travel_mm = declare_limit(self, "base_travel_mm", machine.base_travel_mm,
-                                            "soft limit: base travel either side of its start, mm")
+        self.base_travel_mm = declare_limit(
+            self,
+            "base_travel_mm",
+            machine.base_travel_mm,
+            "soft limit: base travel either side of its start, mm",
+        )
         # Tighter is a wider margin: at least the machine's.
-        self.soft_margin_mm = p("soft_limit_margin_mm", machine.soft_limit_margin_mm, _descriptor(
-            "soft limits act this far inside the stroke ends and the base travel, mm (at least "
-            f"the machine's {machine.soft_limit_margin_mm:g})", machine.soft_limit_margin_mm,
-            10.0)).value
-        self.started = p("lockstep_autostart", True, ParameterDescriptor(
-            description="lockstep: start at once; false: wait for a call of the /hmt/start "
-                        "service (std_srvs/Trigger), so observers can connect before instant 0")).value
-        self.command_wait_s = p("command_wait_s", machine.command_wait_s, _descriptor(
-            "realtime: wall time the tick of a control instant waits for its command, s", 0.0,
-            0.1)).value
+        self.soft_margin_mm = p(
+            "soft_limit_margin_mm",
+            machine.soft_limit_margin_mm,
+            _descriptor(
+                "soft limits act this far inside the stroke ends and the base travel, mm (at "
+                "least "
+                f"the machine's {machine.soft_limit_margin_mm:g})",
+                machine.soft_limit_margin_mm,
+                10.0,
+            ),
+        ).value
+        self.started = p(
+            "lockstep_autostart",
+            True,
+            ParameterDescriptor(
+                description="lockstep: start at once; false: wait for a call of the /hmt/start "
+                "service (std_srvs/Trigger), so observers can connect before instant 0"
+            ),
+        ).value
+        self.command_wait_s = p(
+            "command_wait_s",
+            machine.command_wait_s,
+            _descriptor(
+                "realtime: wall time the tick of a control instant waits for its command, s",
+                0.0,
+                0.1,
+            ),
+        ).value
         # Tighter is shorter; 0 (never) only where the machine's file says 0.
         timeout_low = min(0.001, machine.command_timeout_s)
-        self.command_timeout_s = p("command_timeout_s", machine.command_timeout_s, _descriptor(
-            "realtime: write a zero command to the card when no command has been accepted for "
-            "this long, s (ignored in lockstep; at most the machine's "
-            f"{machine.command_timeout_s:g})",
-            timeout_low, machine.command_timeout_s)).value
+        self.command_timeout_s = p(
+            "command_timeout_s",
+            machine.command_timeout_s,
+            _descriptor(
+                "realtime: write a zero command to the card when no command has been accepted for "
+                "this long, s (ignored in lockstep; at most the machine's "
+                f"{machine.command_timeout_s:g})",
+                timeout_low,
+                machine.command_timeout_s,
+            ),
+        ).value
         if self.clock_mode not in ("lockstep", "realtime"):
-            raise ValueError("clock_mode must be 'lockstep' or 'realtime', "
-                             f"got {self.clock_mode!r}")
+            raise ValueError(
+                f"clock_mode must be 'lockstep' or 'realtime', got {self.clock_mode!r}"
+            )
 
         self.timing = CardTiming(control_period_s=period, card_cycle_s=cycle)
         self.bank = DiscretePlantBank.from_paper(self.timing.sim_step_s)
@@ -159,17 +227,24 @@ class Pci8134Sim(Node):
         self.plant_state = self.bank.initial_state(1)
         self.card = initial_card_state(1, len(JOINT_NAMES))
         self.displacement = np.zeros((1, len(JOINT_NAMES)))
-        self.soft_limits = SoftLimits(self.bank, self.timing, self.scales.zero_offsets_mm,
-                                      leg_limits_mm, self.base_travel_mm, self.soft_margin_mm)
+        self.soft_limits = SoftLimits(
+            self.bank,
+            self.timing,
+            self.scales.zero_offsets_mm,
+            leg_limits_mm,
+            self.base_travel_mm,
+            self.soft_margin_mm,
+        )
         self.window = CommandWindow()
         self.watchdog = CommandWatchdog(self.command_timeout_s)
         # Compile (or load from numba's cache) the plant and scale kernels before the first cycle.
         self.bank.step(self.plant_state, np.zeros_like(self.displacement))
         self.scales.read_mm(self.displacement)
-        self.soft_limits.apply(np.zeros_like(self.displacement), self.plant_state,
-                               self.displacement, 0)
-        self.sim_step = 0          # simulation steps done (integer time)
-        self.control_step = 0      # instant whose readings were published last
+        self.soft_limits.apply(
+            np.zeros_like(self.displacement), self.plant_state, self.displacement, 0
+        )
+        self.sim_step = 0  # simulation steps done (integer time)
+        self.control_step = 0  # instant whose readings were published last
         self.rejected = 0
         self.accepted = 0
         self.last_reject = ""
@@ -188,16 +263,21 @@ class Pci8134Sim(Node):
                 self.create_service(Trigger, SERVICE_START, self.on_start)
         else:
             if self.command_wait_s >= self.timing.sim_step_s:
-                raise ValueError(f"command_wait_s {self.command_wait_s} s must be shorter than "
-                                 f"the simulation step {self.timing.sim_step_s} s")
+                raise ValueError(
+                    f"command_wait_s {self.command_wait_s} s must be shorter than "
+                    f"the simulation step {self.timing.sim_step_s} s"
+                )
             self.create_timer(self.timing.sim_step_s, self.realtime_tick, clock=wall)
-            self.wait_timer = self.create_timer(max(self.command_wait_s, 1e-4),
-                                                self.on_wait_expired, clock=wall)
+            self.wait_timer = self.create_timer(
+                max(self.command_wait_s, 1e-4), self.on_wait_expired, clock=wall
+            )
             self.wait_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
-        self.get_logger().info(f"pci8134_sim ready: {self.clock_mode}, control "
-                               f"{period * 1e3:g} ms, card {cycle * 1e3:g} ms, sim step "
-                               f"{self.timing.sim_step_s * 1e3:g} ms")
+        self.get_logger().info(
+            f"pci8134_sim ready: {self.clock_mode}, control "
+            f"{period * 1e3:g} ms, card {cycle * 1e3:g} ms, sim step "
+            f"{self.timing.sim_step_s * 1e3:g} ms"
+        )
 
     # -- commands -------------------------------------------------------------------------------
     def validate(self, msg: AxisCommand) -> str:
@@ -221,7 +301,8 @@ class Pci8134Sim(Node):
         if self.accepted == 1:
             self.publish_diagnostics()  # at once: a controller's start handshake waits for it
         command = self.soft_limited(
-            np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float))
+            np.array([list(msg.leg_command) + list(msg.base_command)], dtype=float)
+        )
         if self.clock_mode == "realtime":
             self.card = card_submit(self.card, command)
             self.watchdog.accepted(time.monotonic())
@@ -236,12 +317,14 @@ class Pci8134Sim(Node):
 
     def soft_limited(self, command: np.ndarray) -> np.ndarray:
         """The command with the axes the card's soft limits stop zeroed (driver_policy)."""
-        command, stopped = self.soft_limits.apply(command, self.plant_state, self.displacement,
-                                                  self.sim_step)
+        command, stopped = self.soft_limits.apply(
+            command, self.plant_state, self.displacement, self.sim_step
+        )
         if stopped.size:
             names = [JOINT_NAMES[i] for i in stopped]
-            self.log("warning", "soft",
-                     lambda: f"soft limit: no outward command for {', '.join(names)}")
+            self.log(
+                "warning", "soft", lambda: f"soft limit: no outward command for {', '.join(names)}"
+            )
         return command
 
     # -- plants and scales ------------------------------------------------------------------------
@@ -254,9 +337,11 @@ class Pci8134Sim(Node):
         """Realtime watchdog: zero the card command once commands have stopped arriving."""
         self.card, silent_s = self.watchdog.check(time.monotonic(), self.card)
         if silent_s is not None:
-            self.get_logger().warning(f"no axis command accepted for {silent_s:.3f} s "
-                                      f"(command_timeout_s {self.command_timeout_s:g}): "
-                                      "zero command written to the card")
+            self.get_logger().warning(
+                f"no axis command accepted for {silent_s:.3f} s "
+                f"(command_timeout_s {self.command_timeout_s:g}): "
+                "zero command written to the card"
+            )
 
     def realtime_tick(self) -> None:
         self.check_command_timeout()
@@ -314,16 +399,22 @@ class Pci8134Sim(Node):
         if self.rejected:
             problems.append(f"last rejected: {self.last_reject}")
         status.message = "; ".join(problems) or "ok"
-        self.diag_pub.publish(diagnostic_array(self, status, {
-            "clock_mode": self.clock_mode,
-            "control_step": str(self.control_step),
-            "commands_accepted": str(self.accepted),
-            "commands_rejected": str(self.rejected),
-            "command_timeouts": str(self.watchdog.timeouts),
-            "commands_late": str(self.window.late),
-            "commands_overrun": str(self.window.overruns),
-            "soft_limit_stops": str(self.soft_limits.stops),
-        }))
+        self.diag_pub.publish(
+            diagnostic_array(
+                self,
+                status,
+                {
+                    "clock_mode": self.clock_mode,
+                    "control_step": str(self.control_step),
+                    "commands_accepted": str(self.accepted),
+                    "commands_rejected": str(self.rejected),
+                    "command_timeouts": str(self.watchdog.timeouts),
+                    "commands_late": str(self.window.late),
+                    "commands_overrun": str(self.window.overruns),
+                    "soft_limit_stops": str(self.soft_limits.stops),
+                },
+            )
+        )
 
 
 def main(args=None):

@@ -118,7 +118,9 @@ class AxisTransferFunction:
         object.__setattr__(self, "num", num)
         object.__setattr__(self, "den", den)
         if not den or den[0] == 0.0:
-            raise ValueError(f"axis {self.name!r}: den must be non-empty with a nonzero leading coefficient")
+            raise ValueError(
+                f"axis {self.name!r}: den must be non-empty with a nonzero leading coefficient"
+            )
         if not num:
             raise ValueError(f"axis {self.name!r}: num must be non-empty")
         if not all(math.isfinite(c) for c in num + den):
@@ -169,8 +171,13 @@ def axis_models_with_overrides(
             raise ValueError(f"override for unknown axis {axis!r}; known axes: {names}")
         keys = set(spec)
         if keys != {"num", "den"}:
-            raise ValueError(f"override for axis {axis!r} must have exactly keys 'num' and 'den', got {sorted(keys)}")
-        models[names.index(axis)] = AxisTransferFunction(axis, tuple(spec["num"]), tuple(spec["den"]))
+            raise ValueError(
+                f"override for axis {axis!r} must have exactly keys 'num' and 'den', got "
+                f"{sorted(keys)}"
+            )
+        models[names.index(axis)] = AxisTransferFunction(
+            axis, tuple(spec["num"]), tuple(spec["den"])
+        )
     return tuple(models)
 
 
@@ -178,7 +185,8 @@ def balanced_state_space(model: AxisTransferFunction) -> control.StateSpace:
     """Continuous, diagonally balanced state-space realisation of ``model``.
 
     Starts from ``control.tf2ss`` (companion form) and applies the similarity transform
-    ``T = diag(s)`` returned by ``scipy.linalg.matrix_balance(A, permute=False)``: ``A' = T^-1 A T``,
+    ``T = diag(s)`` returned by ``scipy.linalg.matrix_balance(A, permute=False)``: ``A' = T^-1 A
+    T``,
     ``B' = T^-1 B``, ``C' = C T``.  The entries of ``s`` are powers of two, so the transform is
     exact in floating point and the transfer function is unchanged bit for bit up to the
     rounding already present in the companion form.
@@ -197,7 +205,8 @@ def balanced_state_space(model: AxisTransferFunction) -> control.StateSpace:
 
 
 def discretise_zoh(model: AxisTransferFunction, dt_s: float) -> control.StateSpace:
-    """Zero-order-hold discretisation of ``model`` at step ``dt_s`` seconds (balanced realisation)."""
+    """Zero-order-hold discretisation of ``model`` at step ``dt_s`` seconds (balanced
+    realisation)."""
     if not (dt_s > 0.0 and math.isfinite(dt_s)):
         raise ValueError(f"dt_s must be a positive finite number of seconds, got {dt_s!r}")
     return control.c2d(balanced_state_space(model), dt_s, method="zoh")
@@ -265,7 +274,9 @@ class DiscretePlantBank:
     ``dd [A]``.
     """
 
-    def __init__(self, axis_models: Sequence[AxisTransferFunction] | None = None, dt_s: float = 0.01):
+    def __init__(
+        self, axis_models: Sequence[AxisTransferFunction] | None = None, dt_s: float = 0.01
+    ):
         models = tuple(paper_axis_models() if axis_models is None else axis_models)
         if not models:
             raise ValueError("axis_models must contain at least one axis")
@@ -275,8 +286,12 @@ class DiscretePlantBank:
         self.axis_models: tuple[AxisTransferFunction, ...] = models
         self.axis_names: tuple[str, ...] = names
         self.dt_s: float = float(dt_s)
-        self.continuous: tuple[control.StateSpace, ...] = tuple(balanced_state_space(m) for m in models)
-        self.discrete: tuple[control.StateSpace, ...] = tuple(discretise_zoh(m, self.dt_s) for m in models)
+        self.continuous: tuple[control.StateSpace, ...] = tuple(
+            balanced_state_space(m) for m in models
+        )
+        self.discrete: tuple[control.StateSpace, ...] = tuple(
+            discretise_zoh(m, self.dt_s) for m in models
+        )
         self.orders: tuple[int, ...] = tuple(int(sd.nstates) for sd in self.discrete)
         self.state_size: int = max(max(self.orders), 1)
 
@@ -315,17 +330,23 @@ class DiscretePlantBank:
         command = np.asarray(command, dtype=float)
         if state.ndim != 3 or state.shape[1:] != (self.n_axes, self.state_size):
             raise ValueError(
-                f"state must have shape [population, {self.n_axes}, {self.state_size}], got {state.shape}"
+                f"state must have shape [population, {self.n_axes}, {self.state_size}], got "
+                f"{state.shape}"
             )
         if command.shape != state.shape[:2]:
-            raise ValueError(f"command must have shape {state.shape[:2]} [population, axis], got {command.shape}")
+            raise ValueError(
+                f"command must have shape {state.shape[:2]} [population, axis], got "
+                f"{command.shape}"
+            )
         return state, command
 
     def output(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
         """Displacement in mm, ``y = C_d x + D_d u``, shape ``[P, A]``."""
         state, command = self._check(state, command)
         out = np.empty(command.shape)
-        _output_batch(self.cd, self.dd, np.ascontiguousarray(state), np.ascontiguousarray(command), out)
+        _output_batch(
+            self.cd, self.dd, np.ascontiguousarray(state), np.ascontiguousarray(command), out
+        )
         return out
 
     def step(self, state: np.ndarray, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -337,8 +358,15 @@ class DiscretePlantBank:
         state, command = self._check(state, command)
         new_state = np.array(state, dtype=float, order="C")  # copy: step in place on it
         displacement_mm = np.empty(command.shape)
-        _step_batch(self.ad, self.bd, self.cd, self.dd, new_state, np.ascontiguousarray(command),
-                    displacement_mm)
+        _step_batch(
+            self.ad,
+            self.bd,
+            self.cd,
+            self.dd,
+            new_state,
+            np.ascontiguousarray(command),
+            displacement_mm,
+        )
         return new_state, displacement_mm
 
     def run(self, state: np.ndarray, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -349,7 +377,9 @@ class DiscretePlantBank:
         """
         commands = np.asarray(commands, dtype=float)
         if commands.ndim != 3:
-            raise ValueError(f"commands must have shape [population, steps, axis], got {commands.shape}")
+            raise ValueError(
+                f"commands must have shape [population, steps, axis], got {commands.shape}"
+            )
         out = np.empty_like(commands)
         for k in range(commands.shape[1]):
             state, out[:, k] = self.step(state, commands[:, k])

@@ -41,7 +41,9 @@ SCALE_RESOLUTION_MM: float = 0.001
 def _check_resolution(resolution_mm: float) -> float:
     res = float(resolution_mm)
     if not (res > 0.0 and math.isfinite(res)):
-        raise ValueError(f"resolution_mm must be a positive finite length in mm, got {resolution_mm!r}")
+        raise ValueError(
+            f"resolution_mm must be a positive finite length in mm, got {resolution_mm!r}"
+        )
     return res
 
 
@@ -57,7 +59,8 @@ def quantise_counts(position_mm, resolution_mm: float = SCALE_RESOLUTION_MM) -> 
 
 
 def quantise_mm(position_mm, resolution_mm: float = SCALE_RESOLUTION_MM):
-    """Position rounded to the nearest multiple of ``resolution_mm`` (mm), as ``count * resolution_mm``.
+    """Position rounded to the nearest multiple of ``resolution_mm`` (mm), as ``count *
+    resolution_mm``.
 
     Same shape as the input (a NumPy float for a scalar).  NaN/inf propagate unchanged.
     """
@@ -88,7 +91,8 @@ class OpticalScales:
         offsets = np.array(self.zero_offsets_mm, dtype=float)
         if offsets.shape != (len(self.axis_names),):
             raise ValueError(
-                f"zero_offsets_mm must have shape ({len(self.axis_names)},) for axes {self.axis_names}, "
+                f"zero_offsets_mm must have shape ({len(self.axis_names)},) for axes "
+                f"{self.axis_names}, "
                 f"got {offsets.shape}"
             )
         if not np.all(np.isfinite(offsets)):
@@ -105,12 +109,14 @@ class OpticalScales:
         base_home_mm: Sequence[float] = (0.0, 0.0),
         resolution_mm: float = SCALE_RESOLUTION_MM,
     ) -> "OpticalScales":
-        """Scales for the 8 axes of :data:`plants.AXIS_NAMES` from 6 home leg lengths and the base zero."""
+        """Scales for the 8 axes of :data:`plants.AXIS_NAMES` from 6 home leg lengths and the base
+        zero."""
         legs = np.asarray(leg_home_lengths_mm, dtype=float)
         base = np.asarray(base_home_mm, dtype=float)
         if legs.shape != (6,) or base.shape != (2,):
             raise ValueError(
-                f"need 6 leg home lengths and 2 base zeros, got shapes {legs.shape} and {base.shape}"
+                f"need 6 leg home lengths and 2 base zeros, got shapes {legs.shape} and "
+                f"{base.shape}"
             )
         return cls(np.concatenate([legs, base]), resolution_mm, AXIS_NAMES)
 
@@ -118,7 +124,8 @@ class OpticalScales:
         disp = np.asarray(displacement_mm, dtype=float)
         if disp.shape[-1:] != self.zero_offsets_mm.shape:
             raise ValueError(
-                f"displacement_mm must end with the axis dimension {len(self.axis_names)}, got {disp.shape}"
+                f"displacement_mm must end with the axis dimension {len(self.axis_names)}, got "
+                f"{disp.shape}"
             )
         return disp + self.zero_offsets_mm
 

@@ -41,7 +41,8 @@ def numbered_commands(n_control, population=1, n_axes=N_AXES):
 
 
 def applied_indices(applied, commands):
-    """Map each recorded applied command back to its control index n (or -1 for the zero command)."""
+    """Map each recorded applied command back to its control index n (or -1 for the zero
+    command)."""
     out = []
     for u in applied:
         if np.all(u == 0):
@@ -64,7 +65,12 @@ def record_applied(timing, commands):
 
 def test_default_timing():
     t = CardTiming()
-    assert (t.control_period_s, t.card_cycle_s, t.sim_step_s, t.card_phase_s) == (0.02, 0.05, 0.01, 0.0)
+    assert (t.control_period_s, t.card_cycle_s, t.sim_step_s, t.card_phase_s) == (
+        0.02,
+        0.05,
+        0.01,
+        0.0,
+    )
     assert (t.steps_per_control_period, t.steps_per_card_cycle, t.card_phase_steps) == (2, 5, 0)
     assert [k for k in range(16) if t.is_card_boundary(k)] == [0, 5, 10, 15]
 
@@ -110,9 +116,15 @@ def test_card_phase_offset():
 
 @pytest.mark.parametrize(
     "periods",
-    [(0.020, 0.050, None, 0.0), (0.020, 0.020, None, 0.0), (0.010, 0.030, None, 0.0),
-     (0.030, 0.020, None, 0.0), (0.020, 0.050, 0.005, 0.015), (0.020, 0.050, None, 0.040),
-     (0.050, 0.020, None, 0.010)],
+    [
+        (0.020, 0.050, None, 0.0),
+        (0.020, 0.020, None, 0.0),
+        (0.010, 0.030, None, 0.0),
+        (0.030, 0.020, None, 0.0),
+        (0.020, 0.050, 0.005, 0.015),
+        (0.020, 0.050, None, 0.040),
+        (0.050, 0.020, None, 0.010),
+    ],
 )
 def test_closed_form_schedule_equals_stepwise_card(periods):
     control_s, card_s, step_s, phase_s = periods
@@ -155,7 +167,9 @@ def test_advance_does_not_modify_inputs_and_copies_command():
     buffer[:] = -7.0  # caller reuses its buffer
     assert np.all(card2.pending == 3.0)
     assert np.array_equal(plant, plant_copy)
-    assert np.array_equal(card.latched, latched_copy) and np.array_equal(card.pending, pending_copy)
+    assert np.array_equal(card.latched, latched_copy) and np.array_equal(
+        card.pending, pending_copy
+    )
     assert y.shape == (2, N_AXES)
 
 
@@ -215,6 +229,10 @@ def test_plant_step_must_match_card_step():
         CardDrivenAxes(bank, CardTiming())
     with pytest.raises(ValueError, match="control_index"):
         advance_one_control_period(
-            DiscretePlantBank.from_paper(0.01), CardTiming(), np.zeros((1, 8, 4)),
-            initial_card_state(1, 8), np.zeros((1, 8)), -1,
+            DiscretePlantBank.from_paper(0.01),
+            CardTiming(),
+            np.zeros((1, 8, 4)),
+            initial_card_state(1, 8),
+            np.zeros((1, 8)),
+            -1,
         )

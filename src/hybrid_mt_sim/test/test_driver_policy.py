@@ -6,9 +6,9 @@ import pytest
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
 from hybrid_mt_sim.driver_policy import (
     CHEAP_BOUND_CLEAR,
-    STOPPING_STEPS,
     SOFT_LIMIT_RATE_BOUND,
     SOFT_LIMIT_TIME_BOUND_S,
+    STOPPING_STEPS,
     CommandWatchdog,
     CommandWindow,
     SoftLimits,
@@ -37,8 +37,11 @@ def numpy_soft_limited(limit, command, state, displacement, sim_step, timing=TIM
     reach = np.abs(command[0]) * SOFT_LIMIT_RATE_BOUND * SOFT_LIMIT_TIME_BOUND_S
     if np.all((now - reach > limit.low_mm) & (now + reach < limit.high_mm)):
         return command
-    spc, spk, phase = (timing.steps_per_control_period, timing.steps_per_card_cycle,
-                       timing.card_phase_steps)
+    spc, spk, phase = (
+        timing.steps_per_control_period,
+        timing.steps_per_card_cycle,
+        timing.card_phase_steps,
+    )
     next_instant = sim_step + spc
     boundary = phase + -(-(next_instant - phase) // spk) * spk
     held_steps = max(boundary - sim_step, 0) + spk
@@ -80,8 +83,20 @@ def test_far_from_the_limits_the_cheap_bound_passes_without_simulation():
     out, stopped = limit.apply(command, state, np.zeros((1, BANK.n_axes)), 0)
     assert out is command and stopped.size == 0 and limit.stops == 0
     flags = np.ones(BANK.n_axes, dtype=np.bool_)
-    code = soft_limit_outward(BANK.ad, BANK.bd, BANK.cd, BANK.dd, state[0], np.zeros(8), OFFSETS,
-                              limit.low_mm, limit.high_mm, command[0], 10, flags)
+    code = soft_limit_outward(
+        BANK.ad,
+        BANK.bd,
+        BANK.cd,
+        BANK.dd,
+        state[0],
+        np.zeros(8),
+        OFFSETS,
+        limit.low_mm,
+        limit.high_mm,
+        command[0],
+        10,
+        flags,
+    )
     assert code == CHEAP_BOUND_CLEAR and not flags.any()
 
 
@@ -147,7 +162,8 @@ def test_held_steps_reach_the_boundary_after_the_next_instant_and_its_cycle():
     for sim_step in range(0, 30):
         for spc, spk, phase in ((2, 5, 0), (2, 5, 4), (2, 2, 0), (1, 3, 2), (3, 7, 6)):
             assert soft_limit_held_steps(sim_step, spc, spk, phase) == reference(
-                sim_step, spc, spk, phase)
+                sim_step, spc, spk, phase
+            )
 
 
 def test_a_command_on_time_closes_the_window_and_is_not_late():

@@ -117,7 +117,10 @@ def test_all_axes_at_once_match_references(bank):
     _, y = bank.run(bank.initial_state(1), commands)
     for a, name in enumerate(AXIS_NAMES):
         num, den = PAPER_TRANSFER_FUNCTIONS[name]
-        assert rel_err(y[0, :, a], analytic_zoh_response(num, den, commands[0, :, a], bank.dt_s)) < REL_TOL
+        assert (
+            rel_err(y[0, :, a], analytic_zoh_response(num, den, commands[0, :, a], bank.dt_s))
+            < REL_TOL
+        )
 
 
 def test_dc_gains(bank):
@@ -131,7 +134,9 @@ def test_discrete_steady_state_equals_dc_gain(bank):
     """Iterating the padded bank to its fixed point gives the DC gain on every axis."""
     u = np.ones((1, bank.n_axes))
     # the padding block of (I - A_d) is the identity, so the padded system is solvable as is
-    x_ss = np.linalg.solve(np.eye(bank.state_size)[None] - bank.ad, (bank.bd * u[0][:, None])[..., None])[None, ..., 0]
+    x_ss = np.linalg.solve(
+        np.eye(bank.state_size)[None] - bank.ad, (bank.bd * u[0][:, None])[..., None]
+    )[None, ..., 0]
     np.testing.assert_allclose(bank.output(x_ss, u)[0], bank.dc_gain(), rtol=1e-9)
 
 
@@ -168,7 +173,12 @@ def test_balanced_realisation_is_well_conditioned_and_exact(bank):
         ss = balanced_state_space(model)
         s = 1j * w
         g_ref = np.polyval(model.num, s) / np.polyval(model.den, s)
-        g = np.array([(ss.C @ np.linalg.solve(si * np.eye(ss.nstates) - ss.A, ss.B) + ss.D)[0, 0] for si in s])
+        g = np.array(
+            [
+                (ss.C @ np.linalg.solve(si * np.eye(ss.nstates) - ss.A, ss.B) + ss.D)[0, 0]
+                for si in s
+            ]
+        )
         np.testing.assert_allclose(g, g_ref, rtol=1e-12)
 
 

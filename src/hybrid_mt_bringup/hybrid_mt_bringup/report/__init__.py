@@ -29,7 +29,19 @@ from hybrid_mt_bringup.report.runs import (
 )
 
 __all__ = [
-    "ReportError", "RunData", "RunSpec", "TuningSource", "bag_typestore", "build_report",
-    "check_claims", "find_bags", "load_tuning", "main", "needed_runs", "read_bag",
-    "record_graph_runs", "run_metrics", "simulate_run",
+    "ReportError",
+    "RunData",
+    "RunSpec",
+    "TuningSource",
+    "bag_typestore",
+    "build_report",
+    "check_claims",
+    "find_bags",
+    "load_tuning",
+    "main",
+    "needed_runs",
+    "read_bag",
+    "record_graph_runs",
+    "run_metrics",
+    "simulate_run",
 ]

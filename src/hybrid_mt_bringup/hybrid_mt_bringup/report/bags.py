@@ -31,7 +31,7 @@ def types_from_definition(root: str, text: str) -> dict:
         header, _, body = section.partition("\n")
         if not header.startswith("MSG: "):
             continue
-        types.update(get_types_from_msg(body, _normalise_type(header[len("MSG: "):])))
+        types.update(get_types_from_msg(body, _normalise_type(header[len("MSG: ") :])))
     return types
 
 
@@ -53,6 +53,7 @@ def bag_typestore(connections):
         return store
     except Exception:
         from hybrid_mt_bringup.recorder_node import project_typestore
+
         return project_typestore()
 
 
@@ -76,11 +77,16 @@ def read_bag(path: Path) -> RunData:
     """The run recorded in bag ``path`` (deduplicated by step: the lockstep graph re-sends)."""
     from rosbags.rosbag2 import Reader
 
-    from hybrid_mt_control.control_law import LEVELS, LEVEL_NAMES
+    from hybrid_mt_control.control_law import LEVEL_NAMES, LEVELS
     from hybrid_mt_ga.gains_file import gains_from_parameters
 
-    wanted = {"/hmt/controller_state", "/hmt/motion_command", "/hmt/axis_command", "/hmt/reference",
-              "/diagnostics"}
+    wanted = {
+        "/hmt/controller_state",
+        "/hmt/motion_command",
+        "/hmt/axis_command",
+        "/hmt/reference",
+        "/diagnostics",
+    }
     states, motion, axis = {}, {}, {}
     trajectory_name, diag = None, {}
     with Reader(path) as reader:
@@ -106,29 +112,45 @@ def read_bag(path: Path) -> RunData:
     steps = sorted(states)
     n = len(steps)
     if steps != list(range(n)):
-        raise ReportError(f"{path}: controller states are not contiguous from step 0 (got {steps[0]}..{steps[-1]}, {n})")
+        raise ReportError(
+            f"{path}: controller states are not contiguous from step 0 (got "
+            f"{steps[0]}..{steps[-1]}, {n})"
+        )
     if states[steps[-1]].mode != 3:  # ControllerState.MODE_FINISHED
-        raise ReportError(f"{path}: the run did not finish (last mode {states[steps[-1]].mode}, "
-                          f"hold reason {states[steps[-1]].hold_reason!r})")
+        raise ReportError(
+            f"{path}: the run did not finish (last mode {states[steps[-1]].mode}, "
+            f"hold reason {states[steps[-1]].hold_reason!r})"
+        )
     commanded = [s for s in range(n - 1) if s in motion and s in axis]
     if len(commanded) != n - 1:
-        raise ReportError(f"{path}: motion/axis commands missing for {n - 1 - len(commanded)} steps")
+        raise ReportError(
+            f"{path}: motion/axis commands missing for {n - 1 - len(commanded)} steps"
+        )
     trajectory = custom.get("hmt.trajectory") or trajectory_name or "?"
     ran = LEVEL_NAMES.get(int(motion[0].control_level), "?")  # the level the controller applied
     level = custom.get("hmt.control_level") or ran
     if level != ran:
-        raise ReportError(f"{path}: recorded as level {level} but the controller ran {ran} "
-                          "(its gains file's control_level won over the launch argument)")
+        raise ReportError(
+            f"{path}: recorded as level {level} but the controller ran {ran} "
+            "(its gains file's control_level won over the launch argument)"
+        )
     mu = np.array([[axis[s].mu_x, axis[s].mu_y] for s in commanded])
-    strategy = custom.get("hmt.allocation_strategy") or ("fixed" if np.all(mu == 1.0) else "unknown")
+    strategy = custom.get("hmt.allocation_strategy") or (
+        "fixed" if np.all(mu == 1.0) else "unknown"
+    )
     if "hmt.gains" in custom:
         # The recorder's copy of the run's gains file (recorder_node.gains_from_file).
-        gains = gains_from_parameters(json.loads(custom["hmt.gains"]), f"{path}: custom_data hmt.gains").gains
+        gains = gains_from_parameters(
+            json.loads(custom["hmt.gains"]), f"{path}: custom_data hmt.gains"
+        ).gains
         gains = gains.at_level(LEVELS[level]) if level in LEVELS else gains
         gains = gains_lists(gains)
     else:
         gains = {}
-    stamps = [states[s].header.stamp.sec * 1_000_000_000 + states[s].header.stamp.nanosec for s in steps[:2]]
+    stamps = [
+        states[s].header.stamp.sec * 1_000_000_000 + states[s].header.stamp.nanosec
+        for s in steps[:2]
+    ]
     period_s = (stamps[1] - stamps[0]) * 1e-9 if n > 1 else 0.02
     period_s = round(period_s, 9)
     timing = {}
@@ -140,27 +162,40 @@ def read_bag(path: Path) -> RunData:
         except (ValueError, KeyError):
             pass
     if diag:
-        timing["allocation"] = {k: diag[k] for k in ("requests_served", "solve_time_median_ms", "solve_time_max_ms")
-                                if k in diag}
+        timing["allocation"] = {
+            k: diag[k]
+            for k in ("requests_served", "solve_time_median_ms", "solve_time_max_ms")
+            if k in diag
+        }
         timing["allocation"]["source"] = "mu_allocator /diagnostics (last message in the bag)"
     final = states[steps[-1]]
     run = RunData(
-        spec=RunSpec(trajectory, level, strategy), source=f"bag:{path}", gains=gains, period_s=period_s,
+        spec=RunSpec(trajectory, level, strategy),
+        source=f"bag:{path}",
+        gains=gains,
+        period_s=period_s,
         reference=np.array([_vec(states[s].reference_pose) for s in steps]),
         tool=np.array([_vec(states[s].actual_pose) for s in steps]),
         platform=np.array([_vec(states[s].platform_pose) for s in steps]),
         eps_position=np.array([states[s].position_contour_error_mm for s in steps]),
         eps_orientation=np.array([states[s].orientation_contour_error_rad for s in steps]),
-        mu=mu, increment=np.array([_vec(motion[s].reference_increment) for s in commanded]).reshape(-1, 6),
+        mu=mu,
+        increment=np.array([_vec(motion[s].reference_increment) for s in commanded]).reshape(
+            -1, 6
+        ),
         mu_platform=np.array([_vec(motion[s].platform_pose) for s in commanded]).reshape(-1, 6),
-        timing=timing)
+        timing=timing,
+    )
     # The controller's own running indices must agree with the series (a consistency check).
     if abs(final.iae_position_mm - float(np.mean(run.eps_position))) > 1e-9:
-        run.notes.append(f"controller's running IAE {final.iae_position_mm} differs from the series mean")
+        run.notes.append(
+            f"controller's running IAE {final.iae_position_mm} differs from the series mean"
+        )
     return run
 
 
 # -- recording graph runs for the report ----------------------------------------------------
+
 
 def _bag_complete(path: Path) -> bool:
     return (path / "metadata.yaml").is_file()
@@ -168,6 +203,7 @@ def _bag_complete(path: Path) -> bool:
 
 def _bag_custom(path: Path) -> dict:
     import yaml
+
     try:
         info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         return dict(info.get("custom_data") or {})
@@ -217,8 +253,11 @@ def run_recorded_graph(nodes, env: dict, log_dir: Path, timeout_s: float):
     codes = {}
     try:
         if recorder and not wait_for_subscribers(DEFAULT_TOPICS, 30.0, rec_graph.dead):
-            raise ReportError(f"the recorder did not come up: {rec_graph.dead() or 'no subscriptions after 30 s'} "
-                              f"(log in {log_dir})")
+            raise ReportError(
+                "the recorder did not come up: "
+                f"{rec_graph.dead() or 'no subscriptions after 30 s'} "
+                f"(log in {log_dir})"
+            )
         graph = Graph(others, env=env, log_dir=log_dir)
         # The monitor subscribes first, then starts the graph (monitor.py's start hook).
         record = wait_until_finished(graph, timeout_s, start=graph.start)
@@ -229,9 +268,17 @@ def run_recorded_graph(nodes, env: dict, log_dir: Path, timeout_s: float):
     return record, codes
 
 
-def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = DEFAULT_DURATION_S,
-                      seed: int = 1, timeout_s: float = 300.0, env: dict | None = None,
-                      force: bool = False, log=print) -> list[Path]:
+def record_graph_runs(
+    specs,
+    bags_dir: Path,
+    tuning: dict,
+    duration_s: float = DEFAULT_DURATION_S,
+    seed: int = 1,
+    timeout_s: float = 300.0,
+    env: dict | None = None,
+    force: bool = False,
+    log=print,
+) -> list[Path]:
     """Run the lockstep graph (launch file, record:=true) once per run spec and keep its bag in
     ``bags_dir/<trajectory>_<level>_<strategy>[_<duration>s]``. An existing complete bag that ran
     with the same gains is kept (unless ``force``). ``tuning``: trajectory -> TuningSource.
@@ -261,9 +308,13 @@ def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = D
             # two --params-file, and this rcl lets the second file's value win over the -p.
             gains = source.gains[spec.level]
             gains_file = write_gains_file(
-                bags_dir / "gains" / f"gains_{spec.trajectory}_{spec.level}.yaml", gains, spec.level,
-                f"{spec.level} gains of trajectory {spec.trajectory} for the report's graph runs, from "
-                f"{source.path}.")
+                bags_dir / "gains" / f"gains_{spec.trajectory}_{spec.level}.yaml",
+                gains,
+                spec.level,
+                f"{spec.level} gains of trajectory {spec.trajectory} for the report's graph runs, "
+                "from "
+                f"{source.path}.",
+            )
             expected = {"control_level": spec.level, **gains_lists(gains)}
             bag = bags_dir / (spec.bag_name + suffix)
             if bag.exists():
@@ -274,31 +325,54 @@ def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = D
                     written.append(bag)
                     continue
                 import shutil
-                log(f"report: replacing {bag} ({'incomplete' if not _bag_complete(bag) else 'other gains' if not same else 'forced'})")
+
+                why = (
+                    "incomplete"
+                    if not _bag_complete(bag)
+                    else "other gains"
+                    if not same
+                    else "forced"
+                )
+                log(f"report: replacing {bag} ({why})")
                 shutil.rmtree(bag)
-            _, nodes = parse_launch(default_launch_file(), {
-                "trajectory": spec.trajectory, "control_level": spec.level,
-                "allocation_strategy": spec.strategy, "clock_mode": "lockstep",
-                "gains_file": str(gains_file.resolve()), "allocation_seed": str(seed),
-                "record": "true", "bag_path": str(bag.resolve())})
+            _, nodes = parse_launch(
+                default_launch_file(),
+                {
+                    "trajectory": spec.trajectory,
+                    "control_level": spec.level,
+                    "allocation_strategy": spec.strategy,
+                    "clock_mode": "lockstep",
+                    "gains_file": str(gains_file.resolve()),
+                    "allocation_seed": str(seed),
+                    "record": "true",
+                    "bag_path": str(bag.resolve()),
+                },
+            )
             for node in nodes:
                 if node.name == "trajectory_generator" and suffix:
                     node.params.append(("duration_s", f"{float(duration_s)!r}"))
                 if node.name == "recorder":
                     node.params.append(("metadata.duration_s", f"{float(duration_s)!r}"))
                     node.params.append(("metadata.tuning_source", source.path))
-            log(f"report: recording the graph: trajectory {spec.trajectory}, {spec.level}, "
-                f"{STRATEGY_SHORT[spec.strategy]} -> {bag}", )
+            log(
+                f"report: recording the graph: trajectory {spec.trajectory}, {spec.level}, "
+                f"{STRATEGY_SHORT[spec.strategy]} -> {bag}",
+            )
             for attempt in (1, 2):
                 started = time.monotonic()
-                record, codes = run_recorded_graph(nodes, env, bags_dir / "logs" / (spec.bag_name + suffix),
-                                                   timeout_s)
+                record, codes = run_recorded_graph(
+                    nodes, env, bags_dir / "logs" / (spec.bag_name + suffix), timeout_s
+                )
                 if not record.finished:
-                    raise ReportError(f"graph run {spec.key} did not finish: {record.summary()} "
-                                      f"(logs in {bags_dir / 'logs'})")
+                    raise ReportError(
+                        f"graph run {spec.key} did not finish: {record.summary()} "
+                        f"(logs in {bags_dir / 'logs'})"
+                    )
                 if codes.get("recorder") != 0 or not _bag_complete(bag):
-                    raise ReportError(f"recorder of {spec.key} exited with {codes.get('recorder')}; "
-                                      f"bag {bag} incomplete")
+                    raise ReportError(
+                        f"recorder of {spec.key} exited with {codes.get('recorder')}; "
+                        f"bag {bag} incomplete"
+                    )
                 try:
                     read_bag(bag)  # every step recorded?
                     break
@@ -306,6 +380,7 @@ def record_graph_runs(specs, bags_dir: Path, tuning: dict, duration_s: float = D
                     if attempt == 2:
                         raise
                     import shutil
+
                     log(f"report:   bag incomplete ({exc}); recording once more")
                     shutil.rmtree(bag)
             log(f"report:   {record.summary()} ({time.monotonic() - started:.1f} s)")

@@ -51,7 +51,11 @@ def build_report(args) -> dict:
     report_dir = out_dir / "report"
     trajectories = tuple(args.trajectories)
     specs = needed_runs(trajectories, tuple(args.levels), tuple(args.strategies))
-    tuning = {t: src for t in trajectories if (src := load_tuning(t, out_dir, args.tuning_dir)) is not None}
+    tuning = {
+        t: src
+        for t in trajectories
+        if (src := load_tuning(t, out_dir, args.tuning_dir)) is not None
+    }
     use_bags = not args.simulate
     use_sim = not args.from_bags_only
     expected_n = int(round(args.duration / 0.02)) + 1
@@ -64,8 +68,15 @@ def build_report(args) -> dict:
         if missing:
             raise ReportError(f"no tuned gains for trajectories {missing}; run tune_offline first")
         record_dir = Path(args.bags[0]) if args.bags else out_dir / "bags"
-        record_graph_runs(specs, record_dir, tuning, args.duration, args.seed, args.timeout,
-                          force=args.force_record)
+        record_graph_runs(
+            specs,
+            record_dir,
+            tuning,
+            args.duration,
+            args.seed,
+            args.timeout,
+            force=args.force_record,
+        )
         bag_dirs = list(dict.fromkeys([*bag_dirs, record_dir]))
 
     bag_runs: dict[str, RunData] = {}
@@ -84,19 +95,31 @@ def build_report(args) -> dict:
                 bag_runs[run.spec.key] = run  # newest last
     for key, run in bag_runs.items():
         source = tuning.get(run.spec.trajectory)
-        if source is not None and run.gains and run.gains != gains_lists(source.gains[run.spec.level]):
-            warnings.append(f"{key}: the bag ran with other gains than {source.path} (the tables show the bag's)")
+        if (
+            source is not None
+            and run.gains
+            and run.gains != gains_lists(source.gains[run.spec.level])
+        ):
+            warnings.append(
+                f"{key}: the bag ran with other gains than {source.path} (the tables show the "
+                "bag's)"
+            )
     runs: dict[str, RunData] = {}
     sim_runs: dict[str, RunData] = {}
     for spec in specs:
         if spec.key in bag_runs:
             runs[spec.key] = bag_runs[spec.key]
         if use_sim and spec.trajectory in tuning:  # also beside a bag: the agreement check
-            sim_runs[spec.key] = simulate_run(spec, tuning[spec.trajectory].gains[spec.level], args.duration, args.seed)
+            sim_runs[spec.key] = simulate_run(
+                spec, tuning[spec.trajectory].gains[spec.level], args.duration, args.seed
+            )
             runs.setdefault(spec.key, sim_runs[spec.key])
     if not runs:
-        raise ReportError("no runs: no matching bags" + ("" if use_sim else " (--from-bags-only)")
-                          + (" and no tuned gains" if use_sim else ""))
+        raise ReportError(
+            "no runs: no matching bags"
+            + ("" if use_sim else " (--from-bags-only)")
+            + (" and no tuned gains" if use_sim else "")
+        )
     missing = [s.key for s in specs if s.key not in runs]
     if missing:
         warnings.append(f"runs missing: {', '.join(missing)}")
@@ -118,8 +141,15 @@ def build_report(args) -> dict:
             m = metrics.get(RunSpec(traj, level, "fixed").key)
             if m is None:
                 continue
-            row = {k: m[k] for k in ("iae_position_mm", "er_max_position_mm", "iae_orientation_rad",
-                                     "er_max_orientation_rad")}
+            row = {
+                k: m[k]
+                for k in (
+                    "iae_position_mm",
+                    "er_max_position_mm",
+                    "iae_orientation_rad",
+                    "er_max_orientation_rad",
+                )
+            }
             row["gains"] = m["gains"]
             stats = (tuning.get(traj).stats.get(level) if traj in tuning else None) or {}
             row["tuning"] = {**stats, "source": tuning[traj].path if traj in tuning else None}
@@ -131,9 +161,22 @@ def build_report(args) -> dict:
             m = metrics.get(RunSpec(traj, "CCPM", strategy).key)
             if m is None:
                 continue
-            alloc[strategy] = {k: m[k] for k in ("iae_position_mm", "er_max_position_mm", "iae_orientation_rad",
-                                                 "er_max_orientation_rad") }
-            for k in ("mu", "leg_motion", "ga_vs_exact", "fluctuation_position_mm", "fluctuation_orientation_rad"):
+            alloc[strategy] = {
+                k: m[k]
+                for k in (
+                    "iae_position_mm",
+                    "er_max_position_mm",
+                    "iae_orientation_rad",
+                    "er_max_orientation_rad",
+                )
+            }
+            for k in (
+                "mu",
+                "leg_motion",
+                "ga_vs_exact",
+                "fluctuation_position_mm",
+                "fluctuation_orientation_rad",
+            ):
                 if k in m:
                     alloc[strategy][k] = m[k]
             alloc[strategy]["allocation_timing"] = m["timing"].get("allocation")
@@ -143,12 +186,24 @@ def build_report(args) -> dict:
 
     report_dir.mkdir(parents=True, exist_ok=True)
     figures = make_figures(runs, trajectories, report_dir / "figures")
-    mode = ("simulator only (--simulate)" if args.simulate else "bags only (--from-bags-only)"
-            if args.from_bags_only else "bags where recorded, simulator for the rest")
+    mode = (
+        "simulator only (--simulate)"
+        if args.simulate
+        else "bags only (--from-bags-only)"
+        if args.from_bags_only
+        else "bags where recorded, simulator for the rest"
+    )
     report = {
-        "generated_by": "hybrid_mt_bringup.report", "mode": mode, "report_dir": str(report_dir),
-        "settings": {"trajectories": list(trajectories), "levels": list(args.levels),
-                     "strategies": list(args.strategies), "duration_s": args.duration, "seed": args.seed},
+        "generated_by": "hybrid_mt_bringup.report",
+        "mode": mode,
+        "report_dir": str(report_dir),
+        "settings": {
+            "trajectories": list(trajectories),
+            "levels": list(args.levels),
+            "strategies": list(args.strategies),
+            "duration_s": args.duration,
+            "seed": args.seed,
+        },
         "gains_sources": {t: src.path for t, src in tuning.items()},
         "paper": {"levels": PAPER_LEVELS, "allocation": PAPER_ALLOCATION, "note": PAPER_NOTE},
         "tables": tables,
@@ -158,11 +213,15 @@ def build_report(args) -> dict:
         "warnings": warnings,
     }
     if use_sim and use_bags:
-        agreement = {k: series_difference(bag_runs[k], sim_runs[k]) for k in bag_runs if k in sim_runs}
+        agreement = {
+            k: series_difference(bag_runs[k], sim_runs[k]) for k in bag_runs if k in sim_runs
+        }
         if agreement:
             report["agreement"] = agreement
     if use_sim:
-        report["diagnostics"] = {"constant_mu": constant_mu_diagnostic(tuning, trajectories, args.duration)}
+        report["diagnostics"] = {
+            "constant_mu": constant_mu_diagnostic(tuning, trajectories, args.duration)
+        }
     (report_dir / "report.json").write_text(json.dumps(_json_safe(report), indent=2) + "\n")
     (report_dir / "report.md").write_text(markdown(report, runs))
     return report

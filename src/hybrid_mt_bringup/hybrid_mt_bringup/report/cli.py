@@ -1,13 +1,15 @@
 """`report`: the paper's tables, claims and figures, from bags of graph runs and/or the simulator.
 
-    report --out out                          # bags in out/bags where present, simulator for the rest
+    report --out out                          # bags in out/bags where present, simulator for the
+    rest
     report --out out --simulate               # the in-process simulator only
     report --out out --from-bags-only         # recorded bags only (no simulator at all)
     report --out out --record-graph           # first record the missing graph runs into out/bags
     report --out out --bags DIR [DIR ...]     # bags from elsewhere (directories are searched)
 
 Writes ``<out>/report/``: ``report.md`` (Tables 3, 5, 7 and 9, 10, 11 beside the paper's
-published values; the paper's qualitative claims checked one by one with a verdict), ``report.json``
+published values; the paper's qualitative claims checked one by one with a verdict),
+``report.json``
 (every number of the tables, per trajectory, level and strategy) and ``figures/*.png`` (in the
 manner of Figs. 12, 14, 16-26).
 
@@ -31,29 +33,67 @@ import sys
 from pathlib import Path
 
 from hybrid_mt_bringup.report.build import build_report
-from hybrid_mt_bringup.report.paper import DEFAULT_DURATION_S, LEVEL_ORDER, STRATEGY_ORDER, TRAJECTORIES
+from hybrid_mt_bringup.report.paper import (
+    DEFAULT_DURATION_S,
+    LEVEL_ORDER,
+    STRATEGY_ORDER,
+    TRAJECTORIES,
+)
 from hybrid_mt_bringup.report.runs import ReportError
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="report", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out"), help="output root; the report goes to OUT/report")
-    parser.add_argument("--bags", type=Path, nargs="+", help="bag directories or folders of bags (default OUT/bags)")
+    parser.add_argument(
+        "--out", type=Path, default=Path("out"), help="output root; the report goes to OUT/report"
+    )
+    parser.add_argument(
+        "--bags",
+        type=Path,
+        nargs="+",
+        help="bag directories or folders of bags (default OUT/bags)",
+    )
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--simulate", action="store_true", help="the in-process simulator only (ignore bags)")
-    source.add_argument("--from-bags-only", action="store_true", help="recorded bags only (no simulator)")
-    parser.add_argument("--record-graph", action="store_true",
-                        help="first run the lockstep graph with record:=true for every run without a bag")
-    parser.add_argument("--force-record", action="store_true", help="with --record-graph: record again even if a bag exists")
-    parser.add_argument("--trajectories", nargs="+", default=list(TRAJECTORIES), choices=TRAJECTORIES)
+    source.add_argument(
+        "--simulate", action="store_true", help="the in-process simulator only (ignore bags)"
+    )
+    source.add_argument(
+        "--from-bags-only", action="store_true", help="recorded bags only (no simulator)"
+    )
+    parser.add_argument(
+        "--record-graph",
+        action="store_true",
+        help="first run the lockstep graph with record:=true for every run without a bag",
+    )
+    parser.add_argument(
+        "--force-record",
+        action="store_true",
+        help="with --record-graph: record again even if a bag exists",
+    )
+    parser.add_argument(
+        "--trajectories", nargs="+", default=list(TRAJECTORIES), choices=TRAJECTORIES
+    )
     parser.add_argument("--levels", nargs="+", default=list(LEVEL_ORDER), choices=LEVEL_ORDER)
-    parser.add_argument("--strategies", nargs="+", default=list(STRATEGY_ORDER), choices=STRATEGY_ORDER)
-    parser.add_argument("--duration", type=float, default=DEFAULT_DURATION_S,
-                        help="seconds of each paper trajectory (default 10, the paper's)")
+    parser.add_argument(
+        "--strategies", nargs="+", default=list(STRATEGY_ORDER), choices=STRATEGY_ORDER
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=DEFAULT_DURATION_S,
+        help="seconds of each paper trajectory (default 10, the paper's)",
+    )
     parser.add_argument("--seed", type=int, default=1, help="seed of the online GA allocation")
-    parser.add_argument("--tuning-dir", type=Path, nargs="*", default=[],
-                        help="more folders with tuning_<trajectory>.json (after OUT/tuning)")
-    parser.add_argument("--timeout", type=float, default=300.0, help="seconds per graph run (--record-graph)")
+    parser.add_argument(
+        "--tuning-dir",
+        type=Path,
+        nargs="*",
+        default=[],
+        help="more folders with tuning_<trajectory>.json (after OUT/tuning)",
+    )
+    parser.add_argument(
+        "--timeout", type=float, default=300.0, help="seconds per graph run (--record-graph)"
+    )
     args = parser.parse_args(argv)
     if args.record_graph and args.simulate:
         parser.error("--record-graph records bags; it cannot go with --simulate")
@@ -67,7 +107,9 @@ def main(argv=None) -> int:
     counts = {}
     for c in report["claims"]:
         counts[c["verdict"]] = counts.get(c["verdict"], 0) + 1
-    print(f"report: {len(report['runs'])} runs ({report['mode']}), {len(report['figures'])} figures, claims: "
-          + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    print(
+        f"report: {len(report['runs'])} runs ({report['mode']}), {len(report['figures'])} "
+        "figures, claims: " + ", ".join(f"{v} {k}" for k, v in counts.items())
+    )
     print(f"report: wrote {Path(report['report_dir']) / 'report.md'} and report.json")
     return 0

@@ -26,12 +26,17 @@ def _g(value) -> str:
 
 
 def levels_table(traj: str, tables: dict) -> list[str]:
-    lines = [f"### Trajectory {traj} (form of {TABLE_OF[traj]})", "",
-             "Gains: ours (card command units per mm or rad) | paper's (unstated units: not comparable in "
-             "absolute value). Indices: ours | paper's.", "",
-             "| level | axis | Kv | Ke | Kc | paper Kv | paper Ke | paper Kc | IAE pos (mm) | paper | "
-             "Er,max pos (mm) | paper | IAE ori (rad) | paper | Er,max ori (rad) | paper |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"### Trajectory {traj} (form of {TABLE_OF[traj]})",
+        "",
+        "Gains: ours (card command units per mm or rad) | paper's (unstated units: not comparable "
+        "in "
+        "absolute value). Indices: ours | paper's.",
+        "",
+        "| level | axis | Kv | Ke | Kc | paper Kv | paper Ke | paper Kc | IAE pos (mm) | paper | "
+        "Er,max pos (mm) | paper | IAE ori (rad) | paper | Er,max ori (rad) | paper |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for level in LEVEL_ORDER:
         row = tables.get(level)
         if row is None:
@@ -45,29 +50,46 @@ def levels_table(traj: str, tables: dict) -> list[str]:
             theirs = [_g(paper[f].get(axis)) for f in ("kv", "ke", "kc")]
             if i == 0:
                 idx = []
-                for key, pkey, d in (("iae_position_mm", "iae_position", 4), ("er_max_position_mm", "er_max_position", 4),
-                                     ("iae_orientation_rad", "iae_orientation", 5),
-                                     ("er_max_orientation_rad", "er_max_orientation", 5)):
+                for key, pkey, d in (
+                    ("iae_position_mm", "iae_position", 4),
+                    ("er_max_position_mm", "er_max_position", 4),
+                    ("iae_orientation_rad", "iae_orientation", 5),
+                    ("er_max_orientation_rad", "er_max_orientation", 5),
+                ):
                     idx += [fmt(row.get(key), d), _g(paper.get(pkey))]
                 lines.append(f"| {level} | {axis} | " + " | ".join(ours + theirs + idx) + " |")
             else:
                 lines.append(f"|  | {axis} | " + " | ".join(ours + theirs) + " | | | | | | | | |")
     lines.append("")
-    stats = [f"{lv}: {tables[lv]['tuning']['evaluations']} evaluations, {tables[lv]['tuning']['wall_time_s']:.1f} s"
-             for lv in LEVEL_ORDER if lv in tables and (tables[lv].get("tuning") or {}).get("evaluations") is not None]
+    stats = [
+        f"{lv}: {tables[lv]['tuning']['evaluations']} evaluations, "
+        f"{tables[lv]['tuning']['wall_time_s']:.1f} s"
+        for lv in LEVEL_ORDER
+        if lv in tables and (tables[lv].get("tuning") or {}).get("evaluations") is not None
+    ]
     if stats:
-        lines += ["GA tuning (offline, loop-wise, Tables 2/4/6 settings): " + "; ".join(stats) + ".", ""]
+        lines += [
+            "GA tuning (offline, loop-wise, Tables 2/4/6 settings): " + "; ".join(stats) + ".",
+            "",
+        ]
     return lines
 
 
 def allocation_table(traj: str, rows: dict) -> list[str]:
     paper = PAPER_ALLOCATION.get(traj, {})
-    title = {"one": "Table 9 (position)", "two": "no table in the paper: Sec. 4.5.2, allocation irrelevant",
-             "three": "Tables 10 (position) and 11 (orientation)"}[traj]
-    lines = [f"### Trajectory {traj}: without vs with allocation ({title})", "",
-             "| run | IAE pos (mm) | paper | Er,max pos (mm) | paper | IAE ori (rad) | paper | Er,max ori (rad) | paper "
-             "| mean mu | mu != 1 | leg motion f / f(1,1) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    title = {
+        "one": "Table 9 (position)",
+        "two": "no table in the paper: Sec. 4.5.2, allocation irrelevant",
+        "three": "Tables 10 (position) and 11 (orientation)",
+    }[traj]
+    lines = [
+        f"### Trajectory {traj}: without vs with allocation ({title})",
+        "",
+        "| run | IAE pos (mm) | paper | Er,max pos (mm) | paper | IAE ori (rad) | paper | Er,max "
+        "ori (rad) | paper "
+        "| mean mu | mu != 1 | leg motion f / f(1,1) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for strategy in STRATEGY_ORDER:
         row = rows.get(strategy)
         if row is None:
@@ -75,13 +97,19 @@ def allocation_table(traj: str, rows: dict) -> list[str]:
         p = paper.get(strategy, {})
         mu = row.get("mu", {})
         leg = row.get("leg_motion", {})
-        cells = [fmt(row["iae_position_mm"], 4), _g(p.get("iae_position")),
-                 fmt(row["er_max_position_mm"], 4), _g(p.get("er_max_position")),
-                 fmt(row["iae_orientation_rad"], 5), _g(p.get("iae_orientation")),
-                 fmt(row["er_max_orientation_rad"], 5), _g(p.get("er_max_orientation")),
-                 f"({mu['mean'][0]:.3f}, {mu['mean'][1]:.3f})" if mu else "—",
-                 f"{100 * mu.get('fraction_off_one', 0):.0f}%" if mu else "—",
-                 f"{leg['ratio_to_at_one']:.4f}" if leg else "—"]
+        cells = [
+            fmt(row["iae_position_mm"], 4),
+            _g(p.get("iae_position")),
+            fmt(row["er_max_position_mm"], 4),
+            _g(p.get("er_max_position")),
+            fmt(row["iae_orientation_rad"], 5),
+            _g(p.get("iae_orientation")),
+            fmt(row["er_max_orientation_rad"], 5),
+            _g(p.get("er_max_orientation")),
+            f"({mu['mean'][0]:.3f}, {mu['mean'][1]:.3f})" if mu else "—",
+            f"{100 * mu.get('fraction_off_one', 0):.0f}%" if mu else "—",
+            f"{leg['ratio_to_at_one']:.4f}" if leg else "—",
+        ]
         lines.append(f"| {STRATEGY_LABEL[strategy]} | " + " | ".join(cells) + " |")
     lines.append("")
     return lines
@@ -89,65 +117,125 @@ def allocation_table(traj: str, rows: dict) -> list[str]:
 
 def markdown(report: dict, runs: dict) -> str:
     s = report["settings"]
-    lines = ["# Report: Chin & Chen (2007) reproduced on the simulated hybrid machine", "",
-             f"Generated by `report` ({report['mode']}). Trajectories: {', '.join(s['trajectories'])}; "
-             f"duration {s['duration_s']:g} s per run; allocation seed {s['seed']}.", "",
-             "Sources of the runs:", ""]
+    lines = [
+        "# Report: Chin & Chen (2007) reproduced on the simulated hybrid machine",
+        "",
+        f"Generated by `report` ({report['mode']}). Trajectories: {', '.join(s['trajectories'])}; "
+        f"duration {s['duration_s']:g} s per run; allocation seed {s['seed']}.",
+        "",
+        "Sources of the runs:",
+        "",
+    ]
     for key, run in report["runs"].items():
         lines.append(f"- `{key}`: {run['source']}")
-    lines += ["", "Gains (never re-tuned by the report): a bag's run shows the gains the bag ran with (its "
-              "custom_data `hmt.gains`); the simulator and the GA tuning statistics use:", ""]
+    lines += [
+        "",
+        "Gains (never re-tuned by the report): a bag's run shows the gains the bag ran with (its "
+        "custom_data `hmt.gains`); the simulator and the GA tuning statistics use:",
+        "",
+    ]
     for traj, src in report["gains_sources"].items():
         lines.append(f"- trajectory {traj}: {src}")
     for warning in report.get("warnings", []):
         lines.append(f"- warning: {warning}")
-    lines += ["", PAPER_NOTE, "",
-              "Contour error: the Koren-style estimate at the reference point, IAE = mean |E|, "
-              "Er,max = max |E| over the run (docs/control-law.md). Levels without allocation run with mu = (1, 1).",
-              "", "## Tuned gains and tracking results (Tables 3, 5, 7)", ""]
+    lines += [
+        "",
+        PAPER_NOTE,
+        "",
+        "Contour error: the Koren-style estimate at the reference point, IAE = mean |E|, "
+        "Er,max = max |E| over the run (docs/control-law.md). Levels without allocation run with "
+        "mu = (1, 1).",
+        "",
+        "## Tuned gains and tracking results (Tables 3, 5, 7)",
+        "",
+    ]
     for traj in s["trajectories"]:
         lines += levels_table(traj, report["tables"]["levels"].get(traj, {}))
-    lines += ["## Motion allocation (Tables 9, 10, 11)", "",
-              "Without allocation mu = (1, 1); GA = the paper's online GA (Table 8: 2 x 10 bits, population 20, "
-              "10 generations); exact = the true minimiser of the leg motion (Eq. 14) at the same state. "
-              "'mu != 1': share of the steps with an x-y part where mu differs from (1, 1); 'leg motion': "
-              "summed f(mu) over summed f(1, 1) at the states of the run.", ""]
+    lines += [
+        "## Motion allocation (Tables 9, 10, 11)",
+        "",
+        "Without allocation mu = (1, 1); GA = the paper's online GA (Table 8: 2 x 10 bits, "
+        "population 20, "
+        "10 generations); exact = the true minimiser of the leg motion (Eq. 14) at the same "
+        "state. "
+        "'mu != 1': share of the steps with an x-y part where mu differs from (1, 1); 'leg "
+        "motion': "
+        "summed f(mu) over summed f(1, 1) at the states of the run.",
+        "",
+    ]
     for traj in s["trajectories"]:
         rows = report["tables"]["allocation"].get(traj, {})
         if rows:
             lines += allocation_table(traj, rows)
-    lines += ["## The paper's claims, checked", "",
-              "| # | claim | paper | criterion | measured | verdict |", "|---|---|---|---|---|---|"]
+    lines += [
+        "## The paper's claims, checked",
+        "",
+        "| # | claim | paper | criterion | measured | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
     for c in report["claims"]:
-        lines.append(f"| {c['id']} | {c['claim']} | {c['paper']} | {c['criterion']} | {c['measured']} | **{c['verdict']}** |")
+        lines.append(
+            f"| {c['id']} | {c['claim']} | {c['paper']} | {c['criterion']} | {c['measured']} | "
+            f"**{c['verdict']}** |"
+        )
     notes = [c for c in report["claims"] if c.get("note")]
     if notes:
         lines += ["", "Notes:", ""]
         lines += [f"- {c['id']}: {c['note']}" for c in notes]
     diag = report.get("diagnostics", {}).get("constant_mu")
-    lines += ["", "## Why allocation raises Er,max here", "",
-              "The gains were tuned loop-wise with mu = (1, 1): the x-y loops were tuned through the base's plants "
-              "(Eq. 16-17). Whatever share 1 - mu of the x-y command the allocation gives the platform is executed "
-              "by the legs (Eq. 26; leg plant Eq. 15, a different integrator gain and the same 50 ms card hold), so "
-              "the x-y loop gain changes with mu. The allocation of Eq. 14 minimises leg motion step by step, "
-              "not the contour error; on trajectory three it takes mu down to 0 on some steps, where the loops "
-              "tuned for mu = 1 are close to their stability limit."]
+    lines += [
+        "",
+        "## Why allocation raises Er,max here",
+        "",
+        "The gains were tuned loop-wise with mu = (1, 1): the x-y loops were tuned through the "
+        "base's plants "
+        "(Eq. 16-17). Whatever share 1 - mu of the x-y command the allocation gives the platform "
+        "is executed "
+        "by the legs (Eq. 26; leg plant Eq. 15, a different integrator gain and the same 50 ms "
+        "card hold), so "
+        "the x-y loop gain changes with mu. The allocation of Eq. 14 minimises leg motion step by "
+        "step, "
+        "not the contour error; on trajectory three it takes mu down to 0 on some steps, where "
+        "the loops "
+        "tuned for mu = 1 are close to their stability limit.",
+    ]
     if diag:
-        lines += ["", "Diagnostic (simulator only, not part of the bag/simulator comparison): CCPM with a constant "
-                  "mu, same gains:", "", "| trajectory | mu | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) |",
-                  "|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "Diagnostic (simulator only, not part of the bag/simulator comparison): CCPM with a "
+            "constant "
+            "mu, same gains:",
+            "",
+            "| trajectory | mu | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori "
+            "(rad) |",
+            "|---|---|---|---|---|---|",
+        ]
         for row in diag:
-            lines.append(f"| {row['trajectory']} | ({row['mu'][0]:g}, {row['mu'][1]:g}) | {fmt(row['iae_position_mm'], 4)} | "
-                         f"{fmt(row['er_max_position_mm'], 4)} | {fmt(row['iae_orientation_rad'], 5)} | "
-                         f"{fmt(row['er_max_orientation_rad'], 5)} |")
-        lines += ["", "A small constant platform share can lower Er,max (as the paper reports); a large one "
-                  "destabilises loops tuned for mu = 1 ('diverged'). Re-tuning the gains with the allocation in the "
-                  "loop would be the consistent procedure; the paper does not say whether it did."]
+            lines.append(
+                f"| {row['trajectory']} | ({row['mu'][0]:g}, {row['mu'][1]:g}) | "
+                f"{fmt(row['iae_position_mm'], 4)} | "
+                f"{fmt(row['er_max_position_mm'], 4)} | {fmt(row['iae_orientation_rad'], 5)} | "
+                f"{fmt(row['er_max_orientation_rad'], 5)} |"
+            )
+        lines += [
+            "",
+            "A small constant platform share can lower Er,max (as the paper reports); a large one "
+            "destabilises loops tuned for mu = 1 ('diverged'). Re-tuning the gains with the "
+            "allocation in the "
+            "loop would be the consistent procedure; the paper does not say whether it did.",
+        ]
     agreement = report.get("agreement")
     if agreement:
-        lines += ["", "## Graph (bags) vs in-process simulator", "",
-                  "Same gains, same seed; largest absolute difference of any per-sample series or index:", "",
-                  "| run | max difference |", "|---|---|"]
+        lines += [
+            "",
+            "## Graph (bags) vs in-process simulator",
+            "",
+            "Same gains, same seed; largest absolute difference of any per-sample series or "
+            "index:",
+            "",
+            "| run | max difference |",
+            "|---|---|",
+        ]
         lines += [f"| `{k}` | {v:.3g} |" for k, v in agreement.items()]
     lines += ["", "## Figures", ""]
     for fig in report["figures"]:

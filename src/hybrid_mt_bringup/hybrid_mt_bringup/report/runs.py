@@ -13,7 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hybrid_mt_bringup.report.paper import LEVEL_ORDER, NEGLIGIBLE, ONLINE_BUDGET_MS, STRATEGY_ORDER
+from hybrid_mt_bringup.report.paper import (
+    LEVEL_ORDER,
+    NEGLIGIBLE,
+    ONLINE_BUDGET_MS,
+    STRATEGY_ORDER,
+)
 
 
 class ReportError(RuntimeError):
@@ -52,19 +57,19 @@ class RunData:
     """One closed-loop run as per-sample series (N samples; M = N - 1 commanded steps)."""
 
     spec: RunSpec
-    source: str                    # "simulator" or "bag:<path>"
-    gains: dict                    # kc/ke/kv lists at the run's level
+    source: str  # "simulator" or "bag:<path>"
+    gains: dict  # kc/ke/kv lists at the run's level
     period_s: float
-    reference: np.ndarray          # [N, 6] mm, rad
-    tool: np.ndarray               # [N, 6] mm, rad
-    platform: np.ndarray           # [N, 6] mm, rad (forward kinematics)
-    eps_position: np.ndarray       # [N] |E_r| mm
-    eps_orientation: np.ndarray    # [N] |E_or| rad
-    mu: np.ndarray                 # [M, 2]
-    increment: np.ndarray          # [M, 6] planned step the allocation saw (Eq. 8)
-    mu_platform: np.ndarray        # [M, 6] platform pose the allocation saw
+    reference: np.ndarray  # [N, 6] mm, rad
+    tool: np.ndarray  # [N, 6] mm, rad
+    platform: np.ndarray  # [N, 6] mm, rad (forward kinematics)
+    eps_position: np.ndarray  # [N] |E_r| mm
+    eps_orientation: np.ndarray  # [N] |E_or| rad
+    mu: np.ndarray  # [M, 2]
+    increment: np.ndarray  # [M, 6] planned step the allocation saw (Eq. 8)
+    mu_platform: np.ndarray  # [M, 6] platform pose the allocation saw
     diverged_at: int = -1
-    timing: dict = field(default_factory=dict)   # wall times, solver times: not reproducible
+    timing: dict = field(default_factory=dict)  # wall times, solver times: not reproducible
     notes: list = field(default_factory=list)
 
     @property
@@ -89,42 +94,65 @@ def run_metrics(run: RunData) -> dict:
     """Every reproducible index of a run (the same function for bags and for the simulator)."""
     from hybrid_mt_ga.allocation import XY_STEP_THRESHOLD_MM, allocation_objective, exact_mu
 
-    out = {"n_samples": run.n_samples, "duration_s": (run.n_samples - 1) * run.period_s,
-           "diverged_at": int(run.diverged_at)}
+    out = {
+        "n_samples": run.n_samples,
+        "duration_s": (run.n_samples - 1) * run.period_s,
+        "diverged_at": int(run.diverged_at),
+    }
     if run.diverged_at >= 0:
-        out.update(iae_position_mm=math.inf, er_max_position_mm=math.inf,
-                   iae_orientation_rad=math.inf, er_max_orientation_rad=math.inf)
+        out.update(
+            iae_position_mm=math.inf,
+            er_max_position_mm=math.inf,
+            iae_orientation_rad=math.inf,
+            er_max_orientation_rad=math.inf,
+        )
         return out
     out["iae_position_mm"] = float(np.mean(run.eps_position))
     out["er_max_position_mm"] = float(np.max(run.eps_position))
     out["iae_orientation_rad"] = float(np.mean(run.eps_orientation))
     out["er_max_orientation_rad"] = float(np.max(run.eps_orientation))
-    out["fluctuation_position_mm"], out["fluctuation_position_rel"] = _fluctuation(run.eps_position)
-    out["fluctuation_orientation_rad"], out["fluctuation_orientation_rel"] = _fluctuation(run.eps_orientation)
+    out["fluctuation_position_mm"], out["fluctuation_position_rel"] = _fluctuation(
+        run.eps_position
+    )
+    out["fluctuation_orientation_rad"], out["fluctuation_orientation_rel"] = _fluctuation(
+        run.eps_orientation
+    )
     err = run.reference - run.tool
     out["final_position_error_mm"] = float(np.linalg.norm(err[-1, :3]))
     # Allocation: the mu history and the leg motion (Eq. 14) it produced, with f evaluated by the
     # allocation module's exact-IK objective at the states the allocation saw.
     mu = run.mu
-    relevant = (np.abs(run.increment[:, 0]) > XY_STEP_THRESHOLD_MM) | (np.abs(run.increment[:, 1]) > XY_STEP_THRESHOLD_MM)
+    relevant = (np.abs(run.increment[:, 0]) > XY_STEP_THRESHOLD_MM) | (
+        np.abs(run.increment[:, 1]) > XY_STEP_THRESHOLD_MM
+    )
     off_one = np.any(np.abs(mu - 1.0) > 1e-9, axis=1)
-    out["mu"] = {"mean": mu.mean(axis=0).tolist() if len(mu) else [1.0, 1.0],
-                 "min": mu.min(axis=0).tolist() if len(mu) else [1.0, 1.0],
-                 "relevant_steps": int(relevant.sum()),
-                 "steps_off_one": int(off_one.sum()),
-                 "fraction_off_one": float(off_one[relevant].mean()) if relevant.any() else 0.0}
+    out["mu"] = {
+        "mean": mu.mean(axis=0).tolist() if len(mu) else [1.0, 1.0],
+        "min": mu.min(axis=0).tolist() if len(mu) else [1.0, 1.0],
+        "relevant_steps": int(relevant.sum()),
+        "steps_off_one": int(off_one.sum()),
+        "fraction_off_one": float(off_one[relevant].mean()) if relevant.any() else 0.0,
+    }
     if relevant.any():
         inc, pose = run.increment[relevant], run.mu_platform[relevant]
-        f_mu = np.array([allocation_objective(d, p, m) for d, p, m in zip(inc, pose, mu[relevant])])
+        f_mu = np.array(
+            [allocation_objective(d, p, m) for d, p, m in zip(inc, pose, mu[relevant])]
+        )
         f_11 = np.array([allocation_objective(d, p, np.ones(2)) for d, p in zip(inc, pose)])
-        out["leg_motion"] = {"sum_f_mm2": float(f_mu.sum()), "sum_f_at_one_mm2": float(f_11.sum()),
-                             "ratio_to_at_one": float(f_mu.sum() / f_11.sum()) if f_11.sum() > 0 else 1.0}
+        out["leg_motion"] = {
+            "sum_f_mm2": float(f_mu.sum()),
+            "sum_f_at_one_mm2": float(f_11.sum()),
+            "ratio_to_at_one": float(f_mu.sum() / f_11.sum()) if f_11.sum() > 0 else 1.0,
+        }
         if run.spec.strategy == "ga":
             best = np.array([exact_mu(d, p) for d, p in zip(inc, pose)])
             f_best = np.array([allocation_objective(d, p, m) for d, p, m in zip(inc, pose, best)])
-            out["ga_vs_exact"] = {"mean_abs_mu_difference": np.abs(mu[relevant] - best).mean(axis=0).tolist(),
-                                  "sum_f_ga_over_sum_f_exact": float(f_mu.sum() / f_best.sum())
-                                  if f_best.sum() > 0 else 1.0}
+            out["ga_vs_exact"] = {
+                "mean_abs_mu_difference": np.abs(mu[relevant] - best).mean(axis=0).tolist(),
+                "sum_f_ga_over_sum_f_exact": float(f_mu.sum() / f_best.sum())
+                if f_best.sum() > 0
+                else 1.0,
+            }
     return out
 
 
@@ -144,8 +172,8 @@ def repository_roots() -> list[Path]:
 class TuningSource:
     trajectory: str
     path: str
-    gains: dict                     # level -> Gains (at level)
-    stats: dict                     # level -> {evaluations, wall_time_s, best_cost, gains_on_bound}
+    gains: dict  # level -> Gains (at level)
+    stats: dict  # level -> {evaluations, wall_time_s, best_cost, gains_on_bound}
 
 
 def load_tuning(trajectory: str, out_dir: Path, extra_dirs=()) -> TuningSource | None:
@@ -153,7 +181,9 @@ def load_tuning(trajectory: str, out_dir: Path, extra_dirs=()) -> TuningSource |
 
     candidates = [out_dir / "tuning" / f"tuning_{trajectory}.json"]
     candidates += [Path(d) / f"tuning_{trajectory}.json" for d in extra_dirs]
-    candidates += [root / "docs" / "results" / f"tuning_{trajectory}.json" for root in repository_roots()]
+    candidates += [
+        root / "docs" / "results" / f"tuning_{trajectory}.json" for root in repository_roots()
+    ]
     for path in candidates:
         if not path.is_file():
             continue
@@ -162,8 +192,16 @@ def load_tuning(trajectory: str, out_dir: Path, extra_dirs=()) -> TuningSource |
         for level in document.get("levels", []):
             name = level["level"]
             gains[name] = Gains.from_dict(level["gains"]).at_level(LEVELS[name])
-            stats[name] = {k: level.get(k) for k in ("evaluations", "wall_time_s", "best_cost",
-                                                      "gains_on_bound", "stop_reason")}
+            stats[name] = {
+                k: level.get(k)
+                for k in (
+                    "evaluations",
+                    "wall_time_s",
+                    "best_cost",
+                    "gains_on_bound",
+                    "stop_reason",
+                )
+            }
         if gains:
             # Loop-wise tuning: a level the file lacks takes the highest tuned level's gains.
             top = gains[max(gains, key=LEVEL_ORDER.index)]
@@ -171,18 +209,27 @@ def load_tuning(trajectory: str, out_dir: Path, extra_dirs=()) -> TuningSource |
                 gains.setdefault(name, top.at_level(LEVELS[name]))
             return TuningSource(trajectory, str(path), gains, stats)
     from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
+
     try:
         from ament_index_python.packages import get_package_share_directory
-        path = Path(get_package_share_directory("hybrid_mt_bringup")) / "config" / f"gains_{trajectory}.yaml"
+
+        path = (
+            Path(get_package_share_directory("hybrid_mt_bringup"))
+            / "config"
+            / f"gains_{trajectory}.yaml"
+        )
         top = read_gains_file(path).gains  # the file's level is ignored: each level is a run
     except (ImportError, LookupError, GainsFileError):  # not installed, or no usable file
         return None
-    return TuningSource(trajectory, str(path), {n: top.at_level(LEVELS[n]) for n in LEVEL_ORDER}, {})
+    return TuningSource(
+        trajectory, str(path), {n: top.at_level(LEVELS[n]) for n in LEVEL_ORDER}, {}
+    )
 
 
 def gains_lists(gains) -> dict:
     """kc/ke/kv as lists of floats, as gains files and bags hold them."""
     from hybrid_mt_ga.gains_file import gain_lists
+
     return gain_lists(gains)
 
 
@@ -200,7 +247,9 @@ def simulate_run(spec: RunSpec, gains, duration_s: float, seed: int) -> RunData:
     def allocator(step_index, increment, platform_pose):
         out = np.ones((platform_pose.shape[0], 2))
         for k, pose in enumerate(np.asarray(platform_pose)):
-            result = allocate(spec.strategy, increment, pose, machine.geometry, seed=seed, step_index=step_index)
+            result = allocate(
+                spec.strategy, increment, pose, machine.geometry, seed=seed, step_index=step_index
+            )
             out[k] = (result.mu_x, result.mu_y)
             if result.relevant:
                 solve_s.append(result.solve_time_s)
@@ -212,35 +261,54 @@ def simulate_run(spec: RunSpec, gains, duration_s: float, seed: int) -> RunData:
     wall = time.perf_counter() - started
     n = trajectory.n_samples
     diverged = int(result.diverged_at[0])
-    timing = {"wall_time_s": wall, "speed_vs_realtime": (n - 1) * trajectory.period_s / wall if wall > 0 else 0.0}
+    timing = {
+        "wall_time_s": wall,
+        "speed_vs_realtime": (n - 1) * trajectory.period_s / wall if wall > 0 else 0.0,
+    }
     if solve_s and spec.strategy != "fixed":
         ms = np.array(solve_s) * 1e3
-        timing["allocation"] = {"requests": len(ms), "solve_time_median_ms": float(np.median(ms)),
-                                "solve_time_p99_ms": float(np.percentile(ms, 99)),
-                                "solve_time_max_ms": float(ms.max()),
-                                "over_budget": int(np.sum(ms > ONLINE_BUDGET_MS)),
-                                "evaluations_per_request": float(np.mean(evaluations)),
-                                "evaluations_total": int(np.sum(evaluations)),
-                                "source": "allocation.allocate timed in the simulator"}
+        timing["allocation"] = {
+            "requests": len(ms),
+            "solve_time_median_ms": float(np.median(ms)),
+            "solve_time_p99_ms": float(np.percentile(ms, 99)),
+            "solve_time_max_ms": float(ms.max()),
+            "over_budget": int(np.sum(ms > ONLINE_BUDGET_MS)),
+            "evaluations_per_request": float(np.mean(evaluations)),
+            "evaluations_total": int(np.sum(evaluations)),
+            "source": "allocation.allocate timed in the simulator",
+        }
     last = n if diverged < 0 else diverged
     return RunData(
-        spec=spec, source="simulator", gains=gains_lists(gains), period_s=trajectory.period_s,
-        reference=trajectory.pose[:last].copy(), tool=result.tool_pose[0, :last],
+        spec=spec,
+        source="simulator",
+        gains=gains_lists(gains),
+        period_s=trajectory.period_s,
+        reference=trajectory.pose[:last].copy(),
+        tool=result.tool_pose[0, :last],
         platform=result.platform_pose[0, :last],
         eps_position=np.linalg.norm(result.position_contour_error[0, :last], axis=-1),
         eps_orientation=np.linalg.norm(result.orientation_contour_error[0, :last], axis=-1),
-        mu=result.mu[0, :max(0, last - 1)], increment=trajectory.increments[:max(0, last - 1)].copy(),
-        mu_platform=result.platform_pose[0, :max(0, last - 1)], diverged_at=diverged, timing=timing,
-        notes=[result.reason[0]] if diverged >= 0 else [])
+        mu=result.mu[0, : max(0, last - 1)],
+        increment=trajectory.increments[: max(0, last - 1)].copy(),
+        mu_platform=result.platform_pose[0, : max(0, last - 1)],
+        diverged_at=diverged,
+        timing=timing,
+        notes=[result.reason[0]] if diverged >= 0 else [],
+    )
 
 
 def series_difference(a: RunData, b: RunData) -> float:
     if a.n_samples != b.n_samples or len(a.mu) != len(b.mu):
         return math.inf
-    return float(max(np.max(np.abs(a.tool - b.tool)), np.max(np.abs(a.platform - b.platform)),
-                     np.max(np.abs(a.eps_position - b.eps_position)),
-                     np.max(np.abs(a.eps_orientation - b.eps_orientation)),
-                     np.max(np.abs(a.mu - b.mu)) if len(a.mu) else 0.0))
+    return float(
+        max(
+            np.max(np.abs(a.tool - b.tool)),
+            np.max(np.abs(a.platform - b.platform)),
+            np.max(np.abs(a.eps_position - b.eps_position)),
+            np.max(np.abs(a.eps_orientation - b.eps_orientation)),
+            np.max(np.abs(a.mu - b.mu)) if len(a.mu) else 0.0,
+        )
+    )
 
 
 def constant_mu_diagnostic(tuning: dict, trajectories, duration_s: float) -> list[dict]:
@@ -253,9 +321,17 @@ def constant_mu_diagnostic(tuning: dict, trajectories, duration_s: float) -> lis
             continue
         trajectory = paper_trajectory(traj, duration_s=duration_s)
         for mu in ((0.9, 0.9), (0.75, 0.75), (0.5, 0.5)):
-            r = simulate(trajectory, tuning[traj].gains["CCPM"], MachineModel(), fixed_allocator(*mu))
-            rows.append({"trajectory": traj, "mu": list(mu), "iae_position_mm": float(r.iae_position[0]),
-                         "er_max_position_mm": float(r.er_max_position[0]),
-                         "iae_orientation_rad": float(r.iae_orientation[0]),
-                         "er_max_orientation_rad": float(r.er_max_orientation[0])})
+            r = simulate(
+                trajectory, tuning[traj].gains["CCPM"], MachineModel(), fixed_allocator(*mu)
+            )
+            rows.append(
+                {
+                    "trajectory": traj,
+                    "mu": list(mu),
+                    "iae_position_mm": float(r.iae_position[0]),
+                    "er_max_position_mm": float(r.er_max_position[0]),
+                    "iae_orientation_rad": float(r.iae_orientation[0]),
+                    "er_max_orientation_rad": float(r.er_max_orientation[0]),
+                }
+            )
     return rows
