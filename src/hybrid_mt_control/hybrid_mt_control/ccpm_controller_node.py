@@ -1,5 +1,7 @@
 """`ros2 run hybrid_mt_control ccpm_controller`: the CCPM controller node.
 
+One node's wiring (about 650 lines once formatted: parameters, five subscriptions, two
+services, the start handshake and the message conversions); the policy is in supervisor.py.
 A thin shell over ``control_law.controller_step`` (the function the offline tuner's simulator
 calls): forward kinematics of the optical-scale readings, contour errors, the CCPM law; and over
 ``supervisor.Supervisor`` (ROS-free): modes, HOLD on e-stop, following error, FK failure and

@@ -1,7 +1,10 @@
 """Kinematics of the hybrid machine tool's 6-leg parallel platform (Chin & Chen 2007, Sec. 2).
 
 ROS-free: numpy arrays in and out, the per-pose laws compiled with numba. Every public
-function accepts a leading batch axis ``...``.
+function accepts a leading batch axis ``...``. One concept in one file (about 700 lines): the
+geometry, Eq. 2's rotation, inverse kinematics with its Jacobian and forward kinematics share
+the joint tables and the compiled per-pose kernels; split, each part would import the others'
+internals.
 
 Conventions
 -----------

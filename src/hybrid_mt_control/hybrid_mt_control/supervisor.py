@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from hybrid_mt_control.control_law import ControlLawState, ReferenceSample, initial_control_state
@@ -28,15 +29,33 @@ MODE_NAMES = {IDLE: "IDLE", RUNNING: "RUNNING", HOLD: "HOLD", FINISHED: "FINISHE
 WATCHDOG_ARM_SAMPLES = 100
 
 
+@numba.njit(cache=True)
+def following_error(reference_pose, tool_pose, max_mm, max_rad):
+    """(code, |position error| mm, |orientation error| rad) of |P_f - P_a|: code 0 within the
+    bounds, 1 position beyond ``max_mm``, 2 orientation beyond ``max_rad``. Compiled: the
+    offline simulator stops a member with this same test (closed_loop)."""
+    e_pos = e_ori = 0.0
+    for j in range(3):
+        e_pos += (reference_pose[j] - tool_pose[j]) ** 2
+        e_ori += (reference_pose[3 + j] - tool_pose[3 + j]) ** 2
+    e_pos, e_ori = np.sqrt(e_pos), np.sqrt(e_ori)
+    code = 1 if e_pos > max_mm else (2 if e_ori > max_rad else 0)
+    return code, e_pos, e_ori
+
+
 def following_error_reason(
     step: int, reference_pose, tool_pose, max_mm: float, max_rad: float
 ) -> str:
     """'' or why the period must hold: |P_f - P_a| beyond the position or orientation bound."""
-    error = reference_pose - tool_pose
-    e_pos, e_ori = float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
-    if e_pos > max_mm:
+    code, e_pos, e_ori = following_error(
+        np.asarray(reference_pose, dtype=float),
+        np.asarray(tool_pose, dtype=float),
+        float(max_mm),
+        float(max_rad),
+    )
+    if code == 1:
         return f"following error {e_pos:.3f} mm exceeds {max_mm:g} mm at step {step}"
-    if e_ori > max_rad:
+    if code == 2:
         return f"following error {e_ori:.5f} rad exceeds {max_rad:g} rad at step {step}"
     return ""
 
@@ -79,6 +98,7 @@ class Supervisor:
         self.last_reading_s: float | None = None
         self.stale_reading_s: float | None = None  # last reading found too old by a check
         self.stale_found_at = 0.0  # ... and when
+        following_error(np.zeros(6), np.zeros(6), 1.0, 1.0)  # compiled now, not in a period
 
     def reference_index(self, step: int) -> int:
         return step - self.shift

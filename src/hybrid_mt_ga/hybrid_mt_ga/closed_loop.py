@@ -37,6 +37,7 @@ from hybrid_mt_control.control_law import Gains, control_period, split_period
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics, pose_kinematics
 from hybrid_mt_control.machine import MachineConfig, load_machine
 from hybrid_mt_control.splitter_policy import axis_command_refusal
+from hybrid_mt_control.supervisor import following_error
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_sim.card import CardTiming
 from hybrid_mt_sim.driver_policy import soft_limit_held_steps, soft_limit_outward
@@ -234,11 +235,8 @@ def _sense_and_control(m, n, machine, reference, gains, state, scratch):
     )
     if not converged:
         return 4
-    err_p = err_o = 0.0
-    for j in range(3):
-        err_p += (ref_pose[n, j] - tool[m, j]) ** 2
-        err_o += (ref_pose[n, 3 + j] - tool[m, 3 + j]) ** 2
-    if np.sqrt(err_p) > runaway_p or np.sqrt(err_o) > runaway_o:
+    # The controller's following-error HOLD, the same compiled test (supervisor).
+    if following_error(ref_pose[n], tool[m], runaway_p, runaway_o)[0] != 0:
         return 5
     return 0
 
