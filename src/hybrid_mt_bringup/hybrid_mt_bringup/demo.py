@@ -80,18 +80,23 @@ def main(argv=None) -> int:
         record = run_graph(
             args.trajectory, strategy, gains, args.out / "logs" / f"demo_{strategy}", args.timeout
         )
-        if not record.finished:
+        if not (record.finished or record.held):
             print(
                 f"demo: the graph did not finish: {record.summary()} "
                 f"(logs in {args.out / 'logs'})",
                 file=sys.stderr,
             )
             return 1
+        # A HOLD is the machine's answer (a safe, reported state), so it is a result: the
+        # table says where and why the run stopped, with the indices up to there.
         last = record.last
         rows.append(
             {
                 "run": label,
                 "strategy": strategy,
+                "outcome": "finished"
+                if record.finished
+                else f"HOLD at step {last.step_index}: {record.hold_reason}",
                 "steps": len(record.states),
                 "iae_position_mm": last.iae_position_mm,
                 "er_max_position_mm": last.er_max_position_mm,
@@ -122,15 +127,22 @@ def main(argv=None) -> int:
         "## Motion allocation through the graph (form of Tables 10 and 11)",
         "",
         "| run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) "
-        "| x real time |",
-        "|---|---|---|---|---|---|",
+        "| x real time | outcome |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['run']} | {r['iae_position_mm']:.4f} | {r['er_max_position_mm']:.4f} | "
             f"{r['iae_orientation_rad']:.5f} | {r['er_max_orientation_rad']:.5f} | "
-            f"{r['speed_vs_realtime']:.1f} |"
+            f"{r['speed_vs_realtime']:.1f} | {r['outcome']} |"
         )
+    if any(r["outcome"] != "finished" for r in rows):
+        lines += [
+            "",
+            "A run that ends in HOLD stopped safely where the controller's following error passed "
+            "its limit (machine.yaml); its indices cover the samples up to there. The online "
+            "allocation against gains tuned with mu = (1, 1) is open (docs/allocation.md).",
+        ]
     text = "\n".join(lines) + "\n"
     out_dir = args.out / "demo"
     out_dir.mkdir(parents=True, exist_ok=True)
