@@ -39,7 +39,7 @@ from hybrid_mt_control.machine import MachineConfig, load_machine
 from hybrid_mt_control.splitter_policy import axis_command_refusal
 from hybrid_mt_control.supervisor import following_error
 from hybrid_mt_control.trajectories import Trajectory
-from hybrid_mt_sim.card import CardTiming
+from hybrid_mt_sim.card import CardTiming, card_latch
 from hybrid_mt_sim.driver_policy import soft_limit_held_steps, soft_limit_outward
 from hybrid_mt_sim.plants import AXIS_NAMES, DiscretePlantBank, plant_step
 from hybrid_mt_sim.scales import OpticalScales, quantised_reading_mm
@@ -324,9 +324,7 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
             if outward[a]:
                 pending[m, a] = 0.0
     for k in range(n * steps_per_period, (n + 1) * steps_per_period):
-        if card_boundary[k]:  # card.card_tick
-            for a in range(8):
-                latched[m, a] = pending[m, a]
+        card_latch(card_boundary[k], latched[m], pending[m])
         plant_step(ad, bd, cd, dd, plant_state[m], latched[m], displacement[m])
     return 0
 

@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from .plants import DiscretePlantBank
@@ -52,6 +53,7 @@ __all__ = [
     "initial_card_state",
     "card_submit",
     "card_tick",
+    "card_latch",
     "held_command_schedule",
     "advance_one_control_period",
     "simulate_axes",
@@ -177,6 +179,16 @@ def card_submit(state: CardState, command: np.ndarray) -> CardState:
     return CardState(latched=state.latched, pending=command)
 
 
+@numba.njit(cache=True)
+def card_latch(at_boundary, latched, pending):
+    """The card's latch, in place on one machine's ``[axis]`` arrays: at a card boundary the
+    pending command (the newest written) becomes the applied one, held to the next boundary.
+    The one implementation: :func:`card_tick` (the sim driver) and the compiled closed loop."""
+    if at_boundary:
+        for a in range(latched.shape[0]):
+            latched[a] = pending[a]
+
+
 def card_tick(
     state: CardState, timing: CardTiming, sim_step_index: int
 ) -> tuple[CardState, np.ndarray]:
@@ -187,7 +199,11 @@ def card_tick(
     constant over the whole simulation step.
     """
     if timing.is_card_boundary(sim_step_index):
-        state = CardState(latched=state.pending, pending=state.pending)
+        latched = np.array(state.latched, dtype=float)  # a new state: the input is not modified
+        pending = np.ascontiguousarray(state.pending, dtype=float)
+        for row in range(latched.shape[0]):
+            card_latch(True, latched[row], pending[row])
+        state = CardState(latched=latched, pending=state.pending)
     return state, state.latched
 
 

@@ -240,6 +240,7 @@ class Pci8134Sim(Node):
         # Compile (or load from numba's cache) the plant and scale kernels before the first cycle.
         self.bank.step(self.plant_state, np.zeros_like(self.displacement))
         self.scales.read_mm(self.displacement)
+        card_tick(self.card, self.timing, 0)  # the latch kernel too (the result is discarded)
         self.soft_limits.apply(
             np.zeros_like(self.displacement), self.plant_state, self.displacement, 0
         )
