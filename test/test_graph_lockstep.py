@@ -86,39 +86,55 @@ def graph_topics() -> dict:
         rclpy.try_shutdown()
 
 
-@pytest.mark.parametrize("trajectory, strategy", [("one", "ga"), ("two", "ga"), ("three", "ga")])
+@pytest.mark.parametrize(
+    "trajectory, strategy", [("one", "ga"), ("two", "ga"), ("three", "ga"), ("three", "fixed")]
+)
 def test_lockstep_graph_reproduces_the_in_process_simulator(
     trajectory, strategy, isolated_domain, tmp_path
 ):
+    """Sample by sample, to the end of the run: the final sample, or the controller's HOLD where
+    the simulator stops the run too (trajectory three with the GA allocation and the shipped
+    gains holds on following error; without allocation it finishes)."""
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / f"gains_{trajectory}.yaml"
+    gains = read_gains_file(gains_file).applied()
+    seed = 1  # the launch file's allocation_seed default, checked below
+    expected = simulate(
+        paper_trajectory(trajectory), gains, MachineModel(), make_allocator(strategy, seed=seed)
+    )
+    held_at = int(expected.diverged_at[0])
     variables, record, topics = run_graph(
         isolated_domain,
         tmp_path,
+        expect="held" if held_at >= 0 else "finished",
         trajectory=trajectory,
         allocation_strategy=strategy,
         gains_file=gains_file,
     )
-    gains = read_gains_file(gains_file).applied()
-    expected = simulate(
-        paper_trajectory(trajectory),
-        gains,
-        MachineModel(),
-        make_allocator(strategy, seed=int(variables["allocation_seed"])),
-    )
+    assert int(variables["allocation_seed"]) == seed
     n = paper_trajectory(trajectory).n_samples
-    assert sorted(record.states) == list(range(n))
-    np.testing.assert_allclose(record.tool_pose(), expected.tool_pose[0], rtol=0, atol=1e-9)
+    if held_at >= 0:
+        assert expected.reason[0].startswith("following error"), expected.reason
+        assert record.last.step_index == held_at and "following error" in record.hold_reason
+        assert sorted(record.states) == list(range(held_at + 1))  # the HOLD state is held_at's
+        end = held_at  # samples with a command
+    else:
+        assert sorted(record.states) == list(range(n))
+        end = n - 1  # no motion command after the final sample
+        last = record.last
+        assert abs(last.iae_position_mm - expected.iae_position[0]) <= 1e-9
+        assert abs(last.er_max_orientation_rad - expected.er_max_orientation[0]) <= 1e-9
+    samples = held_at if held_at >= 0 else n
     np.testing.assert_allclose(
-        record.platform_pose(), expected.platform_pose[0], rtol=0, atol=1e-9
+        record.tool_pose()[:samples], expected.tool_pose[0, :samples], rtol=0, atol=1e-9
+    )
+    np.testing.assert_allclose(
+        record.platform_pose()[:samples], expected.platform_pose[0, :samples], rtol=0, atol=1e-9
     )
     pos, ori = record.contour_errors()
-    assert len(pos) == n - 1  # no motion command after the final sample
-    np.testing.assert_allclose(pos, expected.position_contour_error[0, :-1], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(ori, expected.orientation_contour_error[0, :-1], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(record.mu(), expected.mu[0, :-1], rtol=0, atol=0)
-    last = record.last
-    assert abs(last.iae_position_mm - expected.iae_position[0]) <= 1e-9
-    assert abs(last.er_max_orientation_rad - expected.er_max_orientation[0]) <= 1e-9
+    assert len(pos) == end
+    np.testing.assert_allclose(pos, expected.position_contour_error[0, :end], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(ori, expected.orientation_contour_error[0, :end], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(record.mu(), expected.mu[0, :end], rtol=0, atol=0)
     # The graph's topics and types as documented (docs/graph.md), seen through the graph API.
     for topic, kind in EXPECTED_TOPICS.items():
         assert topic in topics and kind in topics[topic][0], (topic, topics.get(topic))
