@@ -61,7 +61,9 @@ def run_graph(env, tmp_path, expect="finished", **arguments) -> tuple[dict, RunR
         codes = graph.stop()
     logs = {p.name: p.read_text()[-2000:] for p in (tmp_path / "logs").glob("*.log")}
     assert getattr(record, expect), f"{record.summary()}\n{logs}"
-    assert all(code == 0 for code in codes.values()), (codes, logs)
+    bad = {name: code for name, code in codes.items() if code != 0}
+    # The exit codes first and whole (a node that hangs past SIGINT shows as -15 or -9).
+    assert not bad, f"nodes did not exit cleanly: {bad}\n{logs}"
     return variables, record, topics
 
 
