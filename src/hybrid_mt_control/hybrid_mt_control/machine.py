@@ -9,7 +9,7 @@ The file is a ROS 2 parameter file (the launch file passes it to the nodes as we
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
@@ -167,10 +167,6 @@ class MachineConfig:
         except yaml.YAMLError as error:
             raise MachineConfigError(f"machine file {file}: not YAML ({error})") from None
         return cls.from_document(document, str(file))
-
-    def as_table(self) -> dict:
-        """Field name -> value (for docs and diagnostics)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "source"}
 
 
 def _checked(where: str, value, kind, low, strict):
