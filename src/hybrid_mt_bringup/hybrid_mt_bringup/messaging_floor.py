@@ -177,7 +177,7 @@ def run_role(role: str, steps: int) -> None:
     """Spin the stand-in of ``role`` until SIGINT (the driver: until it has started the run)."""
     import rclpy
 
-    from hybrid_mt_control.graph_interface import make_executor
+    from hybrid_mt_control.graph_interface import end_process_middleware, make_executor
 
     rclpy.init(args=[])
     node, start, ready = _node(role, steps)
@@ -194,8 +194,7 @@ def run_role(role: str, steps: int) -> None:
         pass
     finally:
         executor.shutdown(timeout_sec=2.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        end_process_middleware(node)
 
 
 def measure(steps: int = 501, timeout_s: float = 120.0) -> float:

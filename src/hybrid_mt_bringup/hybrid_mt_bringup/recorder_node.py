@@ -74,6 +74,7 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLANNED_PATH,
     TOPIC_PLATFORM_POSE,
     TOPIC_REFERENCE,
+    end_process_middleware,
 )
 from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
 
@@ -498,8 +499,7 @@ def main(args=None) -> int:
         if node is not None:
             if not node.closed:
                 node.close(stop["signal"] or "shutdown")
-            node.destroy_node()
-        rclpy.try_shutdown()
+        end_process_middleware(node)
 
 
 if __name__ == "__main__":

@@ -252,12 +252,17 @@ def apply_process_niceness(node) -> int:
 
 def run_node(node_class, args=None) -> None:
     """main() of every node: init, build the node, spin until Ctrl-C or shutdown, clean up."""
+    import faulthandler
     import gc
+    import signal
 
     import rclpy
     from rclpy.exceptions import InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
 
+    # `kill -USR1 <pid>` writes every thread's Python stack to the node's stderr (its log): how a
+    # node that does not exit, or a stalled loop, is diagnosed without stopping it.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=args)
     node = None
     executor = None
@@ -301,9 +306,24 @@ def run_node(node_class, args=None) -> None:
         # a node whose handles it still holds can hang the process past SIGINT and SIGTERM.
         if executor is not None:
             executor.shutdown(timeout_sec=2.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        end_process_middleware(node)
+
+
+TEARDOWN_DEADLINE_S = 3.0  # normal: 0.2-1.0 s from SIGINT to exit; the runner waits 5 s
+
+
+def end_process_middleware(node, status: int = 0) -> None:
+    """The last step of a node process: destroy ``node`` (may be None) and shut rclpy down within
+    TEARDOWN_DEADLINE_S, else the process ends with ``status`` and its stacks on stderr
+    (exit_deadline explains the Fast DDS spin this bounds). Only for a process that exits next."""
+    import rclpy
+
+    from hybrid_mt_control.exit_deadline import arm_exit_deadline
+
+    arm_exit_deadline(TEARDOWN_DEADLINE_S, status)
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
 
 
 def diagnostic_array(node, status, values: dict | None = None):

@@ -38,7 +38,7 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from hybrid_mt_control.control_law import LEVEL_NAMES, Gains
-from hybrid_mt_control.graph_interface import ACTION_TUNE
+from hybrid_mt_control.graph_interface import ACTION_TUNE, end_process_middleware
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.tuning import LEVEL_GAIN, LevelOutcome, TuningOutcome, tuned_axes
@@ -352,9 +352,7 @@ def main(args=None):
         if node is not None:
             node.stop()
         executor.shutdown(timeout_sec=SHUTDOWN_GRACE_S)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        end_process_middleware(node)
 
 
 if __name__ == "__main__":

@@ -34,7 +34,7 @@ from rclpy.action import ActionClient
 from rclpy.signals import SignalHandlerOptions
 
 from hybrid_mt_control.control_law import LEVEL_NAMES, LEVELS
-from hybrid_mt_control.graph_interface import ACTION_TUNE
+from hybrid_mt_control.graph_interface import ACTION_TUNE, end_process_middleware
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES
 from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.gain_tuner_node import FEEDBACK_QOS, MESSAGE_CANCELLED, msg_to_gains
@@ -361,12 +361,13 @@ def main(argv=None) -> int:
     node = rclpy.create_node(f"tune_gains_{os.getpid()}")
     client = TuneGainsClient(node, args, job, fields)
     previous = signal.signal(signal.SIGINT, client.on_sigint)
+    code = EXIT_STOPPED
     try:
-        return client.run()
+        code = client.run()
+        return code
     finally:
         signal.signal(signal.SIGINT, previous)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        end_process_middleware(node, code)
 
 
 if __name__ == "__main__":
