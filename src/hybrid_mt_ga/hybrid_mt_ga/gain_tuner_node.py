@@ -85,6 +85,10 @@ def level_to_msg(level: LevelOutcome) -> LevelResult:
         evaluations=int(level.evaluations),
         wall_time_s=float(level.wall_time_s),
         gains_on_bound=list(level.gains_on_bound),
+        incumbent_kept=bool(level.incumbent_kept),
+        diverged_generations=int(level.diverged_generations),
+        iae_orientation_ab_rad=float(level.iae_orientation_ab_rad),
+        er_max_orientation_ab_rad=float(level.er_max_orientation_ab_rad),
     )
 
 
@@ -105,7 +109,7 @@ class BestSoFar:
     on the trajectory's tuned axes, the other gains from the levels before)."""
 
     def __init__(self, job: TuningJob):
-        self.axes = tuned_axes(job.trajectory)
+        self.trajectory = job.trajectory
         self.previous = job.fixed if job.fixed is not None else Gains.zeros()
         self.level: Optional[int] = None
         self.cost = np.inf
@@ -119,7 +123,7 @@ class BestSoFar:
         if self.gains is None or record.best_cost < self.cost:  # run_ga's rule for the best
             base = self.previous.at_level(level)
             arrays = {name: getattr(base, name).copy() for name in FAMILIES}
-            arrays[LEVEL_GAIN[level]][self.axes] = record.best_values
+            arrays[LEVEL_GAIN[level]][tuned_axes(self.trajectory, level)] = record.best_values
             self.cost, self.gains = record.best_cost, Gains(**arrays)
         return self.gains
 

@@ -176,6 +176,10 @@ def outcome_from_result(
                 gains_on_bound=list(lv.gains_on_bound),
                 stop_reason="cancelled" if cancelled and last else "max_generations",
                 history=records,
+                incumbent_kept=lv.incumbent_kept,
+                diverged_generations=lv.diverged_generations,
+                iae_orientation_ab_rad=lv.iae_orientation_ab_rad,
+                er_max_orientation_ab_rad=lv.er_max_orientation_ab_rad,
             )
         )
     return TuningOutcome(job.trajectory.name, job.settings.seed, levels)

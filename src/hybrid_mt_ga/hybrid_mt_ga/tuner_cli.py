@@ -2,11 +2,14 @@
 
 Examples:
     tune_offline --trajectory three --seed 1
+    tune_offline --trajectory three --seeds 8   # seeds 1..8, keeps the best, reports the spread
     tune_offline --paper-tables            # all three paper trajectories, Tables 3/5/7 form
 
 Writes, under --output-dir (default out/tuning):
-    gains_<trajectory>.yaml   ROS parameter file for ccpm_controller (``ros__parameters``)
-    tuning_<trajectory>.json  gains, IAE and Er,max per level, evaluations, wall time, seed
+    gains_<trajectory>.yaml   ROS parameter file for ccpm_controller (``ros__parameters``): the
+                              gains of the best seed
+    tuning_<trajectory>.json  gains, IAE and Er,max per level, evaluations, wall time, seed; with
+                              several seeds every seed's levels and the spread over them
     tables.md                 (with --paper-tables) the tables in the form of Tables 3, 5, 7
 """
 
@@ -28,7 +31,13 @@ from hybrid_mt_control.trajectories import (
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.gains_file import write_gains_file
 from hybrid_mt_ga.genome import GASettings
-from hybrid_mt_ga.tuning import DEFAULT_RANGES, TuningOutcome, tune_loopwise
+from hybrid_mt_ga.tuning import (
+    DEFAULT_RANGES,
+    SPREAD_FIGURES,
+    SeedCampaign,
+    TuningOutcome,
+    tune_seeds,
+)
 
 #: bench.py still imports the writer under this name; gains_file owns it.
 write_gains_yaml = write_gains_file
@@ -87,25 +96,78 @@ def table_markdown(outcome: TuningOutcome) -> str:
     lines += [
         "",
         f"Gains that ended on a search bound: {', '.join(bound) if bound else 'none'}.",
+        "Levels that kept the level before (the GA found nothing better): "
+        + (
+            ", ".join(LEVEL_NAMES[lv.level] for lv in outcome.levels if lv.incumbent_kept)
+            or "none"
+        )
+        + ".",
+        "Generations in which every member diverged: "
+        + ", ".join(f"{LEVEL_NAMES[lv.level]} {lv.diverged_generations}" for lv in outcome.levels)
+        + ".",
+        "Orientation without gamma (alpha-beta part; the paper has no gamma gains): "
+        + ", ".join(
+            f"{LEVEL_NAMES[lv.level]} IAE {lv.iae_orientation_ab_rad:.5f} rad, "
+            f"Er,max {lv.er_max_orientation_ab_rad:.5f} rad"
+            for lv in outcome.levels
+        )
+        + ".",
         f"Evaluations: {outcome.evaluations}; wall time {outcome.wall_time_s:.1f} s.",
         "",
     ]
     return "\n".join(lines)
 
 
-def _progress(stream):
+def spread_markdown(campaign: SeedCampaign) -> str:
+    """The best seed's figures and their median [min, max] over the campaign's seeds."""
+    seeds = ", ".join(str(s) for s in campaign.seeds)
+    heads = {
+        "iae_position_mm": "IAE pos (mm)",
+        "er_max_position_mm": "Er,max pos (mm)",
+        "iae_orientation_rad": "IAE ori (rad)",
+        "er_max_orientation_rad": "Er,max ori (rad)",
+        "iae_orientation_ab_rad": "IAE ori a-b (rad)",
+        "er_max_orientation_ab_rad": "Er,max ori a-b (rad)",
+    }
+    lines = [
+        f"Over {len(campaign.outcomes)} seeds ({seeds}); best seed {campaign.best.seed}. "
+        "Each cell: best seed's value, then median [min, max] over the seeds.",
+        "",
+        "| level | " + " | ".join(heads[f] for f in SPREAD_FIGURES) + " | kept incumbent |",
+        "|---|" + "---|" * (len(SPREAD_FIGURES) + 1),
+    ]
+    for row in campaign.spread():
+        cells = [
+            f"{row[f]['best']:.4g}; {row[f]['median']:.4g} "
+            f"[{row[f]['min']:.4g}, {row[f]['max']:.4g}]"
+            for f in SPREAD_FIGURES
+        ]
+        lines.append(
+            f"| {row['level']} | " + " | ".join(cells) + f" | {row['incumbent_kept']} seeds |"
+        )
+    return "\n".join(lines + [""])
+
+
+PROGRESS_EVERY = 10  # generations between progress lines
+
+
+def _progress(stream, generations: int):
+    """One line every PROGRESS_EVERY generations and at a level's last (a log stays readable)."""
+
     def report(level, generation, record):
+        if (generation + 1) % PROGRESS_EVERY and generation + 1 != generations:
+            return
+        mean = f"{record.mean_cost:.6g}" if record.n_finite else "none finite"
         stream.write(
-            f"\r  {LEVEL_NAMES[level]:>4}  generation {generation + 1:3d}  best cost "
-            f"{record.best_cost:.6g}  mean {record.mean_cost:.6g}  best so far "
-            f"{record.best_cost_so_far:.6g}   "
+            f"  {LEVEL_NAMES[level]:>4}  generation {generation + 1:3d}/{generations}  best "
+            f"{record.best_cost:.6g}  mean {mean}  best so far {record.best_cost_so_far:.6g}\n"
         )
         stream.flush()
 
     return report
 
 
-def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> TuningOutcome:
+def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> SeedCampaign:
     trajectory = load_trajectory(spec)
     check_feasibility(trajectory, machine.geometry, machine.base_travel_mm)
     settings = GASettings(
@@ -117,43 +179,67 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> TuningOutc
         seed=args.seed,
     )
     level = LEVELS[args.level]
+    seeds = list(range(args.seed, args.seed + args.seeds))
     print(
         f"tuning trajectory {trajectory.name} ({trajectory.description}) up to {args.level}, "
-        f"seed {args.seed}, population {settings.population}, {settings.generations} generations"
+        f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}, population "
+        f"{settings.population}, {settings.generations} generations"
+        + (f", elitism {settings.elitism}" if settings.elitism else ", no elitism (the paper's)")
     )
     started = time.perf_counter()
-    outcome = tune_loopwise(
+
+    def report_seed(seed: int, outcome: TuningOutcome) -> None:
+        print(f" seed {seed}:")
+        for lv in outcome.levels:
+            notes = []
+            if lv.incumbent_kept:
+                notes.append("GA found nothing better: kept the level before")
+            if lv.diverged_generations:
+                notes.append(f"{lv.diverged_generations} generations all diverged")
+            if lv.gains_on_bound:
+                notes.append(f"on bound: {', '.join(lv.gains_on_bound)}")
+            print(
+                f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
+                f"{lv.iae_orientation_rad:.5f} rad ({lv.iae_orientation_ab_rad:.5f} without "
+                f"gamma), Er,max {lv.er_max_position_mm:.4f} mm / "
+                f"{lv.er_max_orientation_rad:.5f} rad, {lv.evaluations} evaluations, "
+                f"{lv.wall_time_s:.1f} s" + "".join(f"; {n}" for n in notes)
+            )
+
+    campaign = tune_seeds(
         trajectory,
-        level,
-        DEFAULT_RANGES,
+        seeds,
         settings,
-        machine,
-        args.bits,
-        callback=None if args.quiet else _progress(sys.stderr),
+        on_seed=report_seed,
+        up_to_level=level,
+        ranges=DEFAULT_RANGES,
+        machine=machine,
+        bits_per_gain=args.bits,
+        callback=None if args.quiet else _progress(sys.stderr, settings.generations),
     )
-    if not args.quiet:
-        sys.stderr.write("\n")
-    for lv in outcome.levels:
-        print(
-            f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
-            f"{lv.iae_orientation_rad:.5f} rad, "
-            f"Er,max {lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad, "
-            f"{lv.evaluations} evaluations, {lv.wall_time_s:.1f} s"
-            + (f", on bound: {', '.join(lv.gains_on_bound)}" if lv.gains_on_bound else "")
-        )
-    final_level = outcome.levels[-1].level
+    best = campaign.best
+    if len(seeds) > 1:
+        print(spread_markdown(campaign))
+    final_level = best.levels[-1].level
     yaml_path = out_dir / f"gains_{trajectory.name}.yaml"
     write_gains_file(
         yaml_path,
-        outcome.gains,
+        best.gains,
         final_level,
-        f"CCPM gains tuned by tune_offline on trajectory {trajectory.name}, seed {args.seed}.\n"
-        "Arrays ordered x, y, z, alpha, beta, gamma.",
+        f"CCPM gains tuned by tune_offline on trajectory {trajectory.name}, seed {best.seed}"
+        + (f" (the best of seeds {seeds[0]}..{seeds[-1]})" if len(seeds) > 1 else "")
+        + ".\nArrays ordered x, y, z, alpha, beta, gamma.",
     )
+    record = summary(best, settings)
+    record["seeds"] = campaign.seeds
+    record["best_seed"] = best.seed
+    if len(seeds) > 1:
+        record["spread"] = campaign.spread()
+        record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
     json_path = out_dir / f"tuning_{trajectory.name}.json"
-    json_path.write_text(json.dumps(summary(outcome, settings), indent=2))
+    json_path.write_text(json.dumps(record, indent=2))
     print(f"  wrote {yaml_path} and {json_path} ({time.perf_counter() - started:.1f} s)")
-    return outcome
+    return campaign
 
 
 def main(argv=None) -> int:
@@ -171,7 +257,13 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--level", default="CCPM", choices=list(LEVELS), help="tune up to this level"
     )
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=1, help="first GA seed (default 1)")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        default=1,
+        help="tune this many seeds (seed, seed + 1, ...) and keep the best (default 1)",
+    )
     parser.add_argument("--population", type=int, default=40)
     parser.add_argument("--generations", type=int, default=60)
     parser.add_argument("--bits", type=int, default=20, help="string bits per gain")
@@ -181,10 +273,12 @@ def main(argv=None) -> int:
     parser.add_argument("--output-dir", type=Path, default=Path("out/tuning"))
     parser.add_argument("--quiet", action="store_true", help="no per-generation progress line")
     args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error(f"--seeds {args.seeds}: at least 1")
     machine = MachineModel()
     specs = list(PAPER_TRAJECTORIES) if args.paper_tables else [args.trajectory]
     try:
-        outcomes = [run_one(spec, args, machine, args.output_dir) for spec in specs]
+        campaigns = [run_one(spec, args, machine, args.output_dir) for spec in specs]
     except (TrajectoryError, ValueError, OSError) as exc:
         print(f"tune_offline: error: {exc}", file=sys.stderr)
         return 2
@@ -192,7 +286,10 @@ def main(argv=None) -> int:
         path = args.output_dir / "tables.md"
         path.write_text(
             "# Tuned gains and tracking results (form of Tables 3, 5, 7)\n\n"
-            + "\n".join(table_markdown(o) for o in outcomes)
+            + "\n".join(
+                table_markdown(c.best) + ("\n" + spread_markdown(c) if len(c.outcomes) > 1 else "")
+                for c in campaigns
+            )
         )
         print(f"wrote {path}")
     return 0

@@ -4,12 +4,18 @@ US first (Kc of the trajectory's active axes, Ke = Kv = 0), then CCS (Ke, with t
 fixed), then CCPM (Kv, with Kc and Ke fixed). Each level is one GA run (``engine.run_ga``) whose
 cost function simulates the whole population at once (``closed_loop.simulate``).
 
-The cost is the paper's IAE: position IAE (mm) on trajectory one, orientation IAE (rad) on
-trajectory two, and on trajectory three, which moves both, IAE_position + w IAE_orientation with
-w = ``orientation_weight_mm_per_rad`` (default: the platform radius, 120 mm/rad, i.e. the
-orientation error measured as the arc it sweeps at the platform joints). Only the gains of the
-axes a trajectory moves are tuned (one: x, y, z; two: alpha, beta, as in the paper; three: x, y,
-z, alpha, beta); the others stay zero, as in Tables 3, 5 and 7.
+The cost is IAE_position + w IAE_orientation with w = ``orientation_weight_mm_per_rad``
+(default: the platform radius, 120 mm/rad, i.e. the orientation error measured as the arc it
+sweeps at the platform joints), on every trajectory: one that moves only position must still hold
+its orientation, and the reverse (the paper's cost is the moved coordinates' IAE alone).
+
+No axis is left open-loop: at US every coordinate gets a Kc, the ones a trajectory moves to track
+it, the others to hold it (the paper lists zero gains for them, and through the legs' leaky poles
+the moved loops then drag them: docs/tuning.md). Ke and Kv are tuned on the moved axes only
+(one: x, y, z; two: alpha, beta; three: x, y, z, alpha, beta), as in Tables 3, 5 and 7.
+
+A level never ends worse than the one before: its incumbent (the gains so far, the level's own
+family at zero) is evaluated too and kept when the GA found nothing better.
 """
 
 from __future__ import annotations
@@ -37,9 +43,15 @@ __all__ = [
     "DEFAULT_RANGES",
     "GainRanges",
     "LevelOutcome",
+    "SeedCampaign",
     "TuningOutcome",
+    "level_seed",
+    "moved_axes",
+    "orientation_without_gamma",
     "tune_level",
     "tune_loopwise",
+    "tune_seeds",
+    "tuned_axes",
     "tuning_cost",
 ]
 
@@ -76,15 +88,21 @@ DEFAULT_RANGES = GainRanges(
 def tuning_cost(
     result: SimulationResult, trajectory: Trajectory, orientation_weight_mm_per_rad: float
 ) -> np.ndarray:
-    """The GA's cost [P] for a simulated population (see module docstring)."""
-    moves_position = any(a in trajectory.active_axes for a in ("x", "y", "z"))
-    moves_orientation = any(a in trajectory.active_axes for a in ("alpha", "beta", "gamma"))
-    cost = np.zeros_like(result.iae_position)
-    if moves_position:
-        cost = cost + result.iae_position
-    if moves_orientation:
-        cost = cost + orientation_weight_mm_per_rad * result.iae_orientation
-    return cost
+    """The GA's cost [P] for a simulated population (see module docstring); ``trajectory`` is
+    kept for callers that weigh by what it moves."""
+    del trajectory
+    return result.iae_position + orientation_weight_mm_per_rad * result.iae_orientation
+
+
+def orientation_without_gamma(result: SimulationResult) -> tuple[np.ndarray, np.ndarray]:
+    """(IAE, Er,max) [P] in rad of the orientation contour error's alpha-beta part: the paper
+    lists no gamma gains, so its orientation figures compare with these."""
+    eps = np.linalg.norm(result.orientation_contour_error[..., :2], axis=-1)
+    ok = result.diverged_at < 0
+    with np.errstate(invalid="ignore"):
+        iae = np.where(ok, np.mean(np.where(ok[:, None], eps, 0.0), axis=1), np.inf)
+        peak = np.where(ok, np.max(np.where(ok[:, None], eps, 0.0), axis=1), np.inf)
+    return iae, peak
 
 
 @dataclass
@@ -103,6 +121,13 @@ class LevelOutcome:
     gains_on_bound: list[str]
     stop_reason: str
     history: list[GenerationRecord] = field(repr=False, default_factory=list)
+    #: True when the GA found nothing better than the incumbent, which was kept.
+    incumbent_kept: bool = False
+    incumbent_cost: float = float("nan")
+    #: Generations in which every member diverged (no finite cost).
+    diverged_generations: int = 0
+    iae_orientation_ab_rad: float = float("nan")
+    er_max_orientation_ab_rad: float = float("nan")
 
     def summary(self) -> dict:
         return {
@@ -117,6 +142,11 @@ class LevelOutcome:
             "wall_time_s": self.wall_time_s,
             "gains_on_bound": self.gains_on_bound,
             "stop_reason": self.stop_reason,
+            "incumbent_kept": self.incumbent_kept,
+            "incumbent_cost": self.incumbent_cost,
+            "diverged_generations": self.diverged_generations,
+            "iae_orientation_ab_rad": self.iae_orientation_ab_rad,
+            "er_max_orientation_ab_rad": self.er_max_orientation_ab_rad,
             "history_best_cost": [r.best_cost for r in self.history],
             "history_mean_cost": [r.mean_cost for r in self.history],
         }
@@ -145,9 +175,17 @@ class TuningOutcome:
         return any(level.stop_reason == "cancelled" for level in self.levels)
 
 
-def tuned_axes(trajectory: Trajectory) -> list[int]:
-    """Indices into GAIN_AXES of the axes whose gains are tuned on ``trajectory``."""
+def moved_axes(trajectory: Trajectory) -> list[int]:
+    """Indices into GAIN_AXES of the coordinates ``trajectory`` moves."""
     return [i for i, axis in enumerate(GAIN_AXES) if axis in trajectory.active_axes]
+
+
+def tuned_axes(trajectory: Trajectory, level: int) -> list[int]:
+    """Indices into GAIN_AXES of the gains tuned at ``level``: every axis at US (track or hold),
+    the moved axes at CCS and CCPM."""
+    if level == LEVEL_US:
+        return list(range(len(GAIN_AXES)))
+    return moved_axes(trajectory)
 
 
 def tune_level(
@@ -170,7 +208,7 @@ def tune_level(
         else float(orientation_weight_mm_per_rad)
     )
     family = LEVEL_GAIN[level]
-    axes = tuned_axes(trajectory)
+    axes = tuned_axes(trajectory, level)
     lo, hi = ranges.bounds(family)
     layout = GenomeLayout(
         [VariableSpec(f"{family}_{GAIN_AXES[i]}", bits_per_gain, lo[i], hi[i]) for i in axes]
@@ -191,16 +229,28 @@ def tune_level(
 
     started = time.perf_counter()
     ga: GAResult = run_ga(cost, layout, settings, callback=callback)
-    best = population_gains(ga.best_values[None]).member(0)
-    final = simulate(trajectory, best, machine)
+    incumbent = population_gains(np.zeros((1, len(axes))))
+    incumbent_result = simulate(trajectory, incumbent, machine)
+    incumbent_cost = float(tuning_cost(incumbent_result, trajectory, weight)[0])
+    kept = not ga.best_cost < incumbent_cost  # also when every member of every generation diverged
+    if kept:
+        best, final, best_cost = incumbent.member(0), incumbent_result, incumbent_cost
+    else:
+        best = population_gains(ga.best_values[None]).member(0)
+        final, best_cost = simulate(trajectory, best, machine), float(ga.best_cost)
     wall = time.perf_counter() - started
     # The GA cannot tell a bound from a point a hair inside it: within 1 % of the span counts.
-    on_bound = [
-        name
-        for name, value, spec in zip(layout.names, ga.best_values, layout.variables)
-        if min(value - spec.lower, spec.upper - value)
-        <= ON_BOUND_FRACTION * (spec.upper - spec.lower)
-    ]
+    on_bound = (
+        []
+        if kept
+        else [
+            name
+            for name, value, spec in zip(layout.names, ga.best_values, layout.variables)
+            if min(value - spec.lower, spec.upper - value)
+            <= ON_BOUND_FRACTION * (spec.upper - spec.lower)
+        ]
+    )
+    iae_ab, peak_ab = orientation_without_gamma(final)
     return LevelOutcome(
         level=level,
         gains=best,
@@ -208,13 +258,23 @@ def tune_level(
         iae_orientation_rad=float(final.iae_orientation[0]),
         er_max_position_mm=float(final.er_max_position[0]),
         er_max_orientation_rad=float(final.er_max_orientation[0]),
-        best_cost=float(ga.best_cost),
-        evaluations=int(ga.evaluations) + 1,
+        best_cost=best_cost,
+        evaluations=int(ga.evaluations) + 2,
         wall_time_s=wall,
         gains_on_bound=on_bound,
         stop_reason=ga.stop_reason.value,
         history=list(ga.history),
+        incumbent_kept=kept,
+        incumbent_cost=incumbent_cost,
+        diverged_generations=sum(1 for r in ga.history if r.n_finite == 0),
+        iae_orientation_ab_rad=float(iae_ab[0]),
+        er_max_orientation_ab_rad=float(peak_ab[0]),
     )
+
+
+def level_seed(seed: int | None, level: int) -> int | None:
+    """The GA seed of ``level`` in a tuning from ``seed`` (None: fresh entropy)."""
+    return None if seed is None else len(LEVEL_GAIN) * seed + level
 
 
 def tune_loopwise(
@@ -232,8 +292,9 @@ def tune_loopwise(
     """US, then CCS with Kc fixed, then CCPM with Kc and Ke fixed (Sec. 3.2).
 
     ``start_level`` above US needs ``fixed`` with the gains of the levels below. Each level's GA
-    uses ``settings`` with its seed offset by the level (seed, seed + 1, seed + 2) so the three
-    runs draw independent streams and the whole tuning is reproducible from one seed.
+    uses ``settings`` with the seed ``level_seed(seed, level)`` (3 seed + level), so the three
+    runs draw independent streams, two tunings of different seeds share none, and the whole
+    tuning is reproducible from one seed.
     ``callback(level, generation, record)`` returning False cancels: the level in progress
     returns its best so far and no further level runs.
     """
@@ -243,9 +304,7 @@ def tune_loopwise(
         raise ValueError("start_level above US needs the fixed gains of the lower levels")
     levels: list[LevelOutcome] = []
     for level in range(start_level, up_to_level + 1):
-        level_settings = replace(
-            settings, seed=None if settings.seed is None else settings.seed + level
-        )
+        level_settings = replace(settings, seed=level_seed(settings.seed, level))
         level_callback = None if callback is None else (lambda g, r, _l=level: callback(_l, g, r))
         outcome = tune_level(
             trajectory,
@@ -263,3 +322,74 @@ def tune_loopwise(
         if outcome.stop_reason == "cancelled":
             break
     return TuningOutcome(trajectory.name, settings.seed, levels)
+
+
+#: The figures a seed campaign spreads, per level.
+SPREAD_FIGURES = (
+    "iae_position_mm",
+    "er_max_position_mm",
+    "iae_orientation_rad",
+    "er_max_orientation_rad",
+    "iae_orientation_ab_rad",
+    "er_max_orientation_ab_rad",
+)
+
+
+@dataclass
+class SeedCampaign:
+    """Independent tunings of one trajectory, one per seed (in the order given)."""
+
+    trajectory: str
+    outcomes: list[TuningOutcome]
+
+    @property
+    def seeds(self) -> list[int | None]:
+        return [o.seed for o in self.outcomes]
+
+    @property
+    def best(self) -> TuningOutcome:
+        """The tuning whose last level has the lowest cost (the first of equals)."""
+        return min(self.outcomes, key=lambda o: o.levels[-1].best_cost)
+
+    def spread(self) -> list[dict]:
+        """Per level reached by every seed: each figure's value for the best seed and its
+        median, min and max over the seeds."""
+        depth = min(len(o.levels) for o in self.outcomes)
+        best = self.best
+        rows = []
+        for i in range(depth):
+            row: dict = {"level": LEVEL_NAMES[self.outcomes[0].levels[i].level]}
+            for name in SPREAD_FIGURES:
+                values = np.array([getattr(o.levels[i], name) for o in self.outcomes])
+                row[name] = {
+                    "best": float(getattr(best.levels[i], name)),
+                    "median": float(np.median(values)),
+                    "min": float(values.min()),
+                    "max": float(values.max()),
+                }
+            row["incumbent_kept"] = sum(o.levels[i].incumbent_kept for o in self.outcomes)
+            row["diverged_generations"] = [o.levels[i].diverged_generations for o in self.outcomes]
+            rows.append(row)
+        return rows
+
+
+def tune_seeds(
+    trajectory: Trajectory,
+    seeds: list[int],
+    settings: GASettings = GASettings(),
+    on_seed: Optional[Callable[[int, TuningOutcome], None]] = None,
+    **loopwise,
+) -> SeedCampaign:
+    """``tune_loopwise`` once per seed (each with ``settings`` but that seed); ``on_seed(seed,
+    outcome)`` after each. Cancelling one tuning (its callback) ends the campaign there."""
+    if not seeds:
+        raise ValueError("a seed campaign needs at least one seed")
+    outcomes = []
+    for seed in seeds:
+        outcome = tune_loopwise(trajectory, settings=replace(settings, seed=seed), **loopwise)
+        outcomes.append(outcome)
+        if on_seed is not None:
+            on_seed(seed, outcome)
+        if outcome.cancelled:
+            break
+    return SeedCampaign(trajectory.name, outcomes)

@@ -44,6 +44,7 @@ from hybrid_mt_ga.tuning import (
     LEVEL_GAIN,
     GainRanges,
     TuningOutcome,
+    moved_axes,
     tune_loopwise,
     tuned_axes,
 )
@@ -325,10 +326,10 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
     fixed = Gains(**fixed_arrays) if start > LEVEL_US else None
 
     trajectory = _trajectory(spec, machine)
-    axes = tuned_axes(trajectory)
-    if not axes:
+    if not moved_axes(trajectory):
         raise GoalError(f"trajectory {spec!r} moves no axis: nothing to tune")
     for lv in range(start, up_to + 1):  # the layouts tune_level will build
+        axes = tuned_axes(trajectory, lv)
         family = LEVEL_GAIN[lv]
         f_lo, f_hi = ranges.bounds(family)
         try:

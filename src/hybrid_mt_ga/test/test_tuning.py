@@ -1,21 +1,30 @@
 """Loop-wise tuning (Sec. 3.2) and the command-line tuner."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
+import pytest
 import yaml
 
 from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_CCS, LEVEL_US
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga import tuner_cli
+from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.genome import GASettings
-from hybrid_mt_ga.tuning import DEFAULT_RANGES, GainRanges, tune_loopwise
+from hybrid_mt_ga.tuning import (
+    DEFAULT_RANGES,
+    GainRanges,
+    level_seed,
+    tune_loopwise,
+    tune_seeds,
+)
 
 SHORT_ONE = paper_trajectory("one", duration_s=2.0)
 SMALL = GASettings(population=8, generations=3, seed=3)
 
 
-def test_loopwise_order_fixes_lower_levels_and_tunes_only_active_axes():
+def test_loopwise_order_fixes_lower_levels_holds_every_axis_and_tunes_ke_kv_on_moved_axes():
     outcome = tune_loopwise(SHORT_ONE, LEVEL_CCPM, settings=SMALL)
     us, ccs, ccpm = outcome.levels
     assert [lv.level for lv in outcome.levels] == [LEVEL_US, LEVEL_CCS, LEVEL_CCPM]
@@ -24,9 +33,11 @@ def test_loopwise_order_fixes_lower_levels_and_tunes_only_active_axes():
     assert not ccs.gains.kv.any()
     np.testing.assert_array_equal(ccpm.gains.kc, us.gains.kc)
     np.testing.assert_array_equal(ccpm.gains.ke, ccs.gains.ke)
-    # Trajectory one moves x, y, z only: orientation gains stay zero (Table 3).
+    # Trajectory one moves x, y, z only: alpha, beta, gamma are held by a Kc (no axis is left
+    # open-loop), their Ke and Kv stay zero (Table 3).
     for lv in outcome.levels:
-        for family in ("kc", "ke", "kv"):
+        assert lv.gains.kc.all()
+        for family in ("ke", "kv"):
             assert not getattr(lv.gains, family)[3:].any()
     assert outcome.evaluations == sum(lv.evaluations for lv in outcome.levels)
 
@@ -51,7 +62,7 @@ def test_gains_that_end_on_a_bound_are_reported():
         settings=GASettings(population=16, generations=6, seed=1),
     )
     # More gain always helps below 0.05 here, so the best ends on the upper bound.
-    assert set(outcome.levels[0].gains_on_bound) == {"kc_x", "kc_y", "kc_z"}
+    assert {"kc_x", "kc_y", "kc_z"} <= set(outcome.levels[0].gains_on_bound)
 
 
 def test_cancel_returns_the_best_so_far_and_stops():
@@ -86,8 +97,9 @@ def test_cli_writes_ros_parameter_yaml_and_json_summary(tmp_path, capsys):
     params = yaml.safe_load((tmp_path / "gains_two.yaml").read_text())
     node = params["ccpm_controller"]["ros__parameters"]
     assert node["control_level"] == "CCPM" and len(node["kc"]) == 6
-    # Trajectory two tunes only alpha and beta gains (as in the paper).
-    assert node["kc"][0] == node["kc"][2] == node["kc"][5] == 0.0
+    # Trajectory two tracks with alpha and beta (as in the paper) and holds x, y, z, gamma.
+    assert all(k > 0.0 for k in node["kc"])
+    assert node["ke"][0] == node["ke"][2] == node["ke"][5] == 0.0
     summary = json.loads((tmp_path / "tuning_two.json").read_text())
     assert summary["seed"] == 4 and [lv["level"] for lv in summary["levels"]] == [
         "US",
@@ -109,3 +121,95 @@ def test_cli_refuses_an_unreachable_trajectory_with_the_reason(tmp_path, capsys)
     rc = tuner_cli.main(["--trajectory", str(csv), "--quiet", "--output-dir", str(tmp_path)])
     assert rc == 2
     assert "exceeds stroke max 308.0 mm" in capsys.readouterr().err
+
+
+def test_a_level_keeps_the_incumbent_when_the_ga_finds_nothing_better():
+    # Ke searched only in [1000, 1001]: worse than none on this path, so CCS must end exactly
+    # where US did and say so.
+    wild = GainRanges(
+        kc=DEFAULT_RANGES.kc, ke=((1000.0,) * 6, (1001.0,) * 6), kv=DEFAULT_RANGES.kv
+    )
+    outcome = tune_loopwise(SHORT_ONE, LEVEL_CCS, ranges=wild, settings=SMALL)
+    us, ccs = outcome.levels
+    assert ccs.incumbent_kept and not us.incumbent_kept
+    assert not ccs.gains.ke.any() and ccs.gains_on_bound == []
+    np.testing.assert_array_equal(ccs.gains.kc, us.gains.kc)
+    assert ccs.best_cost == ccs.incumbent_cost == us.best_cost
+    assert ccs.iae_position_mm == us.iae_position_mm
+
+
+def test_generations_in_which_every_member_diverged_are_counted():
+    # A following-error limit of 1 nm: every member (and the incumbent) holds at once.
+    strict = MachineModel(runaway_position_mm=1e-6)
+    outcome = tune_loopwise(SHORT_ONE, LEVEL_US, settings=SMALL, machine=strict)
+    us = outcome.levels[0]
+    assert us.diverged_generations == SMALL.generations
+    assert us.incumbent_kept and us.best_cost == np.inf
+
+
+def test_no_level_ends_worse_than_the_one_before():
+    outcome = tune_loopwise(SHORT_ONE, LEVEL_CCPM, settings=SMALL)
+    costs = [lv.best_cost for lv in outcome.levels]
+    assert costs == sorted(costs, reverse=True)
+    for lv in outcome.levels:
+        assert lv.best_cost <= lv.incumbent_cost
+
+
+def test_the_levels_of_different_seeds_draw_disjoint_streams():
+    streams = {level_seed(seed, level) for seed in range(8) for level in range(3)}
+    assert len(streams) == 24 and level_seed(None, 1) is None
+
+
+def test_a_seed_campaign_keeps_the_best_and_reports_the_spread():
+    campaign = tune_seeds(SHORT_ONE, [1, 2, 3], SMALL, up_to_level=LEVEL_CCS)
+    assert campaign.seeds == [1, 2, 3]
+    finals = [o.levels[-1].best_cost for o in campaign.outcomes]
+    assert campaign.best.levels[-1].best_cost == min(finals)
+    rows = campaign.spread()
+    assert [r["level"] for r in rows] == ["US", "CCS"]
+    for i, row in enumerate(rows):
+        values = [o.levels[i].iae_position_mm for o in campaign.outcomes]
+        cell = row["iae_position_mm"]
+        assert cell["min"] == min(values) and cell["max"] == max(values)
+        assert cell["median"] == float(np.median(values))
+        assert cell["best"] == campaign.best.levels[i].iae_position_mm
+    # Each seed reproduces on its own.
+    again = tune_loopwise(SHORT_ONE, LEVEL_CCS, settings=replace(SMALL, seed=2))
+    assert again.levels[-1].gains.as_dict() == campaign.outcomes[1].levels[-1].gains.as_dict()
+
+
+def test_cli_with_several_seeds_writes_the_best_and_the_spread(tmp_path, capsys):
+    rc = tuner_cli.main(
+        [
+            "--trajectory",
+            "two",
+            "--population",
+            "6",
+            "--generations",
+            "2",
+            "--seeds",
+            "2",
+            "--level",
+            "CCS",
+            "--quiet",
+            "--output-dir",
+            str(tmp_path),
+        ]
+    )
+    assert rc == 0
+    summary = json.loads((tmp_path / "tuning_two.json").read_text())
+    assert summary["seeds"] == [1, 2] and summary["best_seed"] in (1, 2)
+    assert len(summary["per_seed"]) == 2 and [r["level"] for r in summary["spread"]] == [
+        "US",
+        "CCS",
+    ]
+    out = capsys.readouterr().out
+    assert "median [min, max] over the seeds" in out
+    assert "without gamma" in out
+
+
+def test_cli_refuses_zero_seeds_at_once(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        tuner_cli.main(["--seeds", "0", "--output-dir", str(tmp_path)])
+    assert stop.value.code == 2
+    assert "--seeds 0: at least 1" in capsys.readouterr().err

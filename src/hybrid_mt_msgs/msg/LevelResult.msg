@@ -9,3 +9,7 @@ float64 best_cost              # the GA's cost for the best gains (see TuneGains
 uint32 evaluations             # closed-loop simulations run
 float64 wall_time_s
 string[] gains_on_bound        # names like "kc_x" of tuned gains that ended on a search bound
+bool incumbent_kept            # the GA found nothing better than the gains before this level
+uint32 diverged_generations    # generations in which every member diverged
+float64 iae_orientation_ab_rad     # mean |E_or| of its alpha-beta part (the paper has no gamma gains)
+float64 er_max_orientation_ab_rad  # max of the same
