@@ -19,6 +19,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS
@@ -28,10 +29,11 @@ from hybrid_mt_control.trajectories import (
     check_feasibility,
     load_trajectory,
 )
-from hybrid_mt_ga.closed_loop import MachineModel
+from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.gains_file import write_gains_file
 from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.tuning import (
+    ALLOCATION_CHECK,
     DEFAULT_RANGES,
     SPREAD_FIGURES,
     SeedCampaign,
@@ -118,6 +120,56 @@ def table_markdown(outcome: TuningOutcome) -> str:
     return "\n".join(lines)
 
 
+#: Constant allocations the robustness table runs the tuned gains with.
+ROBUSTNESS_MU = (1.0, 0.5, 0.0)
+IDEAL_CARD_CYCLE_S = 0.020  # a card that latches every control period
+
+
+def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> list[dict]:
+    """The tuned gains run again: under constant mu (x-y through base and legs) and with the
+    ideal 20 ms card instead of the PCI-8134's 50 ms latch, same gains (tuned with 50 ms)."""
+    ideal = replace(
+        machine,
+        card_timing=replace(machine.card_timing, card_cycle_s=IDEAL_CARD_CYCLE_S, sim_step_s=None),
+        plant_bank=None,
+    )
+    runs = [(f"mu = {mu:g}", machine, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
+    runs.append(("20 ms card, mu = 1", ideal, None))
+    rows = []
+    for label, model, allocator in runs:
+        r = simulate(trajectory, outcome.gains, model, allocator)
+        rows.append(
+            {
+                "run": label,
+                "iae_position_mm": float(r.iae_position[0]),
+                "er_max_position_mm": float(r.er_max_position[0]),
+                "iae_orientation_rad": float(r.iae_orientation[0]),
+                "er_max_orientation_rad": float(r.er_max_orientation[0]),
+                "stopped": r.reason[0] or None,
+                "stopped_at_step": int(r.diverged_at[0]),
+            }
+        )
+    return rows
+
+
+def robustness_markdown(rows: list[dict]) -> str:
+    lines = [
+        "The tuned gains (best seed) run again, under constant allocations and with an ideal "
+        "card that latches every 20 ms period (tuned with the PCI-8134's 50 ms latch):",
+        "",
+        "| run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) | stopped |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        stopped = f"{row['stopped']} (step {row['stopped_at_step']})" if row["stopped"] else "no"
+        lines.append(
+            f"| {row['run']} | {row['iae_position_mm']:.4f} | {row['er_max_position_mm']:.4f} | "
+            f"{row['iae_orientation_rad']:.5f} | {row['er_max_orientation_rad']:.5f} | "
+            f"{stopped} |"
+        )
+    return "\n".join(lines + [""])
+
+
 def spread_markdown(campaign: SeedCampaign) -> str:
     """The best seed's figures and their median [min, max] over the campaign's seeds."""
     seeds = ", ".join(str(s) for s in campaign.seeds)
@@ -167,7 +219,9 @@ def _progress(stream, generations: int):
     return report
 
 
-def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> SeedCampaign:
+def run_one(
+    spec: str, args, machine: MachineModel, out_dir: Path
+) -> tuple[SeedCampaign, list[dict]]:
     trajectory = load_trajectory(spec)
     check_feasibility(trajectory, machine.geometry, machine.base_travel_mm)
     settings = GASettings(
@@ -180,11 +234,17 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> SeedCampai
     )
     level = LEVELS[args.level]
     seeds = list(range(args.seed, args.seed + args.seeds))
+    check = tuple(args.allocation_check)
     print(
         f"tuning trajectory {trajectory.name} ({trajectory.description}) up to {args.level}, "
         f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}, population "
         f"{settings.population}, {settings.generations} generations"
         + (f", elitism {settings.elitism}" if settings.elitism else ", no elitism (the paper's)")
+        + (
+            f", every candidate must also run with mu = {', '.join(f'{m:g}' for m in check)}"
+            if check
+            else ", the paper's cost (mu = 1 only)"
+        )
     )
     started = time.perf_counter()
 
@@ -216,6 +276,7 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> SeedCampai
         machine=machine,
         bits_per_gain=args.bits,
         callback=None if args.quiet else _progress(sys.stderr, settings.generations),
+        allocation_check=check,
     )
     best = campaign.best
     if len(seeds) > 1:
@@ -236,10 +297,12 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> SeedCampai
     if len(seeds) > 1:
         record["spread"] = campaign.spread()
         record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
+    record["robustness"] = robustness(best, trajectory, machine)
+    print(robustness_markdown(record["robustness"]))
     json_path = out_dir / f"tuning_{trajectory.name}.json"
     json_path.write_text(json.dumps(record, indent=2))
     print(f"  wrote {yaml_path} and {json_path} ({time.perf_counter() - started:.1f} s)")
-    return campaign
+    return campaign, record["robustness"]
 
 
 def main(argv=None) -> int:
@@ -270,11 +333,25 @@ def main(argv=None) -> int:
     parser.add_argument("--pc", type=float, default=0.85)
     parser.add_argument("--pm", type=float, default=0.006)
     parser.add_argument("--elitism", type=int, default=0)
+    parser.add_argument(
+        "--allocation-check",
+        type=float,
+        nargs="*",
+        default=list(ALLOCATION_CHECK),
+        metavar="MU",
+        help="constant mu (x-y share of the base) under which every candidate must also run "
+        "without diverging or holding (default: "
+        + " ".join(f"{m:g}" for m in ALLOCATION_CHECK)
+        + "; give none for the paper's cost, mu = 1 only)",
+    )
     parser.add_argument("--output-dir", type=Path, default=Path("out/tuning"))
     parser.add_argument("--quiet", action="store_true", help="no per-generation progress line")
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error(f"--seeds {args.seeds}: at least 1")
+    for mu in args.allocation_check:
+        if not 0.0 <= mu <= 1.0:
+            parser.error(f"--allocation-check {mu:g}: mu must be within [0, 1]")
     machine = MachineModel()
     specs = list(PAPER_TRAJECTORIES) if args.paper_tables else [args.trajectory]
     try:
@@ -287,8 +364,11 @@ def main(argv=None) -> int:
         path.write_text(
             "# Tuned gains and tracking results (form of Tables 3, 5, 7)\n\n"
             + "\n".join(
-                table_markdown(c.best) + ("\n" + spread_markdown(c) if len(c.outcomes) > 1 else "")
-                for c in campaigns
+                table_markdown(c.best)
+                + ("\n" + spread_markdown(c) if len(c.outcomes) > 1 else "")
+                + "\n"
+                + robustness_markdown(rows)
+                for c, rows in campaigns
             )
         )
         print(f"wrote {path}")

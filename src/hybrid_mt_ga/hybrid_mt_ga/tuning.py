@@ -14,6 +14,12 @@ it, the others to hold it (the paper lists zero gains for them, and through the 
 the moved loops then drag them: docs/tuning.md). Ke and Kv are tuned on the moved axes only
 (one: x, y, z; two: alpha, beta; three: x, y, z, alpha, beta), as in Tables 3, 5 and 7.
 
+Stable under any allocation: each candidate is also simulated with the x-y motion routed through
+the legs, constant mu in ``ALLOCATION_CHECK`` (0.5 and 0: half and all of it); one that
+diverges (or holds) under any of them is out (cost inf). The cost itself stays that of mu = 1,
+the allocation the paper tunes with: taking the worst run's cost instead doubled trajectory
+three's IAE at mu = 1 (docs/tuning.md). ``allocation_check=()`` is the paper's cost.
+
 A level never ends worse than the one before: its incumbent (the gains so far, the level's own
 family at zero) is evaluated too and kept when the GA found nothing better.
 """
@@ -35,11 +41,12 @@ from hybrid_mt_control.control_law import (
     Gains,
 )
 from hybrid_mt_control.trajectories import Trajectory
-from hybrid_mt_ga.closed_loop import MachineModel, SimulationResult, simulate
+from hybrid_mt_ga.closed_loop import MachineModel, SimulationResult, fixed_allocator, simulate
 from hybrid_mt_ga.engine import GAResult, GenerationRecord, run_ga
 from hybrid_mt_ga.genome import GASettings, GenomeLayout, VariableSpec
 
 __all__ = [
+    "ALLOCATION_CHECK",
     "DEFAULT_RANGES",
     "GainRanges",
     "LevelOutcome",
@@ -56,6 +63,8 @@ __all__ = [
 ]
 
 LEVEL_GAIN = {LEVEL_US: "kc", LEVEL_CCS: "ke", LEVEL_CCPM: "kv"}
+#: Constant allocations (mu_x = mu_y) every candidate must also track under (module docstring).
+ALLOCATION_CHECK = (0.5, 0.0)
 BITS_PER_GAIN = 20
 #: A tuned gain within this fraction of its search span from a bound "ended on the bound".
 ON_BOUND_FRACTION = 0.01
@@ -128,6 +137,8 @@ class LevelOutcome:
     diverged_generations: int = 0
     iae_orientation_ab_rad: float = float("nan")
     er_max_orientation_ab_rad: float = float("nan")
+    #: The constant allocations the cost also ran (ALLOCATION_CHECK; () = the paper's cost).
+    allocation_check: tuple[float, ...] = ()
 
     def summary(self) -> dict:
         return {
@@ -147,6 +158,7 @@ class LevelOutcome:
             "diverged_generations": self.diverged_generations,
             "iae_orientation_ab_rad": self.iae_orientation_ab_rad,
             "er_max_orientation_ab_rad": self.er_max_orientation_ab_rad,
+            "allocation_check": list(self.allocation_check),
             "history_best_cost": [r.best_cost for r in self.history],
             "history_mean_cost": [r.mean_cost for r in self.history],
         }
@@ -198,6 +210,7 @@ def tune_level(
     bits_per_gain: int = BITS_PER_GAIN,
     orientation_weight_mm_per_rad: float | None = None,
     callback: Optional[Callable[[int, GenerationRecord], Optional[bool]]] = None,
+    allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
 ) -> LevelOutcome:
     """Tune the gain family of ``level`` (Kc for US, Ke for CCS, Kv for CCPM) with the others
     held at ``fixed`` (a single gain set); returns the best gains found (the best ever seen)."""
@@ -223,21 +236,30 @@ def tune_level(
         arrays[family][:, axes] = values
         return Gains(**arrays)
 
+    def robust_cost(gains: Gains) -> np.ndarray:
+        cost = tuning_cost(simulate(trajectory, gains, machine), trajectory, weight)
+        for mu in allocation_check:
+            alive = np.flatnonzero(np.isfinite(cost))  # the diverged are out already
+            if alive.size == 0:
+                break
+            routed = simulate(trajectory, gains.member(alive), machine, fixed_allocator(mu, mu))
+            cost[alive[routed.diverged_at >= 0]] = np.inf
+        return cost
+
     def cost(values: np.ndarray) -> np.ndarray:
-        result = simulate(trajectory, population_gains(values), machine)
-        return tuning_cost(result, trajectory, weight)
+        return robust_cost(population_gains(values))
 
     started = time.perf_counter()
     ga: GAResult = run_ga(cost, layout, settings, callback=callback)
     incumbent = population_gains(np.zeros((1, len(axes))))
-    incumbent_result = simulate(trajectory, incumbent, machine)
-    incumbent_cost = float(tuning_cost(incumbent_result, trajectory, weight)[0])
+    incumbent_cost = float(robust_cost(incumbent)[0])
     kept = not ga.best_cost < incumbent_cost  # also when every member of every generation diverged
     if kept:
-        best, final, best_cost = incumbent.member(0), incumbent_result, incumbent_cost
+        best, best_cost = incumbent.member(0), incumbent_cost
     else:
         best = population_gains(ga.best_values[None]).member(0)
-        final, best_cost = simulate(trajectory, best, machine), float(ga.best_cost)
+        best_cost = float(ga.best_cost)
+    final = simulate(trajectory, best, machine)  # the figures are those of mu = 1, the paper's
     wall = time.perf_counter() - started
     # The GA cannot tell a bound from a point a hair inside it: within 1 % of the span counts.
     on_bound = (
@@ -269,6 +291,7 @@ def tune_level(
         diverged_generations=sum(1 for r in ga.history if r.n_finite == 0),
         iae_orientation_ab_rad=float(iae_ab[0]),
         er_max_orientation_ab_rad=float(peak_ab[0]),
+        allocation_check=tuple(allocation_check),
     )
 
 
@@ -288,6 +311,7 @@ def tune_loopwise(
     fixed: Gains | None = None,
     orientation_weight_mm_per_rad: float | None = None,
     callback: Optional[Callable[[int, int, GenerationRecord], Optional[bool]]] = None,
+    allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
 ) -> TuningOutcome:
     """US, then CCS with Kc fixed, then CCPM with Kc and Ke fixed (Sec. 3.2).
 
@@ -316,6 +340,7 @@ def tune_loopwise(
             bits_per_gain,
             orientation_weight_mm_per_rad,
             level_callback,
+            allocation_check,
         )
         levels.append(outcome)
         gains = outcome.gains
