@@ -10,7 +10,8 @@ Writes, under --output-dir (default out/tuning):
                               gains of the best seed
     tuning_<trajectory>.json  gains, IAE and Er,max per level, evaluations, wall time, seed; with
                               several seeds every seed's levels and the spread over them
-    tables.md                 (with --paper-tables) the tables in the form of Tables 3, 5, 7
+    tables.md                 (with --paper-tables or several trajectories) the tables in the form
+                              of Tables 3, 5, 7, the spread over seeds, the robustness runs
 """
 
 from __future__ import annotations
@@ -309,8 +310,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="tune_offline", description=__doc__.splitlines()[0])
     parser.add_argument(
         "--trajectory",
-        default="three",
-        help="one, two, three, or a CSV path (t_s,x_mm,...,gamma_rad)",
+        nargs="+",
+        default=["three"],
+        help="one, two, three, or CSV paths (t_s,x_mm,...,gamma_rad); several: each is tuned "
+        "and tables.md lists them all (default: three)",
     )
     parser.add_argument(
         "--paper-tables",
@@ -353,13 +356,13 @@ def main(argv=None) -> int:
         if not 0.0 <= mu <= 1.0:
             parser.error(f"--allocation-check {mu:g}: mu must be within [0, 1]")
     machine = MachineModel()
-    specs = list(PAPER_TRAJECTORIES) if args.paper_tables else [args.trajectory]
+    specs = list(PAPER_TRAJECTORIES) if args.paper_tables else list(args.trajectory)
     try:
         campaigns = [run_one(spec, args, machine, args.output_dir) for spec in specs]
     except (TrajectoryError, ValueError, OSError) as exc:
         print(f"tune_offline: error: {exc}", file=sys.stderr)
         return 2
-    if args.paper_tables:
+    if args.paper_tables or len(specs) > 1:
         path = args.output_dir / "tables.md"
         path.write_text(
             "# Tuned gains and tracking results (form of Tables 3, 5, 7)\n\n"

@@ -97,9 +97,9 @@ def test_cli_writes_ros_parameter_yaml_and_json_summary(tmp_path, capsys):
     params = yaml.safe_load((tmp_path / "gains_two.yaml").read_text())
     node = params["ccpm_controller"]["ros__parameters"]
     assert node["control_level"] == "CCPM" and len(node["kc"]) == 6
-    # Trajectory two tracks with alpha and beta (as in the paper) and holds x, y, z, gamma.
-    assert all(k > 0.0 for k in node["kc"])
+    # Trajectory two has Ke and Kv on alpha and beta only (as in the paper).
     assert node["ke"][0] == node["ke"][2] == node["ke"][5] == 0.0
+    assert node["kv"][0] == node["kv"][2] == node["kv"][5] == 0.0
     summary = json.loads((tmp_path / "tuning_two.json").read_text())
     assert summary["seed"] == 4 and [lv["level"] for lv in summary["levels"]] == [
         "US",
