@@ -142,7 +142,8 @@ def test_goal_feedback_and_result_equal_the_in_process_tuner(gain_tuner, start_p
         assert [f["mean_cost"] for f in mine] == [r.mean_cost for r in level.history]
         assert [f["best_cost_so_far"] for f in mine] == [r.best_cost_so_far for r in level.history]
         assert [f["evaluations"] for f in mine] == [6, 12, 18]
-        assert mine[-1]["best_gains"] == as_lists(level.gains)  # best so far = the level's result
+        if not level.incumbent_kept:  # the GA's best so far = the level's result
+            assert mine[-1]["best_gains"] == as_lists(level.gains)
 
     (result,) = by_kind(records, "result")
     assert result["status"] == GoalStatus.STATUS_SUCCEEDED
@@ -155,10 +156,12 @@ def test_goal_feedback_and_result_equal_the_in_process_tuner(gain_tuner, start_p
         assert got["iae_orientation_rad"] == want.iae_orientation_rad
         assert got["er_max_position_mm"] == want.er_max_position_mm
         assert got["best_cost"] == want.best_cost
-        assert got["evaluations"] == want.evaluations == 19
+        assert (
+            got["evaluations"] == want.evaluations == 20
+        )  # 18 members, the incumbent, the result
         assert got["gains_on_bound"] == want.gains_on_bound
         assert math.isfinite(got["iae_position_mm"])
-    assert result["evaluations"] == expected.evaluations == 57
+    assert result["evaluations"] == expected.evaluations == 60
     assert result["gains_on_bound"] == [g for lv in expected.levels for g in lv.gains_on_bound]
     assert result["wall_time_s"] > 0.0
 
@@ -187,8 +190,8 @@ def test_cancel_returns_the_best_so_far_and_a_second_goal_is_rejected(
     assert not result["success"] and result["message"] == "cancelled"
     levels = result["levels"]
     assert [lv["control_level"] for lv in levels] == [0, 1]  # US done, CCS cut short
-    assert levels[0]["evaluations"] == 6 * n + 1
-    assert 6 * 2 + 1 <= levels[1]["evaluations"] < 6 * n + 1
+    assert levels[0]["evaluations"] == 6 * n + 2  # + the incumbent and the result
+    assert 6 * 2 + 2 <= levels[1]["evaluations"] < 6 * n + 2
     assert result["evaluations"] == levels[0]["evaluations"] + levels[1]["evaluations"]
     assert result["gains"] == levels[1]["gains"]
     assert all(math.isfinite(v) for family in result["gains"].values() for v in family)

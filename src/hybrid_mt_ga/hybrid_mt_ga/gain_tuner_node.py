@@ -86,9 +86,11 @@ def level_to_msg(level: LevelOutcome) -> LevelResult:
         wall_time_s=float(level.wall_time_s),
         gains_on_bound=list(level.gains_on_bound),
         incumbent_kept=bool(level.incumbent_kept),
+        incumbent_cost=float(level.incumbent_cost),
         diverged_generations=int(level.diverged_generations),
         iae_orientation_ab_rad=float(level.iae_orientation_ab_rad),
         er_max_orientation_ab_rad=float(level.er_max_orientation_ab_rad),
+        allocation_check=[float(mu) for mu in level.allocation_check],
     )
 
 
@@ -104,9 +106,11 @@ def outcome_to_result(outcome: TuningOutcome, wall_time_s: float) -> TuneGains.R
 
 
 class BestSoFar:
-    """The full gain set of the best individual seen so far in the level being tuned, rebuilt
-    from the GA's generation records exactly as tune_level builds it (the family of the level
-    on the trajectory's tuned axes, the other gains from the levels before)."""
+    """The full gain set of the best individual the GA has seen so far in the level being tuned,
+    rebuilt from its generation records exactly as tune_level builds it (the family of the level
+    on its tuned axes, the other gains from the results of the levels before). A level whose GA
+    found nothing better than its incumbent ends with the incumbent (its result says so), not
+    with this."""
 
     def __init__(self, job: TuningJob):
         self.trajectory = job.trajectory
@@ -115,10 +119,12 @@ class BestSoFar:
         self.cost = np.inf
         self.gains: Optional[Gains] = None
 
+    def finished(self, outcome: LevelOutcome) -> None:
+        """A level ended: the next builds on its result (the GA's best or the kept incumbent)."""
+        self.previous, self.level, self.gains = outcome.gains, None, None
+
     def update(self, level: int, record: GenerationRecord) -> Gains:
         if level != self.level:
-            if self.gains is not None:
-                self.previous = self.gains  # the finished level's best = its outcome's gains
             self.level, self.gains = level, None
         if self.gains is None or record.best_cost < self.cost:  # run_ga's rule for the best
             base = self.previous.at_level(level)
@@ -261,7 +267,9 @@ class GainTuner(Node):
 
         started = time.perf_counter()
         try:
-            outcome = job.run(self.machine, self.orientation_weight, on_generation)
+            outcome = job.run(
+                self.machine, self.orientation_weight, on_generation, on_level=best.finished
+            )
         except Exception as exc:  # noqa: BLE001 - report any failure as an aborted goal
             self.get_logger().error(f"tuning failed: {exc!r}")
             self.counts["aborted"] += 1

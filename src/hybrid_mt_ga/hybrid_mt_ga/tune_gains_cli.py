@@ -36,11 +36,12 @@ from rclpy.signals import SignalHandlerOptions
 from hybrid_mt_control.control_law import LEVEL_NAMES, LEVELS
 from hybrid_mt_control.graph_interface import ACTION_TUNE, end_process_middleware
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES
+from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.gain_tuner_node import FEEDBACK_QOS, MESSAGE_CANCELLED, msg_to_gains
 from hybrid_mt_ga.gains_file import write_gains_file
-from hybrid_mt_ga.tuner_cli import summary
-from hybrid_mt_ga.tuning import LevelOutcome, TuningOutcome
+from hybrid_mt_ga.tuner_cli import campaign_record
+from hybrid_mt_ga.tuning import LevelOutcome, SeedCampaign, TuningOutcome
 from hybrid_mt_ga.tuning_goal import LEVEL_ALL, GoalError, GoalFields, TuningJob, resolve_goal
 from hybrid_mt_msgs.action import TuneGains
 
@@ -177,9 +178,11 @@ def outcome_from_result(
                 stop_reason="cancelled" if cancelled and last else "max_generations",
                 history=records,
                 incumbent_kept=lv.incumbent_kept,
+                incumbent_cost=lv.incumbent_cost,
                 diverged_generations=lv.diverged_generations,
                 iae_orientation_ab_rad=lv.iae_orientation_ab_rad,
                 er_max_orientation_ab_rad=lv.er_max_orientation_ab_rad,
+                allocation_check=tuple(lv.allocation_check),
             )
         )
     return TuningOutcome(job.trajectory.name, job.settings.seed, levels)
@@ -326,7 +329,12 @@ class TuneGainsClient:
             f"{job.trajectory.name}, seed {job.settings.seed}.{note}\n"
             "Arrays ordered x, y, z, alpha, beta, gamma.",
         )
-        document = summary(outcome, job.settings)
+        document = campaign_record(
+            SeedCampaign(job.trajectory.name, [outcome]),
+            job.settings,
+            job.trajectory,
+            MachineModel(),
+        )
         document.update(
             status=status_name,
             success=bool(result.success),

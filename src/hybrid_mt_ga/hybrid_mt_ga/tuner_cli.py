@@ -66,6 +66,23 @@ def summary(outcome: TuningOutcome, settings: GASettings) -> dict:
     }
 
 
+def campaign_record(
+    campaign: SeedCampaign, settings: GASettings, trajectory, machine: MachineModel
+) -> dict:
+    """The JSON summary of a tuning (tune_offline's and tune_gains' alike): the best seed's
+    levels, the seeds, with several seeds the spread and every seed's levels, the robustness
+    runs of the best gains."""
+    best = campaign.best
+    record = summary(best, settings)
+    record["seeds"] = campaign.seeds
+    record["best_seed"] = best.seed
+    if len(campaign.outcomes) > 1:
+        record["spread"] = campaign.spread()
+        record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
+    record["robustness"] = robustness(best, trajectory, machine) if best.levels else []
+    return record
+
+
 def table_markdown(outcome: TuningOutcome) -> str:
     """One trajectory's results in the form of Tables 3, 5, 7 (gains, IAE, Er,max per level)."""
     axes = [
@@ -292,13 +309,7 @@ def run_one(
         + (f" (the best of seeds {seeds[0]}..{seeds[-1]})" if len(seeds) > 1 else "")
         + ".\nArrays ordered x, y, z, alpha, beta, gamma.",
     )
-    record = summary(best, settings)
-    record["seeds"] = campaign.seeds
-    record["best_seed"] = best.seed
-    if len(seeds) > 1:
-        record["spread"] = campaign.spread()
-        record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
-    record["robustness"] = robustness(best, trajectory, machine)
+    record = campaign_record(campaign, settings, trajectory, machine)
     print(robustness_markdown(record["robustness"]))
     json_path = out_dir / f"tuning_{trajectory.name}.json"
     json_path.write_text(json.dumps(record, indent=2))

@@ -312,6 +312,7 @@ def tune_loopwise(
     orientation_weight_mm_per_rad: float | None = None,
     callback: Optional[Callable[[int, int, GenerationRecord], Optional[bool]]] = None,
     allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
+    on_level: Optional[Callable[[LevelOutcome], None]] = None,
 ) -> TuningOutcome:
     """US, then CCS with Kc fixed, then CCPM with Kc and Ke fixed (Sec. 3.2).
 
@@ -320,7 +321,7 @@ def tune_loopwise(
     runs draw independent streams, two tunings of different seeds share none, and the whole
     tuning is reproducible from one seed.
     ``callback(level, generation, record)`` returning False cancels: the level in progress
-    returns its best so far and no further level runs.
+    returns its best so far and no further level runs. ``on_level(outcome)`` after each level.
     """
     machine = machine or MachineModel()
     gains = fixed if fixed is not None else Gains.zeros()
@@ -343,6 +344,8 @@ def tune_loopwise(
             allocation_check,
         )
         levels.append(outcome)
+        if on_level is not None:
+            on_level(outcome)
         gains = outcome.gains
         if outcome.stop_reason == "cancelled":
             break

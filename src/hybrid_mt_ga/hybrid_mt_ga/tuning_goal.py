@@ -43,6 +43,7 @@ from hybrid_mt_ga.tuning import (
     DEFAULT_RANGES,
     LEVEL_GAIN,
     GainRanges,
+    LevelOutcome,
     TuningOutcome,
     moved_axes,
     tune_loopwise,
@@ -155,6 +156,7 @@ class TuningJob:
         machine: MachineModel | None = None,
         orientation_weight_mm_per_rad: float | None = None,
         callback: Optional[Callable[[int, int, GenerationRecord], Optional[bool]]] = None,
+        on_level: Optional[Callable[[LevelOutcome], None]] = None,
     ) -> TuningOutcome:
         """The tune_loopwise call this goal stands for (what gain_tuner runs)."""
         return tune_loopwise(
@@ -168,6 +170,7 @@ class TuningJob:
             fixed=self.fixed,
             orientation_weight_mm_per_rad=orientation_weight_mm_per_rad,
             callback=callback,
+            on_level=on_level,
         )
 
 

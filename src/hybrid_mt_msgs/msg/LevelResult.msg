@@ -13,3 +13,5 @@ bool incumbent_kept            # the GA found nothing better than the gains befo
 uint32 diverged_generations    # generations in which every member diverged
 float64 iae_orientation_ab_rad     # mean |E_or| of its alpha-beta part (the paper has no gamma gains)
 float64 er_max_orientation_ab_rad  # max of the same
+float64[] allocation_check         # constant mu every candidate also had to run under
+float64 incumbent_cost             # the cost of those gains (inf: they diverge)
