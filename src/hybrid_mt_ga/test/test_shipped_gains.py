@@ -1,0 +1,59 @@
+"""The shipped gains (hybrid_mt_bringup/config/gains_*.yaml) and the committed results behind them
+(docs/results): every axis held, stable under any constant allocation, the best of a seed
+campaign whose spread is on record, and the same numbers in both places."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
+from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
+from hybrid_mt_ga.gains_file import read_gains_file
+
+ROOT = Path(__file__).resolve().parents[3]
+CONFIG = ROOT / "src/hybrid_mt_bringup/config"
+RESULTS = ROOT / "docs/results"
+
+
+def shipped(name: str):
+    return read_gains_file(CONFIG / f"gains_{name}.yaml").applied()
+
+
+@pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
+def test_every_axis_of_the_shipped_gains_is_closed_loop(name):
+    assert (shipped(name).kc > 0.0).all()
+
+
+@pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
+def test_the_shipped_gains_run_without_a_stop_under_any_constant_allocation(name):
+    trajectory, gains, machine = paper_trajectory(name), shipped(name), MachineModel()
+    for mu in (1.0, 0.5, 0.0):
+        run = simulate(trajectory, gains, machine, fixed_allocator(mu, mu))
+        assert run.diverged_at[0] < 0, f"mu = {mu}: {run.reason[0]} at step {run.diverged_at[0]}"
+        assert run.stop_commands[0] == 0 and run.soft_limit_stops[0] == 0
+
+
+@pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
+def test_the_committed_results_are_the_shipped_gains_best_of_eight_seeds(name):
+    record = json.loads((RESULTS / f"tuning_{name}.json").read_text())
+    assert len(record["seeds"]) >= 8 and record["best_seed"] in record["seeds"]
+    assert len(record["per_seed"]) == len(record["seeds"])
+    final = record["levels"][-1]
+    assert final["level"] == "CCPM"
+    gains = shipped(name)
+    for family in ("kc", "ke", "kv"):
+        np.testing.assert_array_equal(
+            getattr(gains, family),
+            [final["gains"][f"{family}_{a}"] for a in record["gain_axes"]],
+        )
+    # The best seed is the one of lowest final cost, and no level ends above the one before.
+    assert final["best_cost"] == min(s["levels"][-1]["best_cost"] for s in record["per_seed"])
+    for seed in record["per_seed"]:
+        costs = [lv["best_cost"] for lv in seed["levels"]]
+        assert costs == sorted(costs, reverse=True), seed["seed"]
+    # The figures on record are what the simulator gives for these gains now.
+    run = simulate(paper_trajectory(name), gains, MachineModel())
+    assert run.iae_position[0] == pytest.approx(final["iae_position_mm"], rel=1e-9)
+    assert run.er_max_position[0] == pytest.approx(final["er_max_position_mm"], rel=1e-9)
