@@ -1,7 +1,7 @@
 """`make demo`: the main job of the stack, on the simulated machine.
 
 1. Gains: out/tuning/gains_three.yaml, tuned offline by the GA (Sec. 3.2, loop-wise US -> CCS ->
-   CCPM) if it does not exist yet (about 30 s on two cores).
+   CCPM; one seed) if it does not exist yet (about 80 s on two cores).
 2. The whole node graph in lockstep on trajectory three at the CCPM level, three times: without
    motion allocation (mu = (1, 1)), with the paper's online GA allocation, and with the exact
    optimum, each as separate processes talking over Fast DDS.
