@@ -1,28 +1,26 @@
-# Shipped default: written by 'tune_offline --paper-tables --seed 1' (paper GA settings,
-# Tables 2/4/6; search ranges of hybrid_mt_ga.tuning.DEFAULT_RANGES). Re-tune with tune_offline
-# or the tune_gains action; pass your file with gains_file:=... . No control_level here: the
-# level is the launch argument control_level (US, CCS or CCPM, default CCPM).
+# CCPM gains tuned by tune_offline on trajectory one, seed 8 (the best of seeds 1..8).
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
+    control_level: CCPM
     kc:
-    - 6.422125265240922
-    - 16.758400686646162
-    - 0.7483298762606394
-    - 0.0
-    - 0.0
-    - 0.0
+    - 4.215988365162244
+    - 4.941677991559974
+    - 1.3261903058913287
+    - 2.387072932312901
+    - 0.3789905347733829
+    - 3.462828123882412
     ke:
-    - 109.19648093841643
-    - 23.277877118947142
-    - 111.65839353408197
+    - 93.23252986195551
+    - 15.200629425649096
+    - 110.50253916028896
     - 0.0
     - 0.0
     - 0.0
     kv:
-    - 193.8211382113821
-    - 197.79128817681138
-    - 210.55337004982954
+    - 211.09505757814176
+    - 307.7862813818754
+    - 209.5882507212169
     - 0.0
     - 0.0
     - 0.0

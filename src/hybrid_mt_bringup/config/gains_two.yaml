@@ -1,28 +1,26 @@
-# Shipped default: written by 'tune_offline --paper-tables --seed 1' (paper GA settings,
-# Tables 2/4/6; search ranges of hybrid_mt_ga.tuning.DEFAULT_RANGES). Re-tune with tune_offline
-# or the tune_gains action; pass your file with gains_file:=... . No control_level here: the
-# level is the launch argument control_level (US, CCS or CCPM, default CCPM).
+# CCPM gains tuned by tune_offline on trajectory two, seed 6 (the best of seeds 1..8).
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
+    control_level: CCPM
     kc:
-    - 0.0
-    - 0.0
-    - 0.0
-    - 2.7991416922966885
-    - 1.2513268006580358
-    - 0.0
+    - 3.664382614500632
+    - 4.264740242710345
+    - 1.2337601029969243
+    - 2.1958372076389385
+    - 1.2580883580096798
+    - 2.805917554776721
     ke:
     - 0.0
     - 0.0
     - 0.0
-    - 33.54667048136757
-    - 215.12710106573206
+    - 23.80058651026393
+    - 211.10278234747156
     - 0.0
     kv:
     - 0.0
     - 0.0
     - 0.0
-    - 120.01239777793673
-    - 234.85396848103377
+    - 198.6782061369001
+    - 181.447202155306
     - 0.0
