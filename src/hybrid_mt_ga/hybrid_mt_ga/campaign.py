@@ -46,16 +46,20 @@ class Task:
         return f"{self.trajectory}|{self.variant}|{self.seed}"
 
 
-def machine_variant(variant: str):
-    """The MachineModel of ``variant`` (one of VARIANTS)."""
+IDEAL_CARD_CYCLE_S = 0.020  # a card that latches every control period
+
+
+def machine_variant(variant: str, nominal=None):
+    """The MachineModel of ``variant`` (one of VARIANTS), derived from ``nominal`` (default: the
+    machine.yaml machine)."""
     from hybrid_mt_ga.closed_loop import MachineModel
     from hybrid_mt_sim.plants import DiscretePlantBank, paper_axis_models
 
-    nominal = MachineModel()
+    nominal = nominal or MachineModel()
     if variant == "nominal":
         return nominal
     if variant == "card_20ms":
-        timing = replace(nominal.card_timing, card_cycle_s=0.020, sim_step_s=None)
+        timing = replace(nominal.card_timing, card_cycle_s=IDEAL_CARD_CYCLE_S, sim_step_s=None)
         return replace(nominal, card_timing=timing, plant_bank=None)
     if variant in ("plant_gain_+10", "plant_gain_-10"):
         scale = 1.1 if variant.endswith("+10") else 0.9

@@ -20,7 +20,6 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS
@@ -140,19 +139,15 @@ def table_markdown(outcome: TuningOutcome) -> str:
 
 #: Constant allocations the robustness table runs the tuned gains with.
 ROBUSTNESS_MU = (1.0, 0.5, 0.0)
-IDEAL_CARD_CYCLE_S = 0.020  # a card that latches every control period
 
 
 def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> list[dict]:
     """The tuned gains run again: under constant mu (x-y through base and legs) and with the
     ideal 20 ms card instead of the PCI-8134's 50 ms latch, same gains (tuned with 50 ms)."""
-    ideal = replace(
-        machine,
-        card_timing=replace(machine.card_timing, card_cycle_s=IDEAL_CARD_CYCLE_S, sim_step_s=None),
-        plant_bank=None,
-    )
+    from hybrid_mt_ga.campaign import machine_variant
+
     runs = [(f"mu = {mu:g}", machine, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
-    runs.append(("20 ms card, mu = 1", ideal, None))
+    runs.append(("20 ms card, mu = 1", machine_variant("card_20ms", machine), None))
     rows = []
     for label, model, allocator in runs:
         r = simulate(trajectory, outcome.gains, model, allocator)
@@ -165,6 +160,7 @@ def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> lis
                 "er_max_orientation_rad": float(r.er_max_orientation[0]),
                 "stopped": r.reason[0] or None,
                 "stopped_at_step": int(r.diverged_at[0]),
+                "stop_commands": int(r.stop_commands[0]),
             }
         )
     return rows
@@ -180,6 +176,9 @@ def robustness_markdown(rows: list[dict]) -> str:
     ]
     for row in rows:
         stopped = f"{row['stopped']} (step {row['stopped_at_step']})" if row["stopped"] else "no"
+        if row.get("stop_commands"):
+            n = row["stop_commands"]
+            stopped += f"; {n} splitter stop{'s' if n != 1 else ''}"
         lines.append(
             f"| {row['run']} | {row['iae_position_mm']:.4f} | {row['er_max_position_mm']:.4f} | "
             f"{row['iae_orientation_rad']:.5f} | {row['er_max_orientation_rad']:.5f} | "

@@ -24,6 +24,7 @@ from hybrid_mt_bringup.report.runs import (
     ReportError,
     RunData,
     RunSpec,
+    card_timing_diagnostic,
     constant_mu_diagnostic,
     gains_lists,
     load_tuning,
@@ -220,7 +221,8 @@ def build_report(args) -> dict:
             report["agreement"] = agreement
     if use_sim:
         report["diagnostics"] = {
-            "constant_mu": constant_mu_diagnostic(tuning, trajectories, args.duration)
+            "constant_mu": constant_mu_diagnostic(tuning, trajectories, args.duration),
+            "card_timing": card_timing_diagnostic(tuning, trajectories, args.duration),
         }
     (report_dir / "report.json").write_text(json.dumps(_json_safe(report), indent=2) + "\n")
     (report_dir / "report.md").write_text(markdown(report, runs))

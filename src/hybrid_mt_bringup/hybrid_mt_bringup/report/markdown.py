@@ -185,45 +185,58 @@ def markdown(report: dict, runs: dict) -> str:
     diag = report.get("diagnostics", {}).get("constant_mu")
     lines += [
         "",
-        "## Why allocation raises Er,max here",
+        "## Allocation and the loop gain",
         "",
-        "The gains were tuned loop-wise with mu = (1, 1): the x-y loops were tuned through the "
-        "base's plants "
-        "(Eq. 16-17). Whatever share 1 - mu of the x-y command the allocation gives the platform "
-        "is executed "
-        "by the legs (Eq. 26; leg plant Eq. 15, a different integrator gain and the same 50 ms "
-        "card hold), so "
-        "the x-y loop gain changes with mu. The allocation of Eq. 14 minimises leg motion step by "
-        "step, "
-        "not the contour error; on trajectory three it takes mu down to 0 on some steps, where "
-        "the loops "
-        "tuned for mu = 1 are close to their stability limit.",
+        "Whatever share 1 - mu of the x-y command the allocation gives the platform is executed "
+        "by the legs (Eq. 26; leg plant Eq. 15: another gain and resonance than the base's, "
+        "Eq. 16-17), so the x-y loop gain changes with mu. The gains are tuned at mu = (1, 1), "
+        "the paper's procedure, with one rule added (docs/tuning.md): every candidate must also "
+        "run under constant mu = 0.5 and 0 without diverging or holding. Eq. 14 minimises leg "
+        "motion step by step, not the contour error.",
     ]
     if diag:
         lines += [
             "",
-            "Diagnostic (simulator only, not part of the bag/simulator comparison): CCPM with a "
-            "constant "
-            "mu, same gains:",
+            "Diagnostic (simulator only, not part of the bag/simulator comparison): the CCPM "
+            "gains under constant mu and with an ideal card latching every 20 ms period:",
             "",
-            "| trajectory | mu | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori "
-            "(rad) |",
-            "|---|---|---|---|---|---|",
+            "| trajectory | run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori "
+            "(rad) | stopped |",
+            "|---|---|---|---|---|---|---|",
         ]
         for row in diag:
+            stopped = row["stopped"] or "no"
+            if row.get("stop_commands"):
+                n = row["stop_commands"]
+            stopped += f"; {n} splitter stop{'s' if n != 1 else ''}"
             lines.append(
-                f"| {row['trajectory']} | ({row['mu'][0]:g}, {row['mu'][1]:g}) | "
-                f"{fmt(row['iae_position_mm'], 4)} | "
+                f"| {row['trajectory']} | {row['run']} | {fmt(row['iae_position_mm'], 4)} | "
                 f"{fmt(row['er_max_position_mm'], 4)} | {fmt(row['iae_orientation_rad'], 5)} | "
-                f"{fmt(row['er_max_orientation_rad'], 5)} |"
+                f"{fmt(row['er_max_orientation_rad'], 5)} | {stopped} |"
             )
+    cards = report.get("diagnostics", {}).get("card_timing")
+    if cards:
         lines += [
             "",
-            "A small constant platform share can lower Er,max (as the paper reports); a large one "
-            "destabilises loops tuned for mu = 1 ('diverged'). Re-tuning the gains with the "
-            "allocation in the "
-            "loop would be the consistent procedure; the paper does not say whether it did.",
+            "## Card timing",
+            "",
+            "The PCI-8134 latches a command every 50 ms, so of the five 20 ms commands of two "
+            "card cycles three never act (docs/plants-and-card.md). The same gains (tuned with "
+            "the 50 ms latch) with an ideal card that latches every period, mu = 1:",
+            "",
+            "| trajectory | level | IAE pos 50 ms | IAE pos 20 ms | Er,max pos 50 ms | "
+            "Er,max pos 20 ms | IAE ori 50 ms | IAE ori 20 ms |",
+            "|---|---|---|---|---|---|---|---|",
         ]
+        slow, ideal = "50 ms (PCI-8134)", "20 ms (ideal)"
+        for row in cards:
+            a, b = row[slow], row[ideal]
+            lines.append(
+                f"| {row['trajectory']} | {row['level']} | {fmt(a['iae_position_mm'], 4)} | "
+                f"{fmt(b['iae_position_mm'], 4)} | {fmt(a['er_max_position_mm'], 4)} | "
+                f"{fmt(b['er_max_position_mm'], 4)} | {fmt(a['iae_orientation_rad'], 5)} | "
+                f"{fmt(b['iae_orientation_rad'], 5)} |"
+            )
     agreement = report.get("agreement")
     if agreement:
         lines += [

@@ -312,26 +312,48 @@ def series_difference(a: RunData, b: RunData) -> float:
 
 
 def constant_mu_diagnostic(tuning: dict, trajectories, duration_s: float) -> list[dict]:
+    """CCPM gains of each tuned trajectory under constant mu = 1, 0.5, 0 and with the ideal 20 ms
+    card (tune_offline's robustness runs, tuner_cli.robustness)."""
+    from types import SimpleNamespace
+
     from hybrid_mt_control.trajectories import paper_trajectory
-    from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
+    from hybrid_mt_ga.closed_loop import MachineModel
+    from hybrid_mt_ga.tuner_cli import robustness
 
     rows = []
-    for traj in ("one", "three"):
-        if traj not in trajectories or traj not in tuning:
+    for traj in trajectories:
+        if traj not in tuning or "CCPM" not in tuning[traj].gains:
             continue
         trajectory = paper_trajectory(traj, duration_s=duration_s)
-        for mu in ((0.9, 0.9), (0.75, 0.75), (0.5, 0.5)):
-            r = simulate(
-                trajectory, tuning[traj].gains["CCPM"], MachineModel(), fixed_allocator(*mu)
-            )
-            rows.append(
-                {
-                    "trajectory": traj,
-                    "mu": list(mu),
+        gains = SimpleNamespace(gains=tuning[traj].gains["CCPM"])
+        for row in robustness(gains, trajectory, MachineModel()):
+            rows.append({"trajectory": traj, **row})
+    return rows
+
+
+def card_timing_diagnostic(tuning: dict, trajectories, duration_s: float) -> list[dict]:
+    """Every tuned level with the PCI-8134's 50 ms latch and with an ideal 20 ms card, same gains
+    (tuned with the 50 ms card), mu = 1."""
+    from hybrid_mt_control.trajectories import paper_trajectory
+    from hybrid_mt_ga.campaign import machine_variant
+    from hybrid_mt_ga.closed_loop import MachineModel, simulate
+
+    cards = (("50 ms (PCI-8134)", MachineModel()), ("20 ms (ideal)", None))
+    rows = []
+    for traj in trajectories:
+        if traj not in tuning:
+            continue
+        trajectory = paper_trajectory(traj, duration_s=duration_s)
+        for level, gains in tuning[traj].gains.items():
+            row: dict = {"trajectory": traj, "level": level}
+            for label, machine in cards:
+                machine = machine or machine_variant("card_20ms")
+                r = simulate(trajectory, gains, machine)
+                row[label] = {
                     "iae_position_mm": float(r.iae_position[0]),
                     "er_max_position_mm": float(r.er_max_position[0]),
                     "iae_orientation_rad": float(r.iae_orientation[0]),
-                    "er_max_orientation_rad": float(r.er_max_orientation[0]),
+                    "stopped": r.reason[0] or None,
                 }
-            )
+            rows.append(row)
     return rows
