@@ -38,6 +38,7 @@ from hybrid_mt_ga.tuning import (
     SPREAD_FIGURES,
     SeedCampaign,
     TuningOutcome,
+    gain_margin,
     tune_seeds,
 )
 
@@ -79,6 +80,11 @@ def campaign_record(
         record["spread"] = campaign.spread()
         record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
     record["robustness"] = robustness(best, trajectory, machine) if best.levels else []
+    record["gain_margin"] = (
+        {f"mu = {mu:g}": gain_margin(trajectory, best.gains, machine, mu) for mu in MARGIN_MU}
+        if best.levels
+        else {}
+    )
     return record
 
 
@@ -166,6 +172,26 @@ def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> lis
     return rows
 
 
+#: Constant allocations of the per-axis gain margin (base only, legs only).
+MARGIN_MU = (1.0, 0.0)
+
+
+def margin_markdown(margins: dict) -> str:
+    if not margins:
+        return ""
+    lines = [
+        "Gain margin per axis (tuning.gain_margin): the largest factor, of 16 from 1 to 8, by "
+        "which that axis's Kc, Ke and Kv together can grow with the run neither diverging nor "
+        "holding (1 = the next step, 1.15, already fails; 8 = none failed):",
+        "",
+        "| run | " + " | ".join(GAIN_AXES) + " |",
+        "|---|" + "---|" * len(GAIN_AXES),
+    ]
+    for run, per_axis in margins.items():
+        lines.append(f"| {run} | " + " | ".join(f"{per_axis[a]:.2f}" for a in GAIN_AXES) + " |")
+    return "\n".join(lines + [""])
+
+
 def robustness_markdown(rows: list[dict]) -> str:
     lines = [
         "The tuned gains (best seed) run again, under constant allocations and with an ideal "
@@ -236,9 +262,7 @@ def _progress(stream, generations: int):
     return report
 
 
-def run_one(
-    spec: str, args, machine: MachineModel, out_dir: Path
-) -> tuple[SeedCampaign, list[dict]]:
+def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[SeedCampaign, dict]:
     trajectory = load_trajectory(spec)
     check_feasibility(trajectory, machine.geometry, machine.base_travel_mm)
     settings = GASettings(
@@ -310,10 +334,11 @@ def run_one(
     )
     record = campaign_record(campaign, settings, trajectory, machine)
     print(robustness_markdown(record["robustness"]))
+    print(margin_markdown(record["gain_margin"]))
     json_path = out_dir / f"tuning_{trajectory.name}.json"
     json_path.write_text(json.dumps(record, indent=2))
     print(f"  wrote {yaml_path} and {json_path} ({time.perf_counter() - started:.1f} s)")
-    return campaign, record["robustness"]
+    return campaign, record
 
 
 def main(argv=None) -> int:
@@ -380,8 +405,10 @@ def main(argv=None) -> int:
                 table_markdown(c.best)
                 + ("\n" + spread_markdown(c) if len(c.outcomes) > 1 else "")
                 + "\n"
-                + robustness_markdown(rows)
-                for c, rows in campaigns
+                + robustness_markdown(record["robustness"])
+                + "\n"
+                + margin_markdown(record["gain_margin"])
+                for c, record in campaigns
             )
         )
         print(f"wrote {path}")

@@ -51,6 +51,7 @@ __all__ = [
     "GainRanges",
     "LevelOutcome",
     "SeedCampaign",
+    "gain_margin",
     "TuningOutcome",
     "level_seed",
     "moved_axes",
@@ -421,3 +422,36 @@ def tune_seeds(
         if outcome.cancelled:
             break
     return SeedCampaign(trajectory.name, outcomes)
+
+
+#: Scale factors gain_margin tries (geometric, 1 to 8).
+MARGIN_SCALES = tuple(float(x) for x in np.geomspace(1.0, 8.0, 16))
+
+
+def gain_margin(
+    trajectory: Trajectory,
+    gains: Gains,
+    machine: MachineModel | None = None,
+    mu: float = 1.0,
+    scales: tuple[float, ...] = MARGIN_SCALES,
+) -> dict[str, float]:
+    """Per axis, the largest factor of ``scales`` by which that axis's Kc, Ke and Kv can be
+    multiplied together (the other axes as they are) with the run neither diverging nor holding
+    under constant ``mu``: an empirical gain margin of the nonlinear closed loop, with the graph's
+    limits. 0.0 if the gains as they are already fail; the largest scale if none fails."""
+    machine = machine or MachineModel()
+    factors = np.asarray(scales, dtype=float)
+    margins = {}
+    for i, axis in enumerate(GAIN_AXES):
+        arrays = {
+            name: np.repeat(getattr(gains, name)[None], factors.size, axis=0)
+            for name in ("kc", "ke", "kv")
+        }
+        for name in arrays:
+            arrays[name][:, i] *= factors
+        run = simulate(trajectory, Gains(**arrays), machine, fixed_allocator(mu, mu))
+        ok = run.diverged_at < 0
+        # The margin is where the first failure starts: a stable island above it does not count.
+        first_fail = int(np.argmin(ok)) if not ok.all() else factors.size
+        margins[axis] = float(factors[first_fail - 1]) if first_fail > 0 else 0.0
+    return margins

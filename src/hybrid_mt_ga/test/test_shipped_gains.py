@@ -8,9 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hybrid_mt_control.control_law import Gains
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
+from hybrid_mt_ga.tuning import MARGIN_SCALES, gain_margin
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "src/hybrid_mt_bringup/config"
@@ -58,3 +60,20 @@ def test_the_committed_results_are_the_shipped_gains_best_of_eight_seeds(name):
     run = simulate(paper_trajectory(name), gains, MachineModel())
     assert run.iae_position[0] == pytest.approx(final["iae_position_mm"], rel=1e-9)
     assert run.er_max_position[0] == pytest.approx(final["er_max_position_mm"], rel=1e-9)
+
+
+def test_the_gain_margin_is_where_scaling_one_axis_starts_to_fail():
+    trajectory, gains = paper_trajectory("three", duration_s=4.0), shipped("three")
+    margins = gain_margin(trajectory, gains)
+    scales = list(MARGIN_SCALES)
+    for i, axis in enumerate(("x", "y", "z", "alpha", "beta", "gamma")):
+        margin = margins[axis]
+        assert margin >= 1.0  # the shipped gains themselves run
+        if margin < scales[-1]:
+            after = scales[scales.index(margin) + 1]
+            scaled = Gains(gains.kc.copy(), gains.ke.copy(), gains.kv.copy())
+            for family in (scaled.kc, scaled.ke, scaled.kv):
+                family[i] *= after
+            assert simulate(trajectory, scaled, MachineModel()).diverged_at[0] >= 0, axis
+    held = MachineModel(runaway_position_mm=1e-6)  # every run holds at once
+    assert set(gain_margin(trajectory, gains, held).values()) == {0.0}
