@@ -182,7 +182,7 @@ def margin_markdown(margins: dict) -> str:
     lines = [
         "Gain margin per axis (tuning.gain_margin): the largest factor, of 16 from 1 to 8, by "
         "which that axis's Kc, Ke and Kv together can grow with the run neither diverging nor "
-        "holding (1 = the next step, 1.15, already fails; 8 = none failed):",
+        "holding (1.00: the next factor, 1.15, already fails; 8.00: none failed):",
         "",
         "| run | " + " | ".join(GAIN_AXES) + " |",
         "|---|" + "---|" * len(GAIN_AXES),
