@@ -1,8 +1,12 @@
-# CCPM gains tuned by tune_offline on trajectory one, seed 8 (the best of seeds 1..8).
+# Shipped default: the best of seeds 1..8 (seed 8) of 'tune_offline
+# --paper-tables --seeds 8' (paper GA settings, Tables 2/4/6; every axis held; candidates
+# also run under constant mu 0.5 and 0; docs/tuning.md, docs/results/). Re-tune with
+# tune_offline or the tune_gains action; pass your file with gains_file:=... . No
+# control_level here: the level is the launch argument control_level (US, CCS or CCPM,
+# default CCPM).
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
-    control_level: CCPM
     kc:
     - 4.215988365162244
     - 4.941677991559974
