@@ -207,8 +207,8 @@ def markdown(report: dict, runs: dict) -> str:
         for row in diag:
             stopped = row["stopped"] or "no"
             if row.get("stop_commands"):
-                n = row["stop_commands"]
-            stopped += f"; {n} splitter stop{'s' if n != 1 else ''}"
+                stops = row["stop_commands"]
+                stopped += f"; {stops} splitter stop{'s' if stops != 1 else ''}"
             lines.append(
                 f"| {row['trajectory']} | {row['run']} | {fmt(row['iae_position_mm'], 4)} | "
                 f"{fmt(row['er_max_position_mm'], 4)} | {fmt(row['iae_orientation_rad'], 5)} | "
