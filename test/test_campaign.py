@@ -31,8 +31,10 @@ def short_csv(tmp_path) -> Path:
 
 
 @pytest.fixture
-def dask_cluster(tmp_path):
-    """A scheduler and two single-threaded worker processes, as on a cluster."""
+def dask_cluster(tmp_path, monkeypatch):
+    """A scheduler and two single-threaded worker processes, as on a cluster; dask's scratch
+    files (and the campaign client's) under tmp_path."""
+    monkeypatch.setenv("DASK_TEMPORARY_DIRECTORY", str(tmp_path / "dask-tmp"))
     scheduler_file = tmp_path / "scheduler.json"
     dask = str(Path(sys.executable).with_name("dask"))
     logs = open(tmp_path / "dask.log", "w")
@@ -59,7 +61,16 @@ def dask_cluster(tmp_path):
         address = json.loads(scheduler_file.read_text())["address"]
         workers = [
             subprocess.Popen(
-                [dask, "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard"],
+                [
+                    dask,
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    "1",
+                    "--no-dashboard",
+                ],
                 **common,
             )
             for _ in range(2)
