@@ -192,6 +192,12 @@ def margin_markdown(margins: dict) -> str:
     return "\n".join(lines + [""])
 
 
+def splitter_stop_note(row: dict) -> str:
+    """ "; N splitter stop(s)" for a robustness row whose run had stops, else ""."""
+    stops = row.get("stop_commands") or 0
+    return f"; {stops} splitter stop{'s' if stops != 1 else ''}" if stops else ""
+
+
 def robustness_markdown(rows: list[dict]) -> str:
     lines = [
         "The tuned gains (best seed) run again, under constant allocations and with an ideal "
@@ -202,9 +208,7 @@ def robustness_markdown(rows: list[dict]) -> str:
     ]
     for row in rows:
         stopped = f"{row['stopped']} (step {row['stopped_at_step']})" if row["stopped"] else "no"
-        if row.get("stop_commands"):
-            n = row["stop_commands"]
-            stopped += f"; {n} splitter stop{'s' if n != 1 else ''}"
+        stopped += splitter_stop_note(row)
         lines.append(
             f"| {row['run']} | {row['iae_position_mm']:.4f} | {row['er_max_position_mm']:.4f} | "
             f"{row['iae_orientation_rad']:.5f} | {row['er_max_orientation_rad']:.5f} | "

@@ -17,6 +17,7 @@ from hybrid_mt_bringup.report.paper import (
     TABLE_AXES,
     TABLE_OF,
 )
+from hybrid_mt_ga.tuner_cli import splitter_stop_note
 
 
 def _g(value) -> str:
@@ -205,10 +206,7 @@ def markdown(report: dict, runs: dict) -> str:
             "|---|---|---|---|---|---|---|",
         ]
         for row in diag:
-            stopped = row["stopped"] or "no"
-            if row.get("stop_commands"):
-                stops = row["stop_commands"]
-                stopped += f"; {stops} splitter stop{'s' if stops != 1 else ''}"
+            stopped = (row["stopped"] or "no") + splitter_stop_note(row)
             lines.append(
                 f"| {row['trajectory']} | {row['run']} | {fmt(row['iae_position_mm'], 4)} | "
                 f"{fmt(row['er_max_position_mm'], 4)} | {fmt(row['iae_orientation_rad'], 5)} | "
