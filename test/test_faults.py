@@ -14,6 +14,7 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -38,6 +39,16 @@ from hybrid_mt_msgs.msg import AxisCommand, ControllerState, MotionCommand, Task
 
 pytestmark = pytest.mark.graph
 PERIOD_S = 0.02
+#: The probe's loop-topic subscriptions: the loop's own profile (volatile) with a queue deeper than
+#: a whole run. In lockstep without the allocation service the graph outruns a Python probe on a
+#: loaded host, and a 100-sample queue then drops samples the graph did send (seen in CI: 39
+#: AxisCommand steps "missed" that the sim driver, which advances only on each, had received).
+PROBE_QOS = QoSProfile(
+    history=LOOP_QOS.history,
+    depth=2000,
+    reliability=LOOP_QOS.reliability,
+    durability=LOOP_QOS.durability,
+)
 
 
 @pytest.fixture
@@ -61,13 +72,16 @@ class Probe(Node):
             OBSERVER_QOS,
         )
         self.create_subscription(
-            MotionCommand, TOPIC_MOTION_COMMAND, lambda m: self.motion.append((now(), m)), LOOP_QOS
+            MotionCommand,
+            TOPIC_MOTION_COMMAND,
+            lambda m: self.motion.append((now(), m)),
+            PROBE_QOS,
         )
         self.create_subscription(
-            AxisCommand, TOPIC_AXIS_COMMAND, lambda m: self.axis.append((now(), m)), LOOP_QOS
+            AxisCommand, TOPIC_AXIS_COMMAND, lambda m: self.axis.append((now(), m)), PROBE_QOS
         )
         self.create_subscription(
-            JointState, TOPIC_JOINT_STATES, lambda m: self.readings.append((now(), m)), LOOP_QOS
+            JointState, TOPIC_JOINT_STATES, lambda m: self.readings.append((now(), m)), PROBE_QOS
         )
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diag, 50)
 

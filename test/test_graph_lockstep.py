@@ -32,6 +32,7 @@ from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.allocation import make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
+from hybrid_mt_msgs.msg import ControllerState
 
 pytestmark = pytest.mark.graph
 
@@ -218,8 +219,16 @@ def test_realtime_graph_runs_at_the_control_period(isolated_domain, tmp_path):
     for topic, value in result["rates_hz"].items():
         assert 40.0 <= value <= 60.0, (topic, value)  # 50 Hz, generous: shared CI machines
     # Tracking quality in realtime depends on the machine's load (a command that misses its
-    # window acts a card cycle late); make bench reports it. Here: the loop runs and is finite.
-    assert result["mode"] == 1, result  # MODE_RUNNING
+    # window acts a card cycle late); make bench reports it. Here: the loop runs and is finite,
+    # and a HOLD is only the safety layer's answer to a late host: a following-error HOLD with
+    # commands the card driver counted late, overrun or timed out (the tuned gains track with
+    # every command one step late, test_shipped_gains; a zeroed or much later one they need not).
+    late = sum(result["driver_timing"].values())
+    assert result["mode"] == ControllerState.MODE_RUNNING or (
+        result["mode"] == ControllerState.MODE_HOLD
+        and result["hold_reason"].startswith("following error")
+        and late > 0
+    ), result
     assert np.isfinite(result["iae_position_mm"])
 
 

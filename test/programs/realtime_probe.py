@@ -2,7 +2,8 @@
 
 Run as a program (not in the pytest process) so no earlier rclpy use there can affect it.
 Prints one JSON object: states seen, the last mode, the arrival rates of the reference and the
-scale readings over the last 100 messages of each.
+scale readings over the last 100 messages of each, and the card driver's late, overrun and
+timed-out command counts (its /diagnostics).
 """
 
 import json
@@ -10,6 +11,7 @@ import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -53,6 +55,20 @@ def main():
         lambda m: arrivals[TOPIC_JOINT_STATES].append(time.monotonic()),
         LOOP_QOS,
     )
+    timing = {}
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            if status.name.endswith("pci8134_sim"):
+                timing.update(
+                    {
+                        kv.key: int(kv.value)
+                        for kv in status.values
+                        if kv.key in ("commands_late", "commands_overrun", "command_timeouts")
+                    }
+                )
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
     graph = Graph(nodes, log_dir=__import__("pathlib").Path(log_dir)).start()
     dead = {}
     try:
@@ -62,6 +78,9 @@ def main():
             dead = graph.dead()
             if dead:
                 break
+        settle = time.monotonic() + 1.2  # the driver's diagnostics come once a second
+        while not dead and time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.01)
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -76,6 +95,7 @@ def main():
                 "mode": last.mode if last else None,
                 "hold_reason": last.hold_reason if last else "",
                 "iae_position_mm": last.iae_position_mm if last else None,
+                "driver_timing": timing,
                 "rates_hz": {t: rate(a[-100:]) for t, a in arrivals.items()},
             }
         )
