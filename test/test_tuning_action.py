@@ -160,6 +160,9 @@ def test_goal_feedback_and_result_equal_the_in_process_tuner(gain_tuner, start_p
             got["evaluations"] == want.evaluations == 20
         )  # 18 members, the incumbent, the result
         assert got["gains_on_bound"] == want.gains_on_bound
+        # The server tunes with the offline tuner's robustness rules, and says so.
+        assert got["allocation_check"] == list(want.allocation_check) == [0.5, 0.0]
+        assert got["late_command_check"] is want.late_command_check is True
         assert math.isfinite(got["iae_position_mm"])
     assert result["evaluations"] == expected.evaluations == 60
     assert result["gains_on_bound"] == [g for lv in expected.levels for g in lv.gains_on_bound]

@@ -153,6 +153,8 @@ def main():
                     "evaluations": lv.evaluations,
                     "wall_time_s": lv.wall_time_s,
                     "gains_on_bound": list(lv.gains_on_bound),
+                    "allocation_check": list(lv.allocation_check),
+                    "late_command_check": lv.late_command_check,
                 }
                 for lv in r.levels
             ],

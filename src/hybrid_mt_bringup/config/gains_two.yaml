@@ -1,30 +1,30 @@
-# Shipped default: the best of seeds 1..8 (seed 6) of 'tune_offline
-# --paper-tables --seeds 8' (paper GA settings, Tables 2/4/6; every axis held; candidates
-# also run under constant mu 0.5 and 0; docs/tuning.md, docs/results/). Re-tune with
-# tune_offline or the tune_gains action; pass your file with gains_file:=... . No
-# control_level here: the level is the launch argument control_level (US, CCS or CCPM,
-# default CCPM).
+# Shipped default: the best of seeds 1..8 (seed 5) of 'tune_offline --paper-tables --seeds 8'
+# (paper GA settings, Tables 2/4/6; every axis held; candidates also run under constant mu 0.5
+# and 0 and with every command one simulation step late; docs/tuning.md, docs/results/). Re-tune
+# with tune_offline or the tune_gains action; pass your file with gains_file:=... . No
+# control_level here: the level is the launch argument control_level (US, CCS or CCPM, default
+# CCPM).
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
     kc:
-    - 3.664382614500632
-    - 4.264740242710345
-    - 1.2337601029969243
-    - 2.1958372076389385
-    - 1.2580883580096798
-    - 2.805917554776721
+    - 2.25429749898672
+    - 3.8629950170469445
+    - 0.8042963068926877
+    - 2.2883866199365808
+    - 1.7634408602150538
+    - 2.575414252676251
     ke:
     - 0.0
     - 0.0
     - 0.0
-    - 23.80058651026393
-    - 211.10278234747156
+    - 7.812888920678063
+    - 149.46455904441743
     - 0.0
     kv:
     - 0.0
     - 0.0
     - 0.0
-    - 198.6782061369001
-    - 181.447202155306
+    - 195.2745392556565
+    - 186.4654411940014
     - 0.0

@@ -27,6 +27,7 @@ indices are +inf, the worst possible cost for the GA. No exception.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, NamedTuple, Optional
 
@@ -96,12 +97,31 @@ class MachineModel:
     max_leg_command: float = field(default_factory=lambda: _machine().max_leg_command)
     max_base_command: float = field(default_factory=lambda: _machine().max_base_command)
     curvature_term: bool = field(default_factory=lambda: _machine().curvature_term)
+    #: Wall time from a control instant until its command reaches the card (a whole number of
+    #: simulation steps, less than a control period); 0: within the sim driver's command window.
+    #: One step is a command that misses the window in realtime (commands_late).
+    command_delay_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.plant_bank is None:
             object.__setattr__(
                 self, "plant_bank", DiscretePlantBank.from_paper(self.card_timing.step_s)
             )
+        steps = self.command_delay_s / self.card_timing.step_s
+        if not (
+            math.isfinite(steps)
+            and abs(steps - round(steps)) < 1e-9
+            and 0 <= round(steps) < self.card_timing.steps_per_control_period
+        ):
+            raise ValueError(
+                f"command_delay_s {self.command_delay_s} s must be a whole number of simulation "
+                f"steps ({self.card_timing.step_s} s) below the control period "
+                f"({self.card_timing.control_period_s} s)"
+            )
+
+    @property
+    def command_delay_steps(self) -> int:
+        return int(round(self.command_delay_s / self.card_timing.step_s))
 
     @property
     def period_s(self) -> float:
@@ -253,7 +273,7 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
     )
     ad, bd, cd, dd, card_boundary, steps_per_period, max_leg, max_base = machine[12:20]
     offsets, soft_low, soft_high = machine[8], machine[20], machine[21]
-    steps_per_card, card_phase = machine[22], machine[23]
+    steps_per_card, card_phase, delay_steps = machine[22], machine[23], machine[24]
     displacement, plant_state, latched, pending = state[:4]
     readings, command, tool, platform, eps_p, eps_o, fk_iterations, axis_command = scratch
     split_period(
@@ -293,9 +313,10 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
     for j in range(2):
         h_base[m, n, j] = readings[m, 6 + j]
         h_mu[m, n, j] = mu[j]
+    submitted = np.empty(8)
     for a in range(8):
         h_command[m, n, a] = axis_command[m, a]
-        pending[m, a] = axis_command[m, a]  # the card keeps the newest command (card.card_submit)
+        submitted[a] = axis_command[m, a]
     h_fk[m, n] = fk_iterations[m]
     # The card driver's own soft limits (driver_policy), on the command as the driver gets it.
     held = soft_limit_held_steps(
@@ -322,8 +343,12 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
         stops[m, 1] += 1
         for a in range(8):
             if outward[a]:
-                pending[m, a] = 0.0
-    for k in range(n * steps_per_period, (n + 1) * steps_per_period):
+                submitted[a] = 0.0
+    start = n * steps_per_period
+    for k in range(start, start + steps_per_period):
+        if k == start + delay_steps:  # the card keeps the newest command (card.card_submit)
+            for a in range(8):
+                pending[m, a] = submitted[a]
         card_latch(card_boundary[k], latched[m], pending[m])
         plant_step(ad, bd, cd, dd, plant_state[m], latched[m], displacement[m])
     return 0
@@ -446,6 +471,7 @@ def simulate(
         soft_high,
         int(timing.steps_per_card_cycle),
         int(timing.card_phase_steps),
+        machine.command_delay_steps,
     )
     reference = _reference_arrays(trajectory)
     gain_arrays = tuple(

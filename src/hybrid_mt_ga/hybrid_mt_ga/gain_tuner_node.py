@@ -91,6 +91,7 @@ def level_to_msg(level: LevelOutcome) -> LevelResult:
         iae_orientation_ab_rad=float(level.iae_orientation_ab_rad),
         er_max_orientation_ab_rad=float(level.er_max_orientation_ab_rad),
         allocation_check=[float(mu) for mu in level.allocation_check],
+        late_command_check=bool(level.late_command_check),
     )
 
 

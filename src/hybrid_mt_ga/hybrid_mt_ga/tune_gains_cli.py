@@ -183,6 +183,7 @@ def outcome_from_result(
                 iae_orientation_ab_rad=lv.iae_orientation_ab_rad,
                 er_max_orientation_ab_rad=lv.er_max_orientation_ab_rad,
                 allocation_check=tuple(lv.allocation_check),
+                late_command_check=lv.late_command_check,
             )
         )
     return TuningOutcome(job.trajectory.name, job.settings.seed, levels)

@@ -39,6 +39,7 @@ from hybrid_mt_ga.tuning import (
     SeedCampaign,
     TuningOutcome,
     gain_margin,
+    late_command_machine,
     tune_seeds,
 )
 
@@ -80,8 +81,15 @@ def campaign_record(
         record["spread"] = campaign.spread()
         record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
     record["robustness"] = robustness(best, trajectory, machine) if best.levels else []
+    late = late_command_machine(machine)
     record["gain_margin"] = (
-        {f"mu = {mu:g}": gain_margin(trajectory, best.gains, machine, mu) for mu in MARGIN_MU}
+        {
+            **{
+                f"mu = {mu:g}": gain_margin(trajectory, best.gains, machine, mu)
+                for mu in MARGIN_MU
+            },
+            "mu = 1, commands late": gain_margin(trajectory, best.gains, late, 1.0),
+        }
         if best.levels
         else {}
     )
@@ -154,6 +162,7 @@ def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> lis
 
     runs = [(f"mu = {mu:g}", machine, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
     runs.append(("20 ms card, mu = 1", machine_variant("card_20ms", machine), None))
+    runs.append(("commands one sim step late, mu = 1", late_command_machine(machine), None))
     rows = []
     for label, model, allocator in runs:
         r = simulate(trajectory, outcome.gains, model, allocator)
@@ -200,8 +209,9 @@ def splitter_stop_note(row: dict) -> str:
 
 def robustness_markdown(rows: list[dict]) -> str:
     lines = [
-        "The tuned gains (best seed) run again, under constant allocations and with an ideal "
-        "card that latches every 20 ms period (tuned with the PCI-8134's 50 ms latch):",
+        "The tuned gains (best seed) run again: under constant allocations, with an ideal "
+        "card that latches every 20 ms period (tuned with the PCI-8134's 50 ms latch), and with "
+        "every command one 10 ms simulation step late (a loaded host in realtime):",
         "",
         "| run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori (rad) | stopped |",
         "|---|---|---|---|---|---|",
@@ -290,6 +300,7 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[Seed
             if check
             else ", the paper's cost (mu = 1 only)"
         )
+        + (", and with every command one sim step late" if args.late_command_check else "")
     )
     started = time.perf_counter()
 
@@ -322,6 +333,7 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[Seed
         bits_per_gain=args.bits,
         callback=None if args.quiet else _progress(sys.stderr, settings.generations),
         allocation_check=check,
+        late_command_check=args.late_command_check,
     )
     best = campaign.best
     if len(seeds) > 1:
@@ -385,6 +397,14 @@ def main(argv=None) -> int:
         "without diverging or holding (default: "
         + " ".join(f"{m:g}" for m in ALLOCATION_CHECK)
         + "; give none for the paper's cost, mu = 1 only)",
+    )
+    parser.add_argument(
+        "--no-late-command-check",
+        dest="late_command_check",
+        action="store_false",
+        help="do not also run every candidate with each command one simulation step late (a "
+        "command that misses the sim driver's window in realtime); default: run it, and a "
+        "candidate that diverges or holds so is out",
     )
     parser.add_argument("--output-dir", type=Path, default=Path("out/tuning"))
     parser.add_argument("--quiet", action="store_true", help="no per-generation progress line")

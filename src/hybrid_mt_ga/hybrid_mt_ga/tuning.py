@@ -20,6 +20,11 @@ diverges (or holds) under any of them is out (cost inf). The cost itself stays t
 the allocation the paper tunes with: taking the worst run's cost instead doubled trajectory
 three's IAE at mu = 1 (docs/tuning.md). ``allocation_check=()`` is the paper's cost.
 
+Stable with late commands: each candidate is also run (mu = 1) with every command one simulation
+step late (``late_command_machine``), the command that misses the sim driver's window on a loaded
+host in realtime; one that diverges or holds so is out too (``late_command_check=False``: not).
+Without it the GA found gains a loaded host tipped into the following-error HOLD.
+
 A level never ends worse than the one before: its incumbent (the gains so far, the level's own
 family at zero) is evaluated too and kept when the GA found nothing better.
 """
@@ -52,6 +57,7 @@ __all__ = [
     "LevelOutcome",
     "SeedCampaign",
     "gain_margin",
+    "late_command_machine",
     "TuningOutcome",
     "level_seed",
     "moved_axes",
@@ -140,6 +146,8 @@ class LevelOutcome:
     er_max_orientation_ab_rad: float = float("nan")
     #: The constant allocations the cost also ran (ALLOCATION_CHECK; () = the paper's cost).
     allocation_check: tuple[float, ...] = ()
+    #: Every candidate also had to run with each command one simulation step late.
+    late_command_check: bool = False
 
     def summary(self) -> dict:
         return {
@@ -160,6 +168,7 @@ class LevelOutcome:
             "iae_orientation_ab_rad": self.iae_orientation_ab_rad,
             "er_max_orientation_ab_rad": self.er_max_orientation_ab_rad,
             "allocation_check": list(self.allocation_check),
+            "late_command_check": self.late_command_check,
             "history_best_cost": [r.best_cost for r in self.history],
             "history_mean_cost": [r.mean_cost for r in self.history],
         }
@@ -193,6 +202,12 @@ def moved_axes(trajectory: Trajectory) -> list[int]:
     return [i for i, axis in enumerate(GAIN_AXES) if axis in trajectory.active_axes]
 
 
+def late_command_machine(machine: MachineModel) -> MachineModel:
+    """``machine`` with every command one simulation step late: each misses the sim driver's
+    command window, as on a loaded host in realtime (commands_late)."""
+    return replace(machine, command_delay_s=machine.card_timing.step_s)
+
+
 def tuned_axes(trajectory: Trajectory, level: int) -> list[int]:
     """Indices into GAIN_AXES of the gains tuned at ``level``: every axis at US (track or hold),
     the moved axes at CCS and CCPM."""
@@ -212,6 +227,7 @@ def tune_level(
     orientation_weight_mm_per_rad: float | None = None,
     callback: Optional[Callable[[int, GenerationRecord], Optional[bool]]] = None,
     allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
+    late_command_check: bool = True,
 ) -> LevelOutcome:
     """Tune the gain family of ``level`` (Kc for US, Ke for CCS, Kv for CCPM) with the others
     held at ``fixed`` (a single gain set); returns the best gains found (the best ever seen)."""
@@ -228,6 +244,7 @@ def tune_level(
         [VariableSpec(f"{family}_{GAIN_AXES[i]}", bits_per_gain, lo[i], hi[i]) for i in axes]
     )
     base = fixed.at_level(level)
+    late_machine = late_command_machine(machine) if late_command_check else None
 
     def population_gains(values: np.ndarray) -> Gains:
         arrays = {
@@ -245,6 +262,10 @@ def tune_level(
                 break
             routed = simulate(trajectory, gains.member(alive), machine, fixed_allocator(mu, mu))
             cost[alive[routed.diverged_at >= 0]] = np.inf
+        alive = np.flatnonzero(np.isfinite(cost))
+        if late_machine is not None and alive.size:
+            late = simulate(trajectory, gains.member(alive), late_machine)
+            cost[alive[late.diverged_at >= 0]] = np.inf
         return cost
 
     def cost(values: np.ndarray) -> np.ndarray:
@@ -293,6 +314,7 @@ def tune_level(
         iae_orientation_ab_rad=float(iae_ab[0]),
         er_max_orientation_ab_rad=float(peak_ab[0]),
         allocation_check=tuple(allocation_check),
+        late_command_check=late_command_check,
     )
 
 
@@ -314,6 +336,7 @@ def tune_loopwise(
     callback: Optional[Callable[[int, int, GenerationRecord], Optional[bool]]] = None,
     allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
     on_level: Optional[Callable[[LevelOutcome], None]] = None,
+    late_command_check: bool = True,
 ) -> TuningOutcome:
     """US, then CCS with Kc fixed, then CCPM with Kc and Ke fixed (Sec. 3.2).
 
@@ -343,6 +366,7 @@ def tune_loopwise(
             orientation_weight_mm_per_rad,
             level_callback,
             allocation_check,
+            late_command_check,
         )
         levels.append(outcome)
         if on_level is not None:

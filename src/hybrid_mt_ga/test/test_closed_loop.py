@@ -150,3 +150,21 @@ def test_the_default_simulated_machine_is_the_machine_file():
         config.control_period_s,
         config.card_cycle_s,
     )
+
+
+def test_a_late_command_changes_the_run_and_no_delay_is_the_default():
+    rng = np.random.default_rng(11)
+    gains = stable_gains(2, rng)
+    on_time = simulate(SHORT_THREE, gains, MACHINE)
+    np.testing.assert_array_equal(
+        simulate(SHORT_THREE, gains, MachineModel(command_delay_s=0.0)).tool_pose,
+        on_time.tool_pose,
+    )
+    late = simulate(SHORT_THREE, gains, MachineModel(command_delay_s=0.01))
+    assert (late.diverged_at < 0).all() and not np.allclose(late.tool_pose, on_time.tool_pose)
+
+
+@pytest.mark.parametrize("delay_s", [0.005, 0.02, -0.01, float("nan")])
+def test_a_command_delay_must_be_whole_steps_below_the_control_period(delay_s):
+    with pytest.raises(ValueError, match="command_delay_s"):
+        MachineModel(command_delay_s=delay_s)

@@ -12,7 +12,7 @@ from hybrid_mt_control.control_law import Gains
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
-from hybrid_mt_ga.tuning import MARGIN_SCALES, gain_margin
+from hybrid_mt_ga.tuning import MARGIN_SCALES, gain_margin, late_command_machine
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "src/hybrid_mt_bringup/config"
@@ -36,6 +36,13 @@ def test_the_shipped_gains_neither_diverge_nor_hold_under_any_constant_allocatio
         assert run.diverged_at[0] < 0, f"mu = {mu}: {run.reason[0]} at step {run.diverged_at[0]}"
         if mu == 1.0:  # the allocation the gains are tuned at needs no stop
             assert run.stop_commands[0] == 0 and run.soft_limit_stops[0] == 0
+
+
+@pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
+def test_the_shipped_gains_track_with_every_command_one_step_late(name):
+    # What a loaded host does in realtime (commands_late); the realtime graph test relies on it.
+    run = simulate(paper_trajectory(name), shipped(name), late_command_machine(MachineModel()))
+    assert run.diverged_at[0] < 0, f"{run.reason[0]} at step {run.diverged_at[0]}"
 
 
 @pytest.mark.parametrize("name", PAPER_TRAJECTORIES)

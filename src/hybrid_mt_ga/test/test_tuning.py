@@ -10,7 +10,7 @@ import yaml
 from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_CCS, LEVEL_US
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga import tuner_cli
-from hybrid_mt_ga.closed_loop import MachineModel
+from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.tuning import (
     DEFAULT_RANGES,
@@ -213,3 +213,48 @@ def test_cli_refuses_zero_seeds_at_once(tmp_path, capsys):
         tuner_cli.main(["--seeds", "0", "--output-dir", str(tmp_path)])
     assert stop.value.code == 2
     assert "--seeds 0: at least 1" in capsys.readouterr().err
+
+
+# Trajectory two's CCPM gains as the GA found them before the late-command check: they track
+# with every command on time and hold (alpha-beta following error) with each one step late.
+LATE_FRAGILE_TWO = {
+    "kc": (
+        3.664382614500632,
+        4.264740242710345,
+        1.2337601029969243,
+        2.1958372076389385,
+        1.2580883580096798,
+        2.805917554776721,
+    ),
+    "ke": (0.0, 0.0, 0.0, 23.80058651026393, 211.10278234747156, 0.0),
+    "kv": (0.0, 0.0, 0.0, 198.6782061369001, 181.447202155306, 0.0),
+}
+
+
+@pytest.mark.parametrize("late_command_check", [False, True])
+def test_the_late_command_check_rules_out_gains_that_hold_when_commands_are_late(
+    late_command_check,
+):
+    from hybrid_mt_control.control_law import Gains
+    from hybrid_mt_ga.tuning import late_command_machine, tune_level
+
+    two = paper_trajectory("two")
+    fragile = Gains(*(np.array(LATE_FRAGILE_TWO[f]) for f in ("kc", "ke", "kv")))
+    machine = MachineModel()
+    assert simulate(two, fragile, machine).diverged_at[0] < 0
+    assert simulate(two, fragile, late_command_machine(machine)).diverged_at[0] >= 0
+    # Kv searched only within a hair of the fragile gains: every candidate is (nearly) them.
+    kv = fragile.kv
+    narrow = GainRanges(
+        kc=DEFAULT_RANGES.kc, ke=DEFAULT_RANGES.ke, kv=(tuple(kv), tuple(kv + 1e-3))
+    )
+    level = tune_level(
+        two, LEVEL_CCPM, fragile, narrow, SMALL, late_command_check=late_command_check
+    )
+    assert level.late_command_check is late_command_check
+    if late_command_check:
+        assert level.diverged_generations == SMALL.generations and level.incumbent_kept
+        assert not level.gains.kv.any()  # the incumbent: the CCS gains, Kv = 0
+    else:
+        assert level.diverged_generations == 0 and not level.incumbent_kept
+        np.testing.assert_allclose(level.gains.kv, kv, atol=1e-3)

@@ -15,3 +15,4 @@ float64 iae_orientation_ab_rad     # mean |E_or| of its alpha-beta part (the pap
 float64 er_max_orientation_ab_rad  # max of the same
 float64[] allocation_check         # constant mu every candidate also had to run under
 float64 incumbent_cost             # the cost of those gains (inf: they diverge)
+bool late_command_check            # every candidate also had to run with each command one sim step late

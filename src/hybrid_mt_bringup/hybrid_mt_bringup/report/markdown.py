@@ -199,7 +199,8 @@ def markdown(report: dict, runs: dict) -> str:
         lines += [
             "",
             "Diagnostic (simulator only, not part of the bag/simulator comparison): the CCPM "
-            "gains under constant mu and with an ideal card latching every 20 ms period:",
+            "gains under constant mu, with an ideal card latching every 20 ms period, and with "
+            "every command one 10 ms step late (a loaded host in realtime):",
             "",
             "| trajectory | run | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max ori "
             "(rad) | stopped |",

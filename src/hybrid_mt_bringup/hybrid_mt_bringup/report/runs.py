@@ -312,8 +312,9 @@ def series_difference(a: RunData, b: RunData) -> float:
 
 
 def constant_mu_diagnostic(tuning: dict, trajectories, duration_s: float) -> list[dict]:
-    """CCPM gains of each tuned trajectory under constant mu = 1, 0.5, 0 and with the ideal 20 ms
-    card (tune_offline's robustness runs, tuner_cli.robustness)."""
+    """CCPM gains of each tuned trajectory under constant mu = 1, 0.5, 0, with the ideal 20 ms
+    card and with every command one step late (tune_offline's robustness runs,
+    tuner_cli.robustness)."""
     from types import SimpleNamespace
 
     from hybrid_mt_control.trajectories import paper_trajectory
