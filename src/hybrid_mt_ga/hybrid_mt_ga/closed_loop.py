@@ -313,10 +313,8 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
     for j in range(2):
         h_base[m, n, j] = readings[m, 6 + j]
         h_mu[m, n, j] = mu[j]
-    submitted = np.empty(8)
     for a in range(8):
         h_command[m, n, a] = axis_command[m, a]
-        submitted[a] = axis_command[m, a]
     h_fk[m, n] = fk_iterations[m]
     # The card driver's own soft limits (driver_policy), on the command as the driver gets it.
     held = soft_limit_held_steps(
@@ -343,12 +341,14 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
         stops[m, 1] += 1
         for a in range(8):
             if outward[a]:
-                submitted[a] = 0.0
-    start = n * steps_per_period
-    for k in range(start, start + steps_per_period):
-        if k == start + delay_steps:  # the card keeps the newest command (card.card_submit)
-            for a in range(8):
-                pending[m, a] = submitted[a]
+                axis_command[m, a] = 0.0  # recorded as sent; the driver zeroes it
+    start, arrival = n * steps_per_period, n * steps_per_period + delay_steps
+    for k in range(start, arrival):  # a late command: the card still has the one before
+        card_latch(card_boundary[k], latched[m], pending[m])
+        plant_step(ad, bd, cd, dd, plant_state[m], latched[m], displacement[m])
+    for a in range(8):
+        pending[m, a] = axis_command[m, a]  # the card keeps the newest command (card.card_submit)
+    for k in range(arrival, start + steps_per_period):
         card_latch(card_boundary[k], latched[m], pending[m])
         plant_step(ad, bd, cd, dd, plant_state[m], latched[m], displacement[m])
     return 0

@@ -43,6 +43,9 @@ def test_the_shipped_gains_track_with_every_command_one_step_late(name):
     # What a loaded host does in realtime (commands_late); the realtime graph test relies on it.
     run = simulate(paper_trajectory(name), shipped(name), late_command_machine(MachineModel()))
     assert run.diverged_at[0] < 0, f"{run.reason[0]} at step {run.diverged_at[0]}"
+    record = json.loads((RESULTS / f"tuning_{name}.json").read_text())
+    (late,) = [row for row in record["robustness"] if "late" in row["run"]]
+    assert run.iae_position[0] == pytest.approx(late["iae_position_mm"], rel=1e-9)
 
 
 @pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
