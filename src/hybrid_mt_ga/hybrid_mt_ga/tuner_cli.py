@@ -81,18 +81,14 @@ def campaign_record(
         record["spread"] = campaign.spread()
         record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
     record["robustness"] = robustness(best, trajectory, machine) if best.levels else []
-    late = late_command_machine(machine)
-    record["gain_margin"] = (
-        {
-            **{
-                f"mu = {mu:g}": gain_margin(trajectory, best.gains, machine, mu)
-                for mu in MARGIN_MU
-            },
-            "mu = 1, commands late": gain_margin(trajectory, best.gains, late, 1.0),
-        }
-        if best.levels
-        else {}
-    )
+    margins = {}
+    if best.levels:
+        for mu in MARGIN_MU:
+            margins[f"mu = {mu:g}"] = gain_margin(trajectory, best.gains, machine, mu)
+        late = late_command_machine(machine)
+        if late is not None:  # None: a card that latches every period (no late step to model)
+            margins["mu = 1, commands late"] = gain_margin(trajectory, best.gains, late, 1.0)
+    record["gain_margin"] = margins
     return record
 
 
@@ -162,7 +158,9 @@ def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> lis
 
     runs = [(f"mu = {mu:g}", machine, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
     runs.append(("20 ms card, mu = 1", machine_variant("card_20ms", machine), None))
-    runs.append(("commands one sim step late, mu = 1", late_command_machine(machine), None))
+    late = late_command_machine(machine)
+    if late is not None:
+        runs.append(("commands one sim step late, mu = 1", late, None))
     rows = []
     for label, model, allocator in runs:
         r = simulate(trajectory, outcome.gains, model, allocator)

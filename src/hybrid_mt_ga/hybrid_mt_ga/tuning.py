@@ -202,9 +202,13 @@ def moved_axes(trajectory: Trajectory) -> list[int]:
     return [i for i, axis in enumerate(GAIN_AXES) if axis in trajectory.active_axes]
 
 
-def late_command_machine(machine: MachineModel) -> MachineModel:
+def late_command_machine(machine: MachineModel) -> MachineModel | None:
     """``machine`` with every command one simulation step late: each misses the sim driver's
-    command window, as on a loaded host in realtime (commands_late)."""
+    command window, as on a loaded host in realtime (commands_late). None where the simulation
+    step is the whole control period (a card that latches every period): late is then a whole
+    period, which the model does not represent."""
+    if machine.card_timing.steps_per_control_period < 2:
+        return None
     return replace(machine, command_delay_s=machine.card_timing.step_s)
 
 
@@ -314,7 +318,7 @@ def tune_level(
         iae_orientation_ab_rad=float(iae_ab[0]),
         er_max_orientation_ab_rad=float(peak_ab[0]),
         allocation_check=tuple(allocation_check),
-        late_command_check=late_command_check,
+        late_command_check=late_machine is not None,
     )
 
 

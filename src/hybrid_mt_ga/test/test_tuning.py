@@ -258,3 +258,15 @@ def test_the_late_command_check_rules_out_gains_that_hold_when_commands_are_late
     else:
         assert level.diverged_generations == 0 and not level.incumbent_kept
         np.testing.assert_allclose(level.gains.kv, kv, atol=1e-3)
+
+
+def test_a_card_that_latches_every_period_is_tuned_without_the_late_command_check():
+    # Its simulation step is the whole period: a command one step late is not representable.
+    from hybrid_mt_ga.campaign import machine_variant
+    from hybrid_mt_ga.tuning import late_command_machine
+
+    card_20ms = machine_variant("card_20ms", MachineModel())
+    assert late_command_machine(card_20ms) is None
+    outcome = tune_loopwise(SHORT_ONE, LEVEL_US, settings=SMALL, machine=card_20ms)
+    assert outcome.levels[0].late_command_check is False
+    assert late_command_machine(MachineModel()).command_delay_s == 0.01
