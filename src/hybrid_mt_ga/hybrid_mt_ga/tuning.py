@@ -249,6 +249,10 @@ def tune_level(
     )
     base = fixed.at_level(level)
     late_machine = late_command_machine(machine) if late_command_check else None
+    # The runs every candidate must also survive: each constant allocation, then late commands.
+    checks = [(machine, fixed_allocator(mu, mu)) for mu in allocation_check]
+    if late_machine is not None:
+        checks.append((late_machine, fixed_allocator()))  # mu = 1, the default
 
     def population_gains(values: np.ndarray) -> Gains:
         arrays = {
@@ -260,16 +264,12 @@ def tune_level(
 
     def robust_cost(gains: Gains) -> np.ndarray:
         cost = tuning_cost(simulate(trajectory, gains, machine), trajectory, weight)
-        for mu in allocation_check:
+        for model, allocator in checks:
             alive = np.flatnonzero(np.isfinite(cost))  # the diverged are out already
             if alive.size == 0:
                 break
-            routed = simulate(trajectory, gains.member(alive), machine, fixed_allocator(mu, mu))
-            cost[alive[routed.diverged_at >= 0]] = np.inf
-        alive = np.flatnonzero(np.isfinite(cost))
-        if late_machine is not None and alive.size:
-            late = simulate(trajectory, gains.member(alive), late_machine)
-            cost[alive[late.diverged_at >= 0]] = np.inf
+            run = simulate(trajectory, gains.member(alive), model, allocator)
+            cost[alive[run.diverged_at >= 0]] = np.inf
         return cost
 
     def cost(values: np.ndarray) -> np.ndarray:
