@@ -29,7 +29,7 @@ from hybrid_mt_control.graph_interface import (
 )
 from hybrid_mt_control.machine import MachineConfig
 from hybrid_mt_control.trajectories import paper_trajectory
-from hybrid_mt_ga.allocation import make_allocator
+from hybrid_mt_ga.allocation import GAOptions, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
 from hybrid_mt_msgs.msg import ControllerState
@@ -89,11 +89,22 @@ def graph_topics() -> dict:
         rclpy.try_shutdown()
 
 
+#: The online GA's departures from the paper, as launch arguments and as GAOptions.
+RECOMMENDED = {"allocation_warm_start": "true", "allocation_change_weight": "300.0"}
+
+
 @pytest.mark.parametrize(
-    "trajectory, strategy", [("one", "ga"), ("two", "ga"), ("three", "ga"), ("three", "fixed")]
+    "trajectory, strategy, options",
+    [
+        ("one", "ga", {}),
+        ("two", "ga", {}),
+        ("three", "ga", {}),
+        ("three", "fixed", {}),
+        ("three", "ga", RECOMMENDED),
+    ],
 )
 def test_lockstep_graph_reproduces_the_in_process_simulator(
-    trajectory, strategy, isolated_domain, tmp_path
+    trajectory, strategy, options, isolated_domain, tmp_path
 ):
     """Sample by sample, to the end of the run: the final sample, or the controller's HOLD where
     the simulator stops the run too (trajectory three with the GA allocation and the shipped
@@ -101,8 +112,15 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / f"gains_{trajectory}.yaml"
     gains = read_gains_file(gains_file).applied()
     seed = 1  # the launch file's allocation_seed default, checked below
+    ga_options = GAOptions(
+        options.get("allocation_warm_start", "false") == "true",
+        float(options.get("allocation_change_weight", "0.0")),
+    )
     expected = simulate(
-        paper_trajectory(trajectory), gains, MachineModel(), make_allocator(strategy, seed=seed)
+        paper_trajectory(trajectory),
+        gains,
+        MachineModel(),
+        make_allocator(strategy, seed=seed, ga_options=ga_options),
     )
     held_at = int(expected.diverged_at[0])
     variables, record, topics = run_graph(
@@ -112,6 +130,7 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(
         trajectory=trajectory,
         allocation_strategy=strategy,
         gains_file=gains_file,
+        **options,
     )
     assert int(variables["allocation_seed"]) == seed
     n = paper_trajectory(trajectory).n_samples

@@ -2,9 +2,10 @@
 
 1. Gains: out/tuning/gains_three.yaml, tuned offline by the GA (Sec. 3.2, loop-wise US -> CCS ->
    CCPM; one seed) if it does not exist yet (about 80 s on two cores).
-2. The whole node graph in lockstep on trajectory three at the CCPM level, three times: without
-   motion allocation (mu = (1, 1)), with the paper's online GA allocation, and with the exact
-   optimum, each as separate processes talking over Fast DDS.
+2. The whole node graph in lockstep on trajectory three at the CCPM level, four times: without
+   motion allocation (mu = (1, 1)), with the paper's online GA allocation, with the allocation
+   this project recommends (the GA with a warm start and a penalty on |dmu|; docs/allocation.md)
+   and with the exact optimum, each as separate processes talking over Fast DDS.
 3. The results in the form of the paper's Tables 7, 10 and 11, printed and written to
    out/demo/results.md and out/demo/results.json.
 """
@@ -19,8 +20,20 @@ from pathlib import Path
 
 from hybrid_mt_bringup.monitor import wait_until_finished
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
+from hybrid_mt_control.machine import load_machine
+from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS
 
-STRATEGIES = (("fixed", "CCPM (mu = 1, 1)"), ("ga", "CCPM (GA)"), ("exact", "CCPM (exact)"))
+RECOMMENDED_ARGUMENTS = {
+    "allocation_warm_start": str(RECOMMENDED_GA_OPTIONS.warm_start).lower(),
+    "allocation_change_weight": repr(RECOMMENDED_GA_OPTIONS.change_weight),
+}
+#: (strategy, label, extra launch arguments) of the graph runs.
+STRATEGIES = (
+    ("fixed", "CCPM (mu = 1, 1)", {}),
+    ("ga", "CCPM (paper's GA)", {}),
+    ("ga", f"CCPM (GA, {RECOMMENDED_GA_OPTIONS.describe()}: recommended)", RECOMMENDED_ARGUMENTS),
+    ("exact", "CCPM (exact)", {}),
+)
 
 
 def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
@@ -40,7 +53,9 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
     return json.loads(summary.read_text()) if summary.exists() else None
 
 
-def run_graph(trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float):
+def run_graph(
+    trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float, extra: dict
+):
     _, nodes = parse_launch(
         default_launch_file(),
         {
@@ -50,6 +65,7 @@ def run_graph(trajectory: str, strategy: str, gains: Path, log_dir: Path, timeou
             "control_level": "CCPM",
             "gains_file": str(gains.resolve()),
             "lockstep_autostart": "false",
+            **extra,
         },
     )
     graph = Graph(nodes, log_dir=log_dir)
@@ -58,6 +74,31 @@ def run_graph(trajectory: str, strategy: str, gains: Path, log_dir: Path, timeou
     finally:
         graph.stop()
     return record
+
+
+def verdict(rows: list[dict]) -> str:
+    """Whether this run reproduces the paper's claim for its GA allocation (Table 10: Er,max
+    down, IAE up about 15 %), and what the recommended configuration did."""
+    base, paper, recommended = rows[0], rows[1], rows[2]
+
+    def ratio(row, key):
+        return row[key] / base[key] if base[key] > 0 else float("nan")
+
+    er, iae = ratio(paper, "er_max_position_mm"), ratio(paper, "iae_position_mm")
+    er_rec = ratio(recommended, "er_max_position_mm")
+    iae_rec = ratio(recommended, "iae_position_mm")
+    outcome = "reproduces" if er < 1.0 else "does not reproduce"
+    machine = load_machine()
+    setting = (
+        f"machine.yaml: allocation_input {machine.allocation_input}, split {machine.split}; "
+        f"the GA with {RECOMMENDED_GA_OPTIONS.describe()}"
+    )
+    return (
+        f"The paper's GA allocation gives Er,max {er:.2f}x and IAE {iae:.2f}x the run without "
+        f"allocation: the paper's claim (Er,max down, IAE up about 15 %) {outcome} here. "
+        f"The recommended configuration ({setting}) gives {er_rec:.2f}x and {iae_rec:.2f}x. "
+        "Over 8 GA seeds and four trajectories: docs/allocation.md."
+    )
 
 
 def main(argv=None) -> int:
@@ -72,13 +113,18 @@ def main(argv=None) -> int:
     tuning = ensure_gains(gains, args.trajectory, args.seed)
 
     rows = []
-    for strategy, label in STRATEGIES:
+    for run, (strategy, label, extra) in enumerate(STRATEGIES):
         print(
             f"demo: running the graph (lockstep, trajectory {args.trajectory}, {label}) ...",
             flush=True,
         )
         record = run_graph(
-            args.trajectory, strategy, gains, args.out / "logs" / f"demo_{strategy}", args.timeout
+            args.trajectory,
+            strategy,
+            gains,
+            args.out / "logs" / f"demo_{run}_{strategy}",
+            args.timeout,
+            extra,
         )
         if not (record.finished or record.held):
             print(
@@ -136,12 +182,12 @@ def main(argv=None) -> int:
             f"{r['iae_orientation_rad']:.5f} | {r['er_max_orientation_rad']:.5f} | "
             f"{r['speed_vs_realtime']:.1f} | {r['outcome']} |"
         )
+    lines += ["", verdict(rows)]
     if any(r["outcome"] != "finished" for r in rows):
         lines += [
             "",
             "A run that ends in HOLD stopped safely where the controller's following error passed "
-            "its limit (machine.yaml); its indices cover the samples up to there. The online "
-            "allocation against gains tuned with mu = (1, 1) is open (docs/allocation.md).",
+            "its limit (machine.yaml); its indices cover the samples up to there.",
         ]
     text = "\n".join(lines) + "\n"
     out_dir = args.out / "demo"

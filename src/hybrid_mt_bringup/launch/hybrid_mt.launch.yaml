@@ -19,6 +19,10 @@ launch:
         description: "the machine description (periods, limits, scales, geometry): passed to every
           node as parameters and as its machine_file, whose limits no parameter may exceed"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
+- arg: {name: allocation_warm_start, default: "false",
+        description: "online GA: the previous mu and (1, 1) in its initial population (not the paper's)"}
+- arg: {name: allocation_change_weight, default: "0.0",
+        description: "online GA: weight of its penalty on |mu(n) - mu(n-1)| (0: the paper's)"}
 - arg: {name: process_niceness, default: "0",
         description: "nice value of the loop nodes' processes (-20..19; below 0 needs CAP_SYS_NICE): a negative value keeps the control loop ahead of other work on the cores"}
 - arg: {name: lockstep_autostart, default: "true",
@@ -45,6 +49,8 @@ launch:
     - {name: metadata.control_level, value: "$(var control_level)"}
     - {name: metadata.allocation_strategy, value: "$(var allocation_strategy)"}
     - {name: metadata.allocation_seed, value: "$(var allocation_seed)"}
+    - {name: metadata.allocation_warm_start, value: "$(var allocation_warm_start)"}
+    - {name: metadata.allocation_change_weight, value: "$(var allocation_change_weight)"}
     - {name: metadata.clock_mode, value: "$(var clock_mode)"}
     - {name: metadata.gains_file, value: "$(var gains_file)"}
     - {name: metadata.driver, value: "$(var driver_package)/$(var driver_executable)"}
@@ -105,3 +111,5 @@ launch:
     - {name: machine_file, value: "$(var machine_file)"}
     - {name: strategy, value: "$(var allocation_strategy)"}
     - {name: seed, value: "$(var allocation_seed)"}
+    - {name: warm_start, value: "$(var allocation_warm_start)"}
+    - {name: change_weight, value: "$(var allocation_change_weight)"}

@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from hybrid_mt_control.allocation_split import xy_leg_scale
 from hybrid_mt_control.contour import contour_error_3
 from hybrid_mt_control.kinematics import (
     PlatformGeometry,
@@ -426,11 +427,12 @@ def controller_step(
 
 @numba.njit(cache=True)
 def split_period(
-    command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command
+    command, mu, platform_pose, base_joints, platform_joints, xy_scale, leg_command, base_command
 ):
     """Eq. 24-26 for one machine, compiled: base (mu_x Dx, mu_y Dy) into ``base_command`` [2],
-    legs J(P_a,PS) Dp_PS into ``leg_command`` [6] (card units). The one implementation, called by
-    :func:`split_motion` (the ik_splitter node) and by the closed-loop simulator."""
+    legs J(P_a,PS) Dp_PS into ``leg_command`` [6] (card units), the platform's x-y share scaled
+    per leg by ``xy_scale`` [6, 2] (``allocation_split.xy_leg_scale``). The one implementation,
+    called by :func:`split_motion` (the ik_splitter node) and by the closed-loop simulator."""
     part = np.empty(6)
     for j in range(6):
         part[j] = command[j]
@@ -441,15 +443,15 @@ def split_period(
     jac = np.empty((6, 6))
     pose_kinematics(platform_pose, base_joints, platform_joints, lengths, jac)
     for i in range(6):
-        acc = 0.0
-        for j in range(6):
+        acc = jac[i, 0] * part[0] * xy_scale[i, 0] + jac[i, 1] * part[1] * xy_scale[i, 1]
+        for j in range(2, 6):
             acc += jac[i, j] * part[j]
         leg_command[i] = acc
 
 
 @numba.njit(cache=True)
 def _split_batch(
-    command, mu, platform_pose, base_joints, platform_joints, leg_command, base_command
+    command, mu, platform_pose, base_joints, platform_joints, xy_scale, leg_command, base_command
 ):
     for k in range(command.shape[0]):
         split_period(
@@ -458,20 +460,23 @@ def _split_batch(
             platform_pose[k],
             base_joints,
             platform_joints,
+            xy_scale,
             leg_command[k],
             base_command[k],
         )
 
 
 def split_motion(
-    command, mu, platform_pose, geometry: PlatformGeometry
+    command, mu, platform_pose, geometry: PlatformGeometry, split: str = "literal"
 ) -> tuple[np.ndarray, np.ndarray]:
     """Split Dp between base and platform (Eq. 24-25) and map the platform part to the legs (Eq.
     26).
 
     command [..., 6] (card units), mu [..., 2] = (mu_x, mu_y) in [0, 1], platform_pose [..., 6]
-    (mm, rad). Returns (leg commands [..., 6], base commands [..., 2]), card units.
+    (mm, rad), split one of ``allocation_split.SPLITS``. Returns (leg commands [..., 6], base
+    commands [..., 2]), card units.
     """
+    xy_scale = xy_leg_scale(split)
     command = np.asarray(command, dtype=float)
     mu = np.asarray(mu, dtype=float)
     platform_pose = np.asarray(platform_pose, dtype=float)
@@ -490,6 +495,7 @@ def split_motion(
         flat_batch(platform_pose, batch, (6,)),
         geometry.base_joints,
         geometry.platform_joints,
+        xy_scale,
         legs,
         base,
     )

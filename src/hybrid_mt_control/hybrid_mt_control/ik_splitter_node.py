@@ -1,9 +1,12 @@
 """`ros2 run hybrid_mt_control ik_splitter`: motion allocation and inverse kinematics (Eq. 24-26).
 
 For each /hmt/motion_command it asks the /hmt/allocate_motion service for (mu_x, mu_y) for the
-planned step, splits the command between base and platform and maps the platform part to the
+period's step, splits the command between base and platform and maps the platform part to the
 legs (``control_law.split_motion``, the function the in-process simulator calls), then
-publishes /hmt/axis_command.
+publishes /hmt/axis_command. Which step is allocated (``allocation_input``: the command's
+displacement or the reference increment) and how the platform's x-y share is converted
+(``split``) are the machine file's ik_splitter settings (``allocation_split``); each request also
+carries the mu sent the period before.
 
 If the service is missing or does not answer within ``allocation_budget_s`` (wall time), the
 command goes out with mu = (1, 1) (the paper's "without allocation") in the same cycle, marked
@@ -33,6 +36,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from hybrid_mt_control.allocation_split import ALLOCATION_INPUTS, SPLITS, command_displacement
 from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
     LOOP_QOS,
@@ -41,6 +45,7 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_AXIS_COMMAND,
     TOPIC_MOTION_COMMAND,
     LogThrottle,
+    array_to_vector,
     declare_limit,
     declare_machine,
     diagnostic_array,
@@ -107,6 +112,30 @@ class IkSplitter(Node):
             machine.max_base_command,
             "largest |base command| per period, card units",
         )
+        self.allocation_input = p(
+            "allocation_input",
+            machine.allocation_input,
+            ParameterDescriptor(
+                description="step the allocation is asked for: command (the controller's, "
+                "Sec. 4.3 step 5) or reference (the planned increment, Eq. 8)"
+            ),
+        ).value
+        self.split = p(
+            "split",
+            machine.split,
+            ParameterDescriptor(
+                description="platform's x-y share: plant_normalised (converted with the plants' "
+                "velocity gains) or literal (Eq. 24-26 in card units)"
+            ),
+        ).value
+        for name, value, choices in (
+            ("allocation_input", self.allocation_input, ALLOCATION_INPUTS),
+            ("split", self.split, SPLITS),
+        ):
+            if value not in choices:
+                raise ValueError(f"parameter {name} must be one of {list(choices)}, got {value!r}")
+        self.period_s = machine.control_period_s
+        self.previous_mu = (1.0, 1.0)  # what the last axis command carried
         self.geometry = machine.geometry
         compile_kernels(self.geometry)
         self.log = LogThrottle(self.get_logger())
@@ -159,7 +188,7 @@ class IkSplitter(Node):
         if self.in_flight is not None or not self.queue:
             return
         msg = self.queue.pop(0)
-        delta = vector_to_array(msg.reference_increment)
+        delta = self.allocation_step(msg)
         if abs(delta[0]) <= XY_STEP_EPS_MM and abs(delta[1]) <= XY_STEP_EPS_MM:
             self.irrelevant += 1
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_IRRELEVANT)
@@ -175,12 +204,21 @@ class IkSplitter(Node):
         self.deadline_timer.reset()
         self.send_request(msg)
 
+    def allocation_step(self, msg: MotionCommand) -> np.ndarray:
+        """The step [6] (mm, rad) the allocation is asked for (allocation_input)."""
+        if self.allocation_input == "command":
+            return command_displacement(vector_to_array(msg.delta_pose), self.split, self.period_s)
+        return vector_to_array(msg.reference_increment)
+
     def send_request(self, msg: MotionCommand) -> None:
+        step = self.allocation_step(msg)
         request = AllocateMotion.Request(
             step_index=msg.step_index,
-            delta_pose=msg.reference_increment,
+            delta_pose=array_to_vector(step),
             platform_pose=msg.platform_pose,
             strategy=self.strategy,
+            previous_mu_x=self.previous_mu[0],
+            previous_mu_y=self.previous_mu[1],
         )
         future = self.client.call_async(request)
         future.add_done_callback(lambda f, m=msg: self.on_response(m, f))
@@ -272,7 +310,11 @@ class IkSplitter(Node):
     def finish(self, msg: MotionCommand, mu, source: int) -> None:
         platform = vector_to_array(msg.platform_pose)
         legs, base = split_motion(
-            vector_to_array(msg.delta_pose), np.array(mu, dtype=float), platform, self.geometry
+            vector_to_array(msg.delta_pose),
+            np.array(mu, dtype=float),
+            platform,
+            self.geometry,
+            self.split,
         )
         why = self.refusal(msg.step_index, legs, base, platform)
         out = AxisCommand()
@@ -292,6 +334,7 @@ class IkSplitter(Node):
             out.leg_command = [float(v) for v in legs]
             out.base_command = [float(v) for v in base]
         out.mu_x, out.mu_y = float(mu[0]), float(mu[1])
+        self.previous_mu = (out.mu_x, out.mu_y)
         out.allocation_source = source
         self.axis_pub.publish(out)
         self.sent[out.step_index] = out

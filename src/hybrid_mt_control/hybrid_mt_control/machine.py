@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from hybrid_mt_control.allocation_split import ALLOCATION_INPUTS, SPLITS
 from hybrid_mt_control.kinematics import PAIRINGS, PlatformGeometry
 
 __all__ = ["MachineConfig", "MachineConfigError", "default_machine_file", "load_machine"]
@@ -61,6 +62,8 @@ _FIELDS = (
     ("ccpm_controller", "feedback_timeout_periods", "feedback_timeout_periods", int, 0, True),
     ("ik_splitter", "max_leg_command", "max_leg_command", float, 0.0, True),
     ("ik_splitter", "max_base_command", "max_base_command", float, 0.0, True),
+    ("ik_splitter", "allocation_input", "allocation_input", str, None, False),
+    ("ik_splitter", "split", "split", str, None, False),
     ("hybrid_mt_machine", "base_radius_mm", "base_radius_mm", float, 0.0, True),
     ("hybrid_mt_machine", "platform_radius_mm", "platform_radius_mm", float, 0.0, True),
     ("hybrid_mt_machine", "joint_separation_deg", "joint_separation_deg", float, 0.0, True),
@@ -90,6 +93,8 @@ class MachineConfig:
     feedback_timeout_periods: int
     max_leg_command: float
     max_base_command: float
+    allocation_input: str
+    split: str
     base_radius_mm: float
     platform_radius_mm: float
     joint_separation_deg: float
@@ -135,6 +140,15 @@ class MachineConfig:
                 f"{source}: hybrid_mt_machine.ros__parameters.pairing must be one "
                 f"of {sorted(PAIRINGS)}, got {values['pairing']!r}"
             )
+        for section, key, choices in (
+            ("ik_splitter", "allocation_input", ALLOCATION_INPUTS),
+            ("ik_splitter", "split", SPLITS),
+        ):
+            if values[key] not in choices:
+                raise MachineConfigError(
+                    f"{source}: {section}.ros__parameters.{key} must be one of "
+                    f"{list(choices)}, got {values[key]!r}"
+                )
         if values["plants"] not in PLANT_SETS:
             raise MachineConfigError(
                 f"{source}: hybrid_mt_machine.ros__parameters.plants must be one "

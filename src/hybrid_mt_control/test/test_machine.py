@@ -45,6 +45,8 @@ def test_the_shipped_machine_is_the_papers():
         ("ccpm_controller", "curvature_term", "yes", "must be true or false"),
         ("hybrid_mt_machine", "pairing", "odd", "pairing must be one of"),
         ("hybrid_mt_machine", "plants", "mine", "plants must be one of"),
+        ("ik_splitter", "split", "normalised", "ik_splitter.ros__parameters.split must be one of"),
+        ("ik_splitter", "allocation_input", "plan", "allocation_input must be one of"),
         (
             "hybrid_mt_machine",
             "stroke_min_mm",

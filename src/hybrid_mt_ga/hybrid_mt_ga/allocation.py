@@ -81,9 +81,13 @@ from hybrid_mt_ga.objective import (
     leg_coefficients,
     objective_at,
     population_objective,
+    set_change_penalty,
 )
 
 __all__ = [
+    "GAOptions",
+    "PAPER_GA_OPTIONS",
+    "RECOMMENDED_GA_OPTIONS",
     "STRATEGIES",
     "XY_STEP_THRESHOLD_MM",
     "AllocationResult",
@@ -116,6 +120,50 @@ _EPS = float(np.finfo(float).eps)
 _MAX_HALVINGS = 6
 
 _DEFAULT_GEOMETRY = PlatformGeometry()
+
+
+class GAOptions(NamedTuple):
+    """Departures of the online GA from the paper's (Table 8), each off by default.
+
+    warm_start: the previous period's mu and (1, 1) replace the first two strings of the random
+        generation 0, so the GA can keep its last answer or return "without allocation" (it
+        returns the best string ever seen: never worse than either of them on its cost).
+    change_weight: w >= 0 of the penalty w ((mu_x - mu_x(n-1)) Dx)^2 + w ((mu_y - mu_y(n-1))
+        Dy)^2 (mm^2, the jump of the base's share of the step) added to f (Eq. 14).
+    """
+
+    warm_start: bool = False
+    change_weight: float = 0.0
+
+    def check(self) -> "GAOptions":
+        if not isinstance(self.warm_start, (bool, np.bool_)):
+            raise ValueError(f"warm_start must be true or false, got {self.warm_start!r}")
+        w = self.change_weight
+        if (
+            isinstance(w, bool)
+            or not isinstance(w, (int, float))
+            or not (math.isfinite(w) and w >= 0.0)
+        ):
+            raise ValueError(f"change_weight must be a finite number >= 0, got {w!r}")
+        return self
+
+    @property
+    def stateful(self) -> bool:
+        """True when an answer depends on the previous period's mu."""
+        return bool(self.warm_start) or self.change_weight > 0.0
+
+    def describe(self) -> str:
+        """The departures in words ('' for the paper's GA)."""
+        parts = ["warm start"] if self.warm_start else []
+        if self.change_weight > 0.0:
+            parts.append(f"|dmu| penalty w = {self.change_weight:g}")
+        return ", ".join(parts)
+
+
+PAPER_GA_OPTIONS = GAOptions()
+#: What the demo runs and docs/allocation.md recommends, from its 8-seed study on four
+#: trajectories (two not in the paper): the only setting tried that did no harm on one and three.
+RECOMMENDED_GA_OPTIONS = GAOptions(warm_start=True, change_weight=300.0)
 
 # --------------------------------------------------------------------------------------------
 # Validation
@@ -447,28 +495,39 @@ def _ga_request(
     seed: int,
     step_index: int,
     settings: GASettings,
+    options: GAOptions = PAPER_GA_OPTIONS,
+    previous_mu: tuple[float, float] = (1.0, 1.0),
 ):
     """(mu_x, mu_y, f(mu), f(1, 1), evaluations, generation of the best) of one relevant
     request: engine's loop around the compiled objective (engine.evolve_compiled); a
-    fitness transform given as a Python callable runs in engine.run_ga (the same loop)."""
+    fitness transform given as a Python callable runs in engine.run_ga (the same loop).
+    f(mu) is Eq. 14's, without the change penalty the GA may have minimised with it."""
     dx, dy = delta[0], delta[1]
     params = _request_params(delta, pose, geometry)
+    if options.change_weight > 0.0:
+        set_change_penalty(params, previous_mu, options.change_weight)
+    initial = (
+        ALLOCATION_LAYOUT.encode(np.array([previous_mu, (1.0, 1.0)], dtype=float))
+        if options.warm_start
+        else None
+    )
     rng = ga_rng(seed, step_index)
     if isinstance(settings.fitness, str):
-        values, f_mu, best_generation, evaluations = engine.evolve_compiled(
-            engine.OBJECTIVE_ALLOCATION, params, ALLOCATION_LAYOUT, settings, rng
+        values, _cost, best_generation, evaluations = engine.evolve_compiled(
+            engine.OBJECTIVE_ALLOCATION, params, ALLOCATION_LAYOUT, settings, rng, initial
         )
     else:
+        if initial is not None:
+            raise ValueError("a warm start needs the 'inverse' or 'offset' fitness")
         result = run_ga(_cost_function(params), ALLOCATION_LAYOUT, settings, rng=rng)
-        values, f_mu = result.best_values, result.best_cost
+        values = result.best_values
         evaluations, best_generation = result.evaluations, result.best_generation
-    mx, my, f_mu = float(values[0]), float(values[1]), float(f_mu)
+    mx, my = float(values[0]), float(values[1])
     ux, uy = _active(dx, dy)
-    if not (ux and uy):
-        # An axis without a step cannot change f; the GA's value there is noise: report the
-        # default, mu = 1, and f there.
-        mx, my = (mx if ux else 1.0), (my if uy else 1.0)
-        f_mu = objective_at(params, (1.0 - mx) * dx, (1.0 - my) * dy, _NO_DERIVATIVES)
+    # An axis without a step cannot change f; the GA's value there is noise: report the
+    # default, mu = 1, and f there.
+    mx, my = (mx if ux else 1.0), (my if uy else 1.0)
+    f_mu = objective_at(params, (1.0 - mx) * dx, (1.0 - my) * dy, _NO_DERIVATIVES)
     return mx, my, f_mu, _value_at_one(params), int(evaluations), int(best_generation)
 
 
@@ -518,12 +577,16 @@ def allocate(
     step_index: int = 0,
     fixed_mu=(1.0, 1.0),
     ga_settings: GASettings = ALLOCATION_SETTINGS,
+    ga_options: GAOptions = PAPER_GA_OPTIONS,
+    previous_mu=(1.0, 1.0),
 ) -> AllocationResult:
     """Allocate one step ``delta`` [6] (mm, rad) at the platform pose ``platform_pose`` [6].
 
     ``strategy``: "ga", "exact" or "fixed" (module docstring). ``seed``, ``step_index``: the GA
     random stream (``ga_rng``); validated but unused by the others. ``fixed_mu``: the constant
     of "fixed". ``ga_settings``: GA parameters (default Table 8; for experiments).
+    ``ga_options``: the GA's departures from the paper (:class:`GAOptions`), which use
+    ``previous_mu``, the allocation of the period before.
     """
     t_start = time.perf_counter()
     geometry = _check_common(strategy, geometry, ga_settings)
@@ -531,6 +594,8 @@ def allocate(
     p = _as_list("platform_pose", platform_pose, 6)
     seed = _as_index("seed", seed)
     step_index = _as_index("step_index", step_index)
+    ga_options = GAOptions(*ga_options).check()
+    previous = _as_mu("previous_mu", previous_mu)
     ux, uy = _active(d[0], d[1])
     relevant = bool(ux or uy)
 
@@ -563,11 +628,13 @@ def allocate(
         msg = "exact minimiser of f on [0, 1]^2"
     else:
         mx, my, f_mu, f_11, evaluations, best_generation = _ga_request(
-            d, p, geometry, seed, step_index, ga_settings
+            d, p, geometry, seed, step_index, ga_settings, ga_options, previous
         )
+        departures = ga_options.describe()
         msg = (
-            f"GA (Table 8), stream [seed {seed}, step {step_index}]: best of {evaluations} "
-            f"evaluations, first seen in generation {best_generation}"
+            f"GA (Table 8{'; ' + departures if departures else ''}), stream [seed {seed}, "
+            f"step {step_index}]: best of {evaluations} evaluations, first seen in generation "
+            f"{best_generation}"
         )
     dead = [name for name, on in (("mu_x", ux), ("mu_y", uy)) if not on]
     if dead:
@@ -591,37 +658,56 @@ def make_allocator(
     seed: int = 0,
     fixed_mu=(1.0, 1.0),
     ga_settings: GASettings = ALLOCATION_SETTINGS,
+    ga_options: GAOptions = PAPER_GA_OPTIONS,
 ):
-    """A ``closed_loop.Allocator``: allocator(step_index, reference_increment [6],
+    """A ``closed_loop.Allocator``: allocator(step_index, increment [6] or [P, 6],
     platform_pose [P, 6]) -> mu [P, 2].
 
-    Member k gets what ``allocate(strategy, reference_increment, platform_pose[k], seed=seed,
-    step_index=step_index)`` returns: the GA stream of every member is ``ga_rng(seed,
-    step_index)``, so a member's answer does not depend on its place in the population, and a
-    one-machine node graph calling with the same (seed, step_index) gets the same numbers. The
-    allocator keeps no state between calls and records nothing.
+    Member k gets what ``allocate(strategy, increment[k], platform_pose[k], seed=seed,
+    step_index=step_index, ga_options=ga_options, previous_mu=...)`` returns (one increment [6]
+    is every member's), previous_mu being what it returned member k the call before ((1, 1) at
+    the first): the GA stream of every member is ``ga_rng(seed, step_index)``, so a member's
+    answer does not depend on its place in the population, and a one-machine node graph calling
+    with the same (seed, step_index, previous mu) gets the same numbers. It records nothing.
     """
     geometry = _check_common(strategy, geometry, ga_settings)
     seed = _as_index("seed", seed)
     fixed = _as_mu("fixed_mu", fixed_mu)
+    ga_options = GAOptions(*ga_options).check()
+    previous: dict[int, tuple[float, float]] = {}
 
-    def allocator(step_index: int, reference_increment, platform_pose) -> np.ndarray:
+    def allocator(step_index: int, increment, platform_pose) -> np.ndarray:
         step_index = _as_index("step_index", step_index)
-        d = _as_list("reference_increment", reference_increment, 6)
         poses = _as_array("platform_pose", platform_pose, 6)
         if poses.ndim != 2:
             raise ValueError(f"platform_pose must have shape [P, 6], got {poses.shape}")
+        steps = _as_array("increment", increment, 6)
+        if steps.ndim == 1:
+            steps = np.broadcast_to(steps, poses.shape)
+        if steps.shape != poses.shape:
+            raise ValueError(f"increment must have shape [6] or {poses.shape}, got {steps.shape}")
         mu = np.ones((poses.shape[0], 2))
         if strategy == "fixed":
             mu[:] = fixed
             return mu
-        if not any(_active(d[0], d[1])):
-            return mu
-        for k, p in enumerate(poses.tolist()):
+        for k, (d, p) in enumerate(zip(steps.tolist(), poses.tolist())):
+            if not any(_active(d[0], d[1])):
+                continue
             if strategy == "exact":
                 mu[k, 0], mu[k, 1], *_ = _exact_request(d, p, geometry)
             else:
-                mu[k, 0], mu[k, 1], *_ = _ga_request(d, p, geometry, seed, step_index, ga_settings)
+                mu[k, 0], mu[k, 1], *_ = _ga_request(
+                    d,
+                    p,
+                    geometry,
+                    seed,
+                    step_index,
+                    ga_settings,
+                    ga_options,
+                    previous.get(k, (1.0, 1.0)),
+                )
+        if ga_options.stateful:
+            previous.update((k, (float(a), float(b))) for k, (a, b) in enumerate(mu))
         return mu
 
     return allocator

@@ -34,6 +34,11 @@ from typing import Any, Callable, NamedTuple, Optional
 import numba
 import numpy as np
 
+from hybrid_mt_control.allocation_split import (
+    ALLOCATION_INPUTS,
+    command_displacement,
+    xy_leg_scale,
+)
 from hybrid_mt_control.control_law import Gains, control_period, split_period
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics, pose_kinematics
 from hybrid_mt_control.machine import MachineConfig, load_machine
@@ -47,7 +52,8 @@ from hybrid_mt_sim.scales import OpticalScales, quantised_reading_mm
 
 __all__ = ["Allocator", "MachineModel", "SimulationResult", "fixed_allocator", "simulate"]
 
-#: allocator(step_index, reference_increment [6] (mm, rad), platform_pose [P, 6]) -> mu [P, 2]
+#: allocator(step_index, increment [6] or [P, 6] (mm, rad), platform_pose [P, 6]) -> mu [P, 2]:
+#: the increment is the reference's or each member's command's (MachineModel.allocation_input).
 Allocator = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -101,12 +107,21 @@ class MachineModel:
     #: simulation steps, less than a control period); 0: within the sim driver's command window.
     #: One step is a command that misses the window in realtime (commands_late).
     command_delay_s: float = 0.0
+    #: The splitter's allocation settings (machine.yaml ik_splitter; allocation_split).
+    allocation_input: str = field(default_factory=lambda: _machine().allocation_input)
+    split: str = field(default_factory=lambda: _machine().split)
 
     def __post_init__(self) -> None:
         if self.plant_bank is None:
             object.__setattr__(
                 self, "plant_bank", DiscretePlantBank.from_paper(self.card_timing.step_s)
             )
+        if self.allocation_input not in ALLOCATION_INPUTS:
+            raise ValueError(
+                f"allocation_input must be one of {list(ALLOCATION_INPUTS)}, got "
+                f"{self.allocation_input!r}"
+            )
+        xy_leg_scale(self.split)  # refuses an unknown split, naming it
         steps = self.command_delay_s / self.card_timing.step_s
         if not (
             math.isfinite(steps)
@@ -143,6 +158,8 @@ class MachineModel:
             max_leg_command=config.max_leg_command,
             max_base_command=config.max_base_command,
             soft_limit_margin_mm=config.soft_limit_margin_mm,
+            allocation_input=config.allocation_input,
+            split=config.split,
         )
         values.update(overrides)
         return cls(**values)
@@ -282,6 +299,7 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
         platform[m],
         base_joints,
         platform_joints,
+        machine[25],
         axis_command[m, :6],
         axis_command[m, 6:],
     )
@@ -472,6 +490,7 @@ def simulate(
         int(timing.steps_per_card_cycle),
         int(timing.card_phase_steps),
         machine.command_delay_steps,
+        xy_leg_scale(machine.split),
     )
     reference = _reference_arrays(trajectory)
     gain_arrays = tuple(
@@ -543,9 +562,12 @@ def simulate(
             )
             if (diverged_at >= 0).all():
                 break
-            mu = np.array(
-                allocator(n, reference[1][n], platform_now.copy()), dtype=float, order="C"
-            )
+            if machine.allocation_input == "command":  # Sec. 4.3 step 5: this period's Dp
+                step = command_displacement(scratch[1], machine.split, machine.period_s)
+                step[diverged_at >= 0] = 0.0  # a frozen member asks for nothing
+            else:
+                step = reference[1][n]
+            mu = np.array(allocator(n, step, platform_now.copy()), dtype=float, order="C")
             if mu.shape != (pop, 2):
                 raise ValueError(
                     f"the allocator returned mu of shape {mu.shape}, expected {(pop, 2)}"

@@ -149,6 +149,7 @@ Callback = Callable[[int, GenerationRecord], Optional[bool]]
 #: A code and not a function argument because numba does not cache a kernel that takes a
 #: jitted function as an argument (measured: it recompiled the loop, ~7 s, in every process).
 OBJECTIVE_PYTHON, OBJECTIVE_ALLOCATION = 0, 1
+_NO_INITIAL = np.zeros((0, 0), dtype=np.bool_)
 _FITNESS_CODES = {"inverse": 0, "offset": 1}
 _STOP_REASONS = (StopReason.MAX_GENERATIONS, StopReason.TARGET_REACHED, StopReason.CANCELLED)
 
@@ -252,12 +253,14 @@ def _evolve(
     m,
     c,
     rel_tol,
+    initial,
 ):
     """The paper's generational loop (section 3.1), the one implementation: random generation
-    0; per generation decode, evaluate (``objective``), rank (non-finite costs last), keep the
-    best ever seen, stop on the target, a cancel or the last generation, else fitness, scale,
-    select, cross and mutate (_next_generation). Python runs (OBJECTIVE_PYTHON) record each
-    generation and hear the callback through ``_python_record``.
+    0 (its first rows replaced by the strings ``initial`` [k, bits], a warm start; k = 0: the
+    paper's); per generation decode, evaluate (``objective``), rank (non-finite costs last),
+    keep the best ever seen, stop on the target, a cancel or the last generation, else fitness,
+    scale, select, cross and mutate (_next_generation). Python runs (OBJECTIVE_PYTHON) record
+    each generation and hear the callback through ``_python_record``.
 
     Returns (best values, best cost, best genes, generation of the best, stop code into
     _STOP_REASONS, generations evaluated, last genes).
@@ -265,6 +268,8 @@ def _evolve(
     weights = layout_args[0]
     n_bits = weights.shape[0]
     genes = rng.random(n_pop * n_bits).reshape((n_pop, n_bits)) < 0.5
+    for k in range(min(initial.shape[0], n_pop)):
+        genes[k] = initial[k]
     costs = np.empty(n_pop)
     ranked = np.empty(n_pop)
     finite = np.empty(n_pop, dtype=np.bool_)
@@ -350,10 +355,12 @@ def evolve_compiled(
     layout: GenomeLayout,
     settings: GASettings,
     rng: np.random.Generator,
+    initial: Optional[np.ndarray] = None,
 ):
     """_evolve around a compiled objective (no history, no callback): (best values, best cost,
     generation of the best, evaluations). For the online allocation, where a Python loop around
-    the generations was most of the 0.3 ms budget."""
+    the generations was most of the 0.3 ms budget. ``initial`` [k, bits]: strings that replace
+    the first k of the random generation 0 (a warm start)."""
     if settings.fitness not in _FITNESS_CODES:
         raise ValueError("a compiled objective needs the 'inverse' or 'offset' fitness")
     step = _stepper_for(settings.population, layout.total_bits, settings)
@@ -375,6 +382,7 @@ def evolve_compiled(
         step.m,
         step.c,
         _SCALING_REL_TOL,
+        _NO_INITIAL if initial is None else np.ascontiguousarray(initial, dtype=np.bool_),
     )
     return values, float(cost), int(best_generation), int(evaluated) * settings.population
 
@@ -431,6 +439,7 @@ def run_ga(
             step.m,
             step.c,
             _SCALING_REL_TOL,
+            _NO_INITIAL,
         )
     finally:
         del _PYTHON_RUNS[slot]

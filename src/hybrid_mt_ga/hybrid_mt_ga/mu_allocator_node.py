@@ -6,7 +6,9 @@ platform pose it returns (mu_x, mu_y) minimising the platform's leg motion, comp
 
 Parameters: ``strategy`` (ga, exact, fixed; a request may name another), ``seed`` (with the
 request's step index it fixes the GA's random stream, so answers do not depend on call order),
-``fixed_mu`` (the constant of "fixed"). A malformed request (non-finite numbers, unknown
+``fixed_mu`` (the constant of "fixed"), and the GA's departures from the paper, off by default
+(``warm_start``, ``change_weight``: ``allocation.GAOptions``; they use the request's previous
+mu). A malformed request (non-finite numbers, unknown
 strategy) is answered with success = false and the reason; the node keeps serving.
 """
 
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -27,7 +29,7 @@ from hybrid_mt_control.graph_interface import (
     vector_to_array,
 )
 from hybrid_mt_control.validation import validate_allocation_request
-from hybrid_mt_ga.allocation import STRATEGIES, allocate, compile_kernels
+from hybrid_mt_ga.allocation import STRATEGIES, GAOptions, allocate, compile_kernels
 from hybrid_mt_msgs.srv import AllocateMotion
 
 
@@ -57,6 +59,29 @@ class MuAllocator(Node):
                 ),
             ).value
         )
+        self.ga_options = GAOptions(
+            p(
+                "warm_start",
+                False,
+                ParameterDescriptor(
+                    description="GA: the previous mu and (1, 1) in the initial population "
+                    "(not the paper's)"
+                ),
+            ).value,
+            p(
+                "change_weight",
+                0.0,
+                ParameterDescriptor(
+                    description="GA: weight of the penalty on |mu(n) - mu(n-1)| times the step, "
+                    "added to Eq. 14 (0: the paper's)",
+                    floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)],
+                ),
+            ).value,
+        )
+        try:
+            self.ga_options.check()
+        except ValueError as exc:
+            raise ValueError(f"parameter {exc}") from None
         if self.strategy not in STRATEGIES:
             raise ValueError(
                 f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}"
@@ -72,7 +97,10 @@ class MuAllocator(Node):
         self.create_timer(
             1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
-        self.get_logger().info(f"mu_allocator ready: strategy {self.strategy}, seed {self.seed}")
+        departures = self.ga_options.describe() or "the paper's GA"
+        self.get_logger().info(
+            f"mu_allocator ready: strategy {self.strategy}, seed {self.seed}, {departures}"
+        )
 
     def on_request(self, request: AllocateMotion.Request, response: AllocateMotion.Response):
         strategy = request.strategy or self.strategy
@@ -92,6 +120,8 @@ class MuAllocator(Node):
                 seed=self.seed,
                 step_index=request.step_index,
                 fixed_mu=self.fixed_mu,
+                ga_options=self.ga_options,
+                previous_mu=(request.previous_mu_x, request.previous_mu_y),
             )
         except ValueError as exc:
             self.rejected += 1
@@ -137,6 +167,7 @@ class MuAllocator(Node):
                 status,
                 {
                     "strategy": self.strategy,
+                    "ga_departures": self.ga_options.describe() or "none (the paper's GA)",
                     "requests_served": str(self.served),
                     "requests_rejected": str(self.rejected),
                 },

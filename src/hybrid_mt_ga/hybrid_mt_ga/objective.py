@@ -26,11 +26,13 @@ __all__ = [
     "leg_coefficients",
     "objective_at",
     "population_objective",
+    "set_change_penalty",
 ]
 
-#: Length of one request's parameter vector: dx, dy and five per-leg coefficients.
-PARAMS_SIZE = 32
-_LSQ, _LEN, _A, _B, _C = 2, 8, 14, 20, 26
+#: Length of one request's parameter vector: dx, dy, five per-leg coefficients, then the GA's
+#: optional change penalty (previous mu_x, mu_y and its weight; zero weight: Eq. 14 alone).
+PARAMS_SIZE = 35
+_LSQ, _LEN, _A, _B, _C, _PENALTY = 2, 8, 14, 20, 26, 32
 
 
 @numba.njit(cache=True)
@@ -43,6 +45,7 @@ def leg_coefficients(delta, pose, base_joints, platform_joints, params):
         pose[3] + delta[3], pose[4] + delta[4], pose[5] + delta[5]
     )
     params[0], params[1] = delta[0], delta[1]
+    params[_PENALTY], params[_PENALTY + 1], params[_PENALTY + 2] = 1.0, 1.0, 0.0
     for i in range(6):
         ex, ey = platform_joints[i, 0], platform_joints[i, 1]  # both joint sets have z = 0
         x0, y0, z0 = ex * n0x + ey * o0x, ex * n0y + ey * o0y, ex * n0z + ey * o0z
@@ -99,12 +102,24 @@ def objective_at(params, u, w, derivatives):
 @numba.njit(cache=True)
 def population_objective(values, params, out):
     """f of candidates mu = ``values`` [K, 2] of one request into ``out`` [K] (the GA's cost,
-    one call per generation)."""
+    one call per generation), plus the change penalty w ((mu_x - p_x) dx)^2 + w ((mu_y - p_y)
+    dy)^2 (mm^2: the jump of the base's share of the step) where ``set_change_penalty`` set one."""
     none = np.empty(0)
+    px, py, weight = params[_PENALTY], params[_PENALTY + 1], params[_PENALTY + 2]
     for k in range(values.shape[0]):
         out[k] = objective_at(
             params, (1.0 - values[k, 0]) * params[0], (1.0 - values[k, 1]) * params[1], none
         )
+        if weight > 0.0:
+            jx = (values[k, 0] - px) * params[0]
+            jy = (values[k, 1] - py) * params[1]
+            out[k] += weight * (jx * jx + jy * jy)
+
+
+def set_change_penalty(params, previous_mu, weight):
+    """Add the GA's penalty on |mu(n) - mu(n-1)| to a request's ``params`` (weight >= 0)."""
+    params[_PENALTY], params[_PENALTY + 1] = float(previous_mu[0]), float(previous_mu[1])
+    params[_PENALTY + 2] = float(weight)
 
 
 @numba.njit(cache=True)

@@ -16,6 +16,7 @@ from hybrid_mt_ga import allocation
 from hybrid_mt_ga.allocation import (
     XY_STEP_THRESHOLD_MM,
     AllocationResult,
+    GAOptions,
     allocate,
     allocation_objective,
     base_step,
@@ -480,7 +481,7 @@ def test_invalid_inputs_of_the_other_entry_points():
     allocator = make_allocator("exact")
     with pytest.raises(ValueError, match="platform_pose"):
         allocator(0, STEP, POSE)  # [6], not [P, 6]
-    with pytest.raises(ValueError, match="reference_increment"):
+    with pytest.raises(ValueError, match="increment"):
         allocator(0, STEP[:3], POSE[None])
     with pytest.raises(ValueError, match="step_index"):
         allocator(-2, STEP, POSE[None])
@@ -522,10 +523,12 @@ def test_make_allocator_in_closed_loop(short_three, strategy):
     for n, (mu, increment, platform_pose) in returned.items():
         assert mu.shape == (2, 2)
         np.testing.assert_array_equal(result.mu[:, n], mu)  # the history is what we returned
-        # each member got what a single allocate() call (e.g. a ROS node) returns
+        # each member got what a single allocate() call (e.g. a ROS node) returns, for its own
+        # command's step (machine.yaml: allocation_input command)
+        assert increment.shape == (2, 6)
         for k in range(2):
             single = allocate(
-                strategy, increment, platform_pose[k], GEOMETRY, seed=11, step_index=n
+                strategy, increment[k], platform_pose[k], GEOMETRY, seed=11, step_index=n
             )
             np.testing.assert_array_equal(mu[k], single.mu)
     if strategy == "fixed":
@@ -590,3 +593,98 @@ def test_pygad_configuration_searches_the_same_lattice():
     )
     again = pygad_allocation(STEP, POSE, GEOMETRY, seed=2, step_index=5)
     np.testing.assert_array_equal(again["mu"], out["mu"])
+
+
+# --------------------------------------------------------------------------------------------
+# The GA's departures from the paper (GAOptions)
+# --------------------------------------------------------------------------------------------
+
+#: A pure x-y step at home: any platform share moves legs, so f is least at mu = (1, 1).
+PURE_XY = np.array([0.2, -0.25, 0.0, 0.0, 0.0, 0.0])
+
+
+def test_the_paper_ga_cannot_return_without_allocation_and_the_warm_start_can():
+    home = PlatformGeometry().home_pose()
+    paper = [allocate("ga", PURE_XY, home, seed=1, step_index=n).mu for n in range(20)]
+    warm = [
+        allocate("ga", PURE_XY, home, seed=1, step_index=n, ga_options=GAOptions(True)).mu
+        for n in range(20)
+    ]
+    assert not any(np.array_equal(mu, [1.0, 1.0]) for mu in paper)
+    assert all(np.array_equal(mu, [1.0, 1.0]) for mu in warm)
+
+
+@pytest.mark.parametrize("step_index", range(10))
+def test_a_warm_started_answer_is_never_worse_than_the_previous_mu_or_one(step_index):
+    previous = (0.3, 0.8)
+    result = allocate(
+        "ga",
+        STEP,
+        POSE,
+        seed=2,
+        step_index=step_index,
+        ga_options=GAOptions(True),
+        previous_mu=previous,
+    )
+    lattice_previous = ALLOCATION_LAYOUT.decode(ALLOCATION_LAYOUT.encode(np.array(previous)))
+    f_previous = allocation_objective(STEP, POSE, lattice_previous)
+    assert result.objective_mm2 <= min(f_previous, result.objective_without_allocation_mm2)
+    assert "warm start" in result.message
+
+
+def test_a_heavy_change_penalty_keeps_the_previous_mu():
+    previous = (0.5, 0.25)
+    options = GAOptions(warm_start=True, change_weight=1e6)
+    result = allocate(
+        "ga", STEP, POSE, seed=3, step_index=4, ga_options=options, previous_mu=previous
+    )
+    np.testing.assert_allclose(result.mu, previous, atol=1.0 / 1023)
+    assert "|dmu| penalty w = 1e+06" in result.message
+    free = allocate("ga", STEP, POSE, seed=3, step_index=4, ga_options=GAOptions(True))
+    assert np.abs(free.mu - previous).max() > 0.05  # without it, the GA goes elsewhere
+
+
+def test_the_default_options_are_the_paper_ga_bit_for_bit():
+    for n in range(5):
+        a = allocate("ga", STEP, POSE, seed=4, step_index=n)
+        b = allocate("ga", STEP, POSE, seed=4, step_index=n, ga_options=GAOptions(False, 0.0))
+        assert a.mu.tolist() == b.mu.tolist() and a.objective_mm2 == b.objective_mm2
+
+
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        (GAOptions("yes", 0.0), "warm_start must be true or false"),
+        (GAOptions(False, -1.0), "change_weight must be a finite number >= 0"),
+        (GAOptions(False, float("nan")), "change_weight"),
+    ],
+)
+def test_bad_ga_options_are_refused(options, words):
+    with pytest.raises(ValueError, match=words):
+        allocate("ga", STEP, POSE, ga_options=options)
+    with pytest.raises(ValueError, match=words):
+        make_allocator("ga", ga_options=options)
+    with pytest.raises(ValueError, match="previous_mu"):
+        allocate("ga", STEP, POSE, previous_mu=(1.5, 1.0))
+
+
+def test_a_stateful_allocator_gives_each_member_what_allocate_gives_with_its_previous_mu():
+    options = GAOptions(True, 30.0)
+    allocator = make_allocator("ga", seed=5, ga_options=options)
+    poses = np.stack([POSE, POSE + [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    steps = np.stack([STEP, -STEP])
+    previous = [(1.0, 1.0), (1.0, 1.0)]
+    for n in range(4):
+        mu = allocator(n, steps, poses)
+        for k in range(2):
+            expected = allocate(
+                "ga",
+                steps[k],
+                poses[k],
+                seed=5,
+                step_index=n,
+                ga_options=options,
+                previous_mu=previous[k],
+            )
+            assert mu[k].tolist() == expected.mu.tolist()
+        previous = [tuple(m) for m in mu]

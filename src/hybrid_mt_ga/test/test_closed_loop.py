@@ -1,5 +1,7 @@
 """The population-wide closed-loop simulator against the one-gain-set simulator, and its guards."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -168,3 +170,32 @@ def test_a_late_command_changes_the_run_and_no_delay_is_the_default():
 def test_a_command_delay_must_be_whole_steps_below_the_control_period(delay_s):
     with pytest.raises(ValueError, match="command_delay_s"):
         MachineModel(command_delay_s=delay_s)
+
+
+@pytest.mark.parametrize("split", ["literal", "plant_normalised"])
+def test_the_allocation_is_asked_for_each_members_command_or_for_the_reference(split):
+    from hybrid_mt_control.allocation_split import command_displacement
+    from hybrid_mt_ga.gains_file import read_gains_file
+
+    gains_file = Path(__file__).resolve().parents[2] / "hybrid_mt_bringup/config/gains_three.yaml"
+    gains = read_gains_file(gains_file).applied()
+    trajectory = paper_trajectory("three")
+    asked = {}
+
+    def spy(step_index, increment, platform_pose):
+        asked[step_index] = np.array(increment)
+        return np.full((platform_pose.shape[0], 2), 0.5)
+
+    by_reference = MachineModel(split=split, allocation_input="reference")
+    simulate(trajectory, gains, by_reference, spy)
+    np.testing.assert_array_equal(asked[7], trajectory.increments[7])
+    by_command = MachineModel(split=split, allocation_input="command")
+    run = simulate(trajectory, gains, by_command, spy)
+    assert asked[7].shape == (1, 6)
+    # The base got mu_x U_x of the command the allocation was asked for: U = Dp / (v T).
+    command = asked[7][0] / command_displacement(np.ones(6), split, by_command.period_s)
+    np.testing.assert_allclose(run.axis_command[0, 7, 6:], 0.5 * command[:2], rtol=1e-12)
+    with pytest.raises(ValueError, match="allocation_input must be one of"):
+        MachineModel(allocation_input="plan")
+    with pytest.raises(ValueError, match="split must be one of"):
+        MachineModel(split="normalised")

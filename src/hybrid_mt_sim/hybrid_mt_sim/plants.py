@@ -52,6 +52,8 @@ import numba
 import numpy as np
 import scipy.linalg
 
+from hybrid_mt_control.allocation_split import BASE_X_TF, BASE_Y_TF, LEG_TF
+
 __all__ = [
     "AXIS_NAMES",
     "LEG_AXIS_NAMES",
@@ -75,23 +77,9 @@ BASE_AXIS_NAMES: tuple[str, ...] = ("base_x", "base_y")
 #: The eight drive axes, in the order used by every array in this package.
 AXIS_NAMES: tuple[str, ...] = LEG_AXIS_NAMES + BASE_AXIS_NAMES
 
-# (numerator, denominator) coefficients in descending powers of s; command -> displacement [mm].
-#: Eq. 15, identical for all six legs.
-LEG_TF: tuple[tuple[float, ...], tuple[float, ...]] = (
-    (0.1479, 3.161, 297.8),
-    (1.0, 18.79, 1142.0, 651.2),
-)
-#: Eq. 16, XY-base X axis.
-BASE_X_TF: tuple[tuple[float, ...], tuple[float, ...]] = (
-    (0.237, 9.691, 462.2),
-    (1.0, 12.79, 2526.0, 43.27),
-)
-#: Eq. 17, XY-base Y axis (numerator degree 3 < denominator degree 4: strictly proper).
-BASE_Y_TF: tuple[tuple[float, ...], tuple[float, ...]] = (
-    (0.2041, 19.76, 878.7, 18840.0),
-    (1.0, 48.05, 2865.0, 110900.0, 9507.0),
-)
-
+# (numerator, denominator) coefficients in descending powers of s; command -> displacement [mm]:
+# Eq. 15 (every leg), 16 (base X) and 17 (base Y, strictly proper). Kept with the splitter's
+# policy, which converts commands with the same models' velocity gains.
 #: Paper models per axis name (read-only mapping).
 PAPER_TRANSFER_FUNCTIONS: Mapping[str, tuple[tuple[float, ...], tuple[float, ...]]] = (
     MappingProxyType(
