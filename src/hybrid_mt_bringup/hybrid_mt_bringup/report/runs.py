@@ -246,9 +246,10 @@ def simulate_run(spec: RunSpec, gains, duration_s: float, seed: int) -> RunData:
 
     def allocator(step_index, increment, platform_pose):
         out = np.ones((platform_pose.shape[0], 2))
+        steps = np.broadcast_to(increment, np.shape(platform_pose))  # [6]: the reference's
         for k, pose in enumerate(np.asarray(platform_pose)):
             result = allocate(
-                spec.strategy, increment, pose, machine.geometry, seed=seed, step_index=step_index
+                spec.strategy, steps[k], pose, machine.geometry, seed=seed, step_index=step_index
             )
             out[k] = (result.mu_x, result.mu_y)
             if result.relevant:
