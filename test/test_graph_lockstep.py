@@ -28,7 +28,7 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_REFERENCE,
 )
 from hybrid_mt_control.machine import MachineConfig
-from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_control.trajectories import load_trajectory, paper_trajectory
 from hybrid_mt_ga.allocation import GAOptions, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
@@ -212,6 +212,53 @@ def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and
     )
     np.testing.assert_allclose(commands, expected.axis_command[0, :held_at], rtol=0, atol=1e-9)
     assert all(not np.any(commands[n]) for n in stops)
+
+
+def test_lockstep_graph_equals_the_simulator_where_the_platform_band_binds(
+    isolated_domain, tmp_path
+):
+    """A long straight segment with a steady tilting walks the platform under the exact
+    allocation; a machine file with a 1 mm band, given to the graph and the simulator alike,
+    holds it there: the same mu (raised at the edge) and poses, sample by sample."""
+    start = paper_trajectory("three").pose[0]
+    t = np.arange(0, 501) * 0.02
+    pose = np.tile(start, (t.size, 1))
+    pose[:, 0] += 5.0 * t
+    pose[:, 4] = -0.01 * t
+    csv = tmp_path / "tilted_line.csv"
+    rows = ["t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad"]
+    rows += [",".join(repr(float(v)) for v in (ti, *p)) for ti, p in zip(t, pose)]
+    csv.write_text("\n".join(rows) + "\n")
+    machine_file = tmp_path / "machine.yaml"
+    text = Path(MachineConfig.load().source).read_text()
+    machine_file.write_text(text.replace("platform_xy_band_mm: 10.0", "platform_xy_band_mm: 1.0"))
+    machine = MachineConfig.load(machine_file)
+    assert machine.platform_xy_band_mm == 1.0
+    gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
+    trajectory = load_trajectory(str(csv))
+    expected = simulate(
+        trajectory,
+        read_gains_file(gains_file).applied(),
+        MachineModel.from_config(machine),
+        make_allocator("exact"),
+    )
+    assert expected.diverged_at[0] < 0 and expected.stop_commands[0] == 0
+    assert 0.9 < np.abs(expected.platform_pose[0, :, 0]).max() < 1.05  # the band binds
+    _variables, record, _topics = run_graph(
+        isolated_domain,
+        tmp_path,
+        trajectory=csv,
+        allocation_strategy="exact",
+        gains_file=gains_file,
+        machine_file=machine_file,
+    )
+    n = trajectory.n_samples
+    assert sorted(record.states) == list(range(n))
+    np.testing.assert_allclose(record.mu(), expected.mu[0, : n - 1], rtol=0, atol=0)
+    np.testing.assert_allclose(record.tool_pose(), expected.tool_pose[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        record.platform_pose(), expected.platform_pose[0], rtol=0, atol=1e-9
+    )
 
 
 def _rate_hz(stamps: list[float]) -> float:

@@ -32,6 +32,7 @@ __all__ = [
     "PAPER_VELOCITY_GAINS",
     "SPLITS",
     "command_displacement",
+    "displacement_per_command",
     "velocity_gain",
     "xy_leg_scale",
 ]
@@ -89,16 +90,22 @@ def xy_leg_scale(split: str, velocity_gains=PAPER_VELOCITY_GAINS) -> np.ndarray:
     return v[None, 6:] / v[:6, None]
 
 
+def displacement_per_command(split: str, period_s: float, velocity_gains=PAPER_VELOCITY_GAINS):
+    """[6]: mm (rad) a card unit of each task coordinate's command moves the tool in one period
+    through the platform (:func:`command_displacement` is the command times this)."""
+    _check_split(split)
+    v = np.asarray(velocity_gains, dtype=float)
+    leg = float(np.mean(v[:6]))
+    xy = v[6:] if split == "plant_normalised" else (leg, leg)
+    return np.array([*xy, leg, leg, leg, leg]) * float(period_s)
+
+
 def command_displacement(
     command, split: str, period_s: float, velocity_gains=PAPER_VELOCITY_GAINS
 ) -> np.ndarray:
     """[..., 6] mm, rad: how far the command [..., 6] (card units) moves the tool in one period
     if the platform took all of it: x-y at the base's velocity gain (plant_normalised) or the
     legs' (literal), z and the rotations at the legs'."""
-    _check_split(split)
-    v = np.asarray(velocity_gains, dtype=float)
-    leg = float(np.mean(v[:6]))
-    per_axis = np.array(
-        [*(v[6:] if split == "plant_normalised" else (leg, leg)), leg, leg, leg, leg]
+    return np.asarray(command, dtype=float) * displacement_per_command(
+        split, period_s, velocity_gains
     )
-    return np.asarray(command, dtype=float) * per_axis * float(period_s)

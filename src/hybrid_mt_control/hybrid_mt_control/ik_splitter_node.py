@@ -36,7 +36,12 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from hybrid_mt_control.allocation_split import ALLOCATION_INPUTS, SPLITS, command_displacement
+from hybrid_mt_control.allocation_split import (
+    ALLOCATION_INPUTS,
+    SPLITS,
+    command_displacement,
+    displacement_per_command,
+)
 from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
     LOOP_QOS,
@@ -53,7 +58,12 @@ from hybrid_mt_control.graph_interface import (
     vector_to_array,
 )
 from hybrid_mt_control.kinematics import inverse_kinematics
-from hybrid_mt_control.splitter_policy import axis_command_refusal, refusal_text
+from hybrid_mt_control.splitter_policy import (
+    axis_command_refusal,
+    band_limited_mu,
+    band_text,
+    refusal_text,
+)
 from hybrid_mt_control.validation import validate_motion_command
 from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
 from hybrid_mt_msgs.srv import AllocateMotion
@@ -135,7 +145,16 @@ class IkSplitter(Node):
             if value not in choices:
                 raise ValueError(f"parameter {name} must be one of {list(choices)}, got {value!r}")
         self.period_s = machine.control_period_s
-        self.previous_mu = (1.0, 1.0)  # what the last axis command carried
+        self.per_command = displacement_per_command(self.split, self.period_s)
+        self.band_mm = declare_limit(
+            self,
+            "platform_xy_band_mm",
+            machine.platform_xy_band_mm,
+            "the allocation keeps the platform's x-y offset within +/- this, mm; outside it a "
+            "period is a stop",
+        )
+        self.band_limited = 0
+        self.previous_mu = (1.0, 1.0)  # the allocation's last answer
         self.geometry = machine.geometry
         compile_kernels(self.geometry)
         self.log = LogThrottle(self.get_logger())
@@ -309,14 +328,23 @@ class IkSplitter(Node):
 
     def finish(self, msg: MotionCommand, mu, source: int) -> None:
         platform = vector_to_array(msg.platform_pose)
-        legs, base = split_motion(
-            vector_to_array(msg.delta_pose),
+        command = vector_to_array(msg.delta_pose)
+        applied = np.empty(2)
+        band = band_limited_mu(
             np.array(mu, dtype=float),
-            platform,
-            self.geometry,
-            self.split,
+            command[:2] * self.per_command[:2],
+            platform[:2],
+            self.band_mm,
+            applied,
         )
-        why = self.refusal(msg.step_index, legs, base, platform)
+        if band > 0:
+            self.band_limited += 1
+        legs, base = split_motion(command, applied, platform, self.geometry, self.split)
+        why = (
+            band_text(msg.step_index, -1 - band, platform, self.band_mm)
+            if band < 0
+            else self.refusal(msg.step_index, legs, base, platform)
+        )
         out = AxisCommand()
         out.header = msg.header
         out.step_index = msg.step_index
@@ -333,8 +361,8 @@ class IkSplitter(Node):
         else:
             out.leg_command = [float(v) for v in legs]
             out.base_command = [float(v) for v in base]
-        out.mu_x, out.mu_y = float(mu[0]), float(mu[1])
-        self.previous_mu = (out.mu_x, out.mu_y)
+        out.mu_x, out.mu_y = float(applied[0]), float(applied[1])
+        self.previous_mu = (float(mu[0]), float(mu[1]))  # the allocation's answer, as asked
         out.allocation_source = source
         self.axis_pub.publish(out)
         self.sent[out.step_index] = out
@@ -357,6 +385,9 @@ class IkSplitter(Node):
                     "allocation_irrelevant": str(self.irrelevant),
                     "commands_refused": str(self.refused),
                     "stop_commands": str(self.stops),
+                    "band_limited_periods": str(self.band_limited),
+                    "allocation_input": self.allocation_input,
+                    "split": self.split,
                 },
             )
         )

@@ -64,6 +64,7 @@ _FIELDS = (
     ("ik_splitter", "max_base_command", "max_base_command", float, 0.0, True),
     ("ik_splitter", "allocation_input", "allocation_input", str, None, False),
     ("ik_splitter", "split", "split", str, None, False),
+    ("ik_splitter", "platform_xy_band_mm", "platform_xy_band_mm", float, 0.0, True),
     ("hybrid_mt_machine", "base_radius_mm", "base_radius_mm", float, 0.0, True),
     ("hybrid_mt_machine", "platform_radius_mm", "platform_radius_mm", float, 0.0, True),
     ("hybrid_mt_machine", "joint_separation_deg", "joint_separation_deg", float, 0.0, True),
@@ -95,6 +96,7 @@ class MachineConfig:
     max_base_command: float
     allocation_input: str
     split: str
+    platform_xy_band_mm: float
     base_radius_mm: float
     platform_radius_mm: float
     joint_separation_deg: float

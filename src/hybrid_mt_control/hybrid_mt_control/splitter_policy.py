@@ -5,6 +5,11 @@ A period's commands go out only if every value is finite and within the per-peri
 axis (a speed limit, card units), and no leg at a stroke end is driven further out. Otherwise
 the period's axis command is a stop: every axis zero (the card would go on with its previous
 command until its watchdog if nothing were sent).
+
+The platform's workspace band (:func:`band_limited_mu`): the allocation may give the platform
+an x-y share only as far as its x-y offset stays within +/- ``platform_xy_band_mm`` of centre
+(Eq. 14 looks one step ahead, so a long straight segment would otherwise walk it to a stroke
+end); a platform already outside the band (drift: its x-y is not servoed) is a stop.
 """
 
 from __future__ import annotations
@@ -16,6 +21,45 @@ from hybrid_mt_control.validation import JOINTS as JOINT_NAMES
 
 #: Refusal codes of :func:`axis_command_refusal`.
 ACCEPTED, AT_STROKE_END, BEYOND_LIMIT = 0, 1, 2
+AXIS_XY = ("x", "y")
+#: A platform more than this fraction of its band beyond the band is a stop. Between the band
+#: and this, outward shares are refused (mu = 1 on that axis): the legs' own tracking error
+#: carries a platform held at the edge a little past it.
+BAND_TOLERANCE = 0.05
+
+
+@numba.njit(cache=True)
+def band_limited_mu(mu, full_share_mm, platform_xy, band_mm, out):
+    """``out`` [2]: ``mu`` [2] raised on each axis j where the platform's share (1 - mu_j)
+    ``full_share_mm[j]`` (the period's x-y step if the platform took all of it, mm) would carry
+    its offset ``platform_xy[j]`` outward beyond +/- ``band_mm``. Returns the number of axes
+    raised, or -1 - j when axis j is beyond the band by more than BAND_TOLERANCE of it (no
+    allocation brings it back)."""
+    raised = 0
+    for j in range(2):
+        out[j] = mu[j]
+    for j in range(2):
+        if abs(platform_xy[j]) > band_mm * (1.0 + BAND_TOLERANCE):
+            return -1 - j
+    for j in range(2):
+        offset = platform_xy[j]
+        share = (1.0 - mu[j]) * full_share_mm[j]
+        end = offset + share
+        if abs(end) > band_mm and share * end > 0.0:  # outward past the band
+            room = band_mm - offset if share > 0.0 else -band_mm - offset
+            out[j] = min(1.0, max(mu[j], 1.0 - room / full_share_mm[j]))
+            raised += 1
+    return raised
+
+
+def band_text(step: int, axis: int, platform_xy, band_mm: float) -> str:
+    """The stop's sentence when ``band_limited_mu`` returned -1 - axis."""
+    name = AXIS_XY[axis]
+    return (
+        f"step {step}: platform {name} offset {float(platform_xy[axis]):.3f} mm is outside its "
+        f"band +/-{band_mm:g} mm (platform_xy_band_mm, {BAND_TOLERANCE:.0%} tolerance): no "
+        "allocation brings it back"
+    )
 
 
 @numba.njit(cache=True)

@@ -77,3 +77,52 @@ def test_an_unknown_split_is_refused_naming_the_choices(bad):
         split_motion(np.zeros(6), [1.0, 1.0], POSE, GEOMETRY, bad)
     with pytest.raises(ValueError, match="split must be one of"):
         command_displacement(np.zeros(6), bad, 0.02)
+
+
+# --------------------------------------------------------------------------------------------
+# The platform's workspace band (splitter_policy.band_limited_mu)
+# --------------------------------------------------------------------------------------------
+
+
+def band(mu, share, offset, band_mm=10.0):
+    from hybrid_mt_control.splitter_policy import band_limited_mu
+
+    out = np.empty(2)
+    code = band_limited_mu(
+        np.array(mu, float), np.array(share, float), np.array(offset, float), band_mm, out
+    )
+    return code, out
+
+
+def test_inside_the_band_the_allocation_is_left_alone():
+    assert band([0.2, 0.7], [0.3, -0.3], [2.0, -9.0]) == (0, pytest.approx([0.2, 0.7]))
+    # Inward shares are never limited, even from the edge.
+    code, out = band([0.0, 0.0], [-0.5, 0.5], [10.0, -10.0])
+    assert code == 0 and out.tolist() == [0.0, 0.0]
+
+
+def test_an_outward_share_is_cut_where_it_would_leave_the_band():
+    code, out = band([0.0, 0.5], [0.4, -0.4], [9.9, -9.85])
+    assert code == 2
+    # x: room 0.1 of a 0.4 step -> mu 0.75; y: room 0.15 of -0.4 -> (1 - mu) 0.4 = 0.15.
+    np.testing.assert_allclose(out, [0.75, 1.0 - 0.15 / 0.4], rtol=1e-12)
+    for j, sign in ((0, 1.0), (1, -1.0)):
+        end = [9.9, -9.85][j] + (1.0 - out[j]) * [0.4, -0.4][j]
+        assert end == pytest.approx(sign * 10.0)
+
+
+def test_a_platform_already_outside_its_band_is_a_stop_naming_the_axis():
+    from hybrid_mt_control.splitter_policy import band_text
+
+    code, out = band([0.3, 1.0], [0.0, 0.0], [1.0, -10.6])
+    assert code == -2 and out.tolist() == [0.3, 1.0]
+    text = band_text(17, 1, [1.0, -10.6], 10.0)
+    assert text == (
+        "step 17: platform y offset -10.600 mm is outside its band +/-10 mm "
+        "(platform_xy_band_mm, 5% tolerance): no allocation brings it back"
+    )
+
+
+def test_a_platform_a_little_past_the_band_gets_no_outward_share_and_no_stop():
+    code, out = band([0.2, 0.4], [0.3, 0.3], [10.3, -10.3])
+    assert code == 1 and out.tolist() == [1.0, 0.4]  # x outward: refused; y inward: kept

@@ -37,12 +37,13 @@ import numpy as np
 from hybrid_mt_control.allocation_split import (
     ALLOCATION_INPUTS,
     command_displacement,
+    displacement_per_command,
     xy_leg_scale,
 )
 from hybrid_mt_control.control_law import Gains, control_period, split_period
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics, pose_kinematics
 from hybrid_mt_control.machine import MachineConfig, load_machine
-from hybrid_mt_control.splitter_policy import axis_command_refusal
+from hybrid_mt_control.splitter_policy import axis_command_refusal, band_limited_mu
 from hybrid_mt_control.supervisor import following_error
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_sim.card import CardTiming, card_latch
@@ -110,6 +111,8 @@ class MachineModel:
     #: The splitter's allocation settings (machine.yaml ik_splitter; allocation_split).
     allocation_input: str = field(default_factory=lambda: _machine().allocation_input)
     split: str = field(default_factory=lambda: _machine().split)
+    #: The platform's x-y workspace band (splitter_policy.band_limited_mu); inf: none.
+    platform_xy_band_mm: float = field(default_factory=lambda: _machine().platform_xy_band_mm)
 
     def __post_init__(self) -> None:
         if self.plant_bank is None:
@@ -122,6 +125,10 @@ class MachineModel:
                 f"{self.allocation_input!r}"
             )
         xy_leg_scale(self.split)  # refuses an unknown split, naming it
+        if not self.platform_xy_band_mm > 0.0:
+            raise ValueError(
+                f"platform_xy_band_mm must be > 0 (inf: no band), got {self.platform_xy_band_mm!r}"
+            )
         steps = self.command_delay_s / self.card_timing.step_s
         if not (
             math.isfinite(steps)
@@ -160,6 +167,7 @@ class MachineModel:
             soft_limit_margin_mm=config.soft_limit_margin_mm,
             allocation_input=config.allocation_input,
             split=config.split,
+            platform_xy_band_mm=config.platform_xy_band_mm,
         )
         values.update(overrides)
         return cls(**values)
@@ -293,9 +301,15 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
     steps_per_card, card_phase, delay_steps = machine[22], machine[23], machine[24]
     displacement, plant_state, latched, pending = state[:4]
     readings, command, tool, platform, eps_p, eps_o, fk_iterations, axis_command = scratch
+    per_command, band = machine[26], machine[27]
+    full_share = np.empty(2)
+    for j in range(2):
+        full_share[j] = command[m, j] * per_command[j]
+    applied = np.empty(2)
+    outside = band_limited_mu(mu, full_share, platform[m, :2], band, applied) < 0
     split_period(
         command[m],
-        mu,
+        applied,
         platform[m],
         base_joints,
         platform_joints,
@@ -317,7 +331,7 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
         stroke_min,
         stroke_max,
     )
-    if code != 0:  # as the ik_splitter node: that period's axis command is a stop
+    if outside or code != 0:  # as the ik_splitter node: that period's axis command is a stop
         stops[m, 0] += 1
         for a in range(8):
             axis_command[m, a] = 0.0
@@ -330,7 +344,7 @@ def _actuate(m, n, mu, machine, state, scratch, history, stops):
         h_eps_o[m, n, j] = eps_o[m, j]
     for j in range(2):
         h_base[m, n, j] = readings[m, 6 + j]
-        h_mu[m, n, j] = mu[j]
+        h_mu[m, n, j] = applied[j]
     for a in range(8):
         h_command[m, n, a] = axis_command[m, a]
     h_fk[m, n] = fk_iterations[m]
@@ -491,6 +505,8 @@ def simulate(
         int(timing.card_phase_steps),
         machine.command_delay_steps,
         xy_leg_scale(machine.split),
+        displacement_per_command(machine.split, machine.period_s),
+        float(machine.platform_xy_band_mm),
     )
     reference = _reference_arrays(trajectory)
     gain_arrays = tuple(

@@ -31,6 +31,7 @@ family at zero) is evaluated too and kept when the GA found nothing better.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
@@ -250,7 +251,10 @@ def tune_level(
     base = fixed.at_level(level)
     late_machine = late_command_machine(machine) if late_command_check else None
     # The runs every candidate must also survive: each constant allocation, then late commands.
-    checks = [(machine, fixed_allocator(mu, mu)) for mu in allocation_check]
+    # Through the legs without the platform's band: the harsher test (a band would hand the
+    # x-y motion back to the base once the platform reaches it).
+    unbanded = replace(machine, platform_xy_band_mm=math.inf)
+    checks = [(unbanded, fixed_allocator(mu, mu)) for mu in allocation_check]
     if late_machine is not None:
         checks.append((late_machine, fixed_allocator()))  # mu = 1, the default
 
@@ -477,7 +481,12 @@ def gain_margin(
         }
         for name in arrays:
             arrays[name][:, i] *= factors
-        run = simulate(trajectory, Gains(**arrays), machine, fixed_allocator(mu, mu))
+        run = simulate(
+            trajectory,
+            Gains(**arrays),
+            replace(machine, platform_xy_band_mm=math.inf),
+            fixed_allocator(mu, mu),
+        )
         ok = run.diverged_at < 0
         # The margin is where the first failure starts: a stable island above it does not count.
         first_fail = int(np.argmin(ok)) if not ok.all() else factors.size

@@ -199,3 +199,54 @@ def test_the_allocation_is_asked_for_each_members_command_or_for_the_reference(s
         MachineModel(allocation_input="plan")
     with pytest.raises(ValueError, match="split must be one of"):
         MachineModel(split="normalised")
+
+
+def tilted_line(duration_s: float = 10.0):
+    """A long straight segment (5 mm/s along x) with a steady tilting about y: Eq. 14 hands the
+    platform part of every x step, so the allocation walks it off centre."""
+    from hybrid_mt_control.trajectories import parametric_trajectory
+
+    start = paper_trajectory("three").pose[0]
+
+    def pose(t):
+        p = np.tile(start, (t.size, 1))
+        p[:, 0] += 5.0 * t
+        p[:, 4] = -0.01 * t
+        return p
+
+    return parametric_trajectory("tilted_line", pose, duration_s)
+
+
+def test_the_workspace_band_keeps_a_walking_platform_inside_it():
+    from hybrid_mt_control.splitter_policy import BAND_TOLERANCE
+    from hybrid_mt_ga.allocation import make_allocator
+    from hybrid_mt_ga.gains_file import read_gains_file
+
+    gains_file = Path(__file__).resolve().parents[2] / "hybrid_mt_bringup/config/gains_three.yaml"
+    gains, trajectory = read_gains_file(gains_file).applied(), tilted_line()
+    free = simulate(
+        trajectory, gains, MachineModel(platform_xy_band_mm=np.inf), make_allocator("exact")
+    )
+    assert free.diverged_at[0] < 0 and np.abs(free.platform_pose[0, :, 0]).max() > 2.0
+    banded = simulate(
+        trajectory, gains, MachineModel(platform_xy_band_mm=1.0), make_allocator("exact")
+    )
+    assert banded.diverged_at[0] < 0 and banded.stop_commands[0] == 0
+    excursion = np.abs(banded.platform_pose[0, :, 0]).max()
+    # Up to the band; past it only by the legs' own tracking error, within the stop's tolerance.
+    assert 0.9 < excursion <= 1.0 * (1.0 + BAND_TOLERANCE)
+    assert (banded.mu[0, 200:, 0] > free.mu[0, 200:, 0]).mean() > 0.5  # mu raised at the edge
+
+
+def test_a_platform_outside_its_band_stops_the_periods():
+    from hybrid_mt_ga.allocation import make_allocator
+    from hybrid_mt_ga.gains_file import read_gains_file
+
+    gains_file = Path(__file__).resolve().parents[2] / "hybrid_mt_bringup/config/gains_three.yaml"
+    tiny = MachineModel(platform_xy_band_mm=1e-4)  # the legs' own error carries it past
+    run = simulate(
+        tilted_line(), read_gains_file(gains_file).applied(), tiny, make_allocator("exact")
+    )
+    assert run.stop_commands[0] > 0
+    with pytest.raises(ValueError, match="platform_xy_band_mm must be > 0"):
+        MachineModel(platform_xy_band_mm=0.0)
