@@ -29,7 +29,7 @@ from hybrid_mt_control.graph_interface import (
 )
 from hybrid_mt_control.machine import MachineConfig
 from hybrid_mt_control.trajectories import load_trajectory, paper_trajectory
-from hybrid_mt_ga.allocation import GAOptions, make_allocator
+from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS, GAOptions, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
 from hybrid_mt_msgs.msg import ControllerState
@@ -89,8 +89,11 @@ def graph_topics() -> dict:
         rclpy.try_shutdown()
 
 
-#: The online GA's departures from the paper, as launch arguments and as GAOptions.
-RECOMMENDED = {"allocation_warm_start": "true", "allocation_change_weight": "300.0"}
+#: The online GA's departures from the paper, as launch arguments (the recommended ones).
+RECOMMENDED = {
+    "allocation_warm_start": str(RECOMMENDED_GA_OPTIONS.warm_start).lower(),
+    "allocation_change_weight": repr(RECOMMENDED_GA_OPTIONS.change_weight),
+}
 
 
 @pytest.mark.parametrize(

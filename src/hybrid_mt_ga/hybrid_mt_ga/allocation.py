@@ -161,9 +161,9 @@ class GAOptions(NamedTuple):
 
 
 PAPER_GA_OPTIONS = GAOptions()
-#: What the demo runs and docs/allocation.md recommends, from its 8-seed study on four
-#: trajectories (two not in the paper): the only setting tried that did no harm on one and three.
-RECOMMENDED_GA_OPTIONS = GAOptions(warm_start=True, change_weight=300.0)
+#: What the demo runs and docs/allocation.md recommends: of the weights tried (0, 30, 100, 300,
+#: 1000, 3000) the one least harmful over the paper's three trajectories and two of our own.
+RECOMMENDED_GA_OPTIONS = GAOptions(warm_start=True, change_weight=1000.0)
 
 # --------------------------------------------------------------------------------------------
 # Validation

@@ -5,7 +5,8 @@ committed CCPM gains (docs/results), each allocation reading (``allocation_input
 and each GA profile (the paper's; warm start; the recommended warm start and |dmu| penalty),
 the in-process simulator runs the allocation with GA seeds 1..N and reports Er,max and IAE as
 ratios to the run without allocation (mu = (1, 1)): median, min and max, with the exact optimum
-beside them. Writes a markdown table and a JSON file.
+beside them; the orientation indices too (Table 11), and mu(t) plots of GA seed 1 (Figs. 19,
+24). Writes a markdown table, a JSON file and the plots.
 """
 
 from __future__ import annotations
@@ -31,10 +32,12 @@ ROOT = Path(__file__).resolve().parents[3]
 #: (trajectory, results JSON with its CCPM gains), relative to the repository.
 CASES = (
     ("one", "docs/results/tuning_one.json"),
+    ("two", "docs/results/tuning_two.json"),
     ("three", "docs/results/tuning_three.json"),
     ("examples/trajectories/lemniscate.csv", "docs/results/own/tuning_lemniscate.json"),
     ("examples/trajectories/rounded_square.csv", "docs/results/own/tuning_rounded_square.json"),
 )
+ORIENTATION_FLOOR_RAD = 1e-9
 READINGS = (("command", "literal"), ("command", "plant_normalised"), ("reference", "literal"))
 PROFILES = (
     ("paper's GA", PAPER_GA_OPTIONS),
@@ -53,23 +56,38 @@ def committed_gains(results: Path) -> Gains:
     )
 
 
-def study(root: Path, seeds: int) -> list[dict]:
+def study(
+    root: Path,
+    seeds: int,
+    figures: Path | None = None,
+    cases=CASES,
+    readings=READINGS,
+    profiles=PROFILES,
+) -> list[dict]:
     rows = []
-    for name, results in CASES:
+    for name, results in cases:
         trajectory = load_trajectory(str(root / name) if name.endswith(".csv") else name)
         gains = committed_gains(root / results)
-        for allocation_input, split in READINGS:
+        for allocation_input, split in readings:
             machine = MachineModel(allocation_input=allocation_input, split=split)
             base = simulate(trajectory, gains, machine)
             exact = simulate(trajectory, gains, machine, make_allocator("exact"))
+
+            # A trajectory that holds its orientation exactly (one, the rounded square: ~1e-15
+            # rad) has no orientation ratio to speak of.
+            oriented = base.iae_orientation[0] > ORIENTATION_FLOOR_RAD
 
             def ratios(run):
                 return (
                     run.er_max_position[0] / base.er_max_position[0],
                     run.iae_position[0] / base.iae_position[0],
+                    run.er_max_orientation[0] / base.er_max_orientation[0] if oriented else np.nan,
+                    run.iae_orientation[0] / base.iae_orientation[0] if oriented else np.nan,
                 )
 
-            for profile, options in PROFILES:
+            first_seed = {"exact": exact}
+
+            for profile, options in profiles:
                 runs = [
                     simulate(
                         trajectory,
@@ -79,7 +97,8 @@ def study(root: Path, seeds: int) -> list[dict]:
                     )
                     for seed in range(1, seeds + 1)
                 ]
-                er, iae = np.array([ratios(r) for r in runs]).T
+                first_seed[profile] = runs[0]
+                er, iae, er_o, iae_o = np.array([ratios(r) for r in runs]).T
                 rows.append(
                     {
                         "trajectory": Path(name).stem,
@@ -90,9 +109,14 @@ def study(root: Path, seeds: int) -> list[dict]:
                         "seeds": seeds,
                         "er_max_mm_without": float(base.er_max_position[0]),
                         "iae_mm_without": float(base.iae_position[0]),
-                        "er_max_ratio": [float(np.median(er)), float(er.min()), float(er.max())],
-                        "iae_ratio": [float(np.median(iae)), float(iae.min()), float(iae.max())],
-                        "exact_ratio": [float(x) for x in ratios(exact)],
+                        "er_max_ratio": _spread(er),
+                        "iae_ratio": _spread(iae),
+                        "er_max_orientation_ratio": _spread(er_o),
+                        "iae_orientation_ratio": _spread(iae_o),
+                        "exact_ratio": [float(x) for x in ratios(exact)[:2]],
+                        "max_platform_xy_mm": float(
+                            max(np.nanmax(np.abs(r.platform_pose[0, :, :2])) for r in runs)
+                        ),
                         "diverged_or_held": int(sum(r.diverged_at[0] >= 0 for r in runs)),
                         "mean_abs_dmu": float(
                             np.median([np.nanmean(np.abs(np.diff(r.mu[0, :, 0]))) for r in runs])
@@ -100,24 +124,60 @@ def study(root: Path, seeds: int) -> list[dict]:
                     }
                 )
                 print(_line(rows[-1]), flush=True)
+            if (allocation_input, split) == readings[0] and figures is not None:
+                _figure_mu(Path(name).stem, trajectory.time_s, first_seed, figures)
     return rows
 
 
+def _spread(values) -> list[float] | None:
+    if np.isnan(values).any():
+        return None
+    return [float(np.median(values)), float(np.min(values)), float(np.max(values))]
+
+
+def _figure_mu(name: str, time_s, runs: dict, folder: Path) -> None:
+    """mu_x(t) and mu_y(t) of GA seed 1 of each profile and of the exact optimum."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5))
+    for label, run in runs.items():
+        for k, ax in enumerate(axes):
+            mu = run.mu[0, :, k]
+            ax.plot(time_s[: mu.size], mu, lw=0.8, label=f"{label} (mean {np.nanmean(mu):.3f})")
+    for k, ax in enumerate(axes):
+        ax.set_ylabel(("mu_x", "mu_y")[k])
+        ax.set_ylim(-0.05, 1.05)
+    axes[0].legend(fontsize=7, loc="lower left")
+    axes[1].set_xlabel("t (s)")
+    axes[0].set_title(f"{name}: allocation (GA seed 1), allocation_input command, split literal")
+    fig.tight_layout()
+    folder.mkdir(parents=True, exist_ok=True)
+    fig.savefig(folder / f"mu_{name}.png", dpi=110)
+    plt.close(fig)
+
+
 def _line(row: dict) -> str:
-    er, iae = row["er_max_ratio"], row["iae_ratio"]
+    def cell(spread):
+        return "—" if spread is None else f"{spread[0]:.2f} ({spread[1]:.2f}-{spread[2]:.2f})"
+
     return (
         f"| {row['trajectory']} | {row['allocation_input']} | {row['split']} | {row['ga']} | "
-        f"{row['er_max_mm_without']:.4f} | {er[0]:.2f} ({er[1]:.2f}-{er[2]:.2f}) | "
-        f"{row['iae_mm_without']:.4f} | {iae[0]:.2f} ({iae[1]:.2f}-{iae[2]:.2f}) | "
+        f"{row['er_max_mm_without']:.4f} | {cell(row['er_max_ratio'])} | "
+        f"{row['iae_mm_without']:.4f} | {cell(row['iae_ratio'])} | "
+        f"{cell(row['er_max_orientation_ratio'])} | {cell(row['iae_orientation_ratio'])} | "
         f"{row['exact_ratio'][0]:.2f} / {row['exact_ratio'][1]:.2f} | {row['mean_abs_dmu']:.4f} | "
-        f"{row['diverged_or_held']} |"
+        f"{row['max_platform_xy_mm']:.2f} | {row['diverged_or_held']} |"
     )
 
 
 HEADER = (
     "| trajectory | allocation_input | split | GA | Er,max without (mm) | Er,max ratio median "
-    "(min-max) | IAE without (mm) | IAE ratio median (min-max) | exact: Er,max / IAE ratio | "
-    "mean abs dmu | diverged or held |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    "(min-max) | IAE without (mm) | IAE ratio median (min-max) | orientation Er,max ratio | "
+    "orientation IAE ratio | exact: Er,max / IAE ratio | mean abs dmu | max platform x-y (mm) | "
+    "diverged or held |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -136,9 +196,17 @@ def main(argv=None) -> int:
     if args.seeds < 1:
         print(f"allocation_study: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
         return 2
+    missing = [r for _, r in CASES if not (args.root / r).is_file()]
+    if missing:
+        print(
+            f"allocation_study: --root {args.root} has no {missing[0]} (give the repository "
+            "with docs/results)",
+            file=sys.stderr,
+        )
+        return 2
     args.out.mkdir(parents=True, exist_ok=True)
     print(HEADER, flush=True)
-    rows = study(args.root, args.seeds)
+    rows = study(args.root, args.seeds, args.out)
     (args.out / "allocation_study.json").write_text(json.dumps(rows, indent=2) + "\n")
     (args.out / "allocation_study.md").write_text(
         HEADER + "\n" + "\n".join(_line(r) for r in rows) + "\n"

@@ -438,6 +438,11 @@ def c13_two_allocation_irrelevant(runs: Runs) -> dict:
         "Sec. 4.5.2",
         "mu stays (1, 1) and the indices equal those without allocation",
         parts,
+        "Where the allocation is asked for the controller's command (machine.yaml "
+        "allocation_input: command, Sec. 4.3 step 5), the hold loops' small x-y commands are "
+        "allocated too, and with the platform tilting Eq. 14 gives the platform a share of "
+        "them; with allocation_input: reference (the Eq. 8 reading) trajectory two has no x-y "
+        "step and the claim holds (docs/allocation.md).",
     )
 
 
