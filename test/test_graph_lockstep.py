@@ -264,6 +264,45 @@ def test_lockstep_graph_equals_the_simulator_where_the_platform_band_binds(
     )
 
 
+def test_lockstep_graph_equals_the_simulator_with_the_other_reading(isolated_domain, tmp_path):
+    """The allocation asked for the reference increment and the platform's share converted with
+    the plants' velocity gains (machine.yaml allocation_input: reference, split:
+    plant_normalised), in the graph and the simulator alike: the same mu and poses."""
+    machine_file = tmp_path / "machine.yaml"
+    text = Path(MachineConfig.load().source).read_text()
+    text = text.replace("allocation_input: command ", "allocation_input: reference ")
+    machine_file.write_text(text.replace("split: literal ", "split: plant_normalised "))
+    machine = MachineConfig.load(machine_file)
+    assert (machine.allocation_input, machine.split) == ("reference", "plant_normalised")
+    gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
+    variables, record, _topics = run_graph(
+        isolated_domain,
+        tmp_path,
+        trajectory="three",
+        allocation_strategy="ga",
+        gains_file=gains_file,
+        machine_file=machine_file,
+    )
+    expected = simulate(
+        paper_trajectory("three"),
+        read_gains_file(gains_file).applied(),
+        MachineModel.from_config(machine),
+        make_allocator("ga", seed=int(variables["allocation_seed"])),
+    )
+    assert expected.diverged_at[0] < 0
+    n = paper_trajectory("three").n_samples
+    assert sorted(record.states) == list(range(n))
+    np.testing.assert_allclose(record.mu(), expected.mu[0, : n - 1], rtol=0, atol=0)
+    np.testing.assert_allclose(record.tool_pose(), expected.tool_pose[0], rtol=0, atol=1e-9)
+    commands = np.array(
+        [
+            list(record.axis[k].leg_command) + list(record.axis[k].base_command)
+            for k in range(n - 1)
+        ]
+    )
+    np.testing.assert_allclose(commands, expected.axis_command[0, : n - 1], rtol=0, atol=1e-9)
+
+
 def _rate_hz(stamps: list[float]) -> float:
     return (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 else 0.0
 

@@ -6,12 +6,14 @@ and each GA profile (the paper's; warm start; the recommended warm start and |dm
 the in-process simulator runs the allocation with GA seeds 1..N and reports Er,max and IAE as
 ratios to the run without allocation (mu = (1, 1)): median, min and max, with the exact optimum
 beside them; the orientation indices too (Table 11), and mu(t) plots of GA seed 1 (Figs. 19,
-24). Writes a markdown table, a JSON file and the plots.
+24). Then the default reading and the paper's and recommended GA over the CCPM gains of every
+tuning seed on record. Writes markdown tables, a JSON file and the plots.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -39,6 +41,12 @@ CASES = (
 )
 ORIENTATION_FLOOR_RAD = 1e-9
 READINGS = (("command", "literal"), ("command", "plant_normalised"), ("reference", "literal"))
+#: The paper trajectories whose every tuning seed's gains the study runs too.
+TUNING_SEED_CASES = (
+    ("one", "docs/results/tuning_one.json"),
+    ("two", "docs/results/tuning_two.json"),
+    ("three", "docs/results/tuning_three.json"),
+)
 PROFILES = (
     ("paper's GA", PAPER_GA_OPTIONS),
     ("warm start", GAOptions(warm_start=True)),
@@ -47,7 +55,20 @@ PROFILES = (
 
 
 def committed_gains(results: Path) -> Gains:
-    gains = json.loads(results.read_text())["levels"][-1]["gains"]
+    return _gains(json.loads(results.read_text())["levels"][-1]["gains"])
+
+
+def tuning_seed_gains(results: Path) -> dict[int, Gains]:
+    """CCPM gains of every tuning seed on record that found finite ones."""
+    record = json.loads(results.read_text())
+    return {
+        int(run["seed"]): _gains(run["levels"][-1]["gains"])
+        for run in record.get("per_seed", [])
+        if np.isfinite(run["levels"][-1]["best_cost"])
+    }
+
+
+def _gains(gains: dict) -> Gains:
     return Gains(
         *(
             np.array([gains[f"{family}_{axis}"] for axis in GAIN_AXES])
@@ -129,6 +150,73 @@ def study(
     return rows
 
 
+def over_tuning_seeds(
+    root: Path, seeds: int, cases=TUNING_SEED_CASES, readings=READINGS, profiles=PROFILES[::2]
+) -> list[dict]:
+    """Each reading over the gains of every tuning seed: per tuning seed the median over GA
+    seeds 1..N of the Er,max and IAE ratios; then their median and range."""
+    rows = []
+    for (name, results), (allocation_input, split), (profile, options) in itertools.product(
+        cases, readings, profiles
+    ):
+        trajectory = load_trajectory(name)
+        per_seed = tuning_seed_gains(root / results)
+        machine = MachineModel(allocation_input=allocation_input, split=split)
+        medians = []
+        failed = 0
+        for gains in per_seed.values():
+            base = simulate(trajectory, gains, machine)
+            runs = [
+                simulate(
+                    trajectory,
+                    gains,
+                    machine,
+                    make_allocator("ga", seed=s, ga_options=options),
+                )
+                for s in range(1, seeds + 1)
+            ]
+            failed += sum(int(r.diverged_at[0] >= 0) for r in runs)
+            medians.append(
+                (
+                    np.median([r.er_max_position[0] for r in runs]) / base.er_max_position[0],
+                    np.median([r.iae_position[0] for r in runs]) / base.iae_position[0],
+                )
+            )
+        er, iae = np.array(medians).T
+        rows.append(
+            {
+                "trajectory": name,
+                "allocation_input": allocation_input,
+                "split": split,
+                "ga": profile,
+                "tuning_seeds": sorted(per_seed),
+                "ga_seeds": seeds,
+                "er_max_ratio": _spread(er),
+                "iae_ratio": _spread(iae),
+                "diverged_or_held": failed,
+            }
+        )
+        print(_seed_line(rows[-1]), flush=True)
+    return rows
+
+
+def _seed_line(row: dict) -> str:
+    er, iae = row["er_max_ratio"], row["iae_ratio"]
+    return (
+        f"| {row['trajectory']} | {row['allocation_input']} | {row['split']} | {row['ga']} | "
+        f"{len(row['tuning_seeds'])} x {row['ga_seeds']} | "
+        f"{er[0]:.2f} ({er[1]:.2f}-{er[2]:.2f}) | {iae[0]:.2f} ({iae[1]:.2f}-{iae[2]:.2f}) | "
+        f"{row['diverged_or_held']} |"
+    )
+
+
+SEED_HEADER = (
+    "| trajectory | allocation_input | split | GA | tuning seeds x GA seeds | Er,max ratio: "
+    "median over tuning seeds (range) | IAE ratio: median (range) | diverged or held |\n"
+    "|---|---|---|---|---|---|---|---|"
+)
+
+
 def _spread(values) -> list[float] | None:
     if np.isnan(values).any():
         return None
@@ -207,9 +295,20 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     print(HEADER, flush=True)
     rows = study(args.root, args.seeds, args.out)
-    (args.out / "allocation_study.json").write_text(json.dumps(rows, indent=2) + "\n")
+    print(SEED_HEADER, flush=True)
+    seed_rows = over_tuning_seeds(args.root, args.seeds)
+    (args.out / "allocation_study.json").write_text(
+        json.dumps({"configurations": rows, "over_tuning_seeds": seed_rows}, indent=2) + "\n"
+    )
     (args.out / "allocation_study.md").write_text(
-        HEADER + "\n" + "\n".join(_line(r) for r in rows) + "\n"
+        HEADER
+        + "\n"
+        + "\n".join(_line(r) for r in rows)
+        + "\n\nOver the gains of every tuning seed on record (docs/results):\n\n"
+        + SEED_HEADER
+        + "\n"
+        + "\n".join(_seed_line(r) for r in seed_rows)
+        + "\n"
     )
     print(f"allocation_study: wrote {args.out}/allocation_study.md and .json")
     return 0

@@ -190,10 +190,16 @@ def markdown(report: dict, runs: dict) -> str:
         "",
         "Whatever share 1 - mu of the x-y command the allocation gives the platform is executed "
         "by the legs (Eq. 26; leg plant Eq. 15: another gain and resonance than the base's, "
-        "Eq. 16-17), so the x-y loop gain changes with mu. The gains are tuned at mu = (1, 1), "
+        "Eq. 16-17). With machine.yaml's split: literal (Eq. 24-26 as written) the x-y loop "
+        "gain therefore changes with mu; split: plant_normalised converts the share with the "
+        "plants' velocity gains and leaves it alone. The gains are tuned at mu = (1, 1), "
         "the paper's procedure, with one rule added (docs/tuning.md): every candidate must also "
         "run under constant mu = 0.5 and 0 without diverging or holding. Eq. 14 minimises leg "
-        "motion step by step, not the contour error.",
+        "motion step by step, not the contour error: this report runs the paper's GA, which "
+        "raises Er,max here. The GA with a warm start and a |dmu| penalty "
+        "(allocation.RECOMMENDED_GA_OPTIONS, what make demo runs) does no harm on the paper's "
+        "trajectories over 8 seeds; the study over readings, options, GA seeds and tuning "
+        "seeds is docs/allocation.md (python -m hybrid_mt_ga.allocation_study).",
     ]
     if diag:
         lines += [
