@@ -265,15 +265,15 @@ def test_lockstep_graph_equals_the_simulator_where_the_platform_band_binds(
 
 
 def test_lockstep_graph_equals_the_simulator_with_the_other_reading(isolated_domain, tmp_path):
-    """The allocation asked for the reference increment and the platform's share converted with
-    the plants' velocity gains (machine.yaml allocation_input: reference, split:
-    plant_normalised), in the graph and the simulator alike: the same mu and poses."""
+    """The allocation asked for the reference increment and the platform's share in card units
+    (machine.yaml allocation_input: reference, split: literal: the reading of Eq. 8 and 24-26 as
+    written), in the graph and the simulator alike: the same mu, poses and axis commands."""
     machine_file = tmp_path / "machine.yaml"
     text = Path(MachineConfig.load().source).read_text()
     text = text.replace("allocation_input: command ", "allocation_input: reference ")
-    machine_file.write_text(text.replace("split: literal ", "split: plant_normalised "))
+    machine_file.write_text(text.replace("split: plant_normalised ", "split: literal "))
     machine = MachineConfig.load(machine_file)
-    assert (machine.allocation_input, machine.split) == ("reference", "plant_normalised")
+    assert (machine.allocation_input, machine.split) == ("reference", "literal")
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
     variables, record, _topics = run_graph(
         isolated_domain,

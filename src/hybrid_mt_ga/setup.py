@@ -23,6 +23,7 @@ setup(
             "gain_tuner = hybrid_mt_ga.gain_tuner_node:main",
             "tune_gains = hybrid_mt_ga.tune_gains_cli:main",
             "compare_allocation = hybrid_mt_ga.allocation_cli:main",
+            "allocation_study = hybrid_mt_ga.allocation_study:main",
             "tune_campaign = hybrid_mt_ga.campaign:main",
         ]
     },

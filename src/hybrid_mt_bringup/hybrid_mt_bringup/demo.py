@@ -87,7 +87,13 @@ def verdict(rows: list[dict]) -> str:
     er, iae = ratio(paper, "er_max_position_mm"), ratio(paper, "iae_position_mm")
     er_rec = ratio(recommended, "er_max_position_mm")
     iae_rec = ratio(recommended, "iae_position_mm")
-    outcome = "reproduces" if er < 1.0 else "does not reproduce"
+    outcome = (
+        "reproduces here"
+        if er < 1.0
+        else "does not reproduce here (Eq. 14 minimises the platform's leg motion, not the "
+        "contour error, and the paper's GA answers a nearly flat objective with a noisy mu that "
+        "moves x-y motion between plants of different dynamics every period)"
+    )
     machine = load_machine()
     setting = (
         f"machine.yaml: allocation_input {machine.allocation_input}, split {machine.split}; "
@@ -95,9 +101,9 @@ def verdict(rows: list[dict]) -> str:
     )
     return (
         f"The paper's GA allocation gives Er,max {er:.2f}x and IAE {iae:.2f}x the run without "
-        f"allocation: the paper's claim (Er,max down, IAE up about 15 %) {outcome} here. "
+        f"allocation: the paper's claim (Er,max down, IAE up about 15 %) {outcome}. "
         f"The recommended configuration ({setting}) gives {er_rec:.2f}x and {iae_rec:.2f}x. "
-        "Over 8 GA seeds and four trajectories: docs/allocation.md."
+        "Over 8 GA seeds and five trajectories: docs/allocation.md."
     )
 
 

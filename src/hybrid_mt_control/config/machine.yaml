@@ -31,7 +31,7 @@ ik_splitter:
     max_leg_command: 300.0        # per-step speed limit of a leg: about 80 mm/s (gain 0.27 mm/s per unit)
     max_base_command: 600.0       # per-step speed limit of the base: about 100 mm/s (X 0.18, Y 0.17)
     allocation_input: command     # what mu is computed for: command (Sec. 4.3 step 5) or reference
-    split: literal                # platform's x-y share: plant_normalised or literal (Eq. 24-26)
+    split: plant_normalised       # platform's x-y share: plant_normalised or literal (Eq. 24-26)
     platform_xy_band_mm: 10.0     # the allocation keeps the platform's x-y offset within this, mm
 # Not parameters of any node (no node has this name): what the machine is, read by
 # MachineConfig for the kinematics and the simulator.

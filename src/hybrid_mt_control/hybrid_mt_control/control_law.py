@@ -42,7 +42,7 @@ from hybrid_mt_control.kinematics import (
     pose_forward_kinematics,
     pose_kinematics,
 )
-from hybrid_mt_control.splitter_policy import axis_command_refusal
+from hybrid_mt_control.splitter_policy import axis_command_refusal, band_limited_mu
 
 __all__ = [
     "GAIN_AXES",
@@ -517,3 +517,4 @@ def compile_kernels(geometry: PlatformGeometry) -> None:
     axis_command_refusal(
         legs_cmd, base_cmd, legs, 1.0, 1.0, geometry.stroke_min_mm, geometry.stroke_max_mm
     )
+    band_limited_mu(np.ones(2), np.zeros(2), np.zeros(2), 1.0, np.empty(2))

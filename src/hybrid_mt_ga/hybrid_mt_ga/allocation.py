@@ -156,7 +156,7 @@ class GAOptions(NamedTuple):
         """The departures in words ('' for the paper's GA)."""
         parts = ["warm start"] if self.warm_start else []
         if self.change_weight > 0.0:
-            parts.append(f"|dmu| penalty w = {self.change_weight:g}")
+            parts.append(f"mu-change penalty w = {self.change_weight:g}")
         return ", ".join(parts)
 
 

@@ -1,4 +1,4 @@
-"""`python -m hybrid_mt_ga.allocation_study`: the online allocation over GA seeds (Tables 10-11).
+"""`ros2 run hybrid_mt_ga allocation_study`: the online allocation over GA seeds (Tables 9-11).
 
 For each trajectory (the paper's one and three, and the example CSVs not in the paper) with its
 committed CCPM gains (docs/results), each allocation reading (``allocation_input``, ``split``)
@@ -30,6 +30,7 @@ from hybrid_mt_ga.allocation import (
 )
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 
+#: The source tree this module sits in (a symlinked colcon install resolves to it).
 ROOT = Path(__file__).resolve().parents[3]
 #: (trajectory, results JSON with its CCPM gains), relative to the repository.
 CASES = (
@@ -40,7 +41,8 @@ CASES = (
     ("examples/trajectories/rounded_square.csv", "docs/results/own/tuning_rounded_square.json"),
 )
 ORIENTATION_FLOOR_RAD = 1e-9
-READINGS = (("command", "literal"), ("command", "plant_normalised"), ("reference", "literal"))
+#: The readings compared (the first: machine.yaml's, whose mu(t) the plots show).
+READINGS = (("command", "plant_normalised"), ("command", "literal"), ("reference", "literal"))
 #: The paper trajectories whose every tuning seed's gains the study runs too.
 TUNING_SEED_CASES = (
     ("one", "docs/results/tuning_one.json"),
@@ -240,7 +242,7 @@ def _figure_mu(name: str, time_s, runs: dict, folder: Path) -> None:
         ax.set_ylim(-0.05, 1.05)
     axes[0].legend(fontsize=7, loc="lower left")
     axes[1].set_xlabel("t (s)")
-    axes[0].set_title(f"{name}: allocation (GA seed 1), allocation_input command, split literal")
+    axes[0].set_title(f"{name}: allocation (GA seed 1), {READINGS[0][0]} / {READINGS[0][1]}")
     fig.tight_layout()
     folder.mkdir(parents=True, exist_ok=True)
     fig.savefig(folder / f"mu_{name}.png", dpi=110)
@@ -276,7 +278,12 @@ def main(argv=None) -> int:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--seeds", type=int, default=8, help="GA seeds 1..N per configuration")
-    parser.add_argument("--root", type=Path, default=ROOT, help="repository with docs/results")
+    parser.add_argument(
+        "--root",
+        type=Path,
+        default=Path.cwd() if (Path.cwd() / CASES[0][1]).is_file() else ROOT,
+        help="repository with docs/results (default: the current directory if it has them)",
+    )
     parser.add_argument(
         "--out", type=Path, default=Path("out/allocation_study"), help="folder for the results"
     )

@@ -18,10 +18,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS
@@ -42,6 +40,7 @@ from hybrid_mt_ga.tuning import (
     TuningOutcome,
     gain_margin,
     late_command_machine,
+    stability_check_machine,
     tune_seeds,
 )
 
@@ -158,8 +157,8 @@ def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> lis
     ideal 20 ms card instead of the PCI-8134's 50 ms latch, same gains (tuned with 50 ms)."""
     from hybrid_mt_ga.campaign import machine_variant
 
-    unbanded = replace(machine, platform_xy_band_mm=math.inf)  # as the tuning's checks
-    runs = [(f"mu = {mu:g}", unbanded, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
+    checked = stability_check_machine(machine)  # as the tuning's checks: literal split, no band
+    runs = [(f"mu = {mu:g}", checked, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
     runs.append(("20 ms card, mu = 1", machine_variant("card_20ms", machine), None))
     late = late_command_machine(machine)
     if late is not None:

@@ -15,7 +15,8 @@ the moved loops then drag them: docs/tuning.md). Ke and Kv are tuned on the move
 (one: x, y, z; two: alpha, beta; three: x, y, z, alpha, beta), as in Tables 3, 5 and 7.
 
 Stable under any allocation: each candidate is also simulated with the x-y motion routed through
-the legs, constant mu in ``ALLOCATION_CHECK`` (0.5 and 0: half and all of it); one that
+the legs, constant mu in ``ALLOCATION_CHECK`` (0.5 and 0: half and all of it), with the literal
+split and no platform band whatever the machine's (``stability_check_machine``); one that
 diverges (or holds) under any of them is out (cost inf). The cost itself stays that of mu = 1,
 the allocation the paper tunes with: taking the worst run's cost instead doubled trajectory
 three's IAE at mu = 1 (docs/tuning.md). ``allocation_check=()`` is the paper's cost.
@@ -59,6 +60,7 @@ __all__ = [
     "SeedCampaign",
     "gain_margin",
     "late_command_machine",
+    "stability_check_machine",
     "TuningOutcome",
     "level_seed",
     "moved_axes",
@@ -213,6 +215,14 @@ def late_command_machine(machine: MachineModel) -> MachineModel | None:
     return replace(machine, command_delay_s=machine.card_timing.step_s)
 
 
+def stability_check_machine(machine: MachineModel) -> MachineModel:
+    """``machine`` as the constant-mu checks run it: the literal split (Eq. 24-26 in card units:
+    through the legs the x-y loop gain is up to 1.43x the base's, the harsher of the two splits)
+    and no platform band (which would hand the x-y motion back to the base at its edge). Gains
+    that pass are stable under either split."""
+    return replace(machine, split="literal", platform_xy_band_mm=math.inf)
+
+
 def tuned_axes(trajectory: Trajectory, level: int) -> list[int]:
     """Indices into GAIN_AXES of the gains tuned at ``level``: every axis at US (track or hold),
     the moved axes at CCS and CCPM."""
@@ -251,10 +261,8 @@ def tune_level(
     base = fixed.at_level(level)
     late_machine = late_command_machine(machine) if late_command_check else None
     # The runs every candidate must also survive: each constant allocation, then late commands.
-    # Through the legs without the platform's band: the harsher test (a band would hand the
-    # x-y motion back to the base once the platform reaches it).
-    unbanded = replace(machine, platform_xy_band_mm=math.inf)
-    checks = [(unbanded, fixed_allocator(mu, mu)) for mu in allocation_check]
+    through_legs = stability_check_machine(machine)
+    checks = [(through_legs, fixed_allocator(mu, mu)) for mu in allocation_check]
     if late_machine is not None:
         checks.append((late_machine, fixed_allocator()))  # mu = 1, the default
 
@@ -482,10 +490,7 @@ def gain_margin(
         for name in arrays:
             arrays[name][:, i] *= factors
         run = simulate(
-            trajectory,
-            Gains(**arrays),
-            replace(machine, platform_xy_band_mm=math.inf),
-            fixed_allocator(mu, mu),
+            trajectory, Gains(**arrays), stability_check_machine(machine), fixed_allocator(mu, mu)
         )
         ok = run.diverged_at < 0
         # The margin is where the first failure starts: a stable island above it does not count.

@@ -639,7 +639,7 @@ def test_a_heavy_change_penalty_keeps_the_previous_mu():
         "ga", STEP, POSE, seed=3, step_index=4, ga_options=options, previous_mu=previous
     )
     np.testing.assert_allclose(result.mu, previous, atol=1.0 / 1023)
-    assert "|dmu| penalty w = 1e+06" in result.message
+    assert "mu-change penalty w = 1e+06" in result.message
     free = allocate("ga", STEP, POSE, seed=3, step_index=4, ga_options=GAOptions(True))
     assert np.abs(free.mu - previous).max() > 0.05  # without it, the GA goes elsewhere
 

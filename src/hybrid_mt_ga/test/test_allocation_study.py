@@ -69,7 +69,7 @@ def test_over_the_tuning_seeds_each_seeds_gains_are_run():
         ROOT,
         1,
         cases=(("three", results),),
-        readings=(("command", "literal"),),
+        readings=(("command", "plant_normalised"),),  # machine.yaml's
         profiles=(("recommended", RECOMMENDED_GA_OPTIONS),),
     )
     per_seed = tuning_seed_gains(ROOT / results)

@@ -39,6 +39,18 @@ def test_the_shipped_gains_neither_diverge_nor_hold_under_any_constant_allocatio
 
 
 @pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
+def test_no_constant_allocation_doubles_the_contour_error_of_the_shipped_gains(name):
+    """Issue 14's bar on the machine as configured (machine.yaml: plant-normalised split, the
+    platform's band): constant mu 0.5 and 0 keep Er,max within 2x of mu = 1, with no stop."""
+    trajectory, gains, machine = paper_trajectory(name), shipped(name), MachineModel()
+    reference = simulate(trajectory, gains, machine).er_max_position[0]
+    for mu in (0.5, 0.0):
+        run = simulate(trajectory, gains, machine, fixed_allocator(mu, mu))
+        assert run.stop_commands[0] == 0 and run.soft_limit_stops[0] == 0, mu
+        assert run.er_max_position[0] <= 2.0 * reference, (mu, run.er_max_position[0], reference)
+
+
+@pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
 def test_the_shipped_gains_track_with_every_command_one_step_late(name):
     # What a loaded host does in realtime (commands_late); the realtime graph test relies on it.
     run = simulate(paper_trajectory(name), shipped(name), late_command_machine(MachineModel()))

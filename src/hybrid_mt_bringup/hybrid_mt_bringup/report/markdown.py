@@ -196,7 +196,7 @@ def markdown(report: dict, runs: dict) -> str:
         "the paper's procedure, with one rule added (docs/tuning.md): every candidate must also "
         "run under constant mu = 0.5 and 0 without diverging or holding. Eq. 14 minimises leg "
         "motion step by step, not the contour error: this report runs the paper's GA, which "
-        "raises Er,max here. The GA with a warm start and a |dmu| penalty "
+        "raises Er,max here. The GA with a warm start and a penalty on mu changes "
         "(allocation.RECOMMENDED_GA_OPTIONS, what make demo runs) does no harm on the paper's "
         "trajectories over 8 seeds; the study over readings, options, GA seeds and tuning "
         "seeds is docs/allocation.md (python -m hybrid_mt_ga.allocation_study).",
