@@ -488,6 +488,23 @@ def _cost_function(params: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     return cost
 
 
+#: The strings of every 10-bit code of one mu (genome.ALLOCATION_LAYOUT's order: most
+#: significant bit first), so that a warm start costs two look-ups, not an encode.
+_CODE_BITS = ALLOCATION_LAYOUT.encode(
+    np.stack([np.arange(1024) / 1023.0, np.arange(1024) / 1023.0], axis=1)
+)[:, :10]
+_ALL_ONES = np.ones(20, dtype=np.bool_)
+
+
+def _warm_start_strings(previous_mu) -> np.ndarray:
+    """[2, 20]: the lattice string nearest the previous mu, and mu = (1, 1)."""
+    out = np.empty((2, 20), dtype=np.bool_)
+    out[0, :10] = _CODE_BITS[int(round(previous_mu[0] * 1023.0))]
+    out[0, 10:] = _CODE_BITS[int(round(previous_mu[1] * 1023.0))]
+    out[1] = _ALL_ONES
+    return out
+
+
 def _ga_request(
     delta: list[float],
     pose: list[float],
@@ -506,11 +523,7 @@ def _ga_request(
     params = _request_params(delta, pose, geometry)
     if options.change_weight > 0.0:
         set_change_penalty(params, previous_mu, options.change_weight)
-    initial = (
-        ALLOCATION_LAYOUT.encode(np.array([previous_mu, (1.0, 1.0)], dtype=float))
-        if options.warm_start
-        else None
-    )
+    initial = _warm_start_strings(previous_mu) if options.warm_start else None
     rng = ga_rng(seed, step_index)
     if isinstance(settings.fitness, str):
         values, _cost, best_generation, evaluations = engine.evolve_compiled(

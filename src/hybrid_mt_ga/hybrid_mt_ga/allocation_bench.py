@@ -65,7 +65,10 @@ import numpy as np
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga.allocation import (
+    PAPER_GA_OPTIONS,
+    RECOMMENDED_GA_OPTIONS,
     XY_STEP_THRESHOLD_MM,
+    GAOptions,
     allocate,
     allocation_objective,
     platform_step,
@@ -128,16 +131,31 @@ def _time_calls(fn, n_calls: int, n_warmup: int) -> np.ndarray:
 
 
 def ga_per_call(
-    n_calls: int = 2000, seed: int = 0, geometry: Optional[PlatformGeometry] = None
+    n_calls: int = 2000,
+    seed: int = 0,
+    geometry: Optional[PlatformGeometry] = None,
+    ga_options: GAOptions = PAPER_GA_OPTIONS,
 ) -> dict:
     """Wall time of ``allocate("ga", ...)`` (Table 8 GA, engine.run_ga) per call, over
-    trajectory-three steps taken in turn; call k uses step_index k."""
+    trajectory-three steps taken in turn; call k uses step_index k and, with ``ga_options``,
+    the previous call's answer as its previous mu."""
     geometry = geometry or PlatformGeometry()
     _, deltas, poses = trajectory_three_requests(geometry)
     n = len(deltas)
+    previous = [(1.0, 1.0)]
 
     def call(k: int) -> None:
-        allocate("ga", deltas[k % n], poses[k % n], geometry, seed=seed, step_index=k)
+        result = allocate(
+            "ga",
+            deltas[k % n],
+            poses[k % n],
+            geometry,
+            seed=seed,
+            step_index=k,
+            ga_options=ga_options,
+            previous_mu=previous[0],
+        )
+        previous[0] = (result.mu_x, result.mu_y)
 
     out = _summary(_time_calls(call, n_calls, 20))
     out.update(
@@ -432,6 +450,7 @@ def figures(quick: bool = False) -> list[dict]:
     versus = ga_vs_pygad(n_ga, n_pygad)
     ga, pg = versus["ga"], versus["pygad"]
     quality = pygad_per_call(max(10, n_pygad // 4))
+    options = ga_per_call(n_ga, ga_options=RECOMMENDED_GA_OPTIONS)
     ratio = objective_ratio_trajectory_three()
     drift = platform_drift_trajectory_three("exact")
     drift_xy = max(abs(v) for v in drift["platform_x_range_mm"] + drift["platform_y_range_mm"])
@@ -460,6 +479,21 @@ def figures(quick: bool = False) -> list[dict]:
             "ms",
             "<= 1 ms (the paper's budget: 20 ms)",
             ga["p99_s"] <= 1e-3,
+        ),
+        _figure(
+            "allocation.ga_options_per_call_median",
+            options["median_s"] * ms,
+            "ms",
+            "<= 0.3 ms",
+            options["median_s"] <= 3e-4,
+            note=f"the GA with {RECOMMENDED_GA_OPTIONS.describe()} (the recommended options)",
+        ),
+        _figure(
+            "allocation.ga_options_per_call_p99",
+            options["p99_s"] * ms,
+            "ms",
+            "<= 1 ms",
+            options["p99_s"] <= 1e-3,
         ),
         _figure(
             "allocation.pygad_per_call_median",

@@ -688,3 +688,10 @@ def test_a_stateful_allocator_gives_each_member_what_allocate_gives_with_its_pre
             )
             assert mu[k].tolist() == expected.mu.tolist()
         previous = [tuple(m) for m in mu]
+
+
+@given(mu=st.tuples(st.floats(0, 1), st.floats(0, 1)))
+@PROPERTY
+def test_the_warm_start_strings_are_the_layouts_encoding(mu):
+    strings = allocation._warm_start_strings(mu)
+    np.testing.assert_array_equal(strings, ALLOCATION_LAYOUT.encode(np.array([mu, (1.0, 1.0)])))

@@ -32,6 +32,7 @@ from hybrid_mt_bringup.report.runs import (
     run_metrics,
     series_difference,
     simulate_run,
+    workspace_band_diagnostic,
 )
 
 
@@ -223,6 +224,7 @@ def build_report(args) -> dict:
         report["diagnostics"] = {
             "constant_mu": constant_mu_diagnostic(tuning, trajectories, args.duration),
             "card_timing": card_timing_diagnostic(tuning, trajectories, args.duration),
+            "workspace_band": workspace_band_diagnostic(tuning),
         }
     (report_dir / "report.json").write_text(json.dumps(_json_safe(report), indent=2) + "\n")
     (report_dir / "report.md").write_text(markdown(report, runs))

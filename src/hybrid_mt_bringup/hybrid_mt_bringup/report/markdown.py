@@ -219,6 +219,30 @@ def markdown(report: dict, runs: dict) -> str:
                 f"{fmt(row['er_max_position_mm'], 4)} | {fmt(row['iae_orientation_rad'], 5)} | "
                 f"{fmt(row['er_max_orientation_rad'], 5)} | {stopped} |"
             )
+    band = report.get("diagnostics", {}).get("workspace_band")
+    if band:
+        lines += [
+            "",
+            "## The platform's workspace band",
+            "",
+            "Eq. 14 looks one step ahead and mu in [0, 1] never brings the platform back, so a "
+            "segment whose steps the allocation keeps sharing walks the platform off centre. "
+            "Trajectory three's CCPM gains, the allocation on, the band off (inf) and on "
+            "(machine.yaml platform_xy_band_mm; docs/allocation.md). At a constant tilt the "
+            "optimum of a pure translation is mu = (1, 1), so nothing walks; while tilting, the "
+            "platform takes a share of every step:",
+            "",
+            "| segment | allocation | band (mm) | largest platform x-y offset (mm) | "
+            "Er,max pos (mm) | stop periods | stopped |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for row in band:
+            lines.append(
+                f"| {row['segment']} | {row['allocation']} | "
+                f"{'off' if row['band_mm'] == float('inf') else fmt(row['band_mm'], 1)} | "
+                f"{fmt(row['max_platform_xy_mm'], 3)} | {fmt(row['er_max_position_mm'], 4)} | "
+                f"{row['stop_commands']} | {row['stopped'] or 'no'} |"
+            )
     cards = report.get("diagnostics", {}).get("card_timing")
     if cards:
         lines += [

@@ -359,3 +359,67 @@ def card_timing_diagnostic(tuning: dict, trajectories, duration_s: float) -> lis
                 }
             rows.append(row)
     return rows
+
+
+def workspace_band_diagnostic(tuning: dict) -> list[dict]:
+    """Trajectory three's CCPM gains on two straight segments not in the paper, the allocation
+    on, with the platform's workspace band off and on: a constant 5 deg tilt (150 mm along x;
+    the base's travel widened to 200 mm for it, machine.yaml has +/-100 mm) and a tilting one
+    (beta at 0.01 rad/s, 50 mm; a 1 mm band, so that it binds within the segment)."""
+    import math
+
+    from hybrid_mt_control.trajectories import paper_trajectory, parametric_trajectory
+    from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS, make_allocator
+    from hybrid_mt_ga.closed_loop import MachineModel, simulate
+
+    if "three" not in tuning or "CCPM" not in tuning["three"].gains:
+        return []
+    gains = tuning["three"].gains["CCPM"]
+    start = paper_trajectory("three").pose[0]
+
+    def segment(speed_mm_s, beta_rad, beta_rate_rad_s):
+        def pose(t):
+            p = np.tile(start, (t.size, 1))
+            p[:, 0] += speed_mm_s * t
+            p[:, 4] = beta_rad + beta_rate_rad_s * t
+            return p
+
+        return pose
+
+    cases = (
+        (
+            "150 mm along x at a constant 5 deg tilt",
+            parametric_trajectory("tilted", segment(10.0, math.radians(5.0), 0.0), 15.0),
+            10.0,
+        ),
+        (
+            "50 mm along x while tilting 0.01 rad/s",
+            parametric_trajectory("tilting", segment(5.0, 0.0, -0.01), 10.0),
+            1.0,
+        ),
+    )
+    allocators = (
+        ("exact", lambda: make_allocator("exact")),
+        (
+            "GA, recommended",
+            lambda: make_allocator("ga", seed=1, ga_options=RECOMMENDED_GA_OPTIONS),
+        ),
+    )
+    rows = []
+    for label, trajectory, band in cases:
+        for name, allocator in allocators:
+            for band_mm in (math.inf, band):
+                machine = MachineModel(platform_xy_band_mm=band_mm, base_travel_mm=200.0)
+                r = simulate(trajectory, gains, machine, allocator())
+                rows.append(
+                    {
+                        "segment": label,
+                        "allocation": name,
+                        "band_mm": band_mm,
+                        "max_platform_xy_mm": float(np.nanmax(np.abs(r.platform_pose[0, :, :2]))),
+                        "er_max_position_mm": float(r.er_max_position[0]),
+                        "stop_commands": int(r.stop_commands[0]),
+                        "stopped": r.reason[0] or None,
+                    }
+                )
+    return rows
