@@ -68,6 +68,18 @@ def run_graph(env, tmp_path, expect="finished", **arguments) -> tuple[dict, RunR
     return variables, record, topics
 
 
+def machine_variant(tmp_path, *replacements) -> tuple[Path, MachineConfig]:
+    """The default machine file with each (old, new) text replaced, written under tmp_path: the
+    file to give the graph and its MachineConfig for the simulator."""
+    text = Path(MachineConfig.load().source).read_text()
+    for old, new in replacements:
+        assert old in text, old  # a replacement that misses would test the default machine
+        text = text.replace(old, new)
+    path = tmp_path / "machine.yaml"
+    path.write_text(text)
+    return path, MachineConfig.load(path)
+
+
 def graph_topics() -> dict:
     """Topic -> (types, publisher count, reliable?) as `ros2 topic list -t` / `info -v` show
     them."""
@@ -172,10 +184,9 @@ def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and
     """A machine file with a tighter leg limit (100 units a period), given to the graph and to
     the simulator alike: the splitter turns the periods beyond it into stops and the run ends in
     the controller's following-error HOLD, at the same sample in both."""
-    machine_file = tmp_path / "machine.yaml"
-    text = Path(MachineConfig.load().source).read_text()
-    machine_file.write_text(text.replace("max_leg_command: 300.0", "max_leg_command: 100.0"))
-    machine = MachineConfig.load(machine_file)
+    machine_file, machine = machine_variant(
+        tmp_path, ("max_leg_command: 300.0", "max_leg_command: 100.0")
+    )
     assert machine.max_leg_command == 100.0
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
     variables, record, _topics = run_graph(
@@ -232,10 +243,9 @@ def test_lockstep_graph_equals_the_simulator_where_the_platform_band_binds(
     rows = ["t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad"]
     rows += [",".join(repr(float(v)) for v in (ti, *p)) for ti, p in zip(t, pose)]
     csv.write_text("\n".join(rows) + "\n")
-    machine_file = tmp_path / "machine.yaml"
-    text = Path(MachineConfig.load().source).read_text()
-    machine_file.write_text(text.replace("platform_xy_band_mm: 10.0", "platform_xy_band_mm: 1.0"))
-    machine = MachineConfig.load(machine_file)
+    machine_file, machine = machine_variant(
+        tmp_path, ("platform_xy_band_mm: 10.0", "platform_xy_band_mm: 1.0")
+    )
     assert machine.platform_xy_band_mm == 1.0
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
     trajectory = load_trajectory(str(csv))
@@ -268,11 +278,11 @@ def test_lockstep_graph_equals_the_simulator_with_the_other_reading(isolated_dom
     """The allocation asked for the reference increment and the platform's share in card units
     (machine.yaml allocation_input: reference, split: literal: the reading of Eq. 8 and 24-26 as
     written), in the graph and the simulator alike: the same mu, poses and axis commands."""
-    machine_file = tmp_path / "machine.yaml"
-    text = Path(MachineConfig.load().source).read_text()
-    text = text.replace("allocation_input: command ", "allocation_input: reference ")
-    machine_file.write_text(text.replace("split: plant_normalised ", "split: literal "))
-    machine = MachineConfig.load(machine_file)
+    machine_file, machine = machine_variant(
+        tmp_path,
+        ("allocation_input: command ", "allocation_input: reference "),
+        ("split: plant_normalised ", "split: literal "),
+    )
     assert (machine.allocation_input, machine.split) == ("reference", "literal")
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
     variables, record, _topics = run_graph(

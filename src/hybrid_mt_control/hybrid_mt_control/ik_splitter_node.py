@@ -163,7 +163,8 @@ class IkSplitter(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, LOOP_QOS)
         self.queue: list[MotionCommand] = []
-        self.in_flight = None  # [command, checks done]: the request out, not answered yet
+        # [command, checks done, its allocation step]: the request out, not answered yet
+        self.in_flight = None
         self.sent: dict[int, AxisCommand] = {}
         self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = (
             self.retries
@@ -219,9 +220,9 @@ class IkSplitter(Node):
             self.fallbacks += 1
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
             return
-        self.in_flight = [msg, 0]
+        self.in_flight = [msg, 0, delta]
         self.deadline_timer.reset()
-        self.send_request(msg)
+        self.send_request(msg, delta)
 
     def allocation_step(self, msg: MotionCommand) -> np.ndarray:
         """The step [6] (mm, rad) the allocation is asked for (allocation_input)."""
@@ -229,8 +230,7 @@ class IkSplitter(Node):
             return command_displacement(vector_to_array(msg.delta_pose), self.split, self.period_s)
         return vector_to_array(msg.reference_increment)
 
-    def send_request(self, msg: MotionCommand) -> None:
-        step = self.allocation_step(msg)
+    def send_request(self, msg: MotionCommand, step: np.ndarray) -> None:
         request = AllocateMotion.Request(
             step_index=msg.step_index,
             delta_pose=array_to_vector(step),
@@ -290,7 +290,7 @@ class IkSplitter(Node):
                     f"after {self.retry_s * 1e3:g} ms, asking again"
                 ),
             )
-            self.send_request(msg)
+            self.send_request(msg, self.in_flight[2])
             return
         self.deadline_timer.cancel()
         self.in_flight = None

@@ -79,6 +79,14 @@ def _gains(gains: dict) -> Gains:
     )
 
 
+def ga_runs(trajectory, gains: Gains, machine: MachineModel, options: GAOptions, seeds: int):
+    """One closed-loop run per GA seed 1..``seeds`` of the allocation with ``options``."""
+    return [
+        simulate(trajectory, gains, machine, make_allocator("ga", seed=s, ga_options=options))
+        for s in range(1, seeds + 1)
+    ]
+
+
 def study(
     root: Path,
     seeds: int,
@@ -111,15 +119,7 @@ def study(
             first_seed = {"exact": exact}
 
             for profile, options in profiles:
-                runs = [
-                    simulate(
-                        trajectory,
-                        gains,
-                        machine,
-                        make_allocator("ga", seed=seed, ga_options=options),
-                    )
-                    for seed in range(1, seeds + 1)
-                ]
+                runs = ga_runs(trajectory, gains, machine, options, seeds)
                 first_seed[profile] = runs[0]
                 er, iae, er_o, iae_o = np.array([ratios(r) for r in runs]).T
                 rows.append(
@@ -168,15 +168,7 @@ def over_tuning_seeds(
         failed = 0
         for gains in per_seed.values():
             base = simulate(trajectory, gains, machine)
-            runs = [
-                simulate(
-                    trajectory,
-                    gains,
-                    machine,
-                    make_allocator("ga", seed=s, ga_options=options),
-                )
-                for s in range(1, seeds + 1)
-            ]
+            runs = ga_runs(trajectory, gains, machine, options, seeds)
             failed += sum(int(r.diverged_at[0] >= 0) for r in runs)
             medians.append(
                 (
