@@ -417,6 +417,7 @@ def test_the_card_driver_enforces_its_own_soft_limits(domain, tmp_path):
                 graph,
             ), f"no readings for step {step}"
             cmd = AxisCommand(step_index=step, leg_command=[300.0] * 6, base_command=[0.0, 0.0])
+            cmd.header.frame_id = "hmt_base"
             pub.publish(cmd)
         probe.spin_until(lambda: False, 0.3)
         legs_mm = np.array([m.position[:6] for _, m in probe.readings]) * 1e3
@@ -461,6 +462,7 @@ def test_a_command_beyond_the_splitters_limits_becomes_a_stop_not_silence(domain
             platform_pose=array_to_vector(home),
         )
         msg.header.frame_id = FRAME_BASE
+        msg.header.stamp.nanosec = step * 20_000_000  # each period after the last
         return msg
 
     try:
@@ -529,6 +531,7 @@ def test_the_sim_driver_counts_instants_whose_command_missed_the_period(domain, 
                 answered.add(key)
                 cmd = AxisCommand(leg_command=[0.0] * 6, base_command=[0.0] * 2)
                 cmd.header.stamp = stamp
+                cmd.header.frame_id = "hmt_base"
                 pub.publish(cmd)
         return False
 

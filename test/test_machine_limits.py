@@ -54,6 +54,7 @@ LIMITS = {
             ),
             "max_following_error_rad": (MACHINE.max_following_error_rad, 0.05, 0.0),
             "feedback_timeout_periods": (MACHINE.feedback_timeout_periods, 2, 10),
+            "reference_timeout_periods": (MACHINE.reference_timeout_periods, 2, 10),
         },
     ),
 }

@@ -42,12 +42,15 @@ def _splitter(*parameters: str):
 
 
 def _command(step: int) -> MotionCommand:
-    return MotionCommand(
+    msg = MotionCommand(
         step_index=step,
         delta_pose=array_to_vector([0.05, 0.02, 0, 0, 0, 0]),
         reference_increment=array_to_vector([0.05, 0.02, 0, 0, 0, 0]),
         platform_pose=array_to_vector(PlatformGeometry().home_pose()),
     )
+    msg.header.frame_id = "hmt_base"
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(step * 20_000_000, 1_000_000_000)
+    return msg
 
 
 def _answer(mu_x: float) -> AllocateMotion.Response:

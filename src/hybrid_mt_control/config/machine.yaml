@@ -26,6 +26,7 @@ ccpm_controller:
     max_following_error_mm: 10.0  # HOLD when |P_f - P_a| exceeds this, mm
     max_following_error_rad: 0.1  # ... or the orientation error this, rad
     feedback_timeout_periods: 3   # realtime: HOLD after this many periods without a reading
+    reference_timeout_periods: 3  # HOLD after this many periods whose reference sample is missing
 ik_splitter:
   ros__parameters:
     max_leg_command: 300.0        # per-step speed limit of a leg: about 80 mm/s (gain 0.27 mm/s per unit)

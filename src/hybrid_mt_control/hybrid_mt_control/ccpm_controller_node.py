@@ -38,6 +38,7 @@ from nav_msgs.msg import Path
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -76,18 +77,36 @@ from hybrid_mt_control.graph_interface import (
     stamp_to_step,
     vector_to_array,
 )
+from hybrid_mt_control.input_gate import (
+    RejectionLog,
+    ResendLimit,
+    StampOrder,
+    reference_window_refusal,
+    stamp_key,
+)
 from hybrid_mt_control.kinematics import (
     forward_kinematics,
     orientation_quaternion,
     tool_pose,
 )
 from hybrid_mt_control.trajectories import frenet_frame
-from hybrid_mt_control.validation import validate_gains, validate_joint_state, validate_reference
+from hybrid_mt_control.validation import (
+    frame_refusal,
+    validate_gains,
+    validate_joint_state,
+    validate_reference,
+)
 from hybrid_mt_msgs.msg import ControllerState, MotionCommand, TaskSpaceReference
 
 GAIN_NAMES = ("kc", "ke", "kv")
-#: Reference samples kept before old ones are dropped (samples behind the one in use).
+#: Reference samples kept: from the one in use (or where HOLD began) this many on; a sample
+#: beyond is refused (the generator publishes a few ahead; a HOLD longer than 40 s loses the
+#: samples past this, and the resume then holds on the missing reference).
 REFERENCE_CACHE_LIMIT = 2000
+#: Different planned paths looked at in a second; more are dropped undecoded (counted).
+PATHS_PER_SECOND = 20
+#: The feedback watchdog runs this many times a period (HOLD within about 4 periods + 1/4).
+FEEDBACK_CHECKS_PER_PERIOD = 4
 # The supervisor's modes are the message's.
 assert (sv.IDLE, sv.RUNNING, sv.HOLD, sv.FINISHED) == (
     ControllerState.MODE_IDLE,
@@ -243,6 +262,14 @@ class CcpmController(Node):
             "realtime: HOLD when no scale reading came for this many periods",
             low=1,
         )
+        reference_timeout_periods = declare_limit(
+            self,
+            "reference_timeout_periods",
+            machine.reference_timeout_periods,
+            "HOLD when this many periods in a row find no reference sample (each commands "
+            "zero motion)",
+            low=1,
+        )
         lockstep_feedback_timeout_s = p(
             "lockstep_feedback_timeout_s",
             10.0,
@@ -279,7 +306,12 @@ class CcpmController(Node):
             else lockstep_feedback_timeout_s
         )
         self.supervisor = sv.Supervisor(
-            self.period_s, max_following_mm, max_following_rad, feedback_timeout_s, resume_blend_s
+            self.period_s,
+            max_following_mm,
+            max_following_rad,
+            feedback_timeout_s,
+            resume_blend_s,
+            reference_timeout_periods,
         )
 
         self.ref_cache: dict[int, StoredReference] = {}
@@ -290,8 +322,16 @@ class CcpmController(Node):
         self.last_tool_pose: np.ndarray | None = None
         self.last_platform_pose: np.ndarray | None = None
         self.sent: dict[int, MotionCommand] = {}
-        self.rejected = 0
-        self.last_reject = ""
+        self.inputs = RejectionLog([TOPIC_REFERENCE, TOPIC_JOINT_STATES, TOPIC_PLANNED_PATH])
+        # Realtime readings come once a period; a driver catching up after a stall of its own
+        # publishes two instants as little as a quarter period apart, never a tenth.
+        self.reading_order = StampOrder(self.period_s / 10)
+        self.lockstep_reference_timeout_s = lockstep_feedback_timeout_s
+        self.reference_wait_since: float | None = None  # lockstep: readings in, reference not
+        self.resend = ResendLimit(0.05)
+        self.path_raw: bytes | None = None
+        self.path_window = [0.0, 0]  # [start of the current second, different paths in it]
+        self.reported = None  # (level, mode) last published on /diagnostics
         self.last_stamp = None
 
         self.log = LogThrottle(self.get_logger())
@@ -305,7 +345,8 @@ class CcpmController(Node):
             TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, STREAM_QOS
         )
         self.create_subscription(JointState, TOPIC_JOINT_STATES, self.on_readings, LOOP_QOS)
-        self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, LATCHED_QOS)
+        # Raw: a repeated or flooding path is compared as bytes, not decoded (500 poses).
+        self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, LATCHED_QOS, raw=True)
         self.create_subscription(Bool, TOPIC_ESTOP, self.on_estop_topic, LOOP_QOS)
         self.handshake_sub = (
             None
@@ -317,8 +358,10 @@ class CcpmController(Node):
         self.create_service(Trigger, SERVICE_ESTOP, self.on_estop_service)
         self.create_service(Trigger, SERVICE_RESET, self.on_reset)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, self.publish_diagnostics, clock=wall)
-        self.create_timer(self.period_s, self.check_feedback, clock=wall)
+        self.create_timer(1.0, self.on_diagnostics_timer, clock=wall)
+        self.create_timer(
+            self.period_s / FEEDBACK_CHECKS_PER_PERIOD, self.check_feedback, clock=wall
+        )
 
     # -- parameters -----------------------------------------------------------------------------
     def validate_gain_parameters(self, values: dict) -> str:
@@ -349,39 +392,96 @@ class CcpmController(Node):
         return Gains(**arrays).at_level(LEVELS[self.get_parameter("control_level").value])
 
     # -- inputs -----------------------------------------------------------------------------------
-    def on_path(self, msg: Path) -> None:
+    def on_path(self, raw: bytes) -> None:
+        """The planned path, for the true path distance: taken before the run starts; a copy of
+        the one taken is a duplicate; any other is refused with its reason."""
+        if raw == self.path_raw:
+            self.inputs.duplicate()
+            return
+        now = time.monotonic()
+        if now - self.path_window[0] >= 1.0:
+            self.path_window = [now, 0]
+        self.path_window[1] += 1
+        if self.path_window[1] > PATHS_PER_SECOND:
+            self.reject(
+                TOPIC_PLANNED_PATH,
+                f"{TOPIC_PLANNED_PATH}: more than {PATHS_PER_SECOND} different paths in a "
+                "second, dropped undecoded",
+            )
+            return
+        msg = deserialize_message(raw, Path)
+        why = frame_refusal(TOPIC_PLANNED_PATH, msg.header.frame_id, FRAME_BASE)
         pts = (
             np.array(
                 [[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses]
-            )
+            ).reshape(-1, 3)
             * 1e3
         )
-        self.path_xyz = pts if len(pts) and np.isfinite(pts).all() else None
+        if not why and not len(pts):
+            why = f"{TOPIC_PLANNED_PATH}: no poses"
+        if not why and not np.isfinite(pts).all():
+            bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
+            why = f"{TOPIC_PLANNED_PATH} poses[{bad}].pose.position is not finite"
+        if not why and self.supervisor.mode != sv.IDLE:
+            why = (
+                f"{TOPIC_PLANNED_PATH}: a new path while {sv.MODE_NAMES[self.supervisor.mode]}; "
+                f"the run's path ({len(self.path_xyz) if self.path_xyz is not None else 0} "
+                "poses) is kept"
+            )
+        if why:
+            self.reject(TOPIC_PLANNED_PATH, why)
+            return
+        self.path_xyz, self.path_raw = pts, raw
+
+    def keep_from(self) -> int:
+        """The oldest reference sample still needed: the one in use, and in HOLD the one where
+        it held (a resume starts there), less one. (hold_index is stale outside HOLD: using it
+        there kept every sample from 0, about 1 MB a minute, found by the 10-minute soak.)"""
+        sup = self.supervisor
+        current = sup.reference_index(self.next_step)
+        return (min(sup.hold_index, current) if sup.mode == sv.HOLD else current) - 1
 
     def on_reference(self, msg: TaskSpaceReference) -> None:
-        why = validate_reference(
-            msg.step_index,
-            msg.total_steps,
-            vector_to_array(msg.pose),
-            vector_to_array(msg.velocity),
-            vector_to_array(msg.acceleration),
-            vector_to_array(msg.next_increment),
-        )
+        step = msg.step_index
+        stored = self.ref_cache.get(step)
+        if stored is not None:
+            data = np.array(
+                [
+                    vector_to_array(v)
+                    for v in (msg.pose, msg.velocity, msg.acceleration, msg.next_increment)
+                ]
+            )
+            if np.array_equal(data, stored.data) and msg.header.frame_id == FRAME_BASE:
+                self.inputs.duplicate()  # the lockstep generator re-sends while it waits
+                if self.clock_mode == "lockstep":
+                    self.process_ready()
+                return
+        why = frame_refusal(TOPIC_REFERENCE, msg.header.frame_id, FRAME_BASE)
+        if not why and stored is not None:
+            why = f"step_index {step} already has a different sample (the first is kept)"
+        if not why and isinstance(step, int):
+            why = reference_window_refusal(step, self.keep_from(), REFERENCE_CACHE_LIMIT)
+        if not why:
+            why = validate_reference(
+                step,
+                msg.total_steps,
+                vector_to_array(msg.pose),
+                vector_to_array(msg.velocity),
+                vector_to_array(msg.acceleration),
+                vector_to_array(msg.next_increment),
+            )
         if why:
-            self.reject(f"reference: {why}")
+            self.reject(TOPIC_REFERENCE, f"reference: {why}")
             return
-        self.ref_cache[msg.step_index] = stored_reference(msg, self.period_s)
-        if len(self.ref_cache) > REFERENCE_CACHE_LIMIT:
-            # Keep the current sample and those ahead; in HOLD also what a resume needs: the
-            # sample where it held. (hold_index is stale outside HOLD: using it there kept
-            # every sample from 0, about 1 MB a minute, found by the 10-minute soak.)
-            sup = self.supervisor
-            current = sup.reference_index(self.next_step)
-            keep_from = (min(sup.hold_index, current) if sup.mode == sv.HOLD else current) - 1
-            for k in [k for k in self.ref_cache if k < keep_from]:
-                del self.ref_cache[k]
+        self.ref_cache[step] = stored_reference(msg, self.period_s)
         if self.clock_mode == "lockstep":
             self.process_ready()
+
+    def prune_references(self) -> None:
+        """Drop the samples behind those still needed (once a second: O(cache))."""
+        keep_from = self.keep_from()
+        for k in [k for k in self.ref_cache if k < keep_from]:
+            del self.ref_cache[k]
 
     def on_driver_diagnostics(self, msg: DiagnosticArray) -> None:
         """Start handshake: the card driver's ``commands_accepted`` counter (driver contract)."""
@@ -389,6 +489,7 @@ class CcpmController(Node):
             for kv in status.values:
                 if kv.key == "commands_accepted" and kv.value.isdigit() and int(kv.value) > 0:
                     self.driver_accepting = True
+                    self.report_if_changed()
                     self.get_logger().info(f"{status.name} accepts commands: starting the path")
                     self.destroy_subscription(self.handshake_sub)
                     self.handshake_sub = None
@@ -418,10 +519,28 @@ class CcpmController(Node):
         self.command_pub.publish(cmd)
 
     def on_readings(self, msg: JointState) -> None:
+        key = stamp_key(msg.header.stamp)
+        if self.clock_mode == "realtime":
+            # Order first (a replayed or duplicated reading costs a comparison), then content.
+            why = self.reading_order.refusal(key)
+            if why:
+                self.reject(TOPIC_JOINT_STATES, f"{TOPIC_JOINT_STATES}: {why}")
+                return
+        else:
+            step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.period_s)
+            if step < self.next_step or step in self.readings:
+                # The driver is waiting for this step's command: re-send it (rate-limited).
+                if step in self.sent and self.resend.allow(step, time.monotonic()):
+                    self.command_pub.publish(self.sent[step])
+                else:
+                    self.inputs.duplicate()
+                self.supervisor.reading_arrived(time.monotonic())
+                return
         why = validate_joint_state(msg.name, msg.position)
         if why:
-            self.reject(why)
+            self.reject(TOPIC_JOINT_STATES, why)
             return
+        self.reading_order.taken(key)
         self.supervisor.reading_arrived(time.monotonic())
         if not self.driver_accepting:
             self.idle_command(msg)
@@ -431,25 +550,29 @@ class CcpmController(Node):
             if sup.mode == sv.HOLD or sup.reference_index(self.next_step) in self.ref_cache:
                 self.process(self.next_step, msg)
                 self.next_step += 1
-            return
-        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.period_s)
-        if step < self.next_step:
-            if step in self.sent:  # the driver is waiting for this step's command: re-send it
-                self.command_pub.publish(self.sent[step])
+            elif sup.reference_missing(self.next_step):
+                # The path waits: zero motion for this period, its reference still expected.
+                self.last_stamp = msg.header.stamp
+                self.publish_zero_motion(self.next_step, msg.header.stamp, self.last_platform_pose)
+            elif sup.mode == sv.HOLD:  # just held on the missing reference
+                self.held()
+                self.process(self.next_step, msg)  # this period's zero motion
+                self.next_step += 1
             return
         self.readings[step] = msg
         self.process_ready()
 
-    def reject(self, why: str) -> None:
-        self.rejected += 1
-        self.last_reject = why
+    def reject(self, topic: str, why: str) -> None:
+        self.inputs.reject(topic, why)
         self.log("warning", "reject", lambda: f"rejected input (no motion caused): {why}")
+        self.report_if_changed()
 
     # -- faults (policy in supervisor.py) ------------------------------------------------------
     def held(self) -> None:
-        """The supervisor has just entered HOLD: say so."""
-        self.get_logger().error(f"HOLD: {self.supervisor.hold_reason}")
+        """The supervisor has just entered HOLD: say so, on the state topic and /diagnostics."""
         self.publish_hold_state()
+        self.report_if_changed()
+        self.get_logger().error(f"HOLD: {self.supervisor.hold_reason}")
 
     def on_estop_topic(self, msg: Bool) -> None:
         if msg.data and self.supervisor.estop("topic", self.next_step):
@@ -462,8 +585,28 @@ class CcpmController(Node):
         return response
 
     def check_feedback(self) -> None:
-        if self.supervisor.check_feedback(time.monotonic(), self.next_step):
+        now = time.monotonic()
+        sup = self.supervisor
+        if sup.check_feedback(now, self.next_step):
             self.held()
+        elif (
+            self.clock_mode == "lockstep"
+            and sup.mode == sv.RUNNING
+            and self.next_step in self.readings
+            and sup.reference_index(self.next_step) not in self.ref_cache
+        ):
+            # Lockstep waits for the reference; it must not wait for one that is not coming.
+            if self.reference_wait_since is None:
+                self.reference_wait_since = now
+            waited = now - self.reference_wait_since
+            if waited > self.lockstep_reference_timeout_s and sup.hold(
+                f"reference for step {sup.reference_index(self.next_step)} missing for "
+                f"{waited:.1f} s (lockstep)",
+                self.next_step,
+            ):
+                self.held()
+        else:
+            self.reference_wait_since = None
 
     def on_reset(self, _request, response):
         sup = self.supervisor
@@ -479,6 +622,7 @@ class CcpmController(Node):
         if not result.success:
             return response
         self.state = result.state
+        self.report_if_changed()
         self.get_logger().info(result.message)
         if self.clock_mode == "lockstep":
             self.process_ready()
@@ -513,7 +657,9 @@ class CcpmController(Node):
         if getattr(self, "_pending_gain_update", False):
             self.gains = self.current_gains()
             self._pending_gain_update = False
-        ref_msg = self.ref_cache[sup.reference_index(n)]
+        index = sup.reference_index(n)
+        ref_msg = self.ref_cache[index]
+        self.ref_cache.pop(index - 2, None)  # behind keep_from() from now on
         ref = sup.blended(n, ref_msg.sample)
         if self.state is None:
             warm = ref.pose.copy()
@@ -530,11 +676,14 @@ class CcpmController(Node):
             self.held()
             return
         self.state = new_state
+        mode = sup.mode
         sup.period_done(
             float(np.linalg.norm(out.position_contour_error)),
             float(np.linalg.norm(out.orientation_contour_error)),
             ref_msg.final,
         )
+        if sup.mode != mode:  # IDLE -> RUNNING, RUNNING -> FINISHED
+            self.report_if_changed()
 
         cmd = MotionCommand()
         cmd.header.stamp = stamp
@@ -620,16 +769,31 @@ class CcpmController(Node):
         st.fk_iterations = int(out.fk_iterations)
         self.state_pub.publish(st)
 
+    def health(self) -> tuple[int, int, bool]:
+        """(level, mode, handshake done): a change of any is published at once."""
+        sup = self.supervisor
+        level = (
+            DiagnosticStatus.ERROR
+            if sup.mode == sv.HOLD
+            else (DiagnosticStatus.WARN if self.inputs.total else DiagnosticStatus.OK)
+        )
+        return level, sup.mode, self.driver_accepting
+
+    def report_if_changed(self) -> None:
+        if self.health() != self.reported:
+            self.publish_diagnostics()
+
+    def on_diagnostics_timer(self) -> None:
+        self.prune_references()
+        self.publish_diagnostics()
+
     def publish_diagnostics(self) -> None:
         sup = self.supervisor
         status = DiagnosticStatus(name="hmt: ccpm_controller", hardware_id="ccpm_controller")
-        status.level = (
-            DiagnosticStatus.ERROR
-            if sup.mode == sv.HOLD
-            else (DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK)
-        )
+        self.reported = self.health()
+        status.level = self.reported[0]
         status.message = sup.hold_reason or (
-            f"last rejected: {self.last_reject}" if self.rejected else "ok"
+            f"last rejected: {self.inputs.last}" if self.inputs.total else "ok"
         )
         if not self.driver_accepting:
             status.message = "start handshake: waiting for the card driver to accept commands"
@@ -640,9 +804,11 @@ class CcpmController(Node):
                 {
                     "mode": sv.MODE_NAMES[sup.mode],
                     "step": str(self.next_step),
-                    "inputs_rejected": str(self.rejected),
+                    "inputs_rejected": str(self.inputs.total),
                     "holds": str(sup.holds),
                     "reference_shift_steps": str(sup.shift),
+                    "reference_samples_kept": str(len(self.ref_cache)),
+                    **self.inputs.values(),
                 },
             )
         )

@@ -14,7 +14,14 @@ ALLOCATION_FALLBACK and counted in /diagnostics. A step with no x-y part is mark
 ALLOCATION_IRRELEVANT. With ``use_allocation`` false no service is asked. Where the budget is
 longer than ``allocation_retry_s`` (lockstep), an unanswered request is asked again after that
 long (Fast DDS drops an answer whose response path is not matched yet); the first answer to come
-back is used.
+back is used. A request that times out opens the breaker (``splitter_policy.AllocationBreaker``):
+the following periods take the fallback at once, a probe goes to the service every
+``allocation_probe_s`` and its first answer closes the breaker (/diagnostics
+``allocation_breaker``, published at once when it changes).
+
+Input gate (``input_gate``): a motion command must be in frame ``hmt_base`` and stamped after
+the last one taken; a repeat of one already answered is answered again at most every 50 ms;
+what is dropped is counted (``rejected_motion_command``, ``duplicates_dropped``).
 
 Limits enforced here (the card driver enforces its own, independently): every leg command and
 every base command must be finite and within ``max_leg_command`` / ``max_base_command`` card
@@ -29,10 +36,11 @@ is dropped and counted: it did not come from a working controller's period.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -44,6 +52,7 @@ from hybrid_mt_control.allocation_split import (
 )
 from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
+    FRAME_BASE,
     LOOP_QOS,
     SERVICE_ALLOCATE,
     STREAM_QOS,
@@ -57,19 +66,26 @@ from hybrid_mt_control.graph_interface import (
     run_node,
     vector_to_array,
 )
+from hybrid_mt_control.input_gate import RejectionLog, ResendLimit, StampOrder, stamp_key
 from hybrid_mt_control.kinematics import inverse_kinematics
 from hybrid_mt_control.splitter_policy import (
+    AllocationBreaker,
     axis_command_refusal,
     band_limited_mu,
     band_text,
     refusal_text,
 )
-from hybrid_mt_control.validation import validate_motion_command
+from hybrid_mt_control.validation import frame_refusal, validate_motion_command
 from hybrid_mt_msgs.msg import AxisCommand, MotionCommand
 from hybrid_mt_msgs.srv import AllocateMotion
 
 #: Below this |dx|, |dy| (mm) a step has no x-y part and the allocation is irrelevant.
 XY_STEP_EPS_MM = 1e-12
+#: A repeated motion command (the lockstep driver re-sends every 0.2 s) is answered with the
+#: axis command sent for it at most this often: a flood of repeats stays a trickle downstream.
+RESEND_INTERVAL_S = 0.05
+#: Motion commands waiting for the one in flight; beyond it the oldest is dropped (counted).
+QUEUE_LIMIT = 50
 
 
 class IkSplitter(Node):
@@ -107,6 +123,19 @@ class IkSplitter(Node):
                 "allocation_budget_s lasts (0: never). Fast DDS drops an answer whose "
                 "response path is not matched yet, e.g. just after start-up; the service "
                 "is deterministic per step, so asking again gives the same answer"
+            ),
+        ).value
+        probe_s = p(
+            "allocation_probe_s",
+            1.0,
+            ParameterDescriptor(
+                description="once a request has timed out, the following periods take the "
+                "fallback at once and the service is probed every this long (wall time), s; "
+                "the first answer to a probe brings it back",
+                read_only=True,
+                floating_point_range=[
+                    FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)
+                ],
             ),
         ).value
         machine = declare_machine(self)
@@ -163,6 +192,12 @@ class IkSplitter(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, LOOP_QOS)
         self.queue: list[MotionCommand] = []
+        self.breaker = AllocationBreaker(probe_s)
+        self.probe_future = None
+        self.inputs = RejectionLog([TOPIC_MOTION_COMMAND])
+        self.command_order = StampOrder()
+        self.resend = ResendLimit(RESEND_INTERVAL_S)
+        self.reported = None  # (level, breaker) last published on /diagnostics
         # [command, checks done, its allocation step]: the request out, not answered yet
         self.in_flight = None
         self.sent: dict[int, AxisCommand] = {}
@@ -184,24 +219,46 @@ class IkSplitter(Node):
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
 
     def on_command(self, msg: MotionCommand) -> None:
-        why = validate_motion_command(
-            vector_to_array(msg.delta_pose),
-            vector_to_array(msg.reference_increment),
-            vector_to_array(msg.platform_pose),
-        )
+        # Cheapest first: a repeat or a replay is dropped before the message is looked at.
+        step, key = msg.step_index, stamp_key(msg.header.stamp)
+        sent = self.sent.get(step)
+        if sent is not None and stamp_key(sent.header.stamp) == key:
+            # Re-sent by the controller while the lockstep driver waits: send the answer again.
+            if self.resend.allow(step, time.monotonic()):
+                self.axis_pub.publish(sent)
+            else:
+                self.inputs.duplicate()
+            return
+        if (self.in_flight is not None and self.in_flight[0].step_index == step) or any(
+            m.step_index == step and stamp_key(m.header.stamp) == key for m in self.queue
+        ):
+            self.inputs.duplicate()
+            return
+        why = frame_refusal(TOPIC_MOTION_COMMAND, msg.header.frame_id, FRAME_BASE)
+        if not why:
+            why = validate_motion_command(
+                vector_to_array(msg.delta_pose),
+                vector_to_array(msg.reference_increment),
+                vector_to_array(msg.platform_pose),
+            )
+        if not why:
+            why = self.command_order.refusal(key)
         if why:
             self.refused += 1
-            self.last_refusal = f"step {msg.step_index}: {why}"
+            self.last_refusal = f"step {step}: {why}"
+            self.inputs.reject(TOPIC_MOTION_COMMAND, self.last_refusal)
             self.log(
                 "warning", "reject", lambda: f"rejected motion command (no motion caused): {why}"
             )
+            self.report_if_changed()
             return
-        if msg.step_index in self.sent:  # re-sent by the controller while the driver waits
-            self.axis_pub.publish(self.sent[msg.step_index])
-            return
-        if self.in_flight is not None and self.in_flight[0].step_index == msg.step_index:
-            return
+        self.command_order.taken(key)
         self.queue.append(msg)
+        if len(self.queue) > QUEUE_LIMIT:
+            dropped = self.queue.pop(0)
+            self.inputs.reject(
+                TOPIC_MOTION_COMMAND, f"step {dropped.step_index}: queue full, dropped"
+            )
         self.start_next()
 
     def start_next(self) -> None:
@@ -216,9 +273,12 @@ class IkSplitter(Node):
         if not self.use_allocation:
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_IRRELEVANT)
             return
-        if not self.client.service_is_ready():
+        if self.breaker.open or not self.client.service_is_ready():
+            if self.breaker.probe_due(time.monotonic()):
+                self.send_probe(msg, delta)
             self.fallbacks += 1
             self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
+            self.start_next()
             return
         self.in_flight = [msg, 0, delta]
         self.deadline_timer.reset()
@@ -230,7 +290,20 @@ class IkSplitter(Node):
             return command_displacement(vector_to_array(msg.delta_pose), self.split, self.period_s)
         return vector_to_array(msg.reference_increment)
 
-    def send_request(self, msg: MotionCommand, step: np.ndarray) -> None:
+    def send_probe(self, msg: MotionCommand, step: np.ndarray) -> None:
+        """Breaker open: ask for this period's allocation without waiting for it (the period
+        goes out with the fallback); an answer closes the breaker."""
+        if self.probe_future is not None and not self.probe_future.done():
+            self.client.remove_pending_request(self.probe_future)  # the last probe is lost
+        self.probe_future = self.send_request(msg, step, self.on_probe_response)
+
+    def on_probe_response(self, future) -> None:
+        response = future.result()
+        if response is not None and response.success and self.breaker.answered():
+            self.get_logger().info("allocation service answers again: breaker closed")
+            self.report_if_changed()
+
+    def send_request(self, msg: MotionCommand, step: np.ndarray, on_done=None):
         request = AllocateMotion.Request(
             step_index=msg.step_index,
             delta_pose=array_to_vector(step),
@@ -240,7 +313,8 @@ class IkSplitter(Node):
             previous_mu_y=self.previous_mu[1],
         )
         future = self.client.call_async(request)
-        future.add_done_callback(lambda f, m=msg: self.on_response(m, f))
+        future.add_done_callback(on_done or (lambda f, m=msg: self.on_response(m, f)))
+        return future
 
     def on_response(self, msg: MotionCommand, future) -> None:
         if self.in_flight is None or self.in_flight[0] is not msg:
@@ -303,7 +377,14 @@ class IkSplitter(Node):
                 f"(> {self.budget_s * 1e3:g} ms): mu = (1, 1)"
             ),
         )
+        if self.breaker.timed_out(time.monotonic()):
+            self.get_logger().error(
+                f"allocation service did not answer step {msg.step_index} within "
+                f"{self.budget_s * 1e3:g} ms: breaker open, fallback mu = (1, 1) at once, "
+                f"probing every {self.breaker.probe_period_s:g} s"
+            )
         self.finish(msg, (1.0, 1.0), AxisCommand.ALLOCATION_FALLBACK)
+        self.report_if_changed()
         self.start_next()
 
     def refusal(self, step: int, legs, base, platform) -> str:
@@ -367,13 +448,27 @@ class IkSplitter(Node):
         self.axis_pub.publish(out)
         self.sent[out.step_index] = out
         self.sent.pop(out.step_index - 5, None)
+        self.report_if_changed()
+
+    def health(self) -> tuple[int, str]:
+        """(level, breaker state): what a change of is published at once."""
+        warn = self.fallbacks or self.refused or self.breaker.open
+        return (DiagnosticStatus.WARN if warn else DiagnosticStatus.OK), self.breaker.state
+
+    def report_if_changed(self) -> None:
+        if self.health() != self.reported:
+            self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name="hmt: ik_splitter", hardware_id="ik_splitter")
-        status.level = (
-            DiagnosticStatus.WARN if (self.fallbacks or self.refused) else DiagnosticStatus.OK
+        self.reported = self.health()
+        status.level = self.reported[0]
+        status.message = (
+            f"allocation service not answering: fallback mu = (1, 1), probing every "
+            f"{self.breaker.probe_period_s:g} s"
+            if self.breaker.open
+            else self.last_refusal or ("allocation fallbacks" if self.fallbacks else "ok")
         )
-        status.message = self.last_refusal or ("allocation fallbacks" if self.fallbacks else "ok")
         self.diag_pub.publish(
             diagnostic_array(
                 self,
@@ -388,6 +483,10 @@ class IkSplitter(Node):
                     "band_limited_periods": str(self.band_limited),
                     "allocation_input": self.allocation_input,
                     "split": self.split,
+                    "allocation_breaker": self.breaker.state,
+                    "breaker_trips": str(self.breaker.trips),
+                    "breaker_probes": str(self.breaker.probes),
+                    **self.inputs.values(),
                 },
             )
         )

@@ -60,6 +60,7 @@ _FIELDS = (
     ("ccpm_controller", "max_following_error_mm", "max_following_error_mm", float, 0.0, True),
     ("ccpm_controller", "max_following_error_rad", "max_following_error_rad", float, 0.0, True),
     ("ccpm_controller", "feedback_timeout_periods", "feedback_timeout_periods", int, 0, True),
+    ("ccpm_controller", "reference_timeout_periods", "reference_timeout_periods", int, 0, True),
     ("ik_splitter", "max_leg_command", "max_leg_command", float, 0.0, True),
     ("ik_splitter", "max_base_command", "max_base_command", float, 0.0, True),
     ("ik_splitter", "allocation_input", "allocation_input", str, None, False),
@@ -92,6 +93,7 @@ class MachineConfig:
     max_following_error_mm: float
     max_following_error_rad: float
     feedback_timeout_periods: int
+    reference_timeout_periods: int
     max_leg_command: float
     max_base_command: float
     allocation_input: str

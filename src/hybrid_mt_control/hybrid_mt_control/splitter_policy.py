@@ -106,3 +106,45 @@ def refusal_text(
         )
     limit = max_leg if axis < 6 else max_base
     return f"step {step}: {name} command {value:.6g} beyond limit {limit:g}"
+
+
+class AllocationBreaker:
+    """The allocation service's circuit breaker. Closed: each period asks the service and waits
+    up to its budget. A request that times out opens it: the following periods take the
+    fallback mu = (1, 1) at once instead of each waiting the whole budget for a service that is
+    gone (a killed process still looks available for seconds), and a probe request goes out
+    every ``probe_period_s``; the first answer to a probe closes it again. Methods return True
+    when the state changed (the node then reports it at once)."""
+
+    def __init__(self, probe_period_s: float) -> None:
+        self.probe_period_s = probe_period_s
+        self.open = False
+        self.trips = 0
+        self.probes = 0
+        self.next_probe_s = 0.0
+
+    @property
+    def state(self) -> str:
+        return "open" if self.open else "closed"
+
+    def timed_out(self, now_s: float) -> bool:
+        if self.open:
+            return False
+        self.open = True
+        self.trips += 1
+        self.next_probe_s = now_s + self.probe_period_s
+        return True
+
+    def probe_due(self, now_s: float) -> bool:
+        """Open and a probe is due (it is then counted and the next one scheduled)."""
+        if not self.open or now_s < self.next_probe_s:
+            return False
+        self.probes += 1
+        self.next_probe_s = now_s + self.probe_period_s
+        return True
+
+    def answered(self) -> bool:
+        if not self.open:
+            return False
+        self.open = False
+        return True

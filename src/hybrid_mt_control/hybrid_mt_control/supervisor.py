@@ -4,7 +4,9 @@ in by the caller, so tests drive it with a fake clock and no graph.
 
 * modes IDLE -> RUNNING -> FINISHED, and HOLD from any of them; leaving HOLD needs a reset;
 * HOLD on e-stop, on a following error beyond the limits, on forward kinematics that did not
-  converge, and on feedback loss (the watchdog with its stall heuristic, :meth:`check_feedback`);
+  converge, on feedback loss (the watchdog with its stall heuristic, :meth:`check_feedback`)
+  and on a reference that stops coming (:meth:`reference_missing`: the controller never sits
+  in RUNNING without commanding);
 * reset: resume the path at the sample where it held, from the actual pose (the reference index
   shifts; the offset to the path blends out over ``resume_blend_s``; the accumulated error
   restarts);
@@ -81,8 +83,11 @@ class Supervisor:
         max_following_rad: float,
         feedback_timeout_s: float,
         resume_blend_s: float,
+        reference_timeout_periods: int = 3,
     ) -> None:
         self.period_s = period_s
+        self.reference_timeout_periods = reference_timeout_periods
+        self.missing_periods = 0  # periods in a row without their reference sample
         self.max_following_mm = max_following_mm
         self.max_following_rad = max_following_rad
         self.feedback_timeout_s = feedback_timeout_s
@@ -116,6 +121,19 @@ class Supervisor:
 
     def estop(self, source: str, step: int) -> bool:
         return self.hold(f"e-stop ({source})", step)
+
+    def reference_missing(self, step: int) -> bool:
+        """A period came (RUNNING) and its reference sample is not there. True: command zero
+        motion this period (the path waits); False: the supervisor has just held (after
+        ``reference_timeout_periods`` such periods in a row), or is not RUNNING."""
+        if self.mode != RUNNING:
+            return False
+        self.missing_periods += 1
+        if self.missing_periods < self.reference_timeout_periods:
+            return True
+        index = self.reference_index(step)
+        self.hold(f"reference for step {index} missing for {self.missing_periods} periods", step)
+        return False
 
     def reading_arrived(self, now: float) -> None:
         self.last_reading_s = now
@@ -182,6 +200,7 @@ class Supervisor:
     def period_done(self, eps_p: float, eps_o: float, final: bool) -> None:
         """A period whose command goes out: mode, and the running sums of |E_r|, |E_or|."""
         self.mode = FINISHED if final else RUNNING
+        self.missing_periods = 0
         self.samples += 1
         self.sum_p += eps_p
         self.sum_o += eps_o
@@ -213,6 +232,7 @@ class Supervisor:
         # starts at the actual pose and blends back onto the path; the accumulated error
         # restarts at zero, so the command does not jump.
         self.shift = step - self.hold_index
+        self.missing_periods = 0
         offset = tool_pose - held_reference_pose
         steps = max(1, int(round(self.resume_blend_s / self.period_s)))
         self.blend = (offset, step, steps)

@@ -53,8 +53,9 @@ def _number(value) -> float | None:
     return number
 
 
-def _vector(field: str, values, size: int) -> tuple[list[float], str]:
-    """(the values as floats, '') or ([], why not)."""
+def _vector(field: str, values, size: int, names=None) -> tuple[list[float], str]:
+    """(the values as floats, '') or ([], why not); ``names`` name the items (default: the task
+    axes for 6, the joints for 8, else the index)."""
     try:
         items = list(values)
     except TypeError:
@@ -65,7 +66,9 @@ def _vector(field: str, values, size: int) -> tuple[list[float], str]:
     for i, v in enumerate(items):
         x = _number(v)
         if x is None or not math.isfinite(x):
-            name = AXES[i] if size == 6 else (JOINTS[i] if size == 8 else str(i))
+            if names is None:
+                names = AXES if size == 6 else (JOINTS if size == 8 else range(size))
+            name = names[i]
             return [], f"{field}.{name} is not a finite number ({v!r})".replace("np.float64(", "(")
         numbers.append(x)
     return numbers, ""
@@ -203,10 +206,10 @@ def validate_motion_command(
 
 def validate_axis_command(leg_command, base_command, max_command: float) -> str:
     """An AxisCommand at the card: 6 + 2 finite commands within +/- max_command."""
-    legs, why = _vector("leg_command", leg_command, 6)
+    legs, why = _vector("leg_command", leg_command, 6, JOINTS[:6])
     if why:
         return why
-    base, why = _vector("base_command", base_command, 2)
+    base, why = _vector("base_command", base_command, 2, JOINTS[6:])
     if why:
         return why
     for name, v in zip(JOINTS, legs + base):
@@ -214,6 +217,13 @@ def validate_axis_command(leg_command, base_command, max_command: float) -> str:
         if why:
             return why
     return ""
+
+
+def frame_refusal(topic: str, frame_id, expected: str) -> str:
+    """A stamped input's ``header.frame_id`` against the frame its interface defines."""
+    if frame_id == expected:
+        return ""
+    return f"{topic} header.frame_id: expected {expected!r}, got {str(frame_id)[:64]!r}"
 
 
 def validate_allocation_request(delta_pose, platform_pose, limits: Limits = DEFAULT_LIMITS) -> str:

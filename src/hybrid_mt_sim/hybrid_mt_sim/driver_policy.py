@@ -179,31 +179,46 @@ class CommandWindow:
 
     ``late``: windows closed by their deadline or by the next tick, not by their command.
     ``overruns``: instants whose command had not come by the next instant's readings (also
-    late). A method returning True tells the caller to run the held tick now (and stop the
-    window's timer)."""
+    late). ``events``: the latest EVENTS_KEPT of both, (kind, time the instant opened), for a
+    bench to match each against host stalls. A method returning True tells the caller to run
+    the held tick now (and stop the window's timer)."""
+
+    EVENTS_KEPT = 256
 
     def __init__(self) -> None:
+        from collections import deque
+
         self.waiting = False  # readings out, this instant's tick held for its command
         self.answered = True  # the command of the latest instant has arrived
         self.readings_stamp: object = None
+        self.opened_at_s = 0.0
         self.late = 0
         self.overruns = 0
+        self.events: deque = deque(maxlen=self.EVENTS_KEPT)
 
     def close_overdue(self) -> bool:
         """At a tick: the last instant's window is still open a whole tick later."""
         if not self.waiting:
             return False
         self.late += 1
+        self.events.append(("late", self.opened_at_s))
         self.waiting = False
         return True
 
-    def open(self, stamp: object) -> None:
-        """At a control instant whose readings carry ``stamp``: hold its tick for its command."""
+    def open(self, stamp: object, now_s: float = 0.0) -> None:
+        """At a control instant whose readings carry ``stamp`` (sent at ``now_s``, monotonic):
+        hold its tick for its command."""
         if not self.answered:  # the last instant's command missed its whole period
             self.overruns += 1
+            self.events.append(("overrun", self.opened_at_s))
         self.answered = False
         self.readings_stamp = stamp
+        self.opened_at_s = now_s
         self.waiting = True
+
+    def events_text(self) -> str:
+        """``kind:opened_at_s`` of the kept events, space-separated (/diagnostics)."""
+        return " ".join(f"{kind}:{t:.6f}" for kind, t in self.events)
 
     def command(self, stamp: object) -> bool:
         """An accepted command stamped ``stamp`` arrived; True if it closes the open window."""

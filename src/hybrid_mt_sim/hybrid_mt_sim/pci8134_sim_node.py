@@ -50,6 +50,7 @@ from std_srvs.srv import Trigger
 
 from hybrid_mt_control.graph_interface import (
     CLOCK_QOS,
+    FRAME_BASE,
     JOINT_NAMES,
     LOOP_QOS,
     SERVICE_START,
@@ -63,9 +64,10 @@ from hybrid_mt_control.graph_interface import (
     run_node,
     step_to_stamp,
 )
+from hybrid_mt_control.input_gate import StampOrder, stamp_key
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, load_trajectory
-from hybrid_mt_control.validation import validate_axis_command
+from hybrid_mt_control.validation import frame_refusal, validate_axis_command
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
 from hybrid_mt_sim.driver_policy import (
@@ -249,6 +251,8 @@ class Pci8134Sim(Node):
         self.rejected = 0
         self.accepted = 0
         self.last_reject = ""
+        self.command_order = StampOrder()  # realtime: a command older than the last is stale
+        self.reported = None  # (level, timed out) last published on /diagnostics
 
         self.log = LogThrottle(self.get_logger())
         self.joint_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STREAM_QOS)
@@ -282,15 +286,25 @@ class Pci8134Sim(Node):
 
     # -- commands -------------------------------------------------------------------------------
     def validate(self, msg: AxisCommand) -> str:
-        return validate_axis_command(msg.leg_command, msg.base_command, self.max_command)
+        return frame_refusal(
+            TOPIC_AXIS_COMMAND, msg.header.frame_id, FRAME_BASE
+        ) or validate_axis_command(msg.leg_command, msg.base_command, self.max_command)
 
     def reject(self, why: str) -> None:
         self.rejected += 1
         self.last_reject = why
         self.log("warning", "reject", lambda: f"rejected: {why}")
+        self.report_if_changed()
 
     def on_command(self, msg: AxisCommand) -> None:
-        why = self.validate(msg)
+        key = stamp_key(msg.header.stamp)
+        # Realtime: order first (a replayed command costs a comparison); a command of an
+        # earlier instant than one already taken must not replace it (last write wins).
+        why = self.command_order.refusal(key) if self.clock_mode == "realtime" else ""
+        if why:
+            why = f"{TOPIC_AXIS_COMMAND} step {msg.step_index}: {why}"
+        else:
+            why = self.validate(msg)
         if self.clock_mode == "lockstep" and not why:
             why = lockstep_step_refusal(msg.step_index, self.control_step)
             if why is None:
@@ -298,6 +312,7 @@ class Pci8134Sim(Node):
         if why:
             self.reject(why)
             return
+        self.command_order.taken(key)
         self.accepted += 1
         if self.accepted == 1:
             self.publish_diagnostics()  # at once: a controller's start handshake waits for it
@@ -306,7 +321,10 @@ class Pci8134Sim(Node):
         )
         if self.clock_mode == "realtime":
             self.card = card_submit(self.card, command)
+            timed_out = self.watchdog.timed_out
             self.watchdog.accepted(time.monotonic())
+            if timed_out:
+                self.report_if_changed()
             if self.window.command((msg.header.stamp.sec, msg.header.stamp.nanosec)):
                 self.finish_wait()
             return
@@ -338,6 +356,7 @@ class Pci8134Sim(Node):
         """Realtime watchdog: zero the card command once commands have stopped arriving."""
         self.card, silent_s = self.watchdog.check(time.monotonic(), self.card)
         if silent_s is not None:
+            self.report_if_changed()
             self.get_logger().warning(
                 f"no axis command accepted for {silent_s:.3f} s "
                 f"(command_timeout_s {self.command_timeout_s:g}): "
@@ -351,7 +370,7 @@ class Pci8134Sim(Node):
         if self.sim_step % self.timing.steps_per_control_period == 0:
             self.control_step = self.sim_step // self.timing.steps_per_control_period
             stamp = self.get_clock().now().to_msg()
-            self.window.open((stamp.sec, stamp.nanosec))
+            self.window.open((stamp.sec, stamp.nanosec), time.monotonic())
             self.publish_readings(stamp)
             self.wait_timer.reset()
             return
@@ -392,10 +411,20 @@ class Pci8134Sim(Node):
         msg.position = [float(c) * self.resolution_m for c in counts]
         self.joint_pub.publish(msg)
 
+    def health(self) -> tuple[int, bool]:
+        """(level, watchdog timed out): a change of either is published at once."""
+        timed_out = self.watchdog.timed_out
+        level = DiagnosticStatus.WARN if self.rejected or timed_out else DiagnosticStatus.OK
+        return level, timed_out
+
+    def report_if_changed(self) -> None:
+        if self.health() != self.reported:
+            self.publish_diagnostics()
+
     def publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name="hmt: pci8134_sim", hardware_id="pci8134_sim")
-        timed_out = self.watchdog.timed_out
-        status.level = DiagnosticStatus.WARN if self.rejected or timed_out else DiagnosticStatus.OK
+        self.reported = self.health()
+        status.level, timed_out = self.reported
         problems = ["command timeout: card command zeroed"] if timed_out else []
         if self.rejected:
             problems.append(f"last rejected: {self.last_reject}")
@@ -413,6 +442,8 @@ class Pci8134Sim(Node):
                     "commands_late": str(self.window.late),
                     "commands_overrun": str(self.window.overruns),
                     "soft_limit_stops": str(self.soft_limits.stops),
+                    "last_rejection": self.last_reject,
+                    "miss_events": self.window.events_text(),
                 },
             )
         )
