@@ -56,10 +56,12 @@ class StampOrder:
     """A stream whose stamps must increase (the driver's readings, the controller's commands in
     realtime): a sample stamped at or before the last one taken is stale (a replay, a
     duplicate); one stamped less than ``min_spacing_s`` after it comes faster than the stream
-    can (0: no such bound)."""
+    can (0: no such bound). With ``repeat_ok`` a sample stamped exactly as the last one is in
+    order too (the driver: a command re-sent for its instant; last write wins)."""
 
-    def __init__(self, min_spacing_s: float = 0.0) -> None:
+    def __init__(self, min_spacing_s: float = 0.0, repeat_ok: bool = False) -> None:
         self.min_spacing_s = min_spacing_s
+        self.repeat_ok = repeat_ok
         self.last: tuple[int, int] | None = None
 
     def refusal(self, key: tuple[int, int]) -> str:
@@ -67,6 +69,8 @@ class StampOrder:
         it, once its content has passed too)."""
         last = self.last
         if last is not None:
+            if key == last and self.repeat_ok:
+                return ""
             if key <= last:
                 return (
                     f"stale: stamped {stamp_s(key):.6f} s, not after the last "

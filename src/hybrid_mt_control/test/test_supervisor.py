@@ -198,3 +198,23 @@ def test_the_running_iae_and_er_max():
     assert (max_p, max_o, sup.samples) == (0.3, 0.004, 3)
     sup.period_done(0.0, 0.0, final=True)
     assert sup.mode == sv.FINISHED and sup.indices()[0] == pytest.approx(0.15)
+
+
+def test_a_missing_reference_commands_zero_motion_then_holds_with_the_step_and_periods():
+    sup = sv.Supervisor(T, 10.0, 0.1, 3 * T, 0.1, reference_timeout_periods=3)
+    assert not sup.reference_missing(0)  # IDLE: the run has not begun, nothing to hold
+    now, step = run(sup, 5)
+    assert sup.reference_missing(step) and sup.reference_missing(step)  # zero motion twice
+    assert sup.mode == sv.RUNNING
+    assert not sup.reference_missing(step)
+    assert sup.mode == sv.HOLD
+    assert sup.hold_reason == f"reference for step {step} missing for 3 periods"
+
+
+def test_a_reference_that_comes_back_restarts_the_count():
+    sup = sv.Supervisor(T, 10.0, 0.1, 3 * T, 0.1, reference_timeout_periods=2)
+    now, step = run(sup, 5)
+    assert sup.reference_missing(step)
+    now, step = run(sup, 1, now, step)  # it came: a normal period
+    assert sup.reference_missing(step)
+    assert sup.mode == sv.RUNNING

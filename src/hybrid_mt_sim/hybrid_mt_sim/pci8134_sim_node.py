@@ -251,7 +251,8 @@ class Pci8134Sim(Node):
         self.rejected = 0
         self.accepted = 0
         self.last_reject = ""
-        self.command_order = StampOrder()  # realtime: a command older than the last is stale
+        # Realtime: a command of an instant before the last accepted one is stale (a replay).
+        self.command_order = StampOrder(repeat_ok=True)
         self.reported = None  # (level, timed out) last published on /diagnostics
 
         self.log = LogThrottle(self.get_logger())

@@ -245,3 +245,16 @@ def test_lockstep_step_check():
     assert lockstep_step_refusal(5, 5) == ""
     assert lockstep_step_refusal(4, 5) is None  # a re-send: ignored, not rejected
     assert lockstep_step_refusal(6, 5) == "axis command for step 6 while waiting for step 5"
+
+
+def test_late_and_overrun_events_keep_the_time_their_instant_opened():
+    window = CommandWindow()
+    window.open((1, 0), 100.0)
+    assert window.expired()  # late
+    window.open((1, 20), 100.02)  # the first one's command never came: an overrun too
+    window.open((1, 40), 100.04)
+    assert list(window.events) == [("late", 100.0), ("overrun", 100.0), ("overrun", 100.02)]
+    assert window.events_text() == "late:100.000000 overrun:100.000000 overrun:100.020000"
+    for k in range(1000):
+        window.open((2, k), 200.0 + k)
+    assert len(window.events) == CommandWindow.EVENTS_KEPT
