@@ -531,7 +531,7 @@ def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
         ),
         figure("graph.realtime_periods", len(intervals_ms), "periods"),
     ]
-    figures += _stall_figures(
+    figures += stall_figures(
         stalls_file,
         driver_reports,
         reports_before,
@@ -558,7 +558,7 @@ def _stop(process, signum: int, timeout_s: float = 10.0) -> None:
             process.wait()
 
 
-def _stall_figures(
+def stall_figures(
     stalls_file: Path,
     driver_reports: list,
     reports_before: int,

@@ -4,10 +4,12 @@
 
 The path is a closed 10 s loop (an 8 mm circle in x-y with small z and tilt waves, the shape of
 trajectory three's motion but periodic, so it can repeat without a jump), repeated for the
-whole run. Reported every 30 s and at the end: control periods, late commands (missed their
-instant's 8 ms window) and overruns (not in by the next instant), the driver's counts, HOLDs,
-IAE and Er,max so far, and the resident memory of every node (growth = leaks or unbounded
-caches).
+whole run, with the GA allocation by default. Reported every 30 s and at the end: control
+periods, late commands (missed their instant's 8 ms window) and overruns (not in by the next
+instant), the driver's counts, HOLDs, IAE and Er,max so far, the allocation breaker and the
+inputs the nodes rejected, and the resident memory of every node (growth = leaks or unbounded
+caches). At the end, as `make bench` does: the p99 of the reading interval, and which late
+commands and overruns a host stall explains (hybrid_mt_bringup.stall_monitor beside the graph).
 """
 
 from __future__ import annotations
@@ -15,17 +17,30 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import psutil
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
-from hybrid_mt_bringup.bench import _circle_csv, circle_gains
+from hybrid_mt_bringup import stall_monitor
+from hybrid_mt_bringup.bench import DRIVER_STATUS, _circle_csv, _stop, circle_gains, stall_figures
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
-from hybrid_mt_control.graph_interface import OBSERVER_QOS, TOPIC_CONTROLLER_STATE, make_executor
+from hybrid_mt_control.graph_interface import (
+    LOOP_QOS,
+    OBSERVER_QOS,
+    TOPIC_CONTROLLER_STATE,
+    TOPIC_JOINT_STATES,
+    make_executor,
+)
+from hybrid_mt_control.machine import load_machine
 from hybrid_mt_msgs.msg import ControllerState
 
 
@@ -33,7 +48,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="soak", description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--output", type=Path, default=Path("out/soak/soak.json"))
-    parser.add_argument("--allocation", default="exact", choices=["exact", "ga", "fixed"])
+    parser.add_argument("--allocation", default="ga", choices=["exact", "ga", "fixed"])
     args = parser.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     duration_s = args.minutes * 60.0
@@ -47,6 +62,11 @@ def main(argv=None) -> int:
             "gains_file": str(circle_gains(args.output.parent).resolve()),
         },
     )
+    stalls_file = args.output.parent / "stall_monitor.json"
+    stalls_file.unlink(missing_ok=True)
+    monitor = subprocess.Popen(
+        [sys.executable, "-m", "hybrid_mt_bringup.stall_monitor", "--output", str(stalls_file)]
+    )
     graph = Graph(nodes, log_dir=args.output.parent / "logs").start()
     rclpy.init(args=[])
     node = Node("hmt_soak_probe")
@@ -57,11 +77,26 @@ def main(argv=None) -> int:
     node.create_subscription(
         ControllerState, TOPIC_CONTROLLER_STATE, lambda m: last.update(state=m), OBSERVER_QOS
     )
+    driver_reports: list = []  # (monotonic time, the driver's miss_events)
+    first_counts: dict = {}  # the driver's counters in its first report: start-up's
+
+    def on_diagnostics(msg) -> None:
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            diag[status.name] = values
+            if status.name == DRIVER_STATUS and "miss_events" in values:
+                events = stall_monitor.parse_miss_events(values["miss_events"])
+                driver_reports.append((time.monotonic(), events))
+                first_counts.setdefault("late", int(values.get("commands_late", "0")))
+                first_counts.setdefault("overrun", int(values.get("commands_overrun", "0")))
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
+    stamps: list = []
     node.create_subscription(
-        DiagnosticArray,
-        "/diagnostics",
-        lambda m: diag.update({s.name: {kv.key: kv.value for kv in s.values} for s in m.status}),
-        50,
+        JointState,
+        TOPIC_JOINT_STATES,
+        lambda m: stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9),
+        LOOP_QOS,
     )
     samples = []
     try:
@@ -97,6 +132,20 @@ def main(argv=None) -> int:
                     "allocation_fallbacks": int(
                         diag.get("hmt: ik_splitter", {}).get("allocation_fallbacks", "0")
                     ),
+                    "allocation_breaker": diag.get("hmt: ik_splitter", {}).get(
+                        "allocation_breaker", ""
+                    ),
+                    "breaker_trips": int(
+                        diag.get("hmt: ik_splitter", {}).get("breaker_trips", "0")
+                    ),
+                    "inputs_rejected": {
+                        name: int(diag.get(f"hmt: {name}", {}).get(key, "0"))
+                        for name, key in (
+                            ("ccpm_controller", "inputs_rejected"),
+                            ("ik_splitter", "commands_refused"),
+                            ("pci8134_sim", "commands_rejected"),
+                        )
+                    },
                     "rss_mb": {k: round(v, 1) for k, v in rss.items()},
                 }
                 samples.append(sample)
@@ -104,7 +153,25 @@ def main(argv=None) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
+        _stop(monitor, signal.SIGTERM)
         graph.stop()
+    # From the driver's first report on: before it is start-up (readings out before the other
+    # processes were up), as in make bench.
+    machine = load_machine("")
+    final_diag = diag.get(DRIVER_STATUS, {})
+    stalls = stall_figures(
+        stalls_file,
+        driver_reports,
+        1 if driver_reports else 0,
+        {
+            stall_monitor.LATE: int(final_diag.get("commands_late", "0"))
+            - first_counts.get("late", 0),
+            stall_monitor.OVERRUN: int(final_diag.get("commands_overrun", "0"))
+            - first_counts.get("overrun", 0),
+        },
+        stall_monitor.event_windows(machine.control_period_s, machine.command_wait_s),
+    )
+    intervals_ms = np.diff(np.array(stamps)) * 1e3
     growth = {}
     if len(samples) >= 3:
         first, final = samples[1]["rss_mb"], samples[-1]["rss_mb"]  # after start-up settles
@@ -115,10 +182,16 @@ def main(argv=None) -> int:
         "samples": samples,
         "rss_growth_mb_after_first_30s": growth,
         "final": samples[-1] if samples else None,
+        "reading_interval_p99_ms": float(np.percentile(intervals_ms, 99))
+        if intervals_ms.size
+        else None,
+        "stall_attribution": stalls,
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=2))
     print(f"soak: wrote {args.output}; memory growth after the first 30 s (MB): {growth}")
+    for item in stalls:
+        print(f"soak: {item['name']} = {item['value']} {item['unit']}")
     return 0
 
 

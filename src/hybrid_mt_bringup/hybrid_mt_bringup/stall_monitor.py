@@ -191,9 +191,12 @@ def reported_in_window(
     each the set of :func:`parse_miss_events`) less those its last report before the window
     already carried (``before``; the start-up's). None when a report in the window has no
     ``miss_events`` (a driver without the key), or there is none."""
-    if not during or any(events is None for events in during):
-        return None
-    return set().union(*during) - (before or set())
+    union: set[tuple[str, float]] = set()
+    for events in during:
+        if events is None:
+            return None
+        union |= events
+    return union - (before or set()) if during else None
 
 
 def gaps_in(

@@ -323,9 +323,9 @@ class CcpmController(Node):
         self.last_platform_pose: np.ndarray | None = None
         self.sent: dict[int, MotionCommand] = {}
         self.inputs = RejectionLog([TOPIC_REFERENCE, TOPIC_JOINT_STATES, TOPIC_PLANNED_PATH])
-        # Realtime readings come once a period; a driver catching up after a stall of its own
-        # publishes two instants as little as a quarter period apart, never a tenth.
-        self.reading_order = StampOrder(self.period_s / 10)
+        # No spacing bound: a driver catching up after a stall of its own publishes two instants
+        # well under a millisecond apart (0.67 ms seen in the bench).
+        self.reading_order = StampOrder()
         self.lockstep_reference_timeout_s = lockstep_feedback_timeout_s
         self.reference_wait_since: float | None = None  # lockstep: readings in, reference not
         self.resend = ResendLimit(0.05)

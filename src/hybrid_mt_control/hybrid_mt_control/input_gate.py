@@ -53,14 +53,12 @@ def stamp_s(key: tuple[int, int]) -> float:
 
 
 class StampOrder:
-    """A stream whose stamps must increase (the driver's readings, the controller's commands in
-    realtime): a sample stamped at or before the last one taken is stale (a replay, a
-    duplicate); one stamped less than ``min_spacing_s`` after it comes faster than the stream
-    can (0: no such bound). With ``repeat_ok`` a sample stamped exactly as the last one is in
-    order too (the driver: a command re-sent for its instant; last write wins)."""
+    """A stream whose stamps must increase (the driver's readings, the controller's commands): a
+    sample stamped at or before the last one taken is stale (a replay, a duplicate). With
+    ``repeat_ok`` a sample stamped exactly as the last one is in order too (the driver: a
+    command re-sent for its instant; last write wins)."""
 
-    def __init__(self, min_spacing_s: float = 0.0, repeat_ok: bool = False) -> None:
-        self.min_spacing_s = min_spacing_s
+    def __init__(self, repeat_ok: bool = False) -> None:
         self.repeat_ok = repeat_ok
         self.last: tuple[int, int] | None = None
 
@@ -68,21 +66,9 @@ class StampOrder:
         """'' if a sample stamped ``key`` is in order, else why not (:meth:`taken` then records
         it, once its content has passed too)."""
         last = self.last
-        if last is not None:
-            if key == last and self.repeat_ok:
-                return ""
-            if key <= last:
-                return (
-                    f"stale: stamped {stamp_s(key):.6f} s, not after the last "
-                    f"{stamp_s(last):.6f} s"
-                )
-            gap_s = stamp_s(key) - stamp_s(last)
-            if gap_s < self.min_spacing_s:
-                return (
-                    f"stamped {gap_s * 1e3:.3f} ms after the last, less than "
-                    f"{self.min_spacing_s * 1e3:g} ms"
-                )
-        return ""
+        if last is None or key > last or (key == last and self.repeat_ok):
+            return ""
+        return f"stale: stamped {stamp_s(key):.6f} s, not after the last {stamp_s(last):.6f} s"
 
     def taken(self, key: tuple[int, int]) -> None:
         self.last = key

@@ -15,12 +15,12 @@ from hybrid_mt_control.validation import frame_refusal, validate_axis_command
 
 
 def test_a_stale_or_duplicated_stamp_is_refused_and_only_a_taken_one_moves_the_order():
-    order = StampOrder(min_spacing_s=0.002)
+    order = StampOrder()
     assert order.refusal((1, 0)) == ""
     order.taken((1, 0))
     assert order.refusal((1, 0)).startswith("stale: stamped 1.000000 s")
     assert order.refusal((0, 980_000_000)).startswith("stale")
-    assert "less than 2 ms" in order.refusal((1, 1_000_000))
+    assert order.refusal((1, 1)) == ""  # a driver catching up: any later stamp
     assert order.refusal((1, 20_000_000)) == ""
     # Not taken (its content failed): the order still stands at 1.0 s.
     assert order.refusal((1, 10_000_000)) == ""

@@ -136,6 +136,8 @@ class MuAllocator(Node):
             response.message = str(exc)
             response.mu_x = response.mu_y = 1.0
             response.strategy = strategy
+            if self.rejected == 1:  # OK -> WARN: published at once, not at the heartbeat
+                self.publish_diagnostics()
             return response
         self.served += 1
         self.solve_times.append(result.solve_time_s)
