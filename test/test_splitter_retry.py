@@ -8,6 +8,7 @@ import types
 
 import pytest
 import rclpy
+from rclpy.serialization import serialize_message
 from rclpy.task import Future
 
 from hybrid_mt_control.graph_interface import array_to_vector
@@ -41,7 +42,7 @@ def _splitter(*parameters: str):
     return node, published
 
 
-def _command(step: int) -> MotionCommand:
+def _command(step: int) -> bytes:
     msg = MotionCommand(
         step_index=step,
         delta_pose=array_to_vector([0.05, 0.02, 0, 0, 0, 0]),
@@ -50,7 +51,7 @@ def _command(step: int) -> MotionCommand:
     )
     msg.header.frame_id = "hmt_base"
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(step * 20_000_000, 1_000_000_000)
-    return msg
+    return serialize_message(msg)  # the splitter's subscription is raw
 
 
 def _answer(mu_x: float) -> AllocateMotion.Response:

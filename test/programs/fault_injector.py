@@ -14,10 +14,10 @@ process's on Linux, so the test can line its observations up with the injector's
     fault_injector.py wrong_frame FRAME
         Lockstep: on every scale reading of instant n, publish in frame FRAME an axis command for
         step n (the current instant, non-zero values), a motion command for steps n + 1, n + 2
-        (a real one's copy with a larger delta), references for steps n + 1 .. n + 3 (real
-        copies, pose moved), and every 25 instants a 2-pose path. Once the controller reports
-        FINISHED, publish only the path for 2.5 s (so it is the controller's last rejection),
-        then exit.
+        (a real one's copy with a larger delta), references for steps n + 1, n + 2, n + 11,
+        n + 12 (real copies, pose moved), and every 25 instants a 2-pose path. Once the
+        controller reports FINISHED, publish only the path for 2.5 s (so it is the controller's
+        last rejection), then exit.
     fault_injector.py nan_path COUNT
         Publish COUNT 2-pose paths in hmt_base with a NaN position, 0.2 s apart (latched).
 """
@@ -35,6 +35,7 @@ from nav_msgs.msg import Path
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
@@ -103,28 +104,35 @@ def spin_for(executor, seconds: float, until=None) -> bool:
 
 def flood(node, executor, rate_hz: float, duration_s: float, gap_s: float, topics) -> int:
     heard = {t: deque(maxlen=400) for t in REPLAYED}
-    for topic in REPLAYED:
+    listeners = [
         node.create_subscription(
             TYPES[topic],
             topic,
             lambda m, t=topic: heard[t].append((time.monotonic(), m)),
             LISTEN,
         )
+        for topic in REPLAYED
+    ]
     pubs = {
         t: node.create_publisher(TYPES[t], t, LATCHED if t == "/hmt/planned_path" else STREAM)
         for t in topics
     }
+
     # Until every stream has a real sample at least 0.5 s old and every publisher is matched.
     def ready():
         now = time.monotonic()
-        old = all(
-            heard[t] and now - heard[t][0][0] >= 0.5 for t in topics if t in REPLAYED
-        )
+        old = all(heard[t] and now - heard[t][0][0] >= 0.5 for t in topics if t in REPLAYED)
         return old and all(p.get_subscription_count() > 0 for p in pubs.values())
 
     if not spin_for(executor, 30.0, ready):
-        emit(error="no real samples or no subscribers", heard={t: len(v) for t, v in heard.items()})
+        emit(
+            error="no real samples or no subscribers", heard={t: len(v) for t, v in heard.items()}
+        )
         return 1
+    # The real samples are recorded: stop listening, or this process would also take its own
+    # flood of every topic it listens to (a participant hears its own publishers).
+    for listener in listeners:
+        node.destroy_subscription(listener)
     burst = 25  # messages per burst; the loop sleeps to the next burst's slot
     for i, topic in enumerate(topics):
         if i:
@@ -146,6 +154,8 @@ def flood(node, executor, rate_hz: float, duration_s: float, gap_s: float, topic
         else:
             messages, detail = [Bool(data=False)], {}
         pub = pubs[topic]
+        # Serialized once: the flood is the same bytes over and over, as a replayed bag's are.
+        messages = [serialize_message(m) for m in messages]
         n_total = int(round(rate_hz * duration_s))
         start = time.monotonic()
         sent = 0
@@ -221,14 +231,21 @@ def wrong_frame(node, executor, frame: str) -> int:
                 cmd.delta_pose.y -= 150.0
                 motion_pub.publish(cmd)
                 counts["motion"] += 1
-        for k in (n + 1, n + 2, n + 3):
-            if k in refs:
-                ref = copy.deepcopy(refs[k])
-                ref.header.frame_id = frame
-                ref.pose.x += 0.5
-                ref.pose.z -= 0.5
-                ref_pub.publish(ref)
-                counts["reference"] += 1
+        # Samples the generator has published (n + 1, n + 2) and samples it has not yet
+        # (n + 11, n + 12: it runs 10 ahead), so that taking either the first or the last
+        # copy of a step would change the run.
+        newest = max(refs) if refs else None
+        for k in (n + 1, n + 2, n + 11, n + 12):
+            real = refs.get(k, refs.get(newest))
+            if real is None or k >= real.total_steps:
+                continue
+            ref = copy.deepcopy(real)
+            ref.step_index = k
+            ref.header.stamp, ref.header.frame_id = stamp_of(k), frame
+            ref.pose.x += 0.5
+            ref.pose.z -= 0.5
+            ref_pub.publish(ref)
+            counts["reference"] += 1
         if n % 25 == 0:
             path_pub.publish(small_path(frame))
             counts["path"] += 1

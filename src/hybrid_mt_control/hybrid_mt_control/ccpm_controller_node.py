@@ -56,8 +56,10 @@ from hybrid_mt_control.control_law import (
 )
 from hybrid_mt_control.graph_interface import (
     FRAME_BASE,
-    LATCHED_QOS,
+    LOOP_INPUT_QOS,
     LOOP_QOS,
+    PATH_INPUT_QOS,
+    REFERENCE_INPUT_QOS,
     SERVICE_ESTOP,
     SERVICE_RESET,
     STREAM_QOS,
@@ -81,8 +83,8 @@ from hybrid_mt_control.input_gate import (
     RejectionLog,
     ResendLimit,
     StampOrder,
+    cdr_header,
     reference_window_refusal,
-    stamp_key,
 )
 from hybrid_mt_control.kinematics import (
     forward_kinematics,
@@ -126,6 +128,7 @@ class StoredReference(NamedTuple):
     data: np.ndarray
     frames: np.ndarray
     final: bool
+    raw: bytes = b""  # the message as it came (a copy of it is a duplicate)
 
     @property
     def sample(self) -> ReferenceSample:
@@ -143,7 +146,9 @@ class StoredReference(NamedTuple):
         )
 
 
-def stored_reference(msg: TaskSpaceReference, period_s: float) -> StoredReference:
+def stored_reference(
+    msg: TaskSpaceReference, period_s: float, raw: bytes = b""
+) -> StoredReference:
     """The compact copy of a reference message, Frenet frames computed exactly as
     ``Trajectory.position_frame`` / ``orientation_frame`` do."""
     data = np.array(
@@ -156,7 +161,7 @@ def stored_reference(msg: TaskSpaceReference, period_s: float) -> StoredReferenc
     tp, np_, kp = frenet_frame(rate[:3], accel[:3], period_s=period_s)
     to, no, ko = frenet_frame(rate[3:], accel[3:], period_s=period_s)
     frames = np.concatenate([tp, np_, [float(kp)], to, no, [float(ko)]])
-    return StoredReference(data, frames, bool(msg.final))
+    return StoredReference(data, frames, bool(msg.final), raw)
 
 
 def pose_stamped(pose: np.ndarray, stamp) -> PoseStamped:
@@ -341,12 +346,15 @@ class CcpmController(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # Transient-local like the stream: a controller that comes up after the generator has
         # begun (it starts on its first subscriber, which may be an observer) still gets sample 0.
+        # Raw: a replay or a duplicate is dropped on its header, before it is decoded.
         self.create_subscription(
-            TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, STREAM_QOS
+            TaskSpaceReference, TOPIC_REFERENCE, self.on_reference, REFERENCE_INPUT_QOS, raw=True
         )
-        self.create_subscription(JointState, TOPIC_JOINT_STATES, self.on_readings, LOOP_QOS)
+        self.create_subscription(
+            JointState, TOPIC_JOINT_STATES, self.on_readings, LOOP_INPUT_QOS, raw=True
+        )
         # Raw: a repeated or flooding path is compared as bytes, not decoded (500 poses).
-        self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, LATCHED_QOS, raw=True)
+        self.create_subscription(Path, TOPIC_PLANNED_PATH, self.on_path, PATH_INPUT_QOS, raw=True)
         self.create_subscription(Bool, TOPIC_ESTOP, self.on_estop_topic, LOOP_QOS)
         self.handshake_sub = (
             None
@@ -441,27 +449,25 @@ class CcpmController(Node):
         current = sup.reference_index(self.next_step)
         return (min(sup.hold_index, current) if sup.mode == sv.HOLD else current) - 1
 
-    def on_reference(self, msg: TaskSpaceReference) -> None:
-        step = msg.step_index
+    def on_reference(self, raw: bytes) -> None:
+        head = cdr_header(raw)
+        if head is None:
+            self.reject(TOPIC_REFERENCE, f"{TOPIC_REFERENCE}: truncated message")
+            return
+        _, frame_id, step = head
         stored = self.ref_cache.get(step)
-        if stored is not None:
-            data = np.array(
-                [
-                    vector_to_array(v)
-                    for v in (msg.pose, msg.velocity, msg.acceleration, msg.next_increment)
-                ]
-            )
-            if np.array_equal(data, stored.data) and msg.header.frame_id == FRAME_BASE:
-                self.inputs.duplicate()  # the lockstep generator re-sends while it waits
-                if self.clock_mode == "lockstep":
-                    self.process_ready()
-                return
-        why = frame_refusal(TOPIC_REFERENCE, msg.header.frame_id, FRAME_BASE)
+        if stored is not None and stored.raw == raw:
+            self.inputs.duplicate()  # the lockstep generator re-sends while it waits
+            if self.clock_mode == "lockstep":
+                self.process_ready()
+            return
+        why = frame_refusal(TOPIC_REFERENCE, frame_id, FRAME_BASE)
         if not why and stored is not None:
             why = f"step_index {step} already has a different sample (the first is kept)"
-        if not why and isinstance(step, int):
+        if not why:
             why = reference_window_refusal(step, self.keep_from(), REFERENCE_CACHE_LIMIT)
         if not why:
+            msg = deserialize_message(raw, TaskSpaceReference)
             why = validate_reference(
                 step,
                 msg.total_steps,
@@ -473,7 +479,7 @@ class CcpmController(Node):
         if why:
             self.reject(TOPIC_REFERENCE, f"reference: {why}")
             return
-        self.ref_cache[step] = stored_reference(msg, self.period_s)
+        self.ref_cache[step] = stored_reference(msg, self.period_s, raw)
         if self.clock_mode == "lockstep":
             self.process_ready()
 
@@ -518,8 +524,12 @@ class CcpmController(Node):
             cmd.platform_pose = array_to_vector(platform_pose)
         self.command_pub.publish(cmd)
 
-    def on_readings(self, msg: JointState) -> None:
-        key = stamp_key(msg.header.stamp)
+    def on_readings(self, raw: bytes) -> None:
+        head = cdr_header(raw, with_step=False)
+        if head is None:
+            self.reject(TOPIC_JOINT_STATES, f"{TOPIC_JOINT_STATES}: truncated message")
+            return
+        key = head[0]
         if self.clock_mode == "realtime":
             # Order first (a replayed or duplicated reading costs a comparison), then content.
             why = self.reading_order.refusal(key)
@@ -527,7 +537,7 @@ class CcpmController(Node):
                 self.reject(TOPIC_JOINT_STATES, f"{TOPIC_JOINT_STATES}: {why}")
                 return
         else:
-            step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.period_s)
+            step = stamp_to_step(key[0], key[1], self.period_s)
             if step < self.next_step or step in self.readings:
                 # The driver is waiting for this step's command: re-send it (rate-limited).
                 if step in self.sent and self.resend.allow(step, time.monotonic()):
@@ -536,6 +546,7 @@ class CcpmController(Node):
                     self.inputs.duplicate()
                 self.supervisor.reading_arrived(time.monotonic())
                 return
+        msg = deserialize_message(raw, JointState)
         why = validate_joint_state(msg.name, msg.position)
         if why:
             self.reject(TOPIC_JOINT_STATES, why)

@@ -60,6 +60,31 @@ LOOP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
+#: The loop nodes' own input queues (a subscription's depth is its own, whatever the writer's):
+#: deep enough that a flood on an input, which the node drops on its header, does not push the
+#: loop's samples out of the queue before they are taken. A reference lost so, with the
+#: generator far ahead, held the controller a second later on the missing sample.
+INPUT_DEPTH = 1000
+LOOP_INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=INPUT_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+REFERENCE_INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=INPUT_DEPTH,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: The planned path as the controller takes it: latched (a late joiner gets the last one) and
+#: with room for copies, which it drops on their bytes.
+PATH_INPUT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: Observers (monitor, recorder) keep a deep queue of their own so a burst does not overflow it.
 OBSERVER_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

@@ -43,6 +43,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from hybrid_mt_control.allocation_split import (
     ALLOCATION_INPUTS,
@@ -53,7 +54,7 @@ from hybrid_mt_control.allocation_split import (
 from hybrid_mt_control.control_law import compile_kernels, split_motion
 from hybrid_mt_control.graph_interface import (
     FRAME_BASE,
-    LOOP_QOS,
+    LOOP_INPUT_QOS,
     SERVICE_ALLOCATE,
     STREAM_QOS,
     TOPIC_AXIS_COMMAND,
@@ -66,7 +67,13 @@ from hybrid_mt_control.graph_interface import (
     run_node,
     vector_to_array,
 )
-from hybrid_mt_control.input_gate import RejectionLog, ResendLimit, StampOrder, stamp_key
+from hybrid_mt_control.input_gate import (
+    RejectionLog,
+    ResendLimit,
+    StampOrder,
+    cdr_header,
+    stamp_key,
+)
 from hybrid_mt_control.kinematics import inverse_kinematics
 from hybrid_mt_control.splitter_policy import (
     AllocationBreaker,
@@ -190,7 +197,10 @@ class IkSplitter(Node):
         self.client = self.create_client(AllocateMotion, SERVICE_ALLOCATE)
         self.axis_pub = self.create_publisher(AxisCommand, TOPIC_AXIS_COMMAND, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, LOOP_QOS)
+        # Raw: a repeat or a replay is dropped on its header, before it is decoded.
+        self.create_subscription(
+            MotionCommand, TOPIC_MOTION_COMMAND, self.on_command, LOOP_INPUT_QOS, raw=True
+        )
         self.queue: list[MotionCommand] = []
         self.breaker = AllocationBreaker(probe_s)
         self.probe_future = None
@@ -218,9 +228,16 @@ class IkSplitter(Node):
         self.deadline_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
 
-    def on_command(self, msg: MotionCommand) -> None:
-        # Cheapest first: a repeat or a replay is dropped before the message is looked at.
-        step, key = msg.step_index, stamp_key(msg.header.stamp)
+    def on_command(self, raw: bytes) -> None:
+        # Cheapest first: a repeat or a replay is dropped on its header, before it is decoded.
+        head = cdr_header(raw)
+        if head is None:
+            self.refused += 1
+            self.last_refusal = self.inputs.reject(
+                TOPIC_MOTION_COMMAND, f"{TOPIC_MOTION_COMMAND}: truncated message"
+            )
+            return
+        key, frame_id, step = head
         sent = self.sent.get(step)
         if sent is not None and stamp_key(sent.header.stamp) == key:
             # Re-sent by the controller while the lockstep driver waits: send the answer again.
@@ -229,20 +246,20 @@ class IkSplitter(Node):
             else:
                 self.inputs.duplicate()
             return
-        if (self.in_flight is not None and self.in_flight[0].step_index == step) or any(
-            m.step_index == step and stamp_key(m.header.stamp) == key for m in self.queue
-        ):
+        waiting = self.queue + ([self.in_flight[0]] if self.in_flight is not None else [])
+        if any(m.step_index == step and stamp_key(m.header.stamp) == key for m in waiting):
             self.inputs.duplicate()
             return
-        why = frame_refusal(TOPIC_MOTION_COMMAND, msg.header.frame_id, FRAME_BASE)
+        why = frame_refusal(TOPIC_MOTION_COMMAND, frame_id, FRAME_BASE)
         if not why:
+            why = self.command_order.refusal(key)
+        if not why:
+            msg = deserialize_message(raw, MotionCommand)
             why = validate_motion_command(
                 vector_to_array(msg.delta_pose),
                 vector_to_array(msg.reference_increment),
                 vector_to_array(msg.platform_pose),
             )
-        if not why:
-            why = self.command_order.refusal(key)
         if why:
             self.refused += 1
             self.last_refusal = f"step {step}: {why}"

@@ -10,6 +10,8 @@ Times are plain floats of a monotonic clock and stamps (sec, nanosec) tuples, pa
 
 from __future__ import annotations
 
+import struct
+
 
 def topic_key(topic: str) -> str:
     """/hmt/axis_command -> axis_command (the /diagnostics key suffix)."""
@@ -102,3 +104,26 @@ def reference_window_refusal(step: int, keep_from: int, window: int) -> str:
     if step >= keep_from + window:
         return f"step_index {step} is {window} or more samples ahead of {keep_from}"
     return ""
+
+
+def cdr_header(raw: bytes, with_step: bool = True):
+    """``(stamp key, frame_id, step_index)`` of a serialized message (CDR, as a raw subscription
+    hands it over) that starts with a std_msgs/Header, followed, ``with_step``, by a uint32
+    (the step_index of every hybrid_mt_msgs stream; else None). Read in place: a copy to drop
+    costs well under a microsecond instead of the 26-54 us of decoding it (measured here).
+    None when ``raw`` is too short for it."""
+    if len(raw) < 16:
+        return None
+    order = "<" if raw[1] & 1 else ">"  # encapsulation 0x0001: little-endian CDR
+    sec, nanosec, length = struct.unpack_from(order + "iII", raw, 4)
+    end = 16 + length
+    if length == 0 or end > len(raw):
+        return None
+    frame_id = raw[16 : end - 1].decode("utf-8", "replace")
+    step = None
+    if with_step:
+        at = 4 + ((end - 4 + 3) & ~3)  # uint32 alignment, counted from the encapsulation's end
+        if at + 4 > len(raw):
+            return None
+        (step,) = struct.unpack_from(order + "I", raw, at)
+    return (sec, nanosec), frame_id, step

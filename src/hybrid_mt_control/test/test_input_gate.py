@@ -103,3 +103,24 @@ def test_the_breaker_opens_on_a_timeout_probes_once_a_period_and_closes_on_an_an
     assert not breaker.answered()
     assert (breaker.trips, breaker.probes) == (1, 2)
     assert breaker.timed_out(20.0) and breaker.trips == 2
+
+
+def test_the_header_read_in_place_is_the_decoded_one():
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from hybrid_mt_control.input_gate import cdr_header
+    from hybrid_mt_msgs.msg import AxisCommand, MotionCommand, TaskSpaceReference
+
+    for frame in ("hmt_base", "", "a", "abcd", "map12"):  # every alignment of the step after it
+        for kind in (AxisCommand, MotionCommand, TaskSpaceReference):
+            msg = kind(step_index=4_000_000_007)
+            msg.header.frame_id = frame
+            msg.header.stamp.sec, msg.header.stamp.nanosec = -3, 999_999_999
+            assert cdr_header(serialize_message(msg)) == ((-3, 999_999_999), frame, 4_000_000_007)
+        reading = JointState(name=["leg_1"], position=[0.28])
+        reading.header.frame_id = frame
+        reading.header.stamp.sec = 12
+        assert cdr_header(serialize_message(reading), with_step=False) == ((12, 0), frame, None)
+    assert cdr_header(b"\x00\x01\x00\x00") is None
+    assert cdr_header(serialize_message(AxisCommand())[:18]) is None

@@ -37,6 +37,8 @@ command. In lockstep, time does not advance without a command, so there is nothi
 
 from __future__ import annotations
 
+import sys
+import threading
 import time
 
 import numpy as np
@@ -44,6 +46,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -64,7 +67,7 @@ from hybrid_mt_control.graph_interface import (
     run_node,
     step_to_stamp,
 )
-from hybrid_mt_control.input_gate import StampOrder, stamp_key
+from hybrid_mt_control.input_gate import StampOrder, cdr_header
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, load_trajectory
 from hybrid_mt_control.validation import frame_refusal, validate_axis_command
@@ -258,7 +261,10 @@ class Pci8134Sim(Node):
         self.log = LogThrottle(self.get_logger())
         self.joint_pub = self.create_publisher(JointState, TOPIC_JOINT_STATES, STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(AxisCommand, TOPIC_AXIS_COMMAND, self.on_command, LOOP_QOS)
+        # Raw: a replayed command is dropped on its header, before it is decoded.
+        self.create_subscription(
+            AxisCommand, TOPIC_AXIS_COMMAND, self.on_command, LOOP_QOS, raw=True
+        )
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.clock_mode == "lockstep":
             self.clock_pub = self.create_publisher(ClockMsg, "/clock", CLOCK_QOS)
@@ -273,11 +279,17 @@ class Pci8134Sim(Node):
                     f"command_wait_s {self.command_wait_s} s must be shorter than "
                     f"the simulation step {self.timing.sim_step_s} s"
                 )
-            self.create_timer(self.timing.sim_step_s, self.realtime_tick, clock=wall)
-            self.wait_timer = self.create_timer(
-                max(self.command_wait_s, 1e-4), self.on_wait_expired, clock=wall
+            # The card's clock is its own thread, as a card's is its own hardware: commands (a
+            # flood of them too) are taken on the executor's thread and cannot stretch it. The
+            # lock orders the two; the GIL is handed over within 0.5 ms, not the default 5 ms.
+            sys.setswitchinterval(0.0005)
+            self.lock = threading.RLock()
+            self.wait_deadline: float | None = None  # the open window's, monotonic s
+            self.stopping = threading.Event()
+            self.clock_thread = threading.Thread(
+                target=self.run_card_clock, name="card_clock", daemon=True
             )
-            self.wait_timer.cancel()
+            self.clock_thread.start()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
         self.get_logger().info(
             f"pci8134_sim ready: {self.clock_mode}, control "
@@ -287,9 +299,7 @@ class Pci8134Sim(Node):
 
     # -- commands -------------------------------------------------------------------------------
     def validate(self, msg: AxisCommand) -> str:
-        return frame_refusal(
-            TOPIC_AXIS_COMMAND, msg.header.frame_id, FRAME_BASE
-        ) or validate_axis_command(msg.leg_command, msg.base_command, self.max_command)
+        return validate_axis_command(msg.leg_command, msg.base_command, self.max_command)
 
     def reject(self, why: str) -> None:
         self.rejected += 1
@@ -297,14 +307,28 @@ class Pci8134Sim(Node):
         self.log("warning", "reject", lambda: f"rejected: {why}")
         self.report_if_changed()
 
-    def on_command(self, msg: AxisCommand) -> None:
-        key = stamp_key(msg.header.stamp)
-        # Realtime: order first (a replayed command costs a comparison); a command of an
+    def on_command(self, raw: bytes) -> None:
+        if self.clock_mode == "realtime":
+            with self.lock:
+                self.take_command(raw)
+        else:
+            self.take_command(raw)
+
+    def take_command(self, raw: bytes) -> None:
+        head = cdr_header(raw)
+        if head is None:
+            self.reject(f"{TOPIC_AXIS_COMMAND}: truncated message")
+            return
+        key, frame_id, step = head
+        # Order first (a replayed command costs a comparison): in realtime a command of an
         # earlier instant than one already taken must not replace it (last write wins).
         why = self.command_order.refusal(key) if self.clock_mode == "realtime" else ""
         if why:
-            why = f"{TOPIC_AXIS_COMMAND} step {msg.step_index}: {why}"
+            why = f"{TOPIC_AXIS_COMMAND} step {step}: {why}"
         else:
+            why = frame_refusal(TOPIC_AXIS_COMMAND, frame_id, FRAME_BASE)
+        if not why:
+            msg = deserialize_message(raw, AxisCommand)
             why = self.validate(msg)
         if self.clock_mode == "lockstep" and not why:
             why = lockstep_step_refusal(msg.step_index, self.control_step)
@@ -364,6 +388,32 @@ class Pci8134Sim(Node):
                 "zero command written to the card"
             )
 
+    def run_card_clock(self) -> None:
+        """Realtime: a tick every simulation step (a late one is not repeated: the next is on
+        the grid, as an rcl timer's), and the command window's deadline in between."""
+        step_s = self.timing.sim_step_s
+        next_tick = time.monotonic() + step_s
+        while not self.stopping.is_set():
+            deadline = (
+                next_tick if self.wait_deadline is None else min(next_tick, self.wait_deadline)
+            )
+            wait_s = deadline - time.monotonic()
+            if wait_s > 0 and self.stopping.wait(wait_s):
+                return
+            with self.lock:
+                now = time.monotonic()
+                if self.wait_deadline is not None and now >= self.wait_deadline:
+                    self.on_wait_expired()
+                if now >= next_tick:
+                    self.realtime_tick()
+                    next_tick += step_s * (1 + int((now - next_tick) // step_s))
+
+    def destroy_node(self):
+        if self.clock_mode == "realtime":
+            self.stopping.set()
+            self.clock_thread.join(timeout=1.0)
+        return super().destroy_node()
+
     def realtime_tick(self) -> None:
         self.check_command_timeout()
         if self.window.close_overdue():  # still open a whole tick later
@@ -373,13 +423,13 @@ class Pci8134Sim(Node):
             stamp = self.get_clock().now().to_msg()
             self.window.open((stamp.sec, stamp.nanosec), time.monotonic())
             self.publish_readings(stamp)
-            self.wait_timer.reset()
+            self.wait_deadline = time.monotonic() + self.command_wait_s
             return
         self.step_plants()
 
     def finish_wait(self) -> None:
         """Run the held tick of the current instant, its command window closed."""
-        self.wait_timer.cancel()
+        self.wait_deadline = None
         self.step_plants()
 
     def on_wait_expired(self) -> None:
@@ -423,6 +473,13 @@ class Pci8134Sim(Node):
             self.publish_diagnostics()
 
     def publish_diagnostics(self) -> None:
+        if self.clock_mode == "realtime":
+            with self.lock:  # the clock thread changes what is reported
+                self.write_diagnostics()
+        else:
+            self.write_diagnostics()
+
+    def write_diagnostics(self) -> None:
         status = DiagnosticStatus(name="hmt: pci8134_sim", hardware_id="pci8134_sim")
         self.reported = self.health()
         status.level, timed_out = self.reported
