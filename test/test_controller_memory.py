@@ -4,6 +4,7 @@ while held (the node driven in this process through its callbacks; no other proc
 import numpy as np
 import pytest
 import rclpy
+from rclpy.serialization import serialize_message
 
 from hybrid_mt_control import ccpm_controller_node as cc
 from hybrid_mt_control.trajectories import paper_trajectory
@@ -20,6 +21,14 @@ def controller(isolated_domain):
     rclpy.try_shutdown()
 
 
+def sample(trajectory, n: int, step_index=None) -> bytes:
+    """Reference n as the controller's raw subscription hands it over."""
+    msg = reference_message(trajectory, n)
+    if step_index is not None:
+        msg.step_index = step_index
+    return serialize_message(msg)
+
+
 def test_reference_cache_is_bounded_while_running_and_keeps_the_held_sample(
     controller, monkeypatch
 ):
@@ -28,13 +37,28 @@ def test_reference_cache_is_bounded_while_running_and_keeps_the_held_sample(
     controller.supervisor.mode = ControllerState.MODE_RUNNING
     for n in range(300):
         controller.next_step = max(0, n - 10)  # the generator runs 10 samples ahead
-        controller.on_reference(reference_message(trajectory, n))
-        assert len(controller.ref_cache) <= 51, n
-    assert min(controller.ref_cache) >= 289 - 1 - 51
-    # Held at sample 290: the path's time runs on, the held sample stays for the resume.
+        controller.on_reference(sample(trajectory, n))
+        controller.prune_references()  # the once-a-second sweep, here every sample
+        assert len(controller.ref_cache) <= 12, n
+    assert min(controller.ref_cache) == 289 - 1
+    # A sample beyond the window is refused (a flood of far-ahead copies cannot grow it), and
+    # so is a different sample for a step already kept; a copy of a kept one is a duplicate.
+    before = dict(controller.inputs.by_topic)
+    controller.on_reference(sample(trajectory, 100, step_index=288 + 50))
+    assert "step_index 338 is 50 or more samples ahead of 288" in controller.inputs.last
+    controller.on_reference(sample(trajectory, 5, step_index=295))
+    assert "step_index 295 already has a different sample" in controller.inputs.last
+    duplicates = controller.inputs.duplicates
+    controller.on_reference(sample(trajectory, 295))
+    assert controller.inputs.by_topic["reference"] == before["reference"] + 2
+    assert controller.inputs.duplicates == duplicates + 1
+    # Held at sample 290: the path's time runs on, the held sample stays for the resume, and
+    # the cache stays within the window from it.
     controller.supervisor.mode, controller.supervisor.hold_index = ControllerState.MODE_HOLD, 290
     for n in range(300, 401):
         controller.next_step = n - 10
-        controller.on_reference(reference_message(trajectory, n))
-    assert 290 in controller.ref_cache and len(controller.ref_cache) <= 401 - 289
+        controller.on_reference(sample(trajectory, n))
+        controller.prune_references()
+    assert 290 in controller.ref_cache and len(controller.ref_cache) <= 50
+    assert max(controller.ref_cache) == 289 + 50 - 1
     np.testing.assert_array_equal(controller.ref_cache[290].data[0], trajectory.pose[290])

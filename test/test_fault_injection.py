@@ -5,28 +5,26 @@ The observer here uses only rclpy, the message packages and literal topic names 
 profiles of its own; nothing of the nodes' code. Starting the graph (hybrid_mt_bringup.runner,
 and the bench's circle path as a long realtime trajectory) is setup, not observation.
 
-Timing bounds were measured on this machine (2 cores, shared with other test sessions: load
-average 1.5-7 while measuring) before they were fixed:
+Timing bounds were measured on this machine (2 cores, shared) before they were fixed; the timed
+tests run the loop nodes at nice -10, as the bench does (a controller runs ahead of other work
+on its host), and the observer too while it times a latency:
 
-* allocation service killed (realtime, GA, 150 periods at the fallback, 4 runs): observer
-  latency reading -> axis command at the fallback median 2.7-3.2 ms, p99 4.4-5.9 ms, max
-  5.6-7.0 ms (111 ms in a run at load 5); with the service before the kill median 4.5-5.5 ms.
-  Missed periods 0 in every run; the service is back 2.1-2.2 s after its restart; the breaker
-  opened 11-145 ms after the kill. The spec's bound (every command within 4 ms) is kept.
-* trajectory generator killed (3 runs): HOLD 56-59 ms after the state of the last sample (k = 3);
-  the generator was 114-166 samples ahead of the controller at the kill (it starts on its
-  first subscriber, before the controller's start handshake ends), so the HOLD came 2.3-3.4 s
-  after the kill; the largest gap in the motion commands before it 22.7-26.3 ms.
-* card driver killed (6 runs): HOLD state 81-88 ms after the last reading; ERROR diagnostics
+* allocation service killed (realtime, GA, 150 periods at the fallback, 8 runs): observer
+  latency reading -> axis command at the fallback median 2.7-3.5 ms, p99 4.4-6.1 ms, max
+  5.5-7.9 ms. Missed periods 0 in every run; the service is back 2.1-3.1 s after its restart;
+  the breaker opened 9-233 ms after the kill (the first request after it).
+* trajectory generator killed (4 runs): HOLD 56-59 ms after the state of the last sample
+  (k = 3); the generator was 114-192 samples ahead of the controller at the kill (it starts on
+  its first subscriber, before the controller's start handshake ends), so the HOLD came
+  2.3-3.9 s after the kill; the largest gap in the motion commands before it 22.7-26.3 ms.
+* card driver killed (7 runs): HOLD state 81-92 ms after the last reading; ERROR diagnostics
   0.3-1.7 ms after the HOLD state.
-* floods, 5000 messages in 1 s (3 runs at load 1.5-2.5): the injector reached 4940-5000/s
-  (3600-4500/s at load 5-7). Counted by the node: reference 69-88 % (30 % at load 7), joint
-  states 99-100 %, motion command 40-54 %, axis command 98-100 %, planned path 33-41 % (its
-  reader queue is depth 1). Period p99: reference 38-48 ms, joint states 24-64 ms, motion
-  command 80-152 ms (39-43 of 60 steps), axis command 29-61 ms, planned path 23-24 ms, estop
-  24-28 ms: the 25 ms bound is the spec's.
-* wrong frame (lockstep, 2 runs): the injected axis command of a step reached the observer
-  before the splitter's in 222 and 336 of 500 steps.
+* floods, 5000 messages in 1 s, serialized once (8 runs): the injector reached 4990-5000/s.
+  Counted by the node: 100 % on every loop topic, planned path 25-57 % (the rest is lost in its
+  queue inside DDS). Period p99 20.1-23.5 ms on every topic (before the raw subscriptions, the
+  deeper input queues and the driver's clock thread: 24-152 ms, with HOLDs).
+* wrong frame (lockstep, 4 runs): the injected axis command of a step reached the observer
+  before the splitter's in 222-336 of 500 steps.
 """
 
 import math

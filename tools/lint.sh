@@ -7,6 +7,8 @@ RUFF=.venv/bin/ruff
 MYPY=.venv/bin/mypy
 CORE=(
   src/hybrid_mt_control/hybrid_mt_control/{machine,splitter_policy,supervisor,validation}.py
+  src/hybrid_mt_control/hybrid_mt_control/input_gate.py
+  src/hybrid_mt_bringup/hybrid_mt_bringup/stall_monitor.py
   src/hybrid_mt_control/hybrid_mt_control/{kinematics,contour,control_law,trajectories}.py
   src/hybrid_mt_sim/hybrid_mt_sim/{card,plants,scales,driver_policy}.py
   src/hybrid_mt_ga/hybrid_mt_ga/{objective,allocation,closed_loop,gains_file,tuning}.py

@@ -11,7 +11,9 @@ QoS choices:
   does), 100 samples (2 s at 20 ms) of slack absorb a slow subscriber without unbounded growth,
   and an observer that joins a little late (a recorder, a monitor: ``OBSERVER_QOS``) still gets
   the first samples of a run. The nodes of the loop subscribe VOLATILE (``LOOP_QOS``): after a
-  restart they must not act on stale samples.
+  restart they must not act on stale samples; their inputs keep a 1000-deep queue of their own
+  (``LOOP_INPUT_QOS``, ``REFERENCE_INPUT_QOS``: the controller takes the reference
+  transient-local), so a flood they drop on its header does not push the loop's samples out.
 * The planned path is RELIABLE, TRANSIENT_LOCAL, depth 1 ("latched"): a subscriber that
   starts later (a recorder, a viewer) still gets it.
 * /clock follows ROS convention (rclpy's own clock QoS is best effort; we publish reliable
