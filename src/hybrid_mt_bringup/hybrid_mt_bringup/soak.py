@@ -78,7 +78,9 @@ def main(argv=None) -> int:
         ControllerState, TOPIC_CONTROLLER_STATE, lambda m: last.update(state=m), OBSERVER_QOS
     )
     driver_reports: list = []  # (monotonic time, the driver's miss_events)
-    first_counts: dict = {}  # the driver's counters in its first report: start-up's
+    # The driver's counters and reports when the controller first runs: before is start-up
+    # (readings out before the other processes were up), as in make bench.
+    first_counts: dict = {}
 
     def on_diagnostics(msg) -> None:
         for status in msg.status:
@@ -87,8 +89,16 @@ def main(argv=None) -> int:
             if status.name == DRIVER_STATUS and "miss_events" in values:
                 events = stall_monitor.parse_miss_events(values["miss_events"])
                 driver_reports.append((time.monotonic(), events))
-                first_counts.setdefault("late", int(values.get("commands_late", "0")))
-                first_counts.setdefault("overrun", int(values.get("commands_overrun", "0")))
+                running = (
+                    last["state"] is not None
+                    and last["state"].mode == ControllerState.MODE_RUNNING
+                )
+                if running and not first_counts:
+                    first_counts.update(
+                        late=int(values.get("commands_late", "0")),
+                        overrun=int(values.get("commands_overrun", "0")),
+                        reports=len(driver_reports),
+                    )
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 50)
     stamps: list = []
@@ -155,14 +165,12 @@ def main(argv=None) -> int:
         rclpy.try_shutdown()
         _stop(monitor, signal.SIGTERM)
         graph.stop()
-    # From the driver's first report on: before it is start-up (readings out before the other
-    # processes were up), as in make bench.
     machine = load_machine("")
     final_diag = diag.get(DRIVER_STATUS, {})
     stalls = stall_figures(
         stalls_file,
         driver_reports,
-        1 if driver_reports else 0,
+        first_counts.get("reports", 0),
         {
             stall_monitor.LATE: int(final_diag.get("commands_late", "0"))
             - first_counts.get("late", 0),
