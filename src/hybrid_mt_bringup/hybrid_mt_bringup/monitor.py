@@ -151,6 +151,10 @@ class GraphMonitor(Node):
             self.record.hold_reason = msg.hold_reason
 
 
+#: How long start_lockstep_run waits for the driver's answer before it asks again, s.
+START_RETRY_S = 1.0
+
+
 def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
     """Once ``node`` (spun by ``executor``) has found the publishers it records, call the
     driver's /hmt/start; True when the driver answered that the run started."""
@@ -166,10 +170,22 @@ def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
             client.service_is_ready() and all(node.count_publishers(t) > 0 for t in topics)
         ):
             executor.spin_once(timeout_sec=0.05)
-        future = client.call_async(Trigger.Request())
-        while time.monotonic() < deadline and not future.done():
-            executor.spin_once(timeout_sec=0.05)
-        return future.done() and future.result() is not None and future.result().success
+        # Asked again every START_RETRY_S until answered: Fast DDS drops a service's answer
+        # whose response path is not matched yet (the splitter retries for the same reason), and
+        # /hmt/start is idempotent (an answer to a repeat says "already running", success true).
+        # A single call once waited out its whole timeout here (seen in a fresh-clone run).
+        future = None
+        while time.monotonic() < deadline:
+            if future is not None:
+                client.remove_pending_request(future)
+            future = client.call_async(Trigger.Request())
+            asked_at = time.monotonic()
+            while time.monotonic() < min(deadline, asked_at + START_RETRY_S):
+                executor.spin_once(timeout_sec=0.05)
+                if future.done():
+                    result = future.result()
+                    return result is not None and result.success
+        return False
     finally:
         node.destroy_client(client)
 
