@@ -8,6 +8,7 @@ MYPY=.venv/bin/mypy
 CORE=(
   src/hybrid_mt_control/hybrid_mt_control/{machine,splitter_policy,supervisor,validation}.py
   src/hybrid_mt_control/hybrid_mt_control/input_gate.py
+  src/hybrid_mt_control/hybrid_mt_control/gains.py
   src/hybrid_mt_bringup/hybrid_mt_bringup/stall_monitor.py
   src/hybrid_mt_control/hybrid_mt_control/{kinematics,contour,control_law,trajectories}.py
   src/hybrid_mt_sim/hybrid_mt_sim/{card,plants,scales,driver_policy}.py

@@ -7,8 +7,10 @@
   <maintainer email="maintainers@hybrid-mt.dev">Hybrid MT maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Run dependencies: what the package's modules import (test/test_package_deps.py checks it). -->
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>action_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>hybrid_mt_msgs</exec_depend>
   <exec_depend>hybrid_mt_control</exec_depend>
@@ -16,9 +18,16 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- No rosdep key for these (none in rosdistro's rosdep/*.yaml), so rosdep cannot install them:
+       pip install distributed (tune_campaign's dask cluster, campaign.py)
+       pip install pygad (allocation_bench's comparison only; its test skips without it)
+       requirements/ pins both for this workspace. -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- scipy: the engine test's statistical reference. -->
+  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

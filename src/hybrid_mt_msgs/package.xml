@@ -12,8 +12,11 @@
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
+  <!-- The field types' packages (std_msgs/Header, geometry_msgs/Vector3), and action_msgs, which
+       rosidl_generate_interfaces requires of a package with an action. -->
   <depend>std_msgs</depend>
   <depend>geometry_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

@@ -7,19 +7,22 @@
   <maintainer email="maintainers@hybrid-mt.dev">Hybrid MT maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Run dependencies: what the package's modules import (test/test_package_deps.py checks it). -->
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>hybrid_mt_msgs</exec_depend>
   <exec_depend>hybrid_mt_control</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- python-control (plants.py, the plants' discretisation): rosdep's key installs it with pip. -->
+  <exec_depend>python-control-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import (
@@ -47,6 +48,10 @@ class RunRecord:
     #: Wall times (monotonic, s) at which the first and the last controller state arrived.
     first_state_at: float = 0.0
     last_state_at: float = 0.0
+    #: The latest /diagnostics status of each node: name -> (level, message, key -> value),
+    #: and when it arrived (monotonic, s).
+    diagnostics: dict[str, tuple[int, str, dict[str, str]]] = field(default_factory=dict)
+    diagnostics_at: dict[str, float] = field(default_factory=dict)
 
     def speed_vs_realtime(self, period_s: float = 0.02) -> float:
         """Machine time covered per wall second between the first and the last state."""
@@ -112,6 +117,59 @@ class RunRecord:
         return text + (f"; dead: {self.dead}" if self.dead else "")
 
 
+def _count(values: dict[str, str], key: str) -> int:
+    try:
+        return int(values.get(key, "0"))
+    except ValueError:
+        return 0
+
+
+def run_summary(record: RunRecord) -> list[str]:
+    """What went wrong in a run, a line per node, from the nodes' last /diagnostics: HOLDs and
+    their reasons, refused and limit-stopped commands, late and overrun commands, allocation
+    fallbacks, rejected inputs. Empty when no node reported."""
+    lines = []
+    diag = {name.removeprefix("hmt: "): entry for name, entry in record.diagnostics.items()}
+    if "ccpm_controller" in diag:
+        _, message, values = diag["ccpm_controller"]
+        holds = _count(values, "holds")
+        text = f"controller: {holds} HOLD(s)"
+        if record.held and record.hold_reason:
+            text += f" (last: {record.hold_reason})"
+        text += f", {_count(values, 'inputs_rejected')} input(s) rejected"
+        lines.append(text)
+    if "ik_splitter" in diag:
+        _, message, values = diag["ik_splitter"]
+        text = (
+            f"splitter: {_count(values, 'commands_refused')} command(s) refused, "
+            f"{_count(values, 'stop_commands')} stop(s), "
+            f"{_count(values, 'allocation_fallbacks')} allocation fallback(s), "
+            f"{_count(values, 'breaker_trips')} breaker trip(s)"
+        )
+        if _count(values, "commands_refused") and message != "ok":
+            text += f" (last: {message})"
+        lines.append(text)
+    driver = [name for name in diag if name not in ("ccpm_controller", "ik_splitter")]
+    for name in driver:
+        _, message, values = diag[name]
+        if "commands_late" not in values:
+            continue
+        text = (
+            f"driver {name}: {_count(values, 'commands_late')} late, "
+            f"{_count(values, 'commands_overrun')} overrun, "
+            f"{_count(values, 'command_timeouts')} timed out, "
+            f"{_count(values, 'soft_limit_stops')} soft-limit stop(s), "
+            f"{_count(values, 'commands_rejected')} rejected"
+        )
+        reasons = [
+            r for r in (values.get("last_soft_limit_stop"), values.get("last_rejection")) if r
+        ]
+        if reasons:
+            text += f" (last: {'; '.join(reasons)})"
+        lines.append(text)
+    return lines
+
+
 class GraphMonitor(Node):
     """Subscribes the controller's states and, with ``record_commands``, the motion and axis
     commands (contour errors, mu). Without them the monitor is a lighter observer: two fewer
@@ -137,6 +195,14 @@ class GraphMonitor(Node):
                 lambda m: record.axis.__setitem__(m.step_index, m),
                 OBSERVER_QOS,
             )
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 50)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        now = time.monotonic()
+        for status in msg.status:
+            values = {kv.key: kv.value for kv in status.values}
+            self.record.diagnostics[status.name] = (status.level[0], status.message, values)
+            self.record.diagnostics_at[status.name] = now
 
     def on_state(self, msg: ControllerState) -> None:
         now = time.monotonic()
@@ -151,13 +217,17 @@ class GraphMonitor(Node):
             self.record.hold_reason = msg.hold_reason
 
 
+#: How long wait_until_finished waits at the end for the nodes' last /diagnostics, s.
+DIAGNOSTICS_SETTLE_S = 1.2
+
 #: How long start_lockstep_run waits for the driver's answer before it asks again, s.
 START_RETRY_S = 1.0
 
 
-def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
+def start_lockstep_run(node, executor, timeout_s: float = 60.0, abort=None) -> bool:
     """Once ``node`` (spun by ``executor``) has found the publishers it records, call the
-    driver's /hmt/start; True when the driver answered that the run started."""
+    driver's /hmt/start; True when the driver answered that the run started. ``abort``: a
+    callable, checked every spin; a true answer gives up at once (the runner's graph.dead)."""
     from std_srvs.srv import Trigger
 
     from hybrid_mt_control.graph_interface import SERVICE_START
@@ -170,6 +240,8 @@ def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
             client.service_is_ready() and all(node.count_publishers(t) > 0 for t in topics)
         ):
             executor.spin_once(timeout_sec=0.05)
+            if abort is not None and abort():
+                return False
         # Asked again every START_RETRY_S until answered: Fast DDS drops a service's answer
         # whose response path is not matched yet (the splitter retries for the same reason), and
         # /hmt/start is idempotent (an answer to a repeat says "already running", success true).
@@ -182,6 +254,8 @@ def start_lockstep_run(node, executor, timeout_s: float = 60.0) -> bool:
             asked_at = time.monotonic()
             while time.monotonic() < min(deadline, asked_at + START_RETRY_S):
                 executor.spin_once(timeout_sec=0.05)
+                if abort is not None and abort():
+                    return False
                 if future.done():
                     result = future.result()
                     return result is not None and result.success
@@ -197,6 +271,7 @@ def wait_until_finished(
     start=None,
     start_lockstep: bool = False,
     record_commands: bool = True,
+    await_diagnostics: bool = False,
 ) -> RunRecord:
     """Spin a monitor until the controller finishes or holds, a node dies, or time runs out.
 
@@ -207,6 +282,8 @@ def wait_until_finished(
     lockstep_autostart:=false) the monitor starts the run itself through /hmt/start once it has
     found every publisher it records, so no sample can be missed however slow discovery is.
     ``record_commands=False`` records the controller's states only (GraphMonitor).
+    ``await_diagnostics``: at the end, wait for one more /diagnostics report from every node
+    that reported (run_summary's figures then cover the whole run).
     """
     own_context = not rclpy.ok()
     if own_context:
@@ -221,7 +298,7 @@ def wait_until_finished(
             executor.spin_once(timeout_sec=0.02)
         start()
     if start_lockstep:
-        start_lockstep_run(node, executor)
+        start_lockstep_run(node, executor, abort=graph.dead)
     started = time.monotonic()
     try:
         while time.monotonic() - started < timeout_s:
@@ -232,9 +309,15 @@ def wait_until_finished(
             if dead:
                 record.dead = dead
                 break
-        # Let the last messages of the final step arrive.
+        # Let the last messages of the final step arrive, and (for run_summary) one more
+        # report from each node that reports, at most a heartbeat (1 s) later.
         settle = time.monotonic()
-        while time.monotonic() - settle < 0.2:
+        while time.monotonic() - settle < 0.2 or (
+            await_diagnostics
+            and time.monotonic() - settle < DIAGNOSTICS_SETTLE_S
+            and not record.dead
+            and any(at < settle for at in record.diagnostics_at.values())
+        ):
             executor.spin_once(timeout_sec=0.02)
     finally:
         record.wall_time_s = time.monotonic() - started

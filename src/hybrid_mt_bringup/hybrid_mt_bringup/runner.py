@@ -27,13 +27,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
-from ament_index_python.packages import get_package_prefix, get_package_share_directory
+from ament_index_python.packages import (
+    PackageNotFoundError,
+    get_package_prefix,
+    get_package_share_directory,
+)
+
+from hybrid_mt_bringup.preflight import LaunchArgument, LaunchError, PreflightError, check_choice
 
 _SUBSTITUTION = re.compile(r"\$\(([^()$]*)\)")
-
-
-class LaunchError(ValueError):
-    """A launch file or argument this runner cannot honour."""
 
 
 def default_launch_file() -> Path:
@@ -133,7 +135,13 @@ class NodeSpec:
 
     def executable_path(self) -> Path:
         """Where `ros2 run` finds it: <package prefix>/lib/<package>/<executable>."""
-        path = Path(get_package_prefix(self.package)) / "lib" / self.package / self.executable
+        try:
+            prefix = get_package_prefix(self.package)
+        except PackageNotFoundError:
+            raise LaunchError(
+                f"package {self.package!r} is not in the ament index (AMENT_PREFIX_PATH)"
+            ) from None
+        path = Path(prefix) / "lib" / self.package / self.executable
         if not os.access(path, os.X_OK):
             raise LaunchError(
                 f"executable {self.executable!r} not found in package {self.package!r} ({path})"
@@ -163,12 +171,42 @@ class NodeSpec:
         return cmd
 
 
-def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str], list[NodeSpec]]:
-    """(resolved arguments, node specs) of a YAML launch file with ``overrides`` of its args."""
+def _entries(path: Path) -> list:
     document = yaml.safe_load(Path(path).read_text())
     entries = document.get("launch") if isinstance(document, dict) else None
     if not isinstance(entries, list):
         raise LaunchError(f"{path}: expected a top-level 'launch:' list")
+    return entries
+
+
+def _argument(body: dict) -> LaunchArgument:
+    choices = body.get("choice", [])
+    if not isinstance(choices, list) or not all(
+        isinstance(c, dict) and "value" in c for c in choices
+    ):
+        raise LaunchError(f"launch argument {body['name']!r}: choice must be a list of {{value}}")
+    return LaunchArgument(
+        body["name"],
+        None if "default" not in body else str(body["default"]),
+        " ".join(str(body.get("description", "")).split()),
+        tuple(str(c["value"]) for c in choices),
+    )
+
+
+def declared_arguments(path: Path) -> dict[str, LaunchArgument]:
+    """The ``arg`` entries of a YAML launch file, by name, in file order."""
+    return {
+        body["name"]: _argument(body)
+        for entry in _entries(path)
+        for kind, body in entry.items()
+        if kind == "arg"
+    }
+
+
+def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str], list[NodeSpec]]:
+    """(resolved arguments, node specs) of a YAML launch file with ``overrides`` of its args.
+    A value outside an argument's ``choice`` list is refused, as `ros2 launch` refuses it."""
+    entries = _entries(path)
     variables: dict[str, str] = {}
     nodes: list[NodeSpec] = []
     declared = set()
@@ -179,6 +217,10 @@ def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str],
             declared.add(name)
             if name in overrides:
                 variables[name] = overrides[name]
+                try:
+                    check_choice(_argument(body), overrides[name])
+                except PreflightError as error:
+                    raise LaunchError(str(error)) from None
             elif "default" in body:
                 variables[name] = substitute(str(body["default"]), variables)
             else:
@@ -237,11 +279,11 @@ class Graph:
         """Processes that have exited: name -> return code."""
         return {name: p.returncode for name, p in self.processes.items() if p.poll() is not None}
 
-    def stop(self, grace_s: float = 5.0) -> dict[str, int]:
+    def stop(self, grace_s: float = 5.0, term_s: float = 2.0) -> dict[str, int]:
         """SIGINT every node (rclpy shuts down cleanly on it), then SIGTERM, then SIGKILL."""
         for sig, wait_s in (
             (signal.SIGINT, grace_s),
-            (signal.SIGTERM, 2.0),
+            (signal.SIGTERM, term_s),
             (signal.SIGKILL, 2.0),
         ):
             alive = [p for p in self.processes.values() if p.poll() is None]
@@ -272,19 +314,96 @@ def parse_overrides(items: list[str]) -> dict[str, str]:
     return overrides
 
 
+_EXCEPTION_LINE = re.compile(r"^([A-Za-z_][\w.]*(Error|Exception|Exit|Interrupt))(: (.*))?$")
+_LOG_PROBLEM = re.compile(r"^\[(ERROR|FATAL)\] \[[\d.]+\] \[[^\]]*\]: (.*)$")
+
+
+def exit_reason(log_text: str) -> str:
+    """The one line that says why a node exited, from its log: its own ``not started:`` line,
+    else the last exception of a traceback, else its last ERROR/FATAL log line, else its last
+    line."""
+    lines = [line.rstrip() for line in log_text.splitlines() if line.strip()]
+    for line in reversed(lines):
+        if ": not started: " in line:
+            return line.split(": not started: ", 1)[1]
+    if any(line.startswith("Traceback (most recent call last)") for line in lines):
+        for line in reversed(lines):
+            match = _EXCEPTION_LINE.match(line)
+            if match:
+                return f"{match.group(1)}: {match.group(4)}" if match.group(4) else line
+    for line in reversed(lines):
+        match = _LOG_PROBLEM.match(line)
+        if match:
+            return match.group(2)
+    return lines[-1] if lines else "no output"
+
+
+def describe_exits(graph: "Graph", dead: dict[str, int]) -> list[str]:
+    """``node exited with status N: reason`` for each node in ``dead``."""
+    out = []
+    for name, code in sorted(dead.items()):
+        log = graph.log_dir / f"{name}.log" if graph.log_dir is not None else None
+        try:
+            reason = exit_reason(log.read_text(errors="replace")) if log else "no log"
+        except OSError:
+            reason = "no log"
+        where = f" (log {log})" if log else ""
+        if code is not None and code < 0:
+            try:
+                how = f"was killed by {signal.Signals(-code).name}"
+            except ValueError:
+                how = f"was killed by signal {-code}"
+            out.append(f"{name} {how}{where}")
+        else:
+            out.append(f"{name} exited with status {code}: {reason}{where}")
+    return out
+
+
+def show_arguments(path: Path) -> str:
+    """Every launch argument with its default, choices and description (--show-args)."""
+    lines = []
+    for argument in declared_arguments(path).values():
+        head = f"{argument.name} (default: {argument.default!r}"
+        if argument.choices:
+            head += f"; choices: {', '.join(argument.choices)}"
+        lines.append(head + ")")
+        lines.append(f"    {argument.description}")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="runner", description=__doc__.splitlines()[0])
-    parser.add_argument("arguments", nargs="*", help="launch arguments, name:=value")
-    parser.add_argument("--launch-file", type=Path, default=None)
+    parser = argparse.ArgumentParser(
+        prog="runner",
+        description=__doc__.splitlines()[0]
+        + " Every argument is checked before any node starts; `--show-args` lists them.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "arguments", nargs="*", help="launch arguments, name:=value (see --show-args)"
+    )
+    parser.add_argument(
+        "--launch-file", type=Path, default=None, help="default: hybrid_mt_bringup's launch file"
+    )
+    parser.add_argument(
+        "--show-args",
+        action="store_true",
+        help="list every launch argument with its default, choices and description, and exit",
+    )
     parser.add_argument(
         "--until-finished",
         action="store_true",
         help="stop the graph when the controller reports FINISHED or HOLD",
     )
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds before giving up")
-    parser.add_argument("--log-dir", type=Path, default=Path("out/logs"))
+    parser.add_argument(
+        "--log-dir", type=Path, default=Path("out/logs"), help="one log file per node"
+    )
     args = parser.parse_args(argv)
+    launch_file = args.launch_file or default_launch_file()
     try:
+        if args.show_args:
+            print(show_arguments(launch_file))
+            return 0
         overrides = parse_overrides(args.arguments)
         gated = (
             args.until_finished
@@ -293,8 +412,13 @@ def main(argv=None) -> int:
         )
         if gated:  # the monitor starts the run once it sees every publisher: nothing is missed
             overrides["lockstep_autostart"] = "false"
-        variables, nodes = parse_launch(args.launch_file or default_launch_file(), overrides)
-    except (LaunchError, OSError, KeyError) as exc:
+        variables, nodes = parse_launch(launch_file, overrides)
+        from hybrid_mt_bringup.preflight import check_launch_arguments
+
+        check_launch_arguments(
+            variables, declared_arguments(launch_file), nodes, given=frozenset(overrides)
+        )
+    except (LaunchError, PreflightError, OSError, KeyError) as exc:
         print(f"runner: error: {exc}", file=sys.stderr)
         return 2
     print("runner: " + ", ".join(f"{k}={v}" for k, v in variables.items()))
@@ -307,9 +431,14 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     started = ", ".join(f"{s.name} ({s.package}/{s.executable})" for s in nodes)
+
+    def report_exits(dead: dict[str, int]) -> None:
+        for line in describe_exits(graph, dead):
+            print(f"runner: error: {line}", file=sys.stderr)
+
     try:
         if args.until_finished:
-            from hybrid_mt_bringup.monitor import wait_until_finished
+            from hybrid_mt_bringup.monitor import run_summary, wait_until_finished
 
             outcome = wait_until_finished(
                 graph,
@@ -317,20 +446,28 @@ def main(argv=None) -> int:
                 stop,
                 start=lambda: (graph.start(), print(f"runner: started {started}")),
                 start_lockstep=gated,
+                await_diagnostics=True,
             )
+            if outcome.dead:
+                report_exits(outcome.dead)
             print(f"runner: {outcome.summary()}")
+            for line in run_summary(outcome):
+                print(f"runner: {line}")
             return 0 if outcome.finished else 1
         graph.start()
         print(f"runner: started {started}")
         deadline = time.monotonic() + args.timeout
         while not stop["now"] and time.monotonic() < deadline:
-            if graph.dead():
-                print(f"runner: node(s) exited: {graph.dead()}", file=sys.stderr)
+            dead = graph.dead()
+            if dead:
+                report_exits(dead)
                 return 1
-            time.sleep(0.2)
+            time.sleep(0.1)
         return 0
     finally:
-        codes = graph.stop()
+        # A graph that lost a node is stopped at once: a machine missing one part of its loop
+        # must not keep moving (the nodes take 0.2-1.0 s from SIGINT to exit).
+        codes = graph.stop(1.0, 0.5) if graph.dead() else graph.stop()
         print("runner: stopped " + ", ".join(f"{k} ({v})" for k, v in codes.items()))
 
 

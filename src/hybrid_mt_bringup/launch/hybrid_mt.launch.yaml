@@ -7,9 +7,12 @@
 # topic, /clock and /diagnostics (docs/recording-and-report.md).
 launch:
 - arg: {name: trajectory, default: "three", description: "one, two, three or a trajectory CSV path"}
-- arg: {name: control_level, default: "CCPM", description: "US, CCS or CCPM (Table 1)"}
-- arg: {name: allocation_strategy, default: "ga", description: "ga, exact or fixed"}
-- arg: {name: clock_mode, default: "lockstep", description: "lockstep (sim driver owns /clock) or realtime"}
+- arg: {name: control_level, default: "CCPM", description: "US, CCS or CCPM (Table 1)",
+        choice: [{value: US}, {value: CCS}, {value: CCPM}]}
+- arg: {name: allocation_strategy, default: "ga", description: "ga, exact or fixed",
+        choice: [{value: ga}, {value: exact}, {value: fixed}]}
+- arg: {name: clock_mode, default: "lockstep", description: "lockstep (sim driver owns /clock) or realtime",
+        choice: [{value: lockstep}, {value: realtime}]}
 - arg: {name: driver_package, default: "hybrid_mt_sim", description: "package of the card driver"}
 - arg: {name: driver_executable, default: "pci8134_sim", description: "card driver executable"}
 - arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_$(var trajectory).yaml",
@@ -20,14 +23,17 @@ launch:
           node as parameters and as its machine_file, whose limits no parameter may exceed"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
 - arg: {name: allocation_warm_start, default: "false",
-        description: "online GA: the previous mu and (1, 1) in its initial population (not the paper's)"}
+        description: "online GA: the previous mu and (1, 1) in its initial population (not the paper's)",
+        choice: [{value: "true"}, {value: "false"}]}
 - arg: {name: allocation_change_weight, default: "0.0",
         description: "online GA: weight of its penalty on |mu(n) - mu(n-1)| (0: the paper's)"}
 - arg: {name: process_niceness, default: "0",
         description: "nice value of the loop nodes' processes (-20..19; below 0 needs CAP_SYS_NICE): a negative value keeps the control loop ahead of other work on the cores"}
 - arg: {name: lockstep_autostart, default: "true",
-        description: "lockstep: start at once; false: the driver waits for a /hmt/start call"}
-- arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)"}
+        description: "lockstep: start at once; false: the driver waits for a /hmt/start call",
+        choice: [{value: "true"}, {value: "false"}]}
+- arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)",
+        choice: [{value: "true"}, {value: "false"}]}
 - arg: {name: bag_path, default: "",
         description: "bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"}
 

@@ -26,7 +26,6 @@ J(P_a,PS) Dp_PS with J = dL/dpose (kinematics.leg_jacobian).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba
@@ -34,6 +33,14 @@ import numpy as np
 
 from hybrid_mt_control.allocation_split import xy_leg_scale
 from hybrid_mt_control.contour import contour_error_3
+from hybrid_mt_control.gains import (
+    GAIN_AXES,
+    LEVEL_CCPM,
+    LEVEL_CCS,
+    LEVEL_US,
+    LEVELS,
+    Gains,
+)
 from hybrid_mt_control.kinematics import (
     PlatformGeometry,
     flat_batch,
@@ -63,87 +70,6 @@ __all__ = [
     "split_motion",
     "split_period",
 ]
-
-LEVEL_US, LEVEL_CCS, LEVEL_CCPM = 0, 1, 2
-LEVELS = {"US": LEVEL_US, "CCS": LEVEL_CCS, "CCPM": LEVEL_CCPM}
-LEVEL_NAMES = {v: k for k, v in LEVELS.items()}
-GAIN_AXES = ("x", "y", "z", "alpha", "beta", "gamma")
-
-
-@dataclass(frozen=True)
-class Gains:
-    """The 18 gains of Table 1, each [..., 6] ordered x, y, z, alpha, beta, gamma.
-
-    kc: conventional tracking gains (card units per mm or rad of accumulated error);
-    ke: cross-coupling gains (per mm or rad of contour error);
-    kv: speed pre-compensation gains (per mm or rad of reference increment per period).
-    A leading batch axis holds a GA population of gain sets.
-    """
-
-    kc: np.ndarray
-    ke: np.ndarray
-    kv: np.ndarray
-
-    def __post_init__(self) -> None:
-        shapes = set()
-        for name in ("kc", "ke", "kv"):
-            arr = np.asarray(getattr(self, name), dtype=float)
-            if arr.shape[-1:] != (6,):
-                raise ValueError(f"gains {name} must have shape [..., 6], got {arr.shape}")
-            if not np.isfinite(arr).all():
-                raise ValueError(f"gains {name} must be finite, got {arr.tolist()}")
-            object.__setattr__(self, name, arr)
-            shapes.add(arr.shape)
-        if len(shapes) != 1:
-            raise ValueError(f"kc, ke, kv must have the same shape, got {sorted(shapes)}")
-
-    @classmethod
-    def zeros(cls, batch_shape: tuple[int, ...] = ()) -> "Gains":
-        z = np.zeros(batch_shape + (6,))
-        return cls(z, z.copy(), z.copy())
-
-    @property
-    def batch_shape(self) -> tuple[int, ...]:
-        return self.kc.shape[:-1]
-
-    def at_level(self, level: int) -> "Gains":
-        """These gains with those that ``level`` does not use set to zero (Table 1)."""
-        if level not in LEVEL_NAMES:
-            raise ValueError(
-                f"unknown control level {level}; expected one of {sorted(LEVEL_NAMES)}"
-            )
-        ke = self.ke if level >= LEVEL_CCS else np.zeros_like(self.ke)
-        kv = self.kv if level >= LEVEL_CCPM else np.zeros_like(self.kv)
-        return Gains(self.kc, ke, kv)
-
-    def level(self) -> int:
-        """The Table 1 level these gains form (all members must agree)."""
-        if np.any(self.kv != 0.0):
-            return LEVEL_CCPM
-        if np.any(self.ke != 0.0):
-            return LEVEL_CCS
-        return LEVEL_US
-
-    def member(self, index) -> "Gains":
-        return Gains(self.kc[index], self.ke[index], self.kv[index])
-
-    def as_dict(self) -> dict[str, float]:
-        """{"kc_x": ..., ..., "kv_gamma": ...} of a single gain set."""
-        if self.batch_shape:
-            raise ValueError("as_dict needs a single gain set")
-        return {
-            f"{name}_{axis}": float(getattr(self, name)[i])
-            for name in ("kc", "ke", "kv")
-            for i, axis in enumerate(GAIN_AXES)
-        }
-
-    @classmethod
-    def from_dict(cls, values: dict[str, float]) -> "Gains":
-        arrays = {
-            name: np.array([float(values.get(f"{name}_{axis}", 0.0)) for axis in GAIN_AXES])
-            for name in ("kc", "ke", "kv")
-        }
-        return cls(**arrays)
 
 
 class ReferenceSample(NamedTuple):

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import yaml
 
-from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS, Gains
+from hybrid_mt_control.gains import GAIN_AXES, LEVEL_NAMES, LEVELS, Gains
 
 __all__ = [
     "CONTROLLER_NODE",

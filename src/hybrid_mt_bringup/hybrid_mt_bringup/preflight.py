@@ -1,0 +1,177 @@
+"""The runner's preflight: every launch argument checked before any node starts.
+
+A bad setting is refused with one line naming the argument, its value and the rule
+(:class:`PreflightError`), so that nothing moves and nobody waits for a graph that cannot run.
+The checks are the ones the nodes make at their own start-up, called here through the same
+functions (trajectories.load_trajectory / check_feasibility, machine.load_machine,
+gains_file.read_gains_file), so the runner and the nodes cannot disagree. Cheap checks (choices,
+numbers, files that exist) come first, so most mistakes are refused before numpy and numba load.
+ROS-free apart from the ament index, which finds the driver executable as `ros2 run` does.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = [
+    "LaunchArgument",
+    "LaunchError",
+    "PreflightError",
+    "check_choice",
+    "check_launch_arguments",
+]
+
+
+class LaunchError(ValueError):
+    """A launch file or argument the runner cannot honour (runner re-exports it)."""
+
+
+class PreflightError(ValueError):
+    """A launch argument the graph cannot run with; its text is the one line to print."""
+
+
+@dataclass(frozen=True)
+class LaunchArgument:
+    """An ``arg`` entry of the launch file: its default, description and ``choice`` values."""
+
+    name: str
+    default: str | None
+    description: str
+    choices: tuple[str, ...] = ()
+
+
+def _refuse(name: str, value: str, rule: str) -> PreflightError:
+    # One line, even for a loader's multi-line message (a YAML error points at the column).
+    return PreflightError(f"{name}:={value!r}: {' '.join(rule.split())}")
+
+
+def check_choice(argument: LaunchArgument, value: str) -> None:
+    """The ``choice`` rule of the launch format (`ros2 launch` refuses the same values)."""
+    if argument.choices and value not in argument.choices:
+        raise _refuse(argument.name, value, f"must be one of {', '.join(argument.choices)}")
+
+
+def _integer(variables: dict[str, str], name: str, low: int, high: int) -> None:
+    value = variables[name]
+    try:
+        number = int(value.strip())
+    except ValueError:
+        raise _refuse(name, value, f"must be an integer in {low}..{high}") from None
+    if not low <= number <= high:
+        raise _refuse(name, value, f"must be an integer in {low}..{high}")
+
+
+def _real(variables: dict[str, str], name: str, low: float, high: float) -> None:
+    value = variables[name]
+    try:
+        number = float(value.strip())
+    except ValueError:
+        number = math.nan
+    if not (math.isfinite(number) and low <= number <= high):
+        raise _refuse(name, value, f"must be a number in {low:g}..{high:g}")
+
+
+def _existing_file(variables: dict[str, str], name: str, what: str) -> Path:
+    value = variables[name]
+    path = Path(value)
+    if not value.strip() or not path.is_file():
+        raise _refuse(name, value, f"no such {what} file")
+    return path
+
+
+def _bag_path_free(variables: dict[str, str]) -> None:
+    value = variables.get("bag_path", "")
+    if variables.get("record") != "true" or not value.strip():
+        return
+    path = Path(value)
+    if path.exists():
+        raise _refuse("bag_path", value, "already exists; a bag is never overwritten")
+    parent = path.parent if str(path.parent) else Path(".")
+    existing = parent
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise _refuse("bag_path", value, f"cannot be created: {existing} is not writable")
+
+
+# The node parameters these arguments become declare the same ranges (mu_allocator.seed,
+# process_niceness, mu_allocator.change_weight).
+_INTEGERS = {"allocation_seed": (0, 2**31 - 1), "process_niceness": (-20, 19)}
+_REALS = {"allocation_change_weight": (0.0, 1e6)}
+
+
+def check_launch_arguments(
+    variables: dict[str, str],
+    declared: dict[str, LaunchArgument],
+    nodes=(),
+    given=frozenset(),
+) -> None:
+    """Raise :class:`PreflightError` for the first launch argument the graph cannot run with.
+
+    ``variables``: the resolved arguments (runner.parse_launch); ``declared``: the launch file's
+    argument entries; ``nodes``: the runner's NodeSpecs, whose executables must be installed;
+    ``given``: the names of the arguments the user gave (the others are defaults).
+    """
+    for name, argument in declared.items():
+        if name in variables:
+            check_choice(argument, variables[name])
+    for name, (low, high) in _INTEGERS.items():
+        if name in variables:
+            _integer(variables, name, low, high)
+    for name, (low, high) in _REALS.items():
+        if name in variables:
+            _real(variables, name, low, high)
+    _bag_path_free(variables)
+    for spec in nodes:
+        try:
+            spec.executable_path()
+        except LaunchError as error:
+            if spec.package == variables.get("driver_package"):
+                name = "driver_package" if "not in the ament index" in str(error) else ""
+                name = name or "driver_executable"
+                raise _refuse(name, variables[name], str(error)) from None
+            raise PreflightError(f"{error} (is the workspace built and sourced?)") from None
+    trajectory = variables.get("trajectory", "")
+    from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES
+
+    if trajectory not in PAPER_TRAJECTORIES and not Path(trajectory).is_file():
+        raise _refuse(
+            "trajectory",
+            trajectory,
+            f"not one of {', '.join(PAPER_TRAJECTORIES)} and no such CSV file",
+        )
+    machine_path = _existing_file(variables, "machine_file", "machine")
+    gains_path = variables.get("gains_file", "")
+    if trajectory not in PAPER_TRAJECTORIES and "gains_file" not in given:
+        raise PreflightError(
+            "gains_file: not given; a CSV trajectory has no shipped gains: give "
+            "gains_file:=<file> (tune_offline --trajectory <csv> writes one)"
+        )
+    if not Path(gains_path).is_file():
+        raise _refuse("gains_file", gains_path, "no such gains file")
+    # The files' contents: the loaders the nodes use.
+    from hybrid_mt_control.machine import load_machine
+    from hybrid_mt_control.trajectories import check_feasibility, load_trajectory
+    from hybrid_mt_ga.gains_file import read_gains_file
+
+    try:
+        machine = load_machine(machine_path)
+    except (ValueError, OSError) as error:
+        raise _refuse("machine_file", str(machine_path), str(error)) from None
+    try:
+        read_gains_file(gains_path)
+    except ValueError as error:
+        raise _refuse("gains_file", gains_path, str(error)) from None
+    try:
+        path = load_trajectory(trajectory, machine.control_period_s)
+        if abs(path.period_s - machine.control_period_s) > 1e-9:
+            raise ValueError(
+                f"sampled every {path.period_s} s, the control period is "
+                f"{machine.control_period_s} s"
+            )
+        check_feasibility(path, machine.geometry, base_travel_mm=machine.base_travel_mm)
+    except (ValueError, OSError) as error:
+        raise _refuse("trajectory", trajectory, str(error)) from None
