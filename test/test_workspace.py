@@ -1,4 +1,5 @@
-"""The workspace itself: package manifests, the colcon install layout, setup's error messages."""
+"""The workspace itself: the colcon install layout, setup's error messages (the manifests:
+test_package_deps.py)."""
 
 import os
 import shutil
@@ -6,7 +7,6 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = [
@@ -19,31 +19,11 @@ PACKAGES = [
 
 
 @pytest.mark.parametrize("name", PACKAGES)
-def test_package_xml_is_valid_format_3(name):
-    package = parse_package(str(ROOT / "src" / name / "package.xml"))  # validates, raises if not
-    package.validate()
-    assert package.package_format == 3
-    assert package.name == name
-    assert package.licenses and package.maintainers
-
-
-@pytest.mark.parametrize("name", PACKAGES)
 def test_package_is_installed_in_the_ament_index(name):
     from ament_index_python.packages import get_package_prefix
 
     prefix = Path(get_package_prefix(name))
     assert prefix == ROOT / "install" / name
-
-
-def test_python_packages_depend_on_what_they_import():
-    # Every ament_python package declares the project packages it imports.
-    for name in PACKAGES[1:]:
-        package = parse_package(str(ROOT / "src" / name / "package.xml"))
-        declared = {d.name for d in package.exec_depends}
-        sources = "\n".join(p.read_text() for p in (ROOT / "src" / name / name).rglob("*.py"))
-        for other in PACKAGES:
-            if other != name and (f"from {other}" in sources or f"import {other}" in sources):
-                assert other in declared, f"{name} imports {other} but does not depend on it"
 
 
 def _copy_setup_script(tmp_path: Path) -> Path:
