@@ -358,7 +358,6 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
     script = Path(get_package_share_directory("hybrid_mt_bringup")) / "scripts" / "run_graph.sh"
     env = dict(isolated_domain)
     env["PATH"] = f"{ROOT / 'test/programs/bin'}{os.pathsep}{env['PATH']}"
-    env["HMT_LOCKSTEP_AUTOSTART"] = "false"  # the monitor starts the run once it sees the graph
     log = open(tmp_path / "run_graph.log", "w")
 
     class ScriptGraph:
@@ -366,7 +365,9 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
 
         def start(self):
             self.process = subprocess.Popen(
-                ["bash", str(script), "two", "exact", "lockstep"],
+                # lockstep_autostart false: the monitor starts the run once it sees the graph
+                ["bash", str(script), "trajectory:=two", "allocation_strategy:=exact"]
+                + ["lockstep_autostart:=false"],
                 env=env,
                 stdout=log,
                 stderr=subprocess.STDOUT,
