@@ -51,6 +51,14 @@ def ros_env():
 
 
 @pytest.fixture
+def second_domain(ros_env):
+    """Another isolated ROS domain id, beside ros_env's, for a second graph in the same test."""
+    domain_id, lock = _lock_free_domain()
+    yield domain_id
+    lock.close()
+
+
+@pytest.fixture
 def isolated_domain(ros_env, monkeypatch):
     """The test process joins the same isolated domain as the processes it starts."""
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):

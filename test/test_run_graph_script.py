@@ -9,8 +9,6 @@ arguments in another; an observer in each domain reads every node's parameters o
 rcl_interfaces services, as `ros2 param dump` does.
 """
 
-import fcntl
-import itertools
 import os
 import re
 import signal
@@ -31,55 +29,13 @@ from rclpy.parameter import parameter_value_to_python
 
 from hybrid_mt_bringup.runner import default_launch_file, parse_launch
 
+PROGRAMS = Path(__file__).parent / "programs"
+
 pytestmark = pytest.mark.graph
 
 SHARE = Path(get_package_share_directory("hybrid_mt_bringup"))
 SCRIPT = SHARE / "scripts" / "run_graph.sh"
 OBSERVER = "hmt_parameter_observer"
-
-# As ros2run's run_executable: the node is a child process; a SIGINT reaches both through the
-# process group, and ros2run waits for the child to end.
-ROS2_RUN = f"""#!{sys.executable}
-import os, subprocess, sys
-from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-if len(sys.argv) < 4 or sys.argv[1] != "run":
-    sys.exit("ros2 (test stand-in): only 'ros2 run <package> <executable> [args]'")
-package, executable = sys.argv[2], sys.argv[3]
-try:
-    path = os.path.join(get_package_prefix(package), "lib", package, executable)
-except PackageNotFoundError:
-    sys.exit(f"Package '{{package}}' not found")
-if not os.access(path, os.X_OK):
-    sys.exit(f"No executable found")
-process = subprocess.Popen([path, *sys.argv[4:]])
-while process.returncode is None:
-    try:
-        process.communicate()
-    except KeyboardInterrupt:
-        pass
-sys.exit(process.returncode)
-"""
-
-_domain_counter = itertools.count()
-
-
-@pytest.fixture
-def second_domain():
-    """A second isolated ROS domain, locked as test/conftest.py locks its domains (the same
-    lock files), from another starting point."""
-    first = os.getpid() * 7 + 31 + next(_domain_counter)
-    for k in range(100):
-        domain_id = 1 + (first + k) % 100
-        handle = open(f"/tmp/hmt-ros-domain-{domain_id}.lock", "w")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        yield domain_id
-        handle.close()
-        return
-    raise RuntimeError("no free ROS domain in 1..100")
 
 
 class Observer:
@@ -204,17 +160,13 @@ def leftover(session: int) -> list[str]:
 def test_script_starts_the_launch_files_graph(arguments, ros_env, second_domain, tmp_path):
     script_bag, runner_bag = tmp_path / "bag_script", tmp_path / "bag_runner"
     recorded = arguments.get("record") == "true"
-    (tmp_path / "bin").mkdir()
-    ros2 = tmp_path / "bin" / "ros2"
-    ros2.write_text(ROS2_RUN)
-    ros2.chmod(0o755)
 
     def items(bag: Path) -> list[str]:
         extra = {"bag_path": str(bag)} if recorded else {}
         both = {**arguments, **extra, "lockstep_autostart": "false"}
         return [f"{k}:={v}" for k, v in both.items()]
 
-    script_env = dict(ros_env, PATH=f"{tmp_path / 'bin'}{os.pathsep}{ros_env['PATH']}")
+    script_env = dict(ros_env, PATH=f"{PROGRAMS / 'bin'}{os.pathsep}{ros_env['PATH']}")
     runner_env = dict(ros_env, ROS_DOMAIN_ID=str(second_domain))
     _, specs = parse_launch(default_launch_file(), {**arguments, "lockstep_autostart": "false"})
     expected = {f"/{spec.name}" for spec in specs}
