@@ -18,17 +18,15 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
-from hybrid_mt_control.control_law import Gains
-from hybrid_mt_control.kinematics import PlatformGeometry, forward_kinematics, inverse_kinematics
-from hybrid_mt_control.trajectories import paper_trajectory
-from hybrid_mt_ga.closed_loop import MachineModel, simulate
-from hybrid_mt_ga.genome import PAPER_GAIN_BITS, GASettings, GenomeLayout
-from hybrid_mt_ga.operators import bookkeeping_step
-from hybrid_mt_ga.tuning import tune_level
+    from hybrid_mt_control.gains import Gains
+
+# The stack's modules compile numba kernels on import (about 4 s) and numpy takes a few tenths:
+# each bench imports what it uses, so --help answers at once.
 
 Figure = dict
 
@@ -62,6 +60,10 @@ def best_time(fn: Callable[[], object], repeats: int) -> float:
 
 
 def workspace_poses(n: int, seed: int = 0) -> np.ndarray:
+    import numpy as np
+
+    from hybrid_mt_control.kinematics import PlatformGeometry
+
     rng = np.random.default_rng(seed)
     home = PlatformGeometry().home_pose()
     spread = np.array([15.0, 15.0, 10.0, np.radians(6), np.radians(6), np.radians(6)])
@@ -69,6 +71,15 @@ def workspace_poses(n: int, seed: int = 0) -> np.ndarray:
 
 
 def bench_kinematics() -> list[Figure]:
+    import numpy as np
+
+    from hybrid_mt_control.kinematics import (
+        PlatformGeometry,
+        forward_kinematics,
+        inverse_kinematics,
+    )
+    from hybrid_mt_control.trajectories import paper_trajectory
+
     geometry = PlatformGeometry()
     poses = workspace_poses(4000)
     lengths = inverse_kinematics(poses, geometry)
@@ -114,6 +125,10 @@ def bench_kinematics() -> list[Figure]:
 
 
 def _random_population(pop: int, seed: int) -> Gains:
+    import numpy as np
+
+    from hybrid_mt_control.gains import Gains
+
     rng = np.random.default_rng(seed)
     kc, ke, kv = (
         rng.uniform(0.2, 1.5, (pop, 6)),
@@ -129,6 +144,11 @@ def ga_bookkeeping_per_generation(repeats: int = 2000, seed: int = 0) -> float:
     """Median wall time (s) of one operators.bookkeeping_step (scale, select, crossover, mutate)
     in the shape of Tables 2/4/6: population 40 x 3 variables x 20 bits. The steps are chained
     (each output is the next input) with a fixed random fitness vector, after a short warm-up."""
+    import numpy as np
+
+    from hybrid_mt_ga.genome import PAPER_GAIN_BITS, GASettings, GenomeLayout
+    from hybrid_mt_ga.operators import bookkeeping_step
+
     settings = GASettings()
     layout = GenomeLayout.uniform(("k1", "k2", "k3"), PAPER_GAIN_BITS, 0.0, 1.0)
     rng = np.random.default_rng(seed)
@@ -145,6 +165,12 @@ def ga_bookkeeping_per_generation(repeats: int = 2000, seed: int = 0) -> float:
 
 
 def bench_tuning() -> list[Figure]:
+    from hybrid_mt_control.gains import Gains
+    from hybrid_mt_control.trajectories import paper_trajectory
+    from hybrid_mt_ga.closed_loop import MachineModel, simulate
+    from hybrid_mt_ga.genome import GASettings
+    from hybrid_mt_ga.tuning import tune_level
+
     machine = MachineModel()
     traj = paper_trajectory("three")
     population = _random_population(40, 1)
@@ -201,6 +227,8 @@ def bench_allocation() -> list[Figure]:
 
 def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
     """A closed 10 s circle (x-y 8 mm radius, small z and tilt waves) repeated for duration_s."""
+    import numpy as np
+
     t = np.arange(int(round(duration_s / period_s)) + 1) * period_s
     w = 2 * np.pi / 10.0
     deg = np.pi / 180
@@ -239,16 +267,17 @@ def circle_gains(directory: Path, seed: int = 1) -> Path:
     track the circle badly even without any latency (contour error up to 25 mm in the in-process
     simulator, which trips the 10 mm following-error HOLD), so they would measure the gains,
     not the timing."""
-    from hybrid_mt_control.control_law import LEVEL_CCPM
+    from hybrid_mt_control.gains import LEVEL_CCPM
     from hybrid_mt_control.trajectories import trajectory_from_csv
-    from hybrid_mt_ga.tuner_cli import write_gains_yaml
+    from hybrid_mt_ga.gains_file import write_gains_file
+    from hybrid_mt_ga.genome import GASettings
     from hybrid_mt_ga.tuning import tune_loopwise
 
     laps = trajectory_from_csv(_circle_csv(directory / "circle_two_laps.csv", 20.0))
     outcome = tune_loopwise(laps, settings=GASettings(seed=seed))
     path = directory / "gains_circle.yaml"
     level = outcome.levels[-1]
-    write_gains_yaml(
+    write_gains_file(
         path,
         level.gains,
         LEVEL_CCPM,
@@ -260,6 +289,7 @@ def circle_gains(directory: Path, seed: int = 1) -> Path:
 
 def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     """Lockstep speed, the allocation service's round trip, realtime jitter with a busy core."""
+    import numpy as np
     import rclpy
     from rclpy.node import Node
 
@@ -267,6 +297,7 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     from hybrid_mt_bringup.monitor import wait_until_finished
     from hybrid_mt_bringup.runner import Graph, NodeSpec, default_launch_file, parse_launch
     from hybrid_mt_control.graph_interface import SERVICE_ALLOCATE, array_to_vector, make_executor
+    from hybrid_mt_control.trajectories import paper_trajectory
     from hybrid_mt_msgs.srv import AllocateMotion
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -382,6 +413,7 @@ def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
     import signal
     import subprocess
 
+    import numpy as np
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.node import Node
@@ -692,6 +724,8 @@ DEFAULT_BENCHES = ["kinematics", "tuning", "allocation", "graph"]
 
 
 def machine_info() -> dict:
+    import numpy as np
+
     return {
         "platform": platform.platform(),
         "python": sys.version.split()[0],
@@ -702,20 +736,29 @@ def machine_info() -> dict:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="bench", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="bench",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument(
         "--only",
         nargs="*",
         default=DEFAULT_BENCHES,
         choices=list(BENCHES),
-        help="benches to run (default: all; realtime is the realtime section of graph alone)",
+        help="benches to run (realtime is the realtime section of graph alone)",
     )
-    parser.add_argument("--output", type=Path, default=Path("out/bench/bench.json"))
+    parser.add_argument(
+        "--output",
+        type=Path,
+        default=Path("out/bench/bench.json"),
+        help="JSON file of the figures (figures already in it and not run now are kept)",
+    )
     parser.add_argument(
         "--realtime-s",
         type=float,
         default=120.0,
-        help="length of the realtime window of graph / realtime, s (default 120)",
+        help="length of the realtime window of graph / realtime, s",
     )
     args = parser.parse_args(argv)
     timed = {"graph", "realtime"}

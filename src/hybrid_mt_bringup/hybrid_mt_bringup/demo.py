@@ -18,22 +18,24 @@ import os
 import sys
 from pathlib import Path
 
-from hybrid_mt_bringup.monitor import wait_until_finished
-from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
-from hybrid_mt_control.machine import load_machine
-from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS
+# The graph runner, the machine and the GA are imported after the arguments are parsed (the GA
+# compiles numba kernels on import), so --help answers at once.
 
-RECOMMENDED_ARGUMENTS = {
-    "allocation_warm_start": str(RECOMMENDED_GA_OPTIONS.warm_start).lower(),
-    "allocation_change_weight": repr(RECOMMENDED_GA_OPTIONS.change_weight),
-}
-#: (strategy, label, extra launch arguments) of the graph runs.
-STRATEGIES = (
-    ("fixed", "CCPM (mu = 1, 1)", {}),
-    ("ga", "CCPM (paper's GA)", {}),
-    ("ga", f"CCPM (GA, {RECOMMENDED_GA_OPTIONS.describe()}: recommended)", RECOMMENDED_ARGUMENTS),
-    ("exact", "CCPM (exact)", {}),
-)
+
+def strategies() -> tuple:
+    """(strategy, label, extra launch arguments) of the graph runs."""
+    from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS
+
+    recommended = {
+        "allocation_warm_start": str(RECOMMENDED_GA_OPTIONS.warm_start).lower(),
+        "allocation_change_weight": repr(RECOMMENDED_GA_OPTIONS.change_weight),
+    }
+    return (
+        ("fixed", "CCPM (mu = 1, 1)", {}),
+        ("ga", "CCPM (paper's GA)", {}),
+        ("ga", f"CCPM (GA, {RECOMMENDED_GA_OPTIONS.describe()}: recommended)", recommended),
+        ("exact", "CCPM (exact)", {}),
+    )
 
 
 def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
@@ -43,8 +45,18 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
         print(f"demo: no gains file {path}: tuning trajectory {trajectory} with the GA first")
         from hybrid_mt_ga import tuner_cli
 
+        # --force: out/tuning may hold other trajectories' results; this run writes the
+        # missing gains file (and its summary) deliberately.
         rc = tuner_cli.main(
-            ["--trajectory", trajectory, "--seed", str(seed), "--output-dir", str(path.parent)]
+            [
+                "--trajectory",
+                trajectory,
+                "--seed",
+                str(seed),
+                "--output-dir",
+                str(path.parent),
+                "--force",
+            ]
         )
         if rc != 0:
             raise SystemExit(f"demo: tuning failed ({rc})")
@@ -56,6 +68,9 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
 def run_graph(
     trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float, extra: dict
 ):
+    from hybrid_mt_bringup.monitor import wait_until_finished
+    from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
+
     _, nodes = parse_launch(
         default_launch_file(),
         {
@@ -85,6 +100,9 @@ def verdict(rows: list[dict]) -> str:
         return row[key] / base[key] if base[key] > 0 else float("nan")
 
     er, iae = ratio(paper, "er_max_position_mm"), ratio(paper, "iae_position_mm")
+    from hybrid_mt_control.machine import load_machine
+    from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS
+
     er_rec = ratio(recommended, "er_max_position_mm")
     iae_rec = ratio(recommended, "iae_position_mm")
     outcome = (
@@ -108,18 +126,34 @@ def verdict(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--trajectory", default="three", choices=["one", "two", "three"])
-    parser.add_argument("--out", type=Path, default=Path("out"))
-    parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--timeout", type=float, default=300.0)
+    parser = argparse.ArgumentParser(
+        prog="demo",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--trajectory",
+        default="three",
+        choices=["one", "two", "three"],
+        help="paper trajectory to run",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("out"),
+        help="output root: OUT/tuning, OUT/demo, OUT/logs, OUT/report",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=1, help="GA seed of the tuning when there are no gains yet"
+    )
+    parser.add_argument("--timeout", type=float, default=300.0, help="seconds per graph run")
     args = parser.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     gains = args.out / "tuning" / f"gains_{args.trajectory}.yaml"
     tuning = ensure_gains(gains, args.trajectory, args.seed)
 
     rows = []
-    for run, (strategy, label, extra) in enumerate(STRATEGIES):
+    for run, (strategy, label, extra) in enumerate(strategies()):
         print(
             f"demo: running the graph (lockstep, trajectory {args.trajectory}, {label}) ...",
             flush=True,
@@ -214,10 +248,12 @@ def main(argv=None) -> int:
     print(text)
     print(f"demo: wrote {out_dir / 'results.md'} and {out_dir / 'results.json'}")
     try:
-        from hybrid_mt_bringup import report
+        # build pulls in the report's dependencies (the package itself loads them lazily).
+        from hybrid_mt_bringup.report.build import build_report  # noqa: F401
+        from hybrid_mt_bringup.report.cli import main as report_main
     except ImportError:
         return 0
-    return report.main(["--out", str(args.out)])
+    return report_main(["--out", str(args.out)])
 
 
 if __name__ == "__main__":

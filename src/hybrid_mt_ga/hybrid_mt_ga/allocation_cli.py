@@ -20,14 +20,13 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
-from hybrid_mt_control.trajectories import paper_trajectory
-from hybrid_mt_ga.allocation import allocate, make_allocator
-from hybrid_mt_ga.closed_loop import MachineModel, simulate
-from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
-
+# numpy and the model (numba kernels) are imported after the arguments are parsed, so --help
+# answers at once.
 STRATEGIES = (("fixed", "CCPM"), ("ga", "CCPM(GA)"), ("exact", "CCPM(exact)"))
 #: The paper's published values (Tables 9, 10, 11): (IAE, Er,max); orientation for three.
 PAPER = {
@@ -48,6 +47,10 @@ def default_gains_dir() -> Path:
 
 def objective_ratios(trajectory, platform_poses: np.ndarray, seed: int) -> dict:
     """GA objective / exact objective at every step with an x-y part, at the poses of a run."""
+    import numpy as np
+
+    from hybrid_mt_ga.allocation import allocate
+
     increments = trajectory.increments
     ratios = []
     for n in range(trajectory.n_samples - 1):
@@ -66,12 +69,29 @@ def objective_ratios(trajectory, platform_poses: np.ndarray, seed: int) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
-        prog="compare_allocation", description=__doc__.splitlines()[0]
+        prog="compare_allocation",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--gains-dir", type=Path, default=None)
-    parser.add_argument("--output-dir", type=Path, default=Path("out/allocation"))
+    parser.add_argument(
+        "--gains-dir",
+        type=Path,
+        default=None,
+        help="folder with gains_one.yaml and gains_three.yaml; None: out/tuning if it has "
+        "them, else the shipped hybrid_mt_bringup config",
+    )
+    parser.add_argument(
+        "--output-dir", type=Path, default=Path("out/allocation"), help="folder for the results"
+    )
     parser.add_argument("--seed", type=int, default=1, help="seed of the online GA's streams")
     args = parser.parse_args(argv)
+    import numpy as np
+
+    from hybrid_mt_control.trajectories import paper_trajectory
+    from hybrid_mt_ga.allocation import make_allocator
+    from hybrid_mt_ga.closed_loop import MachineModel, simulate
+    from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
+
     gains_dir = args.gains_dir or default_gains_dir()
     machine = MachineModel()
     out = args.output_dir

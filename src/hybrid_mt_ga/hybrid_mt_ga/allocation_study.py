@@ -17,18 +17,15 @@ import itertools
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    from hybrid_mt_control.gains import Gains
+    from hybrid_mt_ga.allocation import GAOptions
+    from hybrid_mt_ga.closed_loop import MachineModel
 
-from hybrid_mt_control.control_law import GAIN_AXES, Gains
-from hybrid_mt_control.trajectories import load_trajectory
-from hybrid_mt_ga.allocation import (
-    PAPER_GA_OPTIONS,
-    RECOMMENDED_GA_OPTIONS,
-    GAOptions,
-    make_allocator,
-)
-from hybrid_mt_ga.closed_loop import MachineModel, simulate
+# numpy and the model (numba kernels, about 4 s) are imported inside the functions that use
+# them, so the command line answers --help and a refused argument at once.
 
 #: The source tree this module sits in (a symlinked colcon install resolves to it).
 ROOT = Path(__file__).resolve().parents[3]
@@ -49,11 +46,17 @@ TUNING_SEED_CASES = (
     ("two", "docs/results/tuning_two.json"),
     ("three", "docs/results/tuning_three.json"),
 )
-PROFILES = (
-    ("paper's GA", PAPER_GA_OPTIONS),
-    ("warm start", GAOptions(warm_start=True)),
-    ("recommended", RECOMMENDED_GA_OPTIONS),
-)
+
+
+def ga_profiles() -> tuple[tuple[str, GAOptions], ...]:
+    """The GA profiles compared: (label, GAOptions)."""
+    from hybrid_mt_ga.allocation import PAPER_GA_OPTIONS, RECOMMENDED_GA_OPTIONS, GAOptions
+
+    return (
+        ("paper's GA", PAPER_GA_OPTIONS),
+        ("warm start", GAOptions(warm_start=True)),
+        ("recommended", RECOMMENDED_GA_OPTIONS),
+    )
 
 
 def committed_gains(results: Path) -> Gains:
@@ -62,6 +65,8 @@ def committed_gains(results: Path) -> Gains:
 
 def tuning_seed_gains(results: Path) -> dict[int, Gains]:
     """CCPM gains of every tuning seed on record that found finite ones."""
+    import numpy as np
+
     record = json.loads(results.read_text())
     return {
         int(run["seed"]): _gains(run["levels"][-1]["gains"])
@@ -71,6 +76,10 @@ def tuning_seed_gains(results: Path) -> dict[int, Gains]:
 
 
 def _gains(gains: dict) -> Gains:
+    import numpy as np
+
+    from hybrid_mt_control.gains import GAIN_AXES, Gains
+
     return Gains(
         *(
             np.array([gains[f"{family}_{axis}"] for axis in GAIN_AXES])
@@ -81,6 +90,9 @@ def _gains(gains: dict) -> Gains:
 
 def ga_runs(trajectory, gains: Gains, machine: MachineModel, options: GAOptions, seeds: int):
     """One closed-loop run per GA seed 1..``seeds`` of the allocation with ``options``."""
+    from hybrid_mt_ga.allocation import make_allocator
+    from hybrid_mt_ga.closed_loop import simulate
+
     return [
         simulate(trajectory, gains, machine, make_allocator("ga", seed=s, ga_options=options))
         for s in range(1, seeds + 1)
@@ -93,8 +105,16 @@ def study(
     figures: Path | None = None,
     cases=CASES,
     readings=READINGS,
-    profiles=PROFILES,
+    profiles=None,
 ) -> list[dict]:
+    """The configurations' rows; ``profiles`` None: every profile of ga_profiles()."""
+    import numpy as np
+
+    from hybrid_mt_control.trajectories import load_trajectory
+    from hybrid_mt_ga.allocation import make_allocator
+    from hybrid_mt_ga.closed_loop import MachineModel, simulate
+
+    profiles = ga_profiles() if profiles is None else profiles
     rows = []
     for name, results in cases:
         trajectory = load_trajectory(str(root / name) if name.endswith(".csv") else name)
@@ -153,10 +173,17 @@ def study(
 
 
 def over_tuning_seeds(
-    root: Path, seeds: int, cases=TUNING_SEED_CASES, readings=READINGS, profiles=PROFILES[::2]
+    root: Path, seeds: int, cases=TUNING_SEED_CASES, readings=READINGS, profiles=None
 ) -> list[dict]:
     """Each reading over the gains of every tuning seed: per tuning seed the median over GA
-    seeds 1..N of the Er,max and IAE ratios; then their median and range."""
+    seeds 1..N of the Er,max and IAE ratios; then their median and range. ``profiles`` None:
+    the paper's GA and the recommended one."""
+    import numpy as np
+
+    from hybrid_mt_control.trajectories import load_trajectory
+    from hybrid_mt_ga.closed_loop import MachineModel, simulate
+
+    profiles = ga_profiles()[::2] if profiles is None else profiles
     rows = []
     for (name, results), (allocation_input, split), (profile, options) in itertools.product(
         cases, readings, profiles
@@ -212,6 +239,8 @@ SEED_HEADER = (
 
 
 def _spread(values) -> list[float] | None:
+    import numpy as np
+
     if np.isnan(values).any():
         return None
     return [float(np.median(values)), float(np.min(values)), float(np.max(values))]
@@ -220,6 +249,7 @@ def _spread(values) -> list[float] | None:
 def _figure_mu(name: str, time_s, runs: dict, folder: Path) -> None:
     """mu_x(t) and mu_y(t) of GA seed 1 of each profile and of the exact optimum."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

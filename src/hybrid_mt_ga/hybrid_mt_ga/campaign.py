@@ -22,7 +22,8 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
+# numpy, dask and the model (numba kernels) are imported where they are used, so --help and a
+# refused argument answer at once.
 
 #: Machine variants a campaign can run: the machine.yaml machine, its plants' gains off by
 #: +/-10 % (an identification error), and an ideal card latching every 20 ms period.
@@ -159,6 +160,8 @@ def run_campaign(tasks: list[Task], results: Path, settings: dict, level: int, c
 
 def spread_rows(records: dict[str, dict]) -> list[dict]:
     """Per trajectory, variant and level: best seed (lowest final cost) and median/min/max."""
+    import numpy as np
+
     groups: dict[tuple[str, str], list[dict]] = {}
     for record in records.values():
         groups.setdefault((record["trajectory_spec"], record["variant"]), []).append(record)
@@ -208,7 +211,7 @@ def rows_markdown(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    from hybrid_mt_control.control_law import LEVELS
+    from hybrid_mt_ga.tuner_cli import DEFAULT_GENERATIONS, DEFAULT_POPULATION, LEVEL_CHOICES
 
     parser = argparse.ArgumentParser(
         prog="tune_campaign",
@@ -220,10 +223,18 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--seeds", type=int, default=8, help="seeds --seed .. --seed + N - 1")
     parser.add_argument("--seed", type=int, default=1, help="first seed")
-    parser.add_argument("--variant", nargs="+", default=["nominal"], choices=VARIANTS)
-    parser.add_argument("--level", default="CCPM", choices=list(LEVELS))
-    parser.add_argument("--population", type=int, default=40)
-    parser.add_argument("--generations", type=int, default=60)
+    parser.add_argument(
+        "--variant", nargs="+", default=["nominal"], choices=VARIANTS, help="machine variants"
+    )
+    parser.add_argument(
+        "--level", default="CCPM", choices=LEVEL_CHOICES, help="tune up to this level"
+    )
+    parser.add_argument(
+        "--population", type=int, default=DEFAULT_POPULATION, help="GA population size"
+    )
+    parser.add_argument(
+        "--generations", type=int, default=DEFAULT_GENERATIONS, help="generations per level"
+    )
     parser.add_argument(
         "--scheduler", default=None, help="address of a running dask scheduler (tcp://host:port)"
     )
@@ -235,10 +246,16 @@ def main(argv=None) -> int:
         action="store_true",
         help="run the tasks in this process, one after the other (no dask)",
     )
-    parser.add_argument("--output-dir", type=Path, default=Path("out/campaign"))
+    parser.add_argument(
+        "--output-dir",
+        type=Path,
+        default=Path("out/campaign"),
+        help="folder of results.jsonl (a campaign there resumes) and results.md",
+    )
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error(f"--seeds {args.seeds}: at least 1")
+    from hybrid_mt_control.gains import LEVELS
     from hybrid_mt_control.trajectories import TrajectoryError, load_trajectory
 
     try:

@@ -25,37 +25,39 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-import rclpy
-from action_msgs.msg import GoalStatus
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.action import ActionClient
-from rclpy.signals import SignalHandlerOptions
+if TYPE_CHECKING:
+    from diagnostic_msgs.msg import DiagnosticArray
 
-from hybrid_mt_control.control_law import LEVEL_NAMES, LEVELS
-from hybrid_mt_control.graph_interface import ACTION_TUNE, end_process_middleware
-from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES
-from hybrid_mt_ga.closed_loop import MachineModel
-from hybrid_mt_ga.engine import GenerationRecord
-from hybrid_mt_ga.gain_tuner_node import FEEDBACK_QOS, MESSAGE_CANCELLED, msg_to_gains
-from hybrid_mt_ga.gains_file import write_gains_file
-from hybrid_mt_ga.tuner_cli import campaign_record
-from hybrid_mt_ga.tuning import LevelOutcome, SeedCampaign, TuningOutcome
-from hybrid_mt_ga.tuning_goal import LEVEL_ALL, GoalError, GoalFields, TuningJob, resolve_goal
-from hybrid_mt_msgs.action import TuneGains
+    from hybrid_mt_ga.tuning import TuningOutcome
+    from hybrid_mt_ga.tuning_goal import GoalFields, TuningJob
+    from hybrid_mt_msgs.action import TuneGains
+
+# rclpy, the messages and the model (numba kernels) are imported where they are used, after
+# the arguments are parsed: --help answers at once instead of after about 4 s of imports.
 
 EXIT_OK, EXIT_STOPPED, EXIT_INVALID = 0, 1, 2
-_EMPTY = np.zeros(0)
-_STATUS_NAMES = {
-    GoalStatus.STATUS_SUCCEEDED: "succeeded",
-    GoalStatus.STATUS_CANCELED: "cancelled",
-    GoalStatus.STATUS_ABORTED: "aborted",
-}
+#: tuning_goal.LEVEL_ALL (TuneGains.Goal.LEVEL_ALL), here so --level parses without the model;
+#: test_tuner_cli checks they agree.
+LEVEL_ALL = 255
+
+
+def status_name(status: int) -> str:
+    from action_msgs.msg import GoalStatus
+
+    names = {
+        GoalStatus.STATUS_SUCCEEDED: "succeeded",
+        GoalStatus.STATUS_CANCELED: "cancelled",
+        GoalStatus.STATUS_ABORTED: "aborted",
+    }
+    return names.get(status, f"status {status}")
 
 
 def level_arg(text: str) -> int:
     """US, CCS, CCPM, ALL (any case) or a number (checked with the rest of the goal)."""
+    from hybrid_mt_control.gains import LEVELS  # numpy only
+
     name = text.strip().upper()
     if name == "ALL":
         return LEVEL_ALL
@@ -70,7 +72,11 @@ def level_arg(text: str) -> int:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="tune_gains", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="tune_gains",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument(
         "--trajectory",
         default="three",
@@ -80,10 +86,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument(
         "--level",
         type=level_arg,
-        default=LEVEL_ALL,
-        help="tune up to this level: US, CCS, CCPM or ALL (= CCPM; default)",
+        default="ALL",  # argparse passes a default string through level_arg too
+        help="tune up to this level: US, CCS, CCPM or ALL (= CCPM)",
     )
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=1, help="GA seed")
     parser.add_argument("--population", type=int, default=0, help="0 = paper default 40")
     parser.add_argument("--generations", type=int, default=0, help="0 = paper default 60")
     parser.add_argument(
@@ -96,7 +102,9 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--pm", type=float, default=0.0, help="mutation rate, 0 = paper default 0.006"
     )
     parser.add_argument("--elitism", type=int, default=0, help="0 = paper-exact (no elite)")
-    parser.add_argument("--output-dir", type=Path, default=Path("out/tuning"))
+    parser.add_argument(
+        "--output-dir", type=Path, default=Path("out/tuning"), help="folder for the results"
+    )
     parser.add_argument(
         "--timeout",
         type=float,
@@ -107,6 +115,9 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def goal_fields(args: argparse.Namespace) -> GoalFields:
+    from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES
+    from hybrid_mt_ga.tuning_goal import GoalFields
+
     spec = args.trajectory
     if spec not in PAPER_TRAJECTORIES and spec.strip():
         spec = os.path.abspath(os.path.expanduser(spec))  # the server's cwd is not ours
@@ -124,6 +135,8 @@ def goal_fields(args: argparse.Namespace) -> GoalFields:
 
 
 def goal_message(fields: GoalFields) -> TuneGains.Goal:
+    from hybrid_mt_msgs.action import TuneGains
+
     goal = TuneGains.Goal(
         trajectory=fields.trajectory,
         control_level=fields.control_level,
@@ -147,6 +160,13 @@ def outcome_from_result(
 ) -> TuningOutcome:
     """The server's result as a TuningOutcome (what tune_offline's summary() reads), with the
     per-generation history rebuilt from the feedback."""
+    import numpy as np
+
+    from hybrid_mt_ga.engine import GenerationRecord
+    from hybrid_mt_ga.gain_tuner_node import msg_to_gains
+    from hybrid_mt_ga.tuning import LevelOutcome, TuningOutcome
+
+    empty = np.zeros(0)
     levels = []
     for i, lv in enumerate(result.levels):
         last = i == len(result.levels) - 1
@@ -156,8 +176,8 @@ def outcome_from_result(
                 best_cost=f.best_cost,
                 mean_cost=f.mean_cost,
                 n_finite=-1,
-                best_values=_EMPTY,
-                best_genes=_EMPTY,
+                best_values=empty,
+                best_genes=empty,
                 best_cost_so_far=f.best_cost_so_far,
                 evaluations=f.evaluations,
             )
@@ -191,6 +211,15 @@ def outcome_from_result(
 
 class TuneGainsClient:
     def __init__(self, node, args: argparse.Namespace, job: TuningJob, fields: GoalFields):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.action import ActionClient
+
+        from hybrid_mt_control.gains import LEVEL_NAMES
+        from hybrid_mt_control.graph_interface import ACTION_TUNE
+        from hybrid_mt_ga.gain_tuner_node import FEEDBACK_QOS
+        from hybrid_mt_msgs.action import TuneGains
+
+        self.level_names = LEVEL_NAMES
         self.node, self.args, self.job, self.fields = node, args, job, fields
         self.client = ActionClient(
             node, TuneGains, ACTION_TUNE, feedback_sub_qos_profile=FEEDBACK_QOS
@@ -220,7 +249,7 @@ class TuneGainsClient:
         f = wrapped.feedback
         self.history.setdefault(f.control_level, []).append(f)
         line = (
-            f"  {LEVEL_NAMES.get(f.control_level, f.control_level):>4}  generation "
+            f"  {self.level_names.get(f.control_level, f.control_level):>4}  generation "
             f"{f.generation:3d}/{f.generations}  best cost {f.best_cost:.6g}  mean "
             f"{f.mean_cost:.6g}  best so far {f.best_cost_so_far:.6g}"
         )
@@ -228,6 +257,8 @@ class TuneGainsClient:
         sys.stderr.flush()
 
     def spin_until(self, done, timeout_s: float | None = None) -> bool:
+        import rclpy
+
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while not done():
             if deadline is not None and time.monotonic() > deadline:
@@ -236,6 +267,10 @@ class TuneGainsClient:
         return True
 
     def run(self) -> int:
+        import rclpy
+
+        from hybrid_mt_control.graph_interface import ACTION_TUNE
+
         args, job = self.args, self.job
         if (
             not self.spin_until(
@@ -297,19 +332,29 @@ class TuneGainsClient:
         return self.report(wrapped.status, wrapped.result)
 
     def report(self, status: int, result: TuneGains.Result) -> int:
+        from action_msgs.msg import GoalStatus
+
+        from hybrid_mt_control.graph_interface import ACTION_TUNE
+        from hybrid_mt_ga.closed_loop import MachineModel
+        from hybrid_mt_ga.gain_tuner_node import MESSAGE_CANCELLED
+        from hybrid_mt_ga.gains_file import write_gains_file
+        from hybrid_mt_ga.tuner_cli import campaign_record
+        from hybrid_mt_ga.tuning import SeedCampaign
+
+        level_names = self.level_names
         job, out_dir = self.job, self.args.output_dir
-        status_name = _STATUS_NAMES.get(status, f"status {status}")
+        named = status_name(status)
         cancelled = status == GoalStatus.STATUS_CANCELED or result.message == MESSAGE_CANCELLED
         if not result.levels:
             print(
-                f"tune_gains: goal {status_name}: {result.message}; no gains to write",
+                f"tune_gains: goal {named}: {result.message}; no gains to write",
                 file=sys.stderr,
             )
             return EXIT_STOPPED
         outcome = outcome_from_result(result, job, cancelled, self.history)
         for lv in outcome.levels:
             print(
-                f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
+                f"  {level_names[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
                 f"{lv.iae_orientation_rad:.5f} rad, "
                 f"Er,max {lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad, "
                 f"{lv.evaluations} evaluations, {lv.wall_time_s:.1f} s"
@@ -317,7 +362,7 @@ class TuneGainsClient:
             )
         final_level = outcome.levels[-1].level
         note = (
-            f"\nCANCELLED in {LEVEL_NAMES[final_level]}: the best gains found before the cancel."
+            f"\nCANCELLED in {level_names[final_level]}: the best gains found before the cancel."
             if cancelled
             else ""
         )
@@ -337,7 +382,7 @@ class TuneGainsClient:
             MachineModel(),
         )
         document.update(
-            status=status_name,
+            status=named,
             success=bool(result.success),
             message=result.message,
             bits_per_gain=job.bits_per_gain,
@@ -354,8 +399,8 @@ class TuneGainsClient:
             )
             return EXIT_OK
         print(
-            f"tune_gains: goal {status_name}: {result.message} (best gains so far written, "
-            f"{LEVEL_NAMES[final_level]} reached)",
+            f"tune_gains: goal {named}: {result.message} (best gains so far written, "
+            f"{level_names[final_level]} reached)",
             file=sys.stderr,
         )
         return EXIT_STOPPED
@@ -363,6 +408,12 @@ class TuneGainsClient:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from hybrid_mt_control.graph_interface import end_process_middleware
+    from hybrid_mt_ga.tuning_goal import GoalError, resolve_goal
+
     fields = goal_fields(args)
     try:
         job = resolve_goal(fields)

@@ -5,50 +5,55 @@ Examples:
     tune_offline --trajectory three --seeds 8   # seeds 1..8, keeps the best, reports the spread
     tune_offline --paper-tables            # all three paper trajectories, Tables 3/5/7 form
 
-Writes, under --output-dir (default out/tuning):
+Writes, under --output-dir (default out/tuning; a new or empty folder, or --force to write
+into an earlier run's, overwriting its files of the same name):
     gains_<trajectory>.yaml   ROS parameter file for ccpm_controller (``ros__parameters``): the
                               gains of the best seed
     tuning_<trajectory>.json  gains, IAE and Er,max per level, evaluations, wall time, seed; with
                               several seeds every seed's levels and the spread over them
     tables.md                 (with --paper-tables or several trajectories) the tables in the form
                               of Tables 3, 5, 7, the spread over seeds, the robustness runs
+
+Every argument (numbers, trajectories, the output folder) is checked before the first
+generation; a refusal is one line and exit status 2. Progress goes to stderr: on a terminal a
+bar per level rewritten in place, otherwise one line per generation (best cost and mean over
+the finite costs, how many members diverged).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
+import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
 
-from hybrid_mt_control.control_law import GAIN_AXES, LEVEL_NAMES, LEVELS
-from hybrid_mt_control.trajectories import (
-    PAPER_TRAJECTORIES,
-    TrajectoryError,
-    check_feasibility,
-    load_trajectory,
-)
-from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
-from hybrid_mt_ga.gains_file import write_gains_file
-from hybrid_mt_ga.genome import GASettings
-from hybrid_mt_ga.tuning import (
-    ALLOCATION_CHECK,
-    DEFAULT_RANGES,
-    SPREAD_FIGURES,
-    SeedCampaign,
-    TuningOutcome,
-    gain_margin,
-    late_command_machine,
-    stability_check_machine,
-    tune_seeds,
-)
+if TYPE_CHECKING:
+    from hybrid_mt_ga.closed_loop import MachineModel
+    from hybrid_mt_ga.genome import GASettings
+    from hybrid_mt_ga.tuning import SeedCampaign, TuningOutcome
 
-#: bench.py still imports the writer under this name; gains_file owns it.
-write_gains_yaml = write_gains_file
+# The model's modules compile numba kernels on import (about 4 s), so they are imported only
+# after the arguments are parsed: --help and a refused argument answer at once. The defaults
+# --help shows are therefore repeated here; test_tuner_cli checks them against their sources.
+#: control_law.LEVELS, in order.
+LEVEL_CHOICES = ("US", "CCS", "CCPM")
+#: tuning.ALLOCATION_CHECK: the constant allocations every candidate must also survive.
+DEFAULT_ALLOCATION_CHECK = (0.5, 0.0)
+#: tuning.BITS_PER_GAIN and genome.MAX_BITS_PER_VARIABLE.
+DEFAULT_BITS_PER_GAIN, MAX_BITS_PER_GAIN = 20, 40
+#: genome.GASettings' defaults (Tables 2, 4, 6 of the paper).
+DEFAULT_POPULATION, DEFAULT_GENERATIONS, DEFAULT_PC, DEFAULT_PM = 40, 60, 0.85, 0.006
+PROG = "tune_offline"
 
 
 def summary(outcome: TuningOutcome, settings: GASettings) -> dict:
+    from hybrid_mt_control.gains import GAIN_AXES
+
     return {
         "trajectory": outcome.trajectory,
         "seed": outcome.seed,
@@ -74,6 +79,8 @@ def campaign_record(
     """The JSON summary of a tuning (tune_offline's and tune_gains' alike): the best seed's
     levels, the seeds, with several seeds the spread and every seed's levels, the robustness
     runs of the best gains."""
+    from hybrid_mt_ga.tuning import gain_margin, late_command_machine
+
     best = campaign.best
     record = summary(best, settings)
     record["seeds"] = campaign.seeds
@@ -95,6 +102,8 @@ def campaign_record(
 
 def table_markdown(outcome: TuningOutcome) -> str:
     """One trajectory's results in the form of Tables 3, 5, 7 (gains, IAE, Er,max per level)."""
+    from hybrid_mt_control.gains import GAIN_AXES, LEVEL_NAMES
+
     axes = [
         i
         for i, a in enumerate(GAIN_AXES)
@@ -156,6 +165,8 @@ def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> lis
     """The tuned gains run again: under constant mu (x-y through base and legs) and with the
     ideal 20 ms card instead of the PCI-8134's 50 ms latch, same gains (tuned with 50 ms)."""
     from hybrid_mt_ga.campaign import machine_variant
+    from hybrid_mt_ga.closed_loop import fixed_allocator, simulate
+    from hybrid_mt_ga.tuning import late_command_machine, stability_check_machine
 
     checked = stability_check_machine(machine)  # as the tuning's checks: literal split, no band
     runs = [(f"mu = {mu:g}", checked, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
@@ -186,6 +197,8 @@ MARGIN_MU = (1.0, 0.0)
 
 
 def margin_markdown(margins: dict) -> str:
+    from hybrid_mt_control.gains import GAIN_AXES
+
     if not margins:
         return ""
     lines = [
@@ -229,6 +242,8 @@ def robustness_markdown(rows: list[dict]) -> str:
 
 def spread_markdown(campaign: SeedCampaign) -> str:
     """The best seed's figures and their median [min, max] over the campaign's seeds."""
+    from hybrid_mt_ga.tuning import SPREAD_FIGURES
+
     seeds = ", ".join(str(s) for s in campaign.seeds)
     heads = {
         "iae_position_mm": "IAE pos (mm)",
@@ -257,28 +272,194 @@ def spread_markdown(campaign: SeedCampaign) -> str:
     return "\n".join(lines + [""])
 
 
-PROGRESS_EVERY = 10  # generations between progress lines
+# -- progress ------------------------------------------------------------------------------------
 
 
-def _progress(stream, generations: int):
-    """One line every PROGRESS_EVERY generations and at a level's last (a log stays readable)."""
+@dataclass(frozen=True)
+class GenerationStats:
+    """What a progress line says of one generation. A diverged member (or one out of a check)
+    has no finite cost, so the statistics are over the finite costs only: ``best_cost`` is
+    their lowest and ``mean_cost`` their mean, both NaN when every member diverged (and then
+    never printed)."""
 
-    def report(level, generation, record):
-        if (generation + 1) % PROGRESS_EVERY and generation + 1 != generations:
-            return
-        mean = f"{record.mean_cost:.6g}" if record.n_finite else "none finite"
-        stream.write(
-            f"  {LEVEL_NAMES[level]:>4}  generation {generation + 1:3d}/{generations}  best "
-            f"{record.best_cost:.6g}  mean {mean}  best so far {record.best_cost_so_far:.6g}\n"
+    members: int
+    diverged: int
+    best_cost: float
+    mean_cost: float
+    best_cost_so_far: float = math.inf
+
+    @property
+    def all_diverged(self) -> bool:
+        return self.diverged >= self.members
+
+    @classmethod
+    def from_costs(
+        cls, costs: Sequence[float], best_cost_so_far: float = math.inf
+    ) -> GenerationStats:
+        finite = [float(c) for c in costs if math.isfinite(c)]
+        return cls(
+            members=len(costs),
+            diverged=len(costs) - len(finite),
+            best_cost=min(finite) if finite else math.nan,
+            mean_cost=sum(finite) / len(finite) if finite else math.nan,
+            best_cost_so_far=best_cost_so_far,
         )
-        stream.flush()
 
-    return report
+    @classmethod
+    def from_record(cls, record, members: int) -> GenerationStats:
+        """From an engine.GenerationRecord (its mean is already over the finite costs)."""
+        finite = record.n_finite > 0
+        return cls(
+            members=members,
+            diverged=members - record.n_finite,
+            best_cost=record.best_cost if finite else math.nan,
+            mean_cost=record.mean_cost if finite else math.nan,
+            best_cost_so_far=record.best_cost_so_far,
+        )
 
 
-def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[SeedCampaign, dict]:
-    trajectory = load_trajectory(spec)
-    check_feasibility(trajectory, machine.geometry, machine.base_travel_mm)
+def progress_text(stats: GenerationStats) -> str:
+    """The statistics part of a progress line; no NaN or inf ever reaches it."""
+    if stats.all_diverged:
+        text = f"all diverged ({stats.diverged} of {stats.members})"
+    else:
+        mean = "mean of finite" if stats.diverged else "mean"
+        text = (
+            f"best cost {stats.best_cost:.6g}  {mean} {stats.mean_cost:.6g}  "
+            f"{stats.diverged} of {stats.members} diverged"
+        )
+    if math.isfinite(stats.best_cost_so_far):
+        return f"{text}  best so far {stats.best_cost_so_far:.6g}"
+    return f"{text}  no finite cost so far"
+
+
+def progress_line(level: str, generation: int, generations: int, stats: GenerationStats) -> str:
+    """One plain log line per generation (``generation`` counts from 1)."""
+    return f"  {level:>4}  generation {generation:3d}/{generations}  {progress_text(stats)}"
+
+
+BAR_WIDTH = 20  # characters of the terminal bar
+
+
+def progress_bar(level: str, generation: int, generations: int, stats: GenerationStats) -> str:
+    """The terminal form: a bar rewritten in place (carriage return, then erase to line end)."""
+    filled = BAR_WIDTH * generation // max(generations, 1)
+    bar = "#" * filled + "." * (BAR_WIDTH - filled)
+    return f"\r  {level:>4} [{bar}] {generation:3d}/{generations}  {progress_text(stats)}\x1b[K"
+
+
+class Progress:
+    """The tuning callback that reports each generation to ``stream``: on a terminal one bar
+    per level rewritten in place, otherwise (a log, a pipe) one plain line per generation."""
+
+    def __init__(self, stream, generations: int, members: int, tty: bool | None = None):
+        self.stream, self.generations, self.members = stream, generations, members
+        self.tty = stream.isatty() if tty is None else tty
+        self.open = False  # a bar without its newline yet
+        from hybrid_mt_control.gains import LEVEL_NAMES
+
+        self.level_names = LEVEL_NAMES
+
+    def __call__(self, level: int, generation: int, record) -> None:
+        stats = GenerationStats.from_record(record, self.members)
+        name, done = self.level_names[level], generation + 1
+        if self.tty:
+            self.stream.write(progress_bar(name, done, self.generations, stats))
+            self.open = done < self.generations
+            if not self.open:
+                self.stream.write("\n")
+        else:
+            self.stream.write(progress_line(name, done, self.generations, stats) + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End a bar left open (a level that stopped early) before other output."""
+        if self.open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.open = False
+
+
+# -- the checks made before any tuning ---------------------------------------------------------
+
+
+def argument_refusal(args: argparse.Namespace) -> str | None:
+    """The first numeric argument out of its range, as one line naming it, or None. The same
+    rules as GASettings and VariableSpec, checked here before the model is imported."""
+    if args.seeds < 1:
+        return f"--seeds {args.seeds}: at least 1"
+    if args.seed < 0:
+        return f"--seed {args.seed}: must be >= 0 (a numpy seed)"
+    if args.population < 2:
+        return f"--population {args.population}: must be >= 2"
+    if args.generations < 1:
+        return f"--generations {args.generations}: must be >= 1"
+    if not 1 <= args.bits <= MAX_BITS_PER_GAIN:
+        return f"--bits {args.bits}: must be within 1..{MAX_BITS_PER_GAIN}"
+    for name in ("pc", "pm"):
+        value = getattr(args, name)
+        if not 0.0 <= value <= 1.0:
+            return f"--{name} {value:g}: a probability, must be within [0, 1]"
+    if not 0 <= args.elitism < args.population:
+        return f"--elitism {args.elitism}: must be within [0, --population {args.population})"
+    for mu in args.allocation_check:
+        if not 0.0 <= mu <= 1.0:
+            return f"--allocation-check {mu:g}: mu must be within [0, 1]"
+    return None
+
+
+def output_dir_refusal(path: Path, force: bool) -> str | None:
+    """Why tune_offline may not write its results into ``path``, or None. Results go to a new
+    (or empty) folder; an earlier run's folder only with --force, so none is overwritten by
+    mistake. A folder that cannot be created or written is refused before hours of tuning."""
+    if path.exists() and not path.is_dir():
+        return f"--output-dir {path}: exists and is not a folder"
+    if path.is_dir() and not force and any(path.iterdir()):
+        return (
+            f"--output-dir {path}: not empty (results are written only to a new or empty "
+            "folder; give another one, or --force to overwrite)"
+        )
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        return f"--output-dir {path}: cannot be created or written ({exc.strerror or exc})"
+    return None
+
+
+def load_trajectories(specs: list[str], machine: MachineModel) -> list:
+    """Every trajectory loaded and checked reachable, or TrajectoryError/OSError/ValueError
+    naming the first that is not."""
+    from hybrid_mt_control.trajectories import check_feasibility, load_trajectory
+
+    trajectories = []
+    for spec in specs:
+        trajectory = load_trajectory(spec)
+        check_feasibility(trajectory, machine.geometry, machine.base_travel_mm)
+        trajectories.append(trajectory)
+    return trajectories
+
+
+def check_bits(bits: int) -> None:
+    """ValueError when --bits cannot encode every default search range (genome.VariableSpec)."""
+    from hybrid_mt_ga.genome import VariableSpec
+    from hybrid_mt_ga.tuning import DEFAULT_RANGES
+
+    for family in ("kc", "ke", "kv"):
+        for lo, hi in zip(*DEFAULT_RANGES.bounds(family)):
+            VariableSpec(family, bits, float(lo), float(hi))
+
+
+# -- tuning ------------------------------------------------------------------------------------
+
+
+def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[SeedCampaign, dict]:
+    from hybrid_mt_control.gains import LEVEL_NAMES, LEVELS
+    from hybrid_mt_ga.gains_file import write_gains_file
+    from hybrid_mt_ga.genome import GASettings
+    from hybrid_mt_ga.tuning import DEFAULT_RANGES, tune_seeds
+
     settings = GASettings(
         population=args.population,
         generations=args.generations,
@@ -300,11 +481,17 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[Seed
             if check
             else ", the paper's cost (mu = 1 only)"
         )
-        + (", and with every command one sim step late" if args.late_command_check else "")
+        + (", and with every command one sim step late" if args.late_command_check else ""),
+        flush=True,
     )
     started = time.perf_counter()
+    progress = (
+        None if args.quiet else Progress(sys.stderr, settings.generations, settings.population)
+    )
 
     def report_seed(seed: int, outcome: TuningOutcome) -> None:
+        if progress is not None:
+            progress.close()
         print(f" seed {seed}:")
         for lv in outcome.levels:
             notes = []
@@ -314,12 +501,20 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[Seed
                 notes.append(f"{lv.diverged_generations} generations all diverged")
             if lv.gains_on_bound:
                 notes.append(f"on bound: {', '.join(lv.gains_on_bound)}")
+            figures = (
+                f"IAE {lv.iae_position_mm:.4f} mm / {lv.iae_orientation_rad:.5f} rad "
+                f"({lv.iae_orientation_ab_rad:.5f} without gamma), Er,max "
+                f"{lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad"
+                if all(
+                    math.isfinite(v)
+                    for v in (lv.iae_position_mm, lv.er_max_position_mm, lv.iae_orientation_rad)
+                )
+                else "the gains kept diverge (no finite IAE or Er,max)"
+            )
             print(
-                f"  {LEVEL_NAMES[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
-                f"{lv.iae_orientation_rad:.5f} rad ({lv.iae_orientation_ab_rad:.5f} without "
-                f"gamma), Er,max {lv.er_max_position_mm:.4f} mm / "
-                f"{lv.er_max_orientation_rad:.5f} rad, {lv.evaluations} evaluations, "
-                f"{lv.wall_time_s:.1f} s" + "".join(f"; {n}" for n in notes)
+                f"  {LEVEL_NAMES[lv.level]:>4}: {figures}, {lv.evaluations} evaluations, "
+                f"{lv.wall_time_s:.1f} s" + "".join(f"; {n}" for n in notes),
+                flush=True,
             )
 
     campaign = tune_seeds(
@@ -331,10 +526,12 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[Seed
         ranges=DEFAULT_RANGES,
         machine=machine,
         bits_per_gain=args.bits,
-        callback=None if args.quiet else _progress(sys.stderr, settings.generations),
+        callback=progress,
         allocation_check=check,
         late_command_check=args.late_command_check,
     )
+    if progress is not None:
+        progress.close()
     best = campaign.best
     if len(seeds) > 1:
         print(spread_markdown(campaign))
@@ -357,14 +554,25 @@ def run_one(spec: str, args, machine: MachineModel, out_dir: Path) -> tuple[Seed
     return campaign, record
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="tune_offline", description=__doc__.splitlines()[0])
+class _OneLineParser(argparse.ArgumentParser):
+    """Argument errors as one line (the usage is in --help), exit status 2 as argparse's."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(
+        prog=PROG,
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument(
         "--trajectory",
         nargs="+",
         default=["three"],
         help="one, two, three, or CSV paths (t_s,x_mm,...,gamma_rad); several: each is tuned "
-        "and tables.md lists them all (default: three)",
+        "and tables.md lists them all",
     )
     parser.add_argument(
         "--paper-tables",
@@ -372,55 +580,98 @@ def main(argv=None) -> int:
         help="tune all three paper trajectories and write tables.md",
     )
     parser.add_argument(
-        "--level", default="CCPM", choices=list(LEVELS), help="tune up to this level"
+        "--level", default="CCPM", choices=LEVEL_CHOICES, help="tune up to this level"
     )
-    parser.add_argument("--seed", type=int, default=1, help="first GA seed (default 1)")
+    parser.add_argument("--seed", type=int, default=1, help="first GA seed")
     parser.add_argument(
         "--seeds",
         type=int,
         default=1,
-        help="tune this many seeds (seed, seed + 1, ...) and keep the best (default 1)",
+        help="tune this many seeds (seed, seed + 1, ...) and keep the best",
     )
-    parser.add_argument("--population", type=int, default=40)
-    parser.add_argument("--generations", type=int, default=60)
-    parser.add_argument("--bits", type=int, default=20, help="string bits per gain")
-    parser.add_argument("--pc", type=float, default=0.85)
-    parser.add_argument("--pm", type=float, default=0.006)
-    parser.add_argument("--elitism", type=int, default=0)
+    parser.add_argument(
+        "--population", type=int, default=DEFAULT_POPULATION, help="GA population size"
+    )
+    parser.add_argument(
+        "--generations", type=int, default=DEFAULT_GENERATIONS, help="generations per level"
+    )
+    parser.add_argument(
+        "--bits", type=int, default=DEFAULT_BITS_PER_GAIN, help="string bits per gain"
+    )
+    parser.add_argument("--pc", type=float, default=DEFAULT_PC, help="crossover rate per pair")
+    parser.add_argument("--pm", type=float, default=DEFAULT_PM, help="mutation rate per bit")
+    parser.add_argument(
+        "--elitism",
+        type=int,
+        default=0,
+        help="individuals copied unchanged into the next generation (0: the paper's GA)",
+    )
     parser.add_argument(
         "--allocation-check",
         type=float,
         nargs="*",
-        default=list(ALLOCATION_CHECK),
+        default=list(DEFAULT_ALLOCATION_CHECK),
         metavar="MU",
         help="constant mu (x-y share of the base) under which every candidate must also run "
-        "without diverging or holding (default: "
-        + " ".join(f"{m:g}" for m in ALLOCATION_CHECK)
-        + "; give none for the paper's cost, mu = 1 only)",
+        "without diverging or holding; give none for the paper's cost, mu = 1 only",
     )
     parser.add_argument(
         "--no-late-command-check",
         dest="late_command_check",
         action="store_false",
         help="do not also run every candidate with each command one simulation step late (a "
-        "command that misses the sim driver's window in realtime); default: run it, and a "
+        "command that misses the sim driver's window in realtime); by default it is run, and a "
         "candidate that diverges or holds so is out",
     )
-    parser.add_argument("--output-dir", type=Path, default=Path("out/tuning"))
-    parser.add_argument("--quiet", action="store_true", help="no per-generation progress line")
+    parser.add_argument(
+        "--output-dir",
+        type=Path,
+        default=Path("out/tuning"),
+        help="folder for the results: new or empty, unless --force",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a non-empty --output-dir, overwriting files of the same name",
+    )
+    parser.add_argument(
+        "--quiet", action="store_true", help="no per-generation progress on stderr"
+    )
+    return parser
+
+
+def _refuse(message: str) -> int:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
-    if args.seeds < 1:
-        parser.error(f"--seeds {args.seeds}: at least 1")
-    for mu in args.allocation_check:
-        if not 0.0 <= mu <= 1.0:
-            parser.error(f"--allocation-check {mu:g}: mu must be within [0, 1]")
+    problem = argument_refusal(args)
+    if problem:
+        parser.error(problem)
+    # Every check before the first generation: a refusal costs seconds, not a tuning.
+    from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, TrajectoryError
+    from hybrid_mt_ga.closed_loop import MachineModel
+
+    try:
+        check_bits(args.bits)
+    except ValueError as exc:
+        return _refuse(f"--bits {args.bits}: {exc}")
     machine = MachineModel()
     specs = list(PAPER_TRAJECTORIES) if args.paper_tables else list(args.trajectory)
     try:
-        campaigns = [run_one(spec, args, machine, args.output_dir) for spec in specs]
+        trajectories = load_trajectories(specs, machine)
     except (TrajectoryError, ValueError, OSError) as exc:
-        print(f"tune_offline: error: {exc}", file=sys.stderr)
-        return 2
+        return _refuse(f"--trajectory: {exc}")
+    problem = output_dir_refusal(args.output_dir, args.force)
+    if problem:
+        return _refuse(problem)
+    try:
+        campaigns = [run_one(t, args, machine, args.output_dir) for t in trajectories]
+    except (TrajectoryError, ValueError, OSError) as exc:
+        return _refuse(str(exc))
     if args.paper_tables or len(specs) > 1:
         path = args.output_dir / "tables.md"
         path.write_text(

@@ -205,7 +205,7 @@ def test_cli_with_several_seeds_writes_the_best_and_the_spread(tmp_path, capsys)
     ]
     out = capsys.readouterr().out
     assert "median [min, max] over the seeds" in out
-    assert "without gamma" in out
+    assert "| IAE ori a-b (rad) |" in out  # the orientation without gamma, beside the whole
 
 
 def test_cli_refuses_zero_seeds_at_once(tmp_path, capsys):

@@ -13,20 +13,41 @@ simulator.
     cli.py       the command line (main)
 """
 
-from hybrid_mt_bringup.report.bags import bag_typestore, find_bags, read_bag, record_graph_runs
-from hybrid_mt_bringup.report.build import build_report
-from hybrid_mt_bringup.report.claims import check_claims
-from hybrid_mt_bringup.report.cli import main
-from hybrid_mt_bringup.report.runs import (
-    ReportError,
-    RunData,
-    RunSpec,
-    TuningSource,
-    load_tuning,
-    needed_runs,
-    run_metrics,
-    simulate_run,
-)
+# The names below are loaded on first use (PEP 562), not here: the ``report`` executable imports
+# this package before cli.main can parse --help, and the modules pull in numpy, the simulator's
+# numba kernels, matplotlib and rosbags (about 4 s).
+_SOURCES = {
+    "bag_typestore": "bags",
+    "find_bags": "bags",
+    "read_bag": "bags",
+    "record_graph_runs": "bags",
+    "build_report": "build",
+    "check_claims": "claims",
+    "main": "cli",
+    "ReportError": "runs",
+    "RunData": "runs",
+    "RunSpec": "runs",
+    "TuningSource": "runs",
+    "load_tuning": "runs",
+    "needed_runs": "runs",
+    "run_metrics": "runs",
+    "simulate_run": "runs",
+}
+
+
+def __getattr__(name: str):
+    if name not in _SOURCES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f"{__name__}.{_SOURCES[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *_SOURCES})
+
 
 __all__ = [
     "ReportError",

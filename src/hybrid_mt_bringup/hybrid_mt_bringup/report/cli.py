@@ -32,18 +32,22 @@ import argparse
 import sys
 from pathlib import Path
 
-from hybrid_mt_bringup.report.build import build_report
+# paper.py is plain data; the rest of the report (numpy, the simulator's numba kernels,
+# matplotlib, rosbags) is imported after the arguments are parsed, so --help answers at once.
 from hybrid_mt_bringup.report.paper import (
     DEFAULT_DURATION_S,
     LEVEL_ORDER,
     STRATEGY_ORDER,
     TRAJECTORIES,
 )
-from hybrid_mt_bringup.report.runs import ReportError
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="report", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="report",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument(
         "--out", type=Path, default=Path("out"), help="output root; the report goes to OUT/report"
     )
@@ -51,7 +55,7 @@ def main(argv=None) -> int:
         "--bags",
         type=Path,
         nargs="+",
-        help="bag directories or folders of bags (default OUT/bags)",
+        help="bag directories or folders of bags (None: OUT/bags)",
     )
     source = parser.add_mutually_exclusive_group()
     source.add_argument(
@@ -71,17 +75,31 @@ def main(argv=None) -> int:
         help="with --record-graph: record again even if a bag exists",
     )
     parser.add_argument(
-        "--trajectories", nargs="+", default=list(TRAJECTORIES), choices=TRAJECTORIES
+        "--trajectories",
+        nargs="+",
+        default=list(TRAJECTORIES),
+        choices=TRAJECTORIES,
+        help="paper trajectories to report",
     )
-    parser.add_argument("--levels", nargs="+", default=list(LEVEL_ORDER), choices=LEVEL_ORDER)
     parser.add_argument(
-        "--strategies", nargs="+", default=list(STRATEGY_ORDER), choices=STRATEGY_ORDER
+        "--levels",
+        nargs="+",
+        default=list(LEVEL_ORDER),
+        choices=LEVEL_ORDER,
+        help="control levels of the runs without allocation",
+    )
+    parser.add_argument(
+        "--strategies",
+        nargs="+",
+        default=list(STRATEGY_ORDER),
+        choices=STRATEGY_ORDER,
+        help="allocation strategies of the CCPM runs",
     )
     parser.add_argument(
         "--duration",
         type=float,
         default=DEFAULT_DURATION_S,
-        help="seconds of each paper trajectory (default 10, the paper's)",
+        help="seconds of each paper trajectory (10: the paper's)",
     )
     parser.add_argument("--seed", type=int, default=1, help="seed of the online GA allocation")
     parser.add_argument(
@@ -97,6 +115,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.record_graph and args.simulate:
         parser.error("--record-graph records bags; it cannot go with --simulate")
+    from hybrid_mt_bringup.report.build import build_report
+    from hybrid_mt_bringup.report.runs import ReportError
+
     try:
         report = build_report(args)
     except ReportError as exc:
