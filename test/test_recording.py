@@ -1,8 +1,10 @@
 """Recording the graph into rosbag2 bags (MCAP) and the report made from them.
 
-1. A bag recorded from a live lockstep graph run (launch file, record:=true) holds every message
-   the graph published (per-topic counts against an independent observer) and reads back
-   field-equal, with Jazzy's metadata (version 9, type hashes, offered QoS).
+1. A bag recorded from a live lockstep graph run (launch file, record:=true) holds one message
+   per step of every step stream (the graph's lockstep re-sends are left out and counted, against
+   an independent observer), stamps strictly increasing, /diagnostics in machine time, and reads
+   back field-equal with rosbags and with an independent MCAP reader (mcap, mcap-ros2-support),
+   with Jazzy's layout (version 9, ros_distro jazzy, type hashes, offered QoS, channel metadata).
 2. The recorder closes its bag completely on SIGINT and on SIGTERM.
 3. The report made from bags alone equals the report made from the simulator alone.
 4. The report's figures are real PNGs with content.
@@ -72,6 +74,61 @@ def read_bag(path: Path) -> dict:
     return out
 
 
+def read_mcap(path: Path) -> dict:
+    """The MCAP file read with the mcap library and decoded by mcap-ros2-support from the schema
+    text stored in the file (independent of rosbags and rclpy): messages per topic in file order
+    [(log time ns, decoded)], channels, metadata records, header profile."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out = {"messages": {}, "channels": {}}
+    with open(path, "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        out["profile"] = reader.get_header().profile
+        summary = reader.get_summary()
+        for channel in summary.channels.values():
+            schema = summary.schemas[channel.schema_id]
+            out["channels"][channel.topic] = {
+                "metadata": dict(channel.metadata),
+                "encoding": channel.message_encoding,
+                "schema_name": schema.name,
+                "schema_encoding": schema.encoding,
+            }
+        out["metadata"] = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        for _, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
+            out["messages"].setdefault(channel.topic, []).append((message.log_time, decoded))
+    return out
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+def first_per_stamp(messages: list) -> list:
+    """The first message of each header stamp, in order (a re-send repeats its stamp)."""
+    seen, out = set(), []
+    for msg in messages:
+        key = stamp_ns(msg.header.stamp)
+        if key not in seen:
+            seen.add(key)
+            out.append(msg)
+    return out
+
+
+def assert_same_fields(mine, theirs, path: str) -> None:
+    """Every field of an rclpy message equals the same field of an independently decoded one."""
+    if hasattr(mine, "get_fields_and_field_types"):
+        for name in mine.get_fields_and_field_types():
+            assert_same_fields(getattr(mine, name), getattr(theirs, name), f"{path}.{name}")
+    elif not isinstance(mine, (str, bytes, int, float, bool)) and hasattr(mine, "__len__"):
+        mine, theirs = list(mine), list(theirs)
+        assert len(mine) == len(theirs), path
+        for i, (a, b) in enumerate(zip(mine, theirs)):
+            assert_same_fields(a, b, f"{path}[{i}]")
+    else:
+        assert mine == theirs, (path, mine, theirs)
+
+
 def test_launch_starts_the_recorder_only_when_asked():
     _, nodes = parse_launch(default_launch_file(), {})
     assert "recorder" not in [n.name for n in nodes]
@@ -92,6 +149,7 @@ class Observer(Node):
         self.counts = {
             t: 0 for t in (*STREAMS, TOPIC_JOINT_STATES, TOPIC_PLATFORM_POSE, TOPIC_PLANNED_PATH)
         }
+        self.stamps = {t: [] for t in self.counts}  # header stamps in arrival order, ns
         self.finished = False
         from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Path as PathMsg
@@ -115,15 +173,16 @@ class Observer(Node):
 
     def on(self, topic, msg):
         self.counts[topic] += 1
+        self.stamps[topic].append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
         if topic in self.messages:
             self.messages[topic].append(msg)
         if topic == TOPIC_CONTROLLER_STATE and msg.mode == ControllerState.MODE_FINISHED:
             self.finished = True
 
 
-def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_path):
+def test_bag_of_a_lockstep_graph_run_holds_one_message_per_step(isolated_domain, tmp_path):
     bag = tmp_path / "bag"
-    duration_s = 4.0  # 201 samples: more than the streams' transient-local depth of 100
+    duration_s = 10.0  # 501 samples: more than the streams' transient-local depth of 100
     _, nodes = parse_launch(
         default_launch_file(),
         {
@@ -198,6 +257,7 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     # A complete rosbag2 directory as Jazzy's rosbag2 writes it.
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
+    assert meta["ros_distro"] == "jazzy"
     mcap = bag / meta["relative_file_paths"][0]
     data = mcap.read_bytes()
     assert (
@@ -210,50 +270,61 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
     assert recorded["custom"]["hmt.trajectory"] == "three"
     assert json.loads(recorded["custom"]["hmt.gains"])["kc"][0] > 0
 
-    # Every message the graph published: the observer's independent counts, the bag's, the
-    # sidecar's.
-    for topic, count in observer.counts.items():
-        assert len(recorded["messages"].get(topic, [])) == count, (topic, count)
-        assert topics[topic]["message_count"] == count == sidecar["topics"][topic]["count"], topic
-    assert observer.counts[TOPIC_PLANNED_PATH] == 1
-    steps = sorted(
-        {
-            deserialize_message(raw, ControllerState).step_index
-            for _, raw in recorded["messages"][TOPIC_CONTROLLER_STATE]
-        }
-    )
+    # One message per step: the lockstep re-sends of a step already recorded are left out and
+    # counted (sidecar and the bag's custom data), nothing else is: the observer saw the
+    # recorded messages plus the re-sends. No command follows the last sample.
+    per_step = {
+        TOPIC_REFERENCE: n,
+        TOPIC_JOINT_STATES: n,
+        TOPIC_CONTROLLER_STATE: n,
+        TOPIC_PLATFORM_POSE: n,
+        TOPIC_MOTION_COMMAND: n - 1,
+        TOPIC_AXIS_COMMAND: n - 1,
+        TOPIC_PLANNED_PATH: 1,
+    }
+    assert set(per_step) == set(observer.counts)
+    resent = json.loads(recorded["custom"]["hmt.resent_not_recorded"])
+    assert json.loads(recorded["custom"]["hmt.recorded_not_increasing"]) == {}
+    for topic, expected in per_step.items():
+        assert len(recorded["messages"].get(topic, [])) == expected, (topic, expected)
+        assert topics[topic]["message_count"] == expected, topic
+        assert sidecar["topics"][topic]["count"] == expected, topic
+        assert sidecar["topics"][topic]["resent_not_recorded"] == resent[topic], topic
+        assert len(set(observer.stamps[topic])) == expected, topic
+        assert observer.counts[topic] == expected + resent[topic], (topic, resent)
+    # The driver re-sends its waiting instant every 0.2 s of wall time: a run of 501 steps
+    # takes longer than that, so some re-sends reached the recorder and were left out.
+    assert resent["/clock"] > 0 and resent[TOPIC_JOINT_STATES] > 0, resent
+    steps = [
+        deserialize_message(raw, ControllerState).step_index
+        for _, raw in recorded["messages"][TOPIC_CONTROLLER_STATE]
+    ]
     assert steps == list(range(n))
-    assert (
-        len(
-            {
-                deserialize_message(raw, AxisCommand).step_index
-                for _, raw in recorded["messages"][TOPIC_AXIS_COMMAND]
-            }
-        )
-        == n - 1
-    )
-    # /clock (volatile): from the first instant the recorder saw, every instant up to the last.
+    axis_steps = [
+        deserialize_message(raw, AxisCommand).step_index
+        for _, raw in recorded["messages"][TOPIC_AXIS_COMMAND]
+    ]
+    assert axis_steps == list(range(n - 1))
+    # /clock (volatile): from the first instant the recorder saw, every instant up to the last,
+    # each once.
     from rosgraph_msgs.msg import Clock
 
-    instants = sorted(
-        {
-            round((c.clock.sec + c.clock.nanosec * 1e-9) / 0.02)
-            for c in (deserialize_message(raw, Clock) for _, raw in recorded["messages"]["/clock"])
-        }
-    )
+    instants = [
+        round((c.clock.sec + c.clock.nanosec * 1e-9) / 0.02)
+        for c in (deserialize_message(raw, Clock) for _, raw in recorded["messages"]["/clock"])
+    ]
     assert instants == list(range(instants[0], n)) and instants[0] <= 1, instants[:5]
     assert "/diagnostics" in recorded["messages"]
 
-    # Field-equal read-back, message by message, in order (one publisher per topic, reliable).
+    # Field-equal read-back, message by message, in order (one publisher per topic, reliable):
+    # the first copy of each step the observer saw.
+    firsts = {topic: first_per_stamp(observer.messages[topic]) for topic in STREAMS}
     for topic, kind in STREAMS.items():
         back = [deserialize_message(raw, kind) for _, raw in recorded["messages"][topic]]
-        assert back == observer.messages[topic], topic
+        assert back == firsts[topic], topic
     # The same through rosbags alone, with the definitions stored in the bag.
     store = report.bag_typestore(list(recorded["connections"].values()))
-    first, last = (
-        observer.messages[TOPIC_CONTROLLER_STATE][0],
-        observer.messages[TOPIC_CONTROLLER_STATE][-1],
-    )
+    first, last = firsts[TOPIC_CONTROLLER_STATE][0], firsts[TOPIC_CONTROLLER_STATE][-1]
     for mine, (_, raw) in (
         (first, recorded["messages"][TOPIC_CONTROLLER_STATE][0]),
         (last, recorded["messages"][TOPIC_CONTROLLER_STATE][-1]),
@@ -263,6 +334,55 @@ def test_bag_of_a_lockstep_graph_run_holds_every_message(isolated_domain, tmp_pa
         for field in ("x", "y", "z", "alpha", "beta", "gamma"):
             assert getattr(theirs.actual_pose, field) == getattr(mine.actual_pose, field)
         assert theirs.iae_position_mm == mine.iae_position_mm
+
+    # And through an independent MCAP reader (mcap, mcap-ros2-support: it decodes by the
+    # schema text in the file, not with rosbags): every field of every message of the streams.
+    independent = read_mcap(mcap)
+    for topic, kind in STREAMS.items():
+        theirs = [m for _, m in independent["messages"][topic]]
+        assert len(theirs) == len(firsts[topic]), topic
+        for mine, other in zip(firsts[topic], theirs):
+            assert_same_fields(mine, other, topic)
+    # Stamps strictly increasing on every step stream.
+    for topic, expected in per_step.items():
+        stamps = [stamp_ns(m.header.stamp) for _, m in independent["messages"][topic]]
+        assert len(stamps) == expected, topic
+        assert all(a < b for a, b in zip(stamps, stamps[1:])), topic
+        assert stamps == sorted(set(observer.stamps[topic])), topic
+    clocks = [stamp_ns(m.clock) for _, m in independent["messages"]["/clock"]]
+    assert all(a < b for a, b in zip(clocks, clocks[1:]))
+    # /diagnostics in machine time, as everything else: each node stamps what it last
+    # processed (0 before the first), never its wall clock.
+    by_node = {}
+    for _, msg in independent["messages"]["/diagnostics"]:
+        stamp = stamp_ns(msg.header.stamp)
+        assert 0 <= stamp <= (n - 1) * 20_000_000, (msg.status[0].name, stamp)
+        by_node.setdefault(msg.status[0].name, []).append(stamp)
+    assert {
+        "hmt: pci8134_sim",
+        "hmt: ccpm_controller",
+        "hmt: ik_splitter",
+        "hmt: mu_allocator",
+    } <= set(by_node), sorted(by_node)
+    for name, stamps in by_node.items():
+        assert stamps == sorted(stamps), name
+    assert max(by_node["hmt: pci8134_sim"]) > 0  # the machine time moved on during the run
+    # The MCAP file as Jazzy's rosbag2_storage_mcap writes it: profile ros2, ros2msg schemas,
+    # channel metadata offered_qos_profiles and topic_type_hash, the rosbag2 metadata record.
+    assert independent["profile"] == "ros2"
+    assert independent["metadata"]["rosbag2"].keys() == {"serialized_metadata"}
+    serialized = yaml.safe_load(independent["metadata"]["rosbag2"]["serialized_metadata"])
+    assert serialized["ros_distro"] == "jazzy" and serialized["version"] == 9
+    assert set(independent["channels"]) == set(topics)
+    for topic, channel in independent["channels"].items():
+        stored = topics[topic]["topic_metadata"]
+        assert set(channel["metadata"]) == {"offered_qos_profiles", "topic_type_hash"}, topic
+        assert channel["metadata"]["topic_type_hash"] == stored["type_description_hash"], topic
+        assert stored["type_description_hash"].startswith("RIHS01_"), topic
+        qos = yaml.safe_load(channel["metadata"]["offered_qos_profiles"])
+        assert qos == stored["offered_qos_profiles"], topic
+        assert channel["encoding"] == "cdr" and channel["schema_encoding"] == "ros2msg", topic
+        assert channel["schema_name"] == stored["type"], topic
 
     # Log time = receive time on the recorder's clock, sim time in lockstep: inside the run's span.
     stamps = [s for msgs in recorded["messages"].values() for s, _ in msgs]
@@ -317,8 +437,10 @@ def test_recorder_closes_the_bag_on_signal(signum, isolated_domain, tmp_path):
                 step_index=k, mode=ControllerState.MODE_RUNNING, iae_position_mm=0.1 * k
             )
             msg.actual_pose.x = 1.5 * k
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 20_000_000, 10**9)
             states.publish(msg)
             sent_states.append(msg)
+        states.publish(sent_states[30])  # a re-send of a step already recorded: left out
         for k in range(5):
             msg = DiagnosticArray(status=[DiagnosticStatus(name=f"test {k}", message="ok")])
             diagnostics.publish(msg)
@@ -349,6 +471,8 @@ def test_recorder_closes_the_bag_on_signal(signum, isolated_domain, tmp_path):
     assert (
         sidecar["topics"][TOPIC_CONTROLLER_STATE]["count"] == 40 and sidecar["log_clock"] == "wall"
     )
+    assert sidecar["topics"][TOPIC_CONTROLLER_STATE]["resent_not_recorded"] == 1
+    assert json.loads(recorded["custom"]["hmt.resent_not_recorded"])[TOPIC_CONTROLLER_STATE] == 1
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["message_count"] == 45
 

@@ -5,7 +5,7 @@ in the same run where the target is a ratio, so a noisy shared machine slows bot
 Each entry: name, value, unit, target (text), met (bool or null when there is no target).
 
     python -m hybrid_mt_bringup.bench [--only BENCH ...] [--output out/bench/bench.json]
-        [--realtime-s 120]      # BENCH: kinematics tuning allocation graph, or realtime alone
+        [--realtime-s 120]   # BENCH: kinematics tuning allocation console graph; realtime alone
 """
 
 from __future__ import annotations
@@ -711,16 +711,87 @@ def get_share(package: str) -> str:
     return get_package_share_directory(package)
 
 
+#: The issue's bound for a refusal, a --help and a dead node's report, s.
+CONSOLE_TARGET_S = 2.0
+
+
+def _wall_s(command: list[str], repeats: int = 3) -> tuple[float, int]:
+    """(median wall time of ``command`` over ``repeats`` runs, s; its last exit status)."""
+    import subprocess
+
+    times, code = [], 0
+    for _ in range(repeats):
+        began = time.perf_counter()
+        code = subprocess.run(command, capture_output=True, timeout=120).returncode
+        times.append(time.perf_counter() - began)
+    return statistics.median(times), code
+
+
+def bench_console() -> list[Figure]:
+    """What a user waits for at the console: the runner refusing a bad setting (a name, and an
+    unreachable CSV trajectory, the slowest check: it loads the kinematics), and the slowest
+    --help of every installed executable."""
+    import tempfile
+
+    import numpy as np
+    from ament_index_python.packages import get_package_prefix
+
+    runner = [sys.executable, "-m", "hybrid_mt_bringup.runner", "--until-finished"]
+    figures = []
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = Path(tmp) / "far.csv"
+        t = np.arange(0.0, 2.0, 0.02)
+        csv.write_text(
+            "t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad\n"
+            + "".join(f"{s:.2f},0,0,{257.5 + 100 * s:.3f},0,0,0\n" for s in t)
+        )
+        gains = Path(get_share("hybrid_mt_bringup")) / "config" / "gains_one.yaml"
+        cases = {
+            "trajectory_name": ["trajectory:=four"],
+            "unreachable_csv": [f"trajectory:={csv}", f"gains_file:={gains}"],
+        }
+        for name, arguments in cases.items():
+            took, code = _wall_s(runner + arguments)
+            figures.append(
+                figure(
+                    f"console.refusal_{name}_s",
+                    took,
+                    "s",
+                    f"<= {CONSOLE_TARGET_S:g} s, exit 2",
+                    took <= CONSOLE_TARGET_S and code == 2,
+                )
+            )
+    slowest, which = 0.0, ""
+    for package in ("hybrid_mt_control", "hybrid_mt_ga", "hybrid_mt_sim", "hybrid_mt_bringup"):
+        lib = Path(get_package_prefix(package)) / "lib" / package
+        for exe in sorted(p for p in lib.iterdir() if p.is_file() and os.access(p, os.X_OK)):
+            took, code = _wall_s([str(exe), "--help"], repeats=1)
+            if took > slowest or code != 0:
+                slowest, which = max(took, slowest), exe.name + ("" if code == 0 else " (failed)")
+    figures.append(
+        figure(
+            "console.help_slowest_s",
+            slowest,
+            "s",
+            f"<= {CONSOLE_TARGET_S:g} s, exit 0",
+            slowest <= CONSOLE_TARGET_S and "failed" not in which,
+            executable=which,
+        )
+    )
+    return figures
+
+
 BENCHES = {
     "kinematics": bench_kinematics,
     "tuning": bench_tuning,
     "allocation": bench_allocation,
+    "console": bench_console,
     "graph": bench_graph,
     # Section 3 of graph alone (its figures keep their graph. names); not in the default run.
     "realtime": bench_realtime,
 }
 #: Run by default: every bench once (graph includes realtime).
-DEFAULT_BENCHES = ["kinematics", "tuning", "allocation", "graph"]
+DEFAULT_BENCHES = ["kinematics", "tuning", "allocation", "console", "graph"]
 
 
 def machine_info() -> dict:

@@ -82,9 +82,20 @@ def _existing_file(variables: dict[str, str], name: str, what: str) -> Path:
     return path
 
 
+#: The values a launch condition (``if:``) takes, as launch's IfCondition reads them (any case).
+CONDITION_TRUE, CONDITION_FALSE = ("true", "1"), ("false", "0")
+
+
+def _condition(variables: dict[str, str], name: str) -> bool:
+    value = variables.get(name, "false")
+    if value.strip().lower() not in CONDITION_TRUE + CONDITION_FALSE:
+        raise _refuse(name, value, "must be true or false (or 1 / 0, any case)")
+    return value.strip().lower() in CONDITION_TRUE
+
+
 def _bag_path_free(variables: dict[str, str]) -> None:
     value = variables.get("bag_path", "")
-    if variables.get("record") != "true" or not value.strip():
+    if not _condition(variables, "record") or not value.strip():
         return
     path = Path(value)
     if path.exists():

@@ -4,13 +4,19 @@
 the graph's topics with the pure-Python ``rosbags`` library, writing the same on-disk format as
 Jazzy's rosbag2: a directory with ``metadata.yaml`` (rosbag2 bag format version 9, the version
 Jazzy's rosbag2 0.26 writes) and one ``<name>.mcap`` file (MCAP storage, CDR messages, ros2msg
-schemas). `ros2 bag info`, `ros2 bag play` on a Jazzy install and Foxglove open it.
+schemas). `ros2 bag info`, `ros2 bag play` on a Jazzy install and Foxglove open it. The layout
+is Jazzy's (``jazzy_writer``): ``ros_distro: jazzy``, channel metadata ``offered_qos_profiles``
+and ``topic_type_hash``, the ``rosbag2`` metadata record.
+
+One message per step: on the step streams (STEP_STREAMS: the /hmt topics and /clock) a lockstep
+re-send of a step already recorded (same stamp, equal content) is left out and counted
+(recording_policy), in ``custom_data`` (``hmt.resent_not_recorded``) and ``counts.json``.
 
 What is stored, per topic:
 
 * type name (``hybrid_mt_msgs/msg/ControllerState``, ...), serialization format ``cdr``;
-* the message data, serialised by ``rclpy.serialization.serialize_message`` (the CDR bytes with
-  encapsulation header, byte for byte what rosbag2's generic subscription stores);
+* the message data as received (raw subscriptions: the CDR bytes with encapsulation header, as
+  rosbag2's generic subscription stores them);
 * the complete message definition text, built the way rosbag2's LocalMessageDefinitionSource
   builds it: the type's installed ``share/<pkg>/msg/<Type>.msg`` text, then every dependency
   (recursively, each once, sorted) after a line of 80 ``=`` and ``MSG: <pkg>/<Type>``. The
@@ -43,13 +49,15 @@ Parameters:
 
 Shutdown: SIGINT and SIGTERM are handled (rclpy's own handlers are not installed): the node stops
 taking new work, drains what is already received (up to 2 s), closes the writer (the MCAP summary
-and footer, then metadata.yaml) and writes ``counts.json`` (messages per topic) into the bag
-directory, then exits 0. A SIGKILL leaves an MCAP file without summary and no metadata.yaml.
+and footer, then metadata.yaml) and writes ``counts.json`` (messages per topic, re-sends left
+out) into the bag directory, then exits 0. A SIGKILL leaves an MCAP file without summary and no
+metadata.yaml.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import importlib
 import json
 import re
@@ -61,9 +69,11 @@ from pathlib import Path
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
+from hybrid_mt_bringup.node_cli import RECORDER, recorder_refusal
+from hybrid_mt_bringup.recording_policy import RESENT, StepStreamFilter
 from hybrid_mt_control.graph_interface import (
     LATCHED_QOS,
     OBSERVER_QOS,
@@ -75,7 +85,11 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLATFORM_POSE,
     TOPIC_REFERENCE,
     end_process_middleware,
+    init_or_refuse,
+    refuse,
+    startup_refusal,
 )
+from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
 
 #: rosbag2 bag format version written by Jazzy's rosbag2 (rosbag2_storage 0.26: BagMetadata
@@ -83,6 +97,9 @@ from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
 BAG_VERSION = 9
 COUNTS_FILE = "counts.json"
 CUSTOM_PREFIX = "hmt."
+#: What a bag's ``ros_distro`` says: the distribution of the rclpy and message wheels this
+#: recorder runs on (rosbag2 writes its own ``ROS_DISTRO``; rosbags would write ``rosbags``).
+ROS_DISTRO = "jazzy"
 
 DEFAULT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
@@ -104,6 +121,10 @@ GRAPH_TOPICS: dict[str, tuple[str, QoSProfile]] = {
     "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", DEFAULT_QOS),
 }
 DEFAULT_TOPICS = tuple(GRAPH_TOPICS)
+#: The topics with one message per step (stamp: header.stamp, /clock's clock): a re-send of a
+#: step already recorded is not recorded (recording_policy). /diagnostics is not one: several
+#: nodes publish on it, each at its own machine time.
+STEP_STREAMS = frozenset(t for t in GRAPH_TOPICS if t != "/diagnostics")
 
 
 # -- message definitions and type hashes ------------------------------------------------------
@@ -228,6 +249,7 @@ def project_typestore():
     return store
 
 
+@functools.cache
 def message_class(type_name: str):
     package, _, name = _split_type(type_name)
     return getattr(importlib.import_module(f"{package}.msg"), name)
@@ -273,6 +295,73 @@ def offered_qos(infos) -> list:
     return out
 
 
+# -- the writer: rosbags, with the layout of Jazzy's rosbag2 -------------------------------------
+
+
+def with_ros_distro(text: str, distro: str = ROS_DISTRO) -> str:
+    """Bag metadata YAML (metadata.yaml, or its ``rosbag2_bagfile_information`` part as the MCAP
+    file's ``serialized_metadata``) with ``ros_distro`` set to ``distro``."""
+    from io import StringIO
+
+    from ruamel.yaml import YAML
+
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    data = yaml.load(text)
+    info = data.get("rosbag2_bagfile_information", data)
+    info["ros_distro"] = distro
+    out = StringIO()
+    yaml.dump(data, out)
+    return out.getvalue()
+
+
+def jazzy_writer(path: Path):
+    """A rosbags Writer (rosbag2 version 9, MCAP storage) whose bag is laid out as Jazzy's
+    rosbag2 with rosbag2_storage_mcap writes one: ``ros_distro: jazzy`` in metadata.yaml and in
+    the MCAP file's ``rosbag2`` metadata record (``serialized_metadata``), and each channel's
+    metadata holding ``offered_qos_profiles`` (the version-9 YAML list) and ``topic_type_hash``
+    (RIHS01), the two keys MCAPStorage::create_topic writes (rosbags writes only the first)."""
+    from io import BytesIO
+
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2 import storage_mcap as mcap_storage
+
+    class JazzyMcapWriter(mcap_storage.McapWriter):
+        def add_connection(self, connection, offered_qos_profiles: str) -> None:
+            metadata = BytesIO()
+            # Key order of a std::map, as rosbag2 writes them.
+            for key, value in (
+                ("offered_qos_profiles", offered_qos_profiles),
+                ("topic_type_hash", connection.digest),
+            ):
+                mcap_storage.write_string(metadata, key)
+                mcap_storage.write_string(metadata, value)
+            channel = mcap_storage.Channel(
+                connection.id,
+                connection.msgtype,
+                connection.topic,
+                connection.ext.serialization_format,
+                metadata.getvalue(),
+            )
+            self.channels.append(channel)
+            self.channel_stats[connection.id] = 0
+            mcap_storage.write_channel(self.chunk.bio, channel, self.schemas)
+
+        def close(self, version: int, metadata: str) -> None:
+            super().close(version, with_ros_distro(metadata).strip())
+
+    class JazzyWriter(Writer):
+        STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: JazzyMcapWriter}
+
+        def close(self) -> None:
+            super().close()
+            tmp = self.metapath.with_suffix(".yaml.tmp")
+            tmp.write_text(with_ros_distro(self.metapath.read_text()), "utf8")
+            tmp.replace(self.metapath)
+
+    return JazzyWriter(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+
+
 def default_output() -> Path:
     return Path("out/bags") / f"run_{_dt.datetime.now().strftime('%Y%m%d_%H%M%S_%f')}"
 
@@ -295,13 +384,15 @@ class BagRecorder(Node):
             allow_undeclared_parameters=True,
             automatically_declare_parameters_from_overrides=True,
         )
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
-        output = self._parameter("output", "")
-        topics = list(self._parameter("topics", list(DEFAULT_TOPICS)))
+        # The table in node_cli is the one source of this node's parameters (and of --help).
+        values = declare_parameters(self, RECORDER, defaults={"topics": list(DEFAULT_TOPICS)})
+        output, topics = values["output"], list(values["topics"])
+        why = recorder_refusal(output, topics)  # before a bag is opened or a topic subscribed
+        if why:
+            raise ValueError(why)
         self.path = Path(output) if output else default_output()
         self.typestore = project_typestore()
-        self.writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self.writer = jazzy_writer(self.path)
         custom = {}
         for name, param in sorted(self.get_parameters_by_prefix("metadata").items()):
             custom[CUSTOM_PREFIX + name] = str(param.value)
@@ -321,6 +412,7 @@ class BagRecorder(Node):
         self.connections: dict[str, object] = {}
         self.types: dict[str, str] = {}
         self.counts: dict[str, int] = {t: 0 for t in topics}
+        self.steps = StepStreamFilter()  # re-sends of a step already recorded: counted only
         self.received = 0
         self.warnings: list[str] = []
         self.pending: list[str] = []
@@ -338,12 +430,6 @@ class BagRecorder(Node):
             "clock)"
         )
 
-    def _parameter(self, name: str, default):
-        if not self.has_parameter(name):
-            return self.declare_parameter(name, default).value
-        value = self.get_parameter(name).value
-        return default if value is None else value
-
     def _use_sim_time(self) -> bool:
         return (
             bool(self.get_parameter("use_sim_time").value)
@@ -353,8 +439,14 @@ class BagRecorder(Node):
 
     def _subscribe(self, topic: str, type_name: str, qos: QoSProfile) -> None:
         self.types[topic] = type_name
+        # Raw: the bag stores the bytes as they came (a re-serialisation could change the CDR
+        # padding), as rosbag2's generic subscription does.
         self.create_subscription(
-            message_class(type_name), topic, lambda msg, t=topic: self.on_message(t, msg), qos
+            message_class(type_name),
+            topic,
+            lambda raw, t=topic: self.on_message(t, raw),
+            qos,
+            raw=True,
         )
 
     def _discover(self) -> None:
@@ -416,21 +508,34 @@ class BagRecorder(Node):
         self.connections[topic] = connection
         return connection
 
-    def on_message(self, topic: str, msg) -> None:
+    def on_message(self, topic: str, data: bytes) -> None:
         if self.closed:
             return
         stamp = self.get_clock().now().nanoseconds
-        data = serialize_message(msg)
+        self.received += 1
+        if topic in STEP_STREAMS:
+            msg = deserialize_message(data, message_class(self.types[topic]))
+            step = msg.clock if topic == "/clock" else msg.header.stamp
+            if self.steps.admit(topic, (step.sec, step.nanosec), msg) == RESENT:
+                return
         connection = self.connections.get(topic) or self._connection(topic)
         self.writer.write(connection, stamp, data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
-        self.received += 1
 
     def close(self, reason: str) -> dict:
         """Close the writer (MCAP summary, metadata.yaml) and write the counts sidecar."""
         if self.closed:
             return {}
         self.closed = True
+        resent = {t: self.steps.counts(t).resent for t in self.counts if t in STEP_STREAMS}
+        not_increasing = {
+            t: n for t in self.counts if (n := self.steps.counts(t).not_increasing) > 0
+        }
+        # In the bag itself too: what the recorder left out, so a bag alone says so.
+        self.writer.set_custom_data(CUSTOM_PREFIX + "resent_not_recorded", json.dumps(resent))
+        self.writer.set_custom_data(
+            CUSTOM_PREFIX + "recorded_not_increasing", json.dumps(not_increasing)
+        )
         self.writer.close()
         summary = {
             "bag": str(self.path),
@@ -440,13 +545,23 @@ class BagRecorder(Node):
             "log_clock": "sim" if self._use_sim_time() else "wall",
             "wall_duration_s": time.time() - self.wall_start,
             "total": sum(self.counts.values()),
+            "resent_not_recorded": sum(resent.values()),
             "topics": {
-                t: {"type": self.types.get(t, ""), "count": n} for t, n in self.counts.items()
+                t: {
+                    "type": self.types.get(t, ""),
+                    "count": n,
+                    "resent_not_recorded": resent.get(t, 0),
+                    "recorded_not_increasing": not_increasing.get(t, 0),
+                }
+                for t, n in self.counts.items()
             },
             "warnings": self.warnings,
         }
         (self.path / COUNTS_FILE).write_text(json.dumps(summary, indent=2) + "\n")
-        self.get_logger().info(f"closed {self.path} ({reason}): {summary['total']} messages")
+        self.get_logger().info(
+            f"closed {self.path} ({reason}): {summary['total']} messages, "
+            f"{summary['resent_not_recorded']} re-sends of recorded steps left out"
+        )
         return summary
 
 
@@ -464,7 +579,7 @@ def _executor():
 def main(args=None) -> int:
     # Our own handlers, not rclpy's: on SIGINT/SIGTERM the loop below ends, the bag is drained and
     # closed completely, and the process exits 0.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    init_or_refuse(args, signal_handler_options=SignalHandlerOptions.NO)
     stop: dict[str, str | None] = {"signal": None}
 
     def on_signal(signum, _frame):
@@ -477,9 +592,8 @@ def main(args=None) -> int:
     try:
         try:
             node = BagRecorder()
-        except Exception as exc:  # bag exists, bad parameter: say so, exit non-zero
-            print(f"recorder: error: {exc}", file=sys.stderr)
-            return 2
+        except Exception as exc:  # noqa: BLE001 - bag exists, bad parameter: one line, exit 2
+            refuse(startup_refusal(exc))
         executor = _executor()
         executor.add_node(node)
         while stop["signal"] is None and rclpy.ok():

@@ -33,7 +33,14 @@ from ament_index_python.packages import (
     get_package_share_directory,
 )
 
-from hybrid_mt_bringup.preflight import LaunchArgument, LaunchError, PreflightError, check_choice
+from hybrid_mt_bringup.preflight import (
+    CONDITION_FALSE,
+    CONDITION_TRUE,
+    LaunchArgument,
+    LaunchError,
+    PreflightError,
+    check_choice,
+)
 
 _SUBSTITUTION = re.compile(r"\$\(([^()$]*)\)")
 
@@ -101,8 +108,7 @@ def substitute(text: str, variables: dict[str, str]) -> str:
     return text
 
 
-_TRUE_VALUES = ("true", "1")
-_FALSE_VALUES = ("false", "0")
+_TRUE_VALUES, _FALSE_VALUES = CONDITION_TRUE, CONDITION_FALSE
 
 
 def condition_value(text: str) -> bool:

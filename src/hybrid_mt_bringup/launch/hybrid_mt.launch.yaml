@@ -32,8 +32,7 @@ launch:
 - arg: {name: lockstep_autostart, default: "true",
         description: "lockstep: start at once; false: the driver waits for a /hmt/start call",
         choice: [{value: "true"}, {value: "false"}]}
-- arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)",
-        choice: [{value: "true"}, {value: "false"}]}
+- arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)"}
 - arg: {name: bag_path, default: "",
         description: "bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"}
 

@@ -36,7 +36,6 @@ declare -A CHOICES=(
   [clock_mode]="lockstep realtime"
   [allocation_warm_start]="true false"
   [lockstep_autostart]="true false"
-  [record]="true false"
 )
 
 fail() { echo "run_graph: error: $*" >&2; exit 2; }
@@ -68,6 +67,12 @@ for name in "${!CHOICES[@]}"; do
   [[ " ${CHOICES[$name]} " == *" ${arg[$name]} "* ]] ||
     fail "$name:='${arg[$name]}': must be one of ${CHOICES[$name]// /, }"
 done
+# record is a launch condition (if:), which takes true/1 and false/0 in any case.
+case "${arg[record],,}" in
+  true | 1) arg[record]=true ;;
+  false | 0) arg[record]=false ;;
+  *) fail "record:='${arg[record]}': must be true or false (or 1 / 0, any case)" ;;
+esac
 
 # package_prefix PACKAGE [WHAT]: the first prefix on AMENT_PREFIX_PATH that holds PACKAGE, as
 # ament_index_python finds it for `ros2 run` and $(find-pkg-share).

@@ -63,7 +63,7 @@ def bad_settings(tmp_path: Path) -> list[tuple[dict[str, str], str, str]]:
         ({"control_level": "XYZ"}, "control_level", "must be one of US, CCS, CCPM"),
         ({"allocation_strategy": "best"}, "allocation_strategy", "must be one of ga"),
         ({"clock_mode": "Realtime"}, "clock_mode", "must be one of lockstep, realtime"),
-        ({"record": "yes"}, "record", "must be one of true, false"),
+        ({"record": "yes"}, "record", "must be true or false"),
         ({"allocation_seed": "abc"}, "allocation_seed", "integer in 0..2147483647"),
         ({"allocation_seed": "-1"}, "allocation_seed", "integer in 0..2147483647"),
         ({"process_niceness": "-30"}, "process_niceness", "integer in -20..19"),

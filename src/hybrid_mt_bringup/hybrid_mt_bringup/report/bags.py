@@ -278,10 +278,14 @@ def record_graph_runs(
     env: dict | None = None,
     force: bool = False,
     log=print,
+    work_dir: Path | None = None,
 ) -> list[Path]:
     """Run the lockstep graph (launch file, record:=true) once per run spec and keep its bag in
     ``bags_dir/<trajectory>_<level>_<strategy>[_<duration>s]``. An existing complete bag that ran
     with the same gains is kept (unless ``force``). ``tuning``: trajectory -> TuningSource.
+    ``bags_dir`` holds bags only: the gains files of the runs go to ``work_dir/gains`` and the
+    nodes' logs to ``work_dir/logs/record_<bag>`` (``work_dir`` default: ``bags_dir``'s parent,
+    the report's OUT).
 
     The monitor of this process joins the same ROS domain as the graph: ROS_DOMAIN_ID of ``env``
     (default: this process's environment; if unset there, a domain derived from the process id,
@@ -297,6 +301,7 @@ def record_graph_runs(
     os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
     bags_dir = Path(bags_dir)
+    work_dir = bags_dir.parent if work_dir is None else Path(work_dir)
     suffix = "" if abs(duration_s - DEFAULT_DURATION_S) < 1e-12 else f"_{duration_s:g}s"
     written = []
     try:
@@ -308,7 +313,7 @@ def record_graph_runs(
             # two --params-file, and this rcl lets the second file's value win over the -p.
             gains = source.gains[spec.level]
             gains_file = write_gains_file(
-                bags_dir / "gains" / f"gains_{spec.trajectory}_{spec.level}.yaml",
+                work_dir / "gains" / f"gains_{spec.trajectory}_{spec.level}.yaml",
                 gains,
                 spec.level,
                 f"{spec.level} gains of trajectory {spec.trajectory} for the report's graph runs, "
@@ -358,15 +363,14 @@ def record_graph_runs(
                 f"report: recording the graph: trajectory {spec.trajectory}, {spec.level}, "
                 f"{STRATEGY_SHORT[spec.strategy]} -> {bag}",
             )
+            log_dir = work_dir / "logs" / f"record_{spec.bag_name}{suffix}"
             for attempt in (1, 2):
                 started = time.monotonic()
-                record, codes = run_recorded_graph(
-                    nodes, env, bags_dir / "logs" / (spec.bag_name + suffix), timeout_s
-                )
+                record, codes = run_recorded_graph(nodes, env, log_dir, timeout_s)
                 if not record.finished:
                     raise ReportError(
                         f"graph run {spec.key} did not finish: {record.summary()} "
-                        f"(logs in {bags_dir / 'logs'})"
+                        f"(logs in {log_dir})"
                     )
                 if codes.get("recorder") != 0 or not _bag_complete(bag):
                     raise ReportError(
