@@ -124,10 +124,21 @@ def condition_value(text: str) -> bool:
 def _node_enabled(body: dict, variables: dict[str, str]) -> bool:
     """A node entry's ``if`` / ``unless`` attributes (both must allow it)."""
     enabled = True
-    if "if" in body:
-        enabled = enabled and condition_value(substitute(str(body["if"]), variables))
-    if "unless" in body:
-        enabled = enabled and not condition_value(substitute(str(body["unless"]), variables))
+    for key, wanted in (("if", True), ("unless", False)):
+        if key not in body:
+            continue
+        text = str(body[key])
+        try:
+            enabled = enabled and condition_value(substitute(text, variables)) == wanted
+        except LaunchError:
+            # A condition that is one launch argument names it, as the preflight names others.
+            match = re.fullmatch(r"\$\(var (\w+)\)", text.strip())
+            if match is None:
+                raise
+            name = match.group(1)
+            raise LaunchError(
+                f"{name}:={variables.get(name)!r}: must be true or false (or 1 / 0, any case)"
+            ) from None
     return enabled
 
 
