@@ -22,7 +22,7 @@ def _lock_free_domain():
     """(domain id, lock handle): a ROS domain in 1..100 that no other test process holds.
 
     Two graphs in one domain hear each other, so a domain is taken with an exclusive lock file
-    (the same files test/driver_conformance.py uses) for as long as the test runs; the search
+    (the same files hybrid_mt_sim.check_card_driver uses) for as long as the test runs; the search
     starts at a pid-dependent place so parallel pytest sessions spread out.
     """
     first = os.getpid() * 7 + next(_domain_counter)

@@ -129,9 +129,9 @@ def check_launch_arguments(
     for name, argument in declared.items():
         if name in variables:
             check_choice(argument, variables[name])
-    for name, (low, high) in _INTEGERS.items():
+    for name, (first, last) in _INTEGERS.items():
         if name in variables:
-            _integer(variables, name, low, high)
+            _integer(variables, name, first, last)
     for name, (low, high) in _REALS.items():
         if name in variables:
             _real(variables, name, low, high)
