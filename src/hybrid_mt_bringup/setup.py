@@ -26,7 +26,7 @@ setup(
             "runner = hybrid_mt_bringup.runner:main",
             "bench = hybrid_mt_bringup.bench:main",
             "demo = hybrid_mt_bringup.demo:main",
-            "recorder = hybrid_mt_bringup.recorder_node:main",
+            "recorder = hybrid_mt_bringup.node_cli:recorder",
             "report = hybrid_mt_bringup.report.cli:main",
         ]
     },

@@ -19,9 +19,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "trajectory_generator = hybrid_mt_control.trajectory_generator_node:main",
-            "ccpm_controller = hybrid_mt_control.ccpm_controller_node:main",
-            "ik_splitter = hybrid_mt_control.ik_splitter_node:main",
+            "trajectory_generator = hybrid_mt_control.node_cli:trajectory_generator",
+            "ccpm_controller = hybrid_mt_control.node_cli:ccpm_controller",
+            "ik_splitter = hybrid_mt_control.node_cli:ik_splitter",
         ]
     },
 )

@@ -19,8 +19,8 @@ setup(
     entry_points={
         "console_scripts": [
             "tune_offline = hybrid_mt_ga.tuner_cli:main",
-            "mu_allocator = hybrid_mt_ga.mu_allocator_node:main",
-            "gain_tuner = hybrid_mt_ga.gain_tuner_node:main",
+            "mu_allocator = hybrid_mt_ga.node_cli:mu_allocator",
+            "gain_tuner = hybrid_mt_ga.node_cli:gain_tuner",
             "tune_gains = hybrid_mt_ga.tune_gains_cli:main",
             "compare_allocation = hybrid_mt_ga.allocation_cli:main",
             "allocation_study = hybrid_mt_ga.allocation_study:main",

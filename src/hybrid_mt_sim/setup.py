@@ -18,8 +18,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "pci8134_sim = hybrid_mt_sim.pci8134_sim_node:main",
-            "pci8134_sim_ideal = hybrid_mt_sim.ideal_card_node:main",
+            "pci8134_sim = hybrid_mt_sim.node_cli:pci8134_sim",
+            "pci8134_sim_ideal = hybrid_mt_sim.node_cli:pci8134_sim_ideal",
+            # The card-driver conformance kit (docs/card-driver-contract.md, section 9).
+            "check_card_driver = hybrid_mt_sim.check_card_driver:main",
         ]
     },
 )

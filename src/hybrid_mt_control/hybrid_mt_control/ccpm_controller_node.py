@@ -35,7 +35,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Vector3
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -72,9 +72,8 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_REFERENCE,
     LogThrottle,
     array_to_vector,
-    declare_limit,
-    declare_machine,
     diagnostic_array,
+    machine_stamp,
     run_node,
     stamp_to_step,
     vector_to_array,
@@ -91,6 +90,9 @@ from hybrid_mt_control.kinematics import (
     orientation_quaternion,
     tool_pose,
 )
+from hybrid_mt_control.machine import load_machine
+from hybrid_mt_control.node_cli import CCPM_CONTROLLER
+from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_control.trajectories import frenet_frame
 from hybrid_mt_control.validation import (
     frame_refusal,
@@ -186,121 +188,32 @@ def pose_stamped(pose: np.ndarray, stamp) -> PoseStamped:
 class CcpmController(Node):
     def __init__(self):
         super().__init__("ccpm_controller")
-        p = self.declare_parameter
-        self.max_gain = p(
-            "max_gain",
-            1e5,
-            ParameterDescriptor(description="largest accepted value of any gain", read_only=True),
-        ).value
-        for name in GAIN_NAMES:
-            p(
-                name,
-                [0.0] * 6,
-                ParameterDescriptor(
-                    description=f"{name} gains for x, y, z, alpha, beta, gamma (6 values in [0, "
-                    "max_gain])"
-                ),
-            )
-        p("control_level", "CCPM", ParameterDescriptor(description="US, CCS or CCPM (Table 1)"))
-        machine = declare_machine(self)
-        self.period_s = p(
-            "control_period_s",
-            machine.control_period_s,
-            ParameterDescriptor(
-                description="control period T, s",
-                floating_point_range=[
-                    FloatingPointRange(from_value=0.001, to_value=1.0, step=0.0)
-                ],
-            ),
-        ).value
-        self.clock_mode = p(
-            "clock_mode",
-            "lockstep",
-            ParameterDescriptor(
-                description="lockstep (process when reference and readings of a step are in) or "
-                "realtime"
-            ),
-        ).value
-        self.curvature_term = p(
-            "curvature_term",
-            machine.curvature_term,
-            ParameterDescriptor(
-                description="add the curvature term to the contour-error estimate"
-            ),
-        ).value
-        self.resolution_mm = p(
-            "scale_resolution_mm",
-            machine.scale_resolution_mm,
-            ParameterDescriptor(
-                description="optical scale resolution, mm (readings are whole counts of it)"
-            ),
-        ).value
-        self.geometry = machine.geometry
-        compile_kernels(self.geometry)
-        path_distance(np.zeros(3), np.zeros((2, 3)))  # its kernel too, before the first period
+        # The table in node_cli is the one source of this node's parameters (and of --help).
+        values = declare_parameters(self, CCPM_CONTROLLER)
+        machine = load_machine(values["machine_file"])
+        self.max_gain = values["max_gain"]
+        self.period_s = values["control_period_s"]
+        self.clock_mode = values["clock_mode"]
+        self.curvature_term = values["curvature_term"]
+        self.resolution_mm = values["scale_resolution_mm"]
         error = self.validate_gain_parameters(
             {n: self.get_parameter(n).value for n in GAIN_NAMES + ("control_level",)}
         )
         if error:
             raise ValueError(error)
+        self.geometry = machine.geometry
+        compile_kernels(self.geometry)
+        path_distance(np.zeros(3), np.zeros((2, 3)))  # its kernel too, before the first period
         self.gains = self.current_gains()
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        max_following_mm = declare_limit(
-            self,
-            "max_following_error_mm",
-            machine.max_following_error_mm,
-            "following-error trip: |P_f - P_a| position bound, mm",
-            low=1e-3,
-        )
-        max_following_rad = declare_limit(
-            self,
-            "max_following_error_rad",
-            machine.max_following_error_rad,
-            "following-error trip: orientation bound, rad",
-            low=1e-6,
-        )
-        feedback_timeout_periods = declare_limit(
-            self,
-            "feedback_timeout_periods",
-            machine.feedback_timeout_periods,
-            "realtime: HOLD when no scale reading came for this many periods",
-            low=1,
-        )
-        reference_timeout_periods = declare_limit(
-            self,
-            "reference_timeout_periods",
-            machine.reference_timeout_periods,
-            "HOLD when this many periods in a row find no reference sample (each commands "
-            "zero motion)",
-            low=1,
-        )
-        lockstep_feedback_timeout_s = p(
-            "lockstep_feedback_timeout_s",
-            10.0,
-            ParameterDescriptor(
-                description="lockstep: HOLD when no scale reading came for this wall time, s"
-            ),
-        ).value
-        resume_blend_s = p(
-            "resume_blend_s",
-            1.0,
-            ParameterDescriptor(
-                description="after a reset, time over which the reference blends from the actual "
-                "pose "
-                "back onto the path, s"
-            ),
-        ).value
-        handshake = p(
-            "start_handshake",
-            True,
-            ParameterDescriptor(
-                description="realtime: before step 0, command zero motion until the card driver "
-                "reports "
-                "on /diagnostics (commands_accepted > 0) that commands reach it",
-                read_only=True,
-            ),
-        ).value
+        max_following_mm = values["max_following_error_mm"]
+        max_following_rad = values["max_following_error_rad"]
+        feedback_timeout_periods = values["feedback_timeout_periods"]
+        reference_timeout_periods = values["reference_timeout_periods"]
+        lockstep_feedback_timeout_s = values["lockstep_feedback_timeout_s"]
+        resume_blend_s = values["resume_blend_s"]
+        handshake = values["start_handshake"]
         # Realtime only: the path starts once the loop is closed. Discovery between two processes
         # can take seconds; a controller that tracked meanwhile would wind up against a machine
         # that never got its commands (measured here: about 1 start in 4 under load).
@@ -821,6 +734,8 @@ class CcpmController(Node):
                     "reference_samples_kept": str(len(self.ref_cache)),
                     **self.inputs.values(),
                 },
+                # The stamp of the last reading processed: machine time in lockstep too.
+                machine_stamp(self.last_stamp, self.clock_mode == "lockstep"),
             )
         )
 

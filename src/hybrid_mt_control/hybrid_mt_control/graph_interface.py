@@ -23,6 +23,7 @@ QoS choices:
 from __future__ import annotations
 
 import math
+from typing import NoReturn
 
 import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -250,16 +251,19 @@ def apply_process_niceness(node) -> int:
 
     from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 
-    wanted = node.declare_parameter(
-        "process_niceness",
-        0,
-        ParameterDescriptor(
-            description="nice value of this node's process, all threads (-20..19; below 0 needs "
-            "CAP_SYS_NICE)",
-            read_only=True,
-            integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)],
-        ),
-    ).value
+    if node.has_parameter("process_niceness"):  # declared (and checked) from the node's table
+        wanted = node.get_parameter("process_niceness").value
+    else:
+        wanted = node.declare_parameter(
+            "process_niceness",
+            0,
+            ParameterDescriptor(
+                description="nice value of this node's process, all threads (-20..19; below 0 "
+                "needs CAP_SYS_NICE)",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=-20, to_value=19, step=1)],
+            ),
+        ).value
     current = os.getpriority(os.PRIO_PROCESS, 0)
     if wanted == current:
         return current
@@ -284,30 +288,21 @@ def run_node(node_class, args=None) -> None:
     import signal
 
     import rclpy
-    from rclpy.exceptions import InvalidParameterValueException
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.executors import ExternalShutdownException
 
     # `kill -USR1 <pid>` writes every thread's Python stack to the node's stderr (its log): how a
     # node that does not exit, or a stalled loop, is diagnosed without stopping it.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    rclpy.init(args=args)
+    init_or_refuse(args)
     node = None
     executor = None
     try:
         try:
             node = node_class()
-        except (ValueError, InvalidParameterValueException) as error:
+        except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as e:
             # A bad setting: one line naming it, before the node publishes anything.
-            import os
-            import sys
-
-            print(
-                f"{os.path.basename(sys.argv[0])}: not started: {error}",
-                file=sys.stderr,
-                flush=True,
-            )
-            rclpy.try_shutdown()
-            raise SystemExit(2) from None
+            refuse(startup_refusal(e))
         apply_process_niceness(node)
         executor = make_executor()
         executor.add_node(node)
@@ -336,6 +331,101 @@ def run_node(node_class, args=None) -> None:
         end_process_middleware(node)
 
 
+def refuse(reason: str) -> NoReturn:
+    """End a node that was not started: ``<exe>: not started: <reason>`` on stderr, exit 2.
+
+    At once (``os._exit``), without the middleware's teardown: the node has published nothing
+    and opened nothing, and deleting its half-built participant can spin in Fast DDS (see
+    exit_deadline; seen here under load), after which the deadline's stack dump and exit status
+    would bury the one line."""
+    import os
+    import sys
+
+    print(f"{os.path.basename(sys.argv[0])}: not started: {reason}", file=sys.stderr, flush=True)
+    sys.stdout.flush()
+    os._exit(2)
+
+
+def startup_refusal(error: Exception) -> str:
+    """One line for an exception raised while a node is built from its parameters: rclpy's type
+    refusal ("Trying to set parameter 'seed' to 'abc' of type 'STRING', expecting type
+    'INTEGER': seed") is reworded to name the parameter, the value and the type."""
+    import re
+
+    text = str(error.args[0] if error.args else error)
+    match = re.match(
+        r"Trying to set parameter '([^']*)' to '(.*)' of type '(\w+)', expecting type '(\w+)'",
+        text,
+        re.S,
+    )
+    if match:
+        name, value, _given, expected = match.groups()
+        return f"parameter {name} = {value}: must be of type {expected.lower()}"
+    return " ".join(str(error).split())
+
+
+def init_or_refuse(args=None, **kwargs) -> None:
+    """rclpy.init, or the one-line refusal (exit 2) when ROS cannot parse the arguments: a
+    --params-file that is missing or not YAML, a -p value it cannot parse. rcl logs an error line
+    of its own on the way ("Failed to parse global arguments"); it is kept back, so the refusal
+    is the only line."""
+    import os
+    import re
+    import sys
+    import tempfile
+
+    import rclpy
+
+    argv = sys.argv if args is None else args
+    why = params_file_refusal(argv)
+    if why:
+        refuse(why)
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            rclpy.init(args=args, **kwargs)
+            failed = None
+        except RuntimeError as error:  # rclpy's RCLError
+            failed = error
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        if failed is None:
+            held.seek(0)
+            sys.stderr.buffer.write(held.read())  # a warning on a good start stays visible
+            sys.stderr.flush()
+            return
+    text = str(failed).replace("failed to initialize rcl: ", "")
+    text = re.sub(r", at /\S+:\d+", "", text)
+    refuse(text)
+
+
+def params_file_refusal(argv) -> str:
+    """'' if every ``--params-file`` in ``argv`` (after --ros-args) reads as a YAML mapping,
+    else one sentence naming the file and why not (ROS's own message names neither clearly)."""
+    import yaml
+
+    args = list(argv)
+    for i, arg in enumerate(args[:-1]):
+        if arg != "--params-file":
+            continue
+        path = args[i + 1]
+        try:
+            with open(path) as f:
+                document = yaml.safe_load(f)
+        except OSError as error:
+            return f"--params-file {path}: cannot be read ({error.strerror or error})"
+        except yaml.YAMLError as error:
+            where = getattr(error, "problem_mark", None)
+            line = f" at line {where.line + 1}" if where is not None else ""
+            return f"--params-file {path}: not YAML{line}"
+        if not isinstance(document, dict):
+            return f"--params-file {path}: not a parameter file (a mapping of node names)"
+    return ""
+
+
 TEARDOWN_DEADLINE_S = 3.0  # normal: 0.2-1.0 s from SIGINT to exit; the runner waits 5 s
 
 
@@ -353,9 +443,24 @@ def end_process_middleware(node, status: int = 0) -> None:
     rclpy.try_shutdown()
 
 
-def diagnostic_array(node, status, values: dict | None = None):
-    """A /diagnostics message of one status, stamped with the node's clock; ``values`` (key ->
-    anything printable) are appended to the status's key-value pairs."""
+def machine_stamp(last, lockstep: bool = True):
+    """The stamp of a node's /diagnostics in machine time: ``last``, the stamp of what the node
+    last processed (builtin_interfaces/Time or (sec, nanosec)); before the first, 0 in lockstep
+    and None (the node's own clock) otherwise. The loop nodes do not follow /clock (no
+    use_sim_time: the launch file says why), so their clocks read wall time even in lockstep."""
+    from builtin_interfaces.msg import Time
+
+    if last is None:
+        return Time() if lockstep else None
+    if isinstance(last, tuple):
+        return Time(sec=int(last[0]), nanosec=int(last[1]))
+    return Time(sec=int(last.sec), nanosec=int(last.nanosec))
+
+
+def diagnostic_array(node, status, values: dict | None = None, stamp=None):
+    """A /diagnostics message of one status, stamped ``stamp`` (the machine time the node
+    knows, see machine_stamp) or, when None, with the node's clock; ``values`` (key -> anything
+    printable) are appended to the status's key-value pairs."""
     from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 
     if values:
@@ -363,5 +468,5 @@ def diagnostic_array(node, status, values: dict | None = None):
             KeyValue(key=k, value=str(v)) for k, v in values.items()
         ]
     msg = DiagnosticArray(status=[status])
-    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.stamp = node.get_clock().now().to_msg() if stamp is None else stamp
     return msg

@@ -40,14 +40,11 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
 from hybrid_mt_control.allocation_split import (
-    ALLOCATION_INPUTS,
-    SPLITS,
     command_displacement,
     displacement_per_command,
 )
@@ -61,9 +58,8 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_MOTION_COMMAND,
     LogThrottle,
     array_to_vector,
-    declare_limit,
-    declare_machine,
     diagnostic_array,
+    machine_stamp,
     run_node,
     vector_to_array,
 )
@@ -75,6 +71,9 @@ from hybrid_mt_control.input_gate import (
     stamp_key,
 )
 from hybrid_mt_control.kinematics import inverse_kinematics
+from hybrid_mt_control.machine import load_machine
+from hybrid_mt_control.node_cli import IK_SPLITTER
+from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_control.splitter_policy import (
     AllocationBreaker,
     axis_command_refusal,
@@ -98,97 +97,21 @@ QUEUE_LIMIT = 50
 class IkSplitter(Node):
     def __init__(self):
         super().__init__("ik_splitter")
-        p = self.declare_parameter
-        self.use_allocation = p(
-            "use_allocation",
-            True,
-            ParameterDescriptor(
-                description="ask the allocation service; false: mu = (1, 1) always"
-            ),
-        ).value
-        self.strategy = p(
-            "allocation_strategy",
-            "",
-            ParameterDescriptor(
-                description="strategy asked of the service: '' (its default), ga, exact or fixed"
-            ),
-        ).value
-        self.budget_s = p(
-            "allocation_budget_s",
-            0.005,
-            ParameterDescriptor(
-                description="wall time the service may take before the fallback mu = (1, 1) is "
-                "used, s"
-            ),
-        ).value
-        self.retry_s = p(
-            "allocation_retry_s",
-            0.25,
-            ParameterDescriptor(
-                description="re-send an unanswered allocation request after this wall time, s, "
-                "while "
-                "allocation_budget_s lasts (0: never). Fast DDS drops an answer whose "
-                "response path is not matched yet, e.g. just after start-up; the service "
-                "is deterministic per step, so asking again gives the same answer"
-            ),
-        ).value
-        probe_s = p(
-            "allocation_probe_s",
-            1.0,
-            ParameterDescriptor(
-                description="once a request has timed out, the following periods take the "
-                "fallback at once and the service is probed every this long (wall time), s; "
-                "the first answer to a probe brings it back",
-                read_only=True,
-                floating_point_range=[
-                    FloatingPointRange(from_value=0.01, to_value=60.0, step=0.0)
-                ],
-            ),
-        ).value
-        machine = declare_machine(self)
-        self.max_leg = declare_limit(
-            self,
-            "max_leg_command",
-            machine.max_leg_command,
-            "largest |leg command| per period, card units",
-        )
-        self.max_base = declare_limit(
-            self,
-            "max_base_command",
-            machine.max_base_command,
-            "largest |base command| per period, card units",
-        )
-        self.allocation_input = p(
-            "allocation_input",
-            machine.allocation_input,
-            ParameterDescriptor(
-                description="step the allocation is asked for: command (the controller's, "
-                "Sec. 4.3 step 5) or reference (the planned increment, Eq. 8)"
-            ),
-        ).value
-        self.split = p(
-            "split",
-            machine.split,
-            ParameterDescriptor(
-                description="platform's x-y share: plant_normalised (converted with the plants' "
-                "velocity gains) or literal (Eq. 24-26 in card units)"
-            ),
-        ).value
-        for name, value, choices in (
-            ("allocation_input", self.allocation_input, ALLOCATION_INPUTS),
-            ("split", self.split, SPLITS),
-        ):
-            if value not in choices:
-                raise ValueError(f"parameter {name} must be one of {list(choices)}, got {value!r}")
+        # The table in node_cli is the one source of this node's parameters (and of --help).
+        values = declare_parameters(self, IK_SPLITTER)
+        machine = load_machine(values["machine_file"])
+        self.use_allocation = values["use_allocation"]
+        self.strategy = values["allocation_strategy"]
+        self.budget_s = values["allocation_budget_s"]
+        self.retry_s = values["allocation_retry_s"]
+        probe_s = values["allocation_probe_s"]
+        self.max_leg = values["max_leg_command"]
+        self.max_base = values["max_base_command"]
+        self.allocation_input = values["allocation_input"]
+        self.split = values["split"]
         self.period_s = machine.control_period_s
         self.per_command = displacement_per_command(self.split, self.period_s)
-        self.band_mm = declare_limit(
-            self,
-            "platform_xy_band_mm",
-            machine.platform_xy_band_mm,
-            "the allocation keeps the platform's x-y offset within +/- this, mm; outside it a "
-            "period is a stop",
-        )
+        self.band_mm = values["platform_xy_band_mm"]
         self.band_limited = 0
         self.previous_mu = (1.0, 1.0)  # the allocation's last answer
         self.geometry = machine.geometry
@@ -505,6 +428,8 @@ class IkSplitter(Node):
                     "breaker_probes": str(self.breaker.probes),
                     **self.inputs.values(),
                 },
+                # The stamp of the last motion command taken (machine time in lockstep), 0 first.
+                machine_stamp(self.command_order.last),
             )
         )
 

@@ -54,10 +54,13 @@ __all__ = [
     "UnknownTrajectoryError",
     "check_feasibility",
     "frenet_frame",
+    "load_checked_trajectory",
     "load_trajectory",
     "paper_trajectory",
     "parametric_trajectory",
+    "start_pose_refusal",
     "trajectory_from_csv",
+    "trajectory_refusal",
 ]
 
 AXIS_NAMES = ("x", "y", "z", "alpha", "beta", "gamma")
@@ -404,3 +407,71 @@ def check_feasibility(
         f"{where}: platform pose is (near) singular, Jacobian condition number "
         f"{cond[k]:.4g} exceeds limit {geometry.max_condition_number:.4g}"
     )
+
+
+def load_checked_trajectory(
+    spec: str | Path,
+    period_s: float,
+    duration_s: float = 10.0,
+    geometry: PlatformGeometry | None = None,
+    base_travel_mm: float = 100.0,
+) -> Trajectory:
+    """The trajectory a run names, refused as a start-up would refuse it: ``load_trajectory``,
+    a CSV sampled at another period than ``period_s``, then ``check_feasibility`` (legs inside
+    the stroke, base inside +/- ``base_travel_mm``, no singular pose). Raises
+    :class:`TrajectoryError` with one sentence; the generator and the launch preflight both
+    call this."""
+    try:
+        trajectory = load_trajectory(spec, period_s, duration_s)
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise TrajectoryError(f"trajectory {str(spec)!r}: cannot be read ({error})") from None
+    if abs(trajectory.period_s - period_s) > 1e-9:
+        raise TrajectoryError(
+            f"trajectory {str(spec)!r} is sampled every {trajectory.period_s:g} s, "
+            f"control_period_s is {period_s:g} s"
+        )
+    check_feasibility(trajectory, geometry, base_travel_mm=base_travel_mm)
+    return trajectory
+
+
+def trajectory_refusal(
+    spec: str | Path,
+    period_s: float,
+    duration_s: float = 10.0,
+    geometry: PlatformGeometry | None = None,
+    base_travel_mm: float = 100.0,
+) -> str:
+    """'' if :func:`load_checked_trajectory` accepts ``spec``, else its one-sentence reason
+    (an unreadable file too). Never raises."""
+    try:
+        load_checked_trajectory(spec, period_s, duration_s, geometry, base_travel_mm)
+    except ValueError as error:  # TrajectoryError, or a geometry the kinematics refuse
+        return str(error)
+    return ""
+
+
+def start_pose_refusal(platform_pose, geometry: PlatformGeometry | None = None) -> str:
+    """'' if the platform can stand at ``platform_pose`` (x, y, z mm, alpha, beta, gamma rad):
+    six finite values, every leg inside the stroke, the Jacobian's condition number within the
+    geometry's limit; else one sentence naming the leg or the limit. Never raises."""
+    geometry = geometry or PlatformGeometry()
+    try:
+        pose = np.asarray(platform_pose, dtype=float).reshape(1, 6)
+    except (TypeError, ValueError):
+        return f"pose {platform_pose!r} is not 6 numbers"
+    if not np.isfinite(pose).all():
+        return f"pose {pose[0].tolist()} is not finite"
+    legs = inverse_kinematics(pose, geometry)[0]
+    for name, length in zip(LEG_NAMES, legs):
+        if not geometry.stroke_min_mm <= length <= geometry.stroke_max_mm:
+            return (
+                f"{name} length {length:.3f} mm is outside the stroke "
+                f"[{geometry.stroke_min_mm:g}, {geometry.stroke_max_mm:g}] mm"
+            )
+    cond = float(condition_number(pose, geometry)[0])
+    if not cond <= geometry.max_condition_number:
+        return (
+            f"the pose is (near) singular: Jacobian condition number {cond:.4g} exceeds "
+            f"{geometry.max_condition_number:.4g}"
+        )
+    return ""

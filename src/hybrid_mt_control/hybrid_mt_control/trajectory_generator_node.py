@@ -21,7 +21,6 @@ has a subscriber.
 from __future__ import annotations
 
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -35,12 +34,14 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLANNED_PATH,
     TOPIC_REFERENCE,
     array_to_vector,
-    declare_machine,
     run_node,
     stamp_to_step,
     step_to_stamp,
 )
-from hybrid_mt_control.trajectories import Trajectory, check_feasibility, load_trajectory
+from hybrid_mt_control.machine import load_machine
+from hybrid_mt_control.node_cli import TRAJECTORY_GENERATOR
+from hybrid_mt_control.node_parameters import declare_parameters
+from hybrid_mt_control.trajectories import Trajectory, TrajectoryError, load_checked_trajectory
 from hybrid_mt_msgs.msg import TaskSpaceReference
 
 
@@ -62,48 +63,22 @@ def reference_message(trajectory: Trajectory, n: int) -> TaskSpaceReference:
 class TrajectoryGenerator(Node):
     def __init__(self):
         super().__init__("trajectory_generator")
-        p = self.declare_parameter
-        spec = p(
-            "trajectory",
-            "three",
-            ParameterDescriptor(
-                description="one, two, three (paper, Sec. 4.4) or a CSV path", read_only=True
-            ),
-        ).value
-        machine = declare_machine(self)
-        period = p(
-            "control_period_s",
-            machine.control_period_s,
-            ParameterDescriptor(description="sample period T, s", read_only=True),
-        ).value
-        duration = p(
-            "duration_s",
-            10.0,
-            ParameterDescriptor(description="duration of a paper trajectory, s", read_only=True),
-        ).value
-        self.clock_mode = p(
-            "clock_mode",
-            "lockstep",
-            ParameterDescriptor(
-                description="lockstep (follow /clock) or realtime (wall timer)", read_only=True
-            ),
-        ).value
-        self.lookahead = p(
-            "lookahead_samples",
-            10,
-            ParameterDescriptor(
-                description="samples published ahead of the current instant (0..50)",
-                read_only=True,
-                integer_range=[IntegerRange(from_value=0, to_value=50, step=1)],
-            ),
-        ).value
-        self.trajectory = load_trajectory(spec, period, duration)
-        if abs(self.trajectory.period_s - period) > 1e-9:
-            raise ValueError(
-                f"trajectory {spec!r} is sampled every {self.trajectory.period_s} s, "
-                f"control_period_s is {period} s"
+        # The table in node_cli is the one source of this node's parameters (and of --help).
+        values = declare_parameters(self, TRAJECTORY_GENERATOR)
+        machine = load_machine(values["machine_file"])
+        spec, period = values["trajectory"], values["control_period_s"]
+        self.clock_mode = values["clock_mode"]
+        self.lookahead = values["lookahead_samples"]
+        try:
+            self.trajectory = load_checked_trajectory(
+                spec,
+                period,
+                values["duration_s"],
+                machine.geometry,
+                base_travel_mm=machine.base_travel_mm,
             )
-        check_feasibility(self.trajectory, machine.geometry, base_travel_mm=machine.base_travel_mm)
+        except TrajectoryError as error:
+            raise ValueError(f"parameter trajectory = {spec!r}: {error}") from None
         self.period_s = period
         self.published = -1
         self._last_clock = None

@@ -28,19 +28,27 @@ from typing import Optional
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
-from hybrid_mt_control.control_law import LEVEL_NAMES, Gains
-from hybrid_mt_control.graph_interface import ACTION_TUNE, end_process_middleware
+from hybrid_mt_control.gains import LEVEL_NAMES, Gains
+from hybrid_mt_control.graph_interface import (
+    ACTION_TUNE,
+    end_process_middleware,
+    init_or_refuse,
+    refuse,
+    startup_refusal,
+)
+from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GenerationRecord
+from hybrid_mt_ga.node_cli import GAIN_TUNER
 from hybrid_mt_ga.tuning import LEVEL_GAIN, LevelOutcome, TuningOutcome, tuned_axes
 from hybrid_mt_ga.tuning_goal import FAMILIES, GoalError, TuningJob, resolve_goal
 from hybrid_mt_msgs.action import TuneGains
@@ -141,17 +149,8 @@ class BestSoFar:
 class GainTuner(Node):
     def __init__(self):
         super().__init__("gain_tuner")
-        weight = self.declare_parameter(
-            "orientation_weight_mm_per_rad",
-            0.0,
-            ParameterDescriptor(
-                description="weight of the orientation IAE (mm per rad) in the cost of "
-                "trajectories "
-                "moving position and orientation; 0 = the platform radius",
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6, step=0.0)],
-                read_only=True,
-            ),
-        ).value
+        # The table in node_cli is the one source of this node's parameters (and of --help).
+        weight = declare_parameters(self, GAIN_TUNER)["orientation_weight_mm_per_rad"]
         self.orientation_weight = float(weight) if weight > 0.0 else None
         self.machine = MachineModel()
         self._lock = threading.Lock()
@@ -340,14 +339,17 @@ def main(args=None):
     # Our own SIGINT/SIGTERM handling: rclpy's would invalidate the context at once, and a
     # running goal could then neither finish nor send its result. Here a signal stops the
     # goal at its next generation, the client gets the best so far (ABORTED), then we exit.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    init_or_refuse(args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
     node = None
     executor = MultiThreadedExecutor(num_threads=4)
     try:
-        node = GainTuner()
+        try:
+            node = GainTuner()
+        except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as e:
+            refuse(startup_refusal(e))  # one line, exit 2, before the action server exists
         executor.add_node(node)
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)

@@ -16,80 +16,46 @@ from __future__ import annotations
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hybrid_mt_control.graph_interface import (
     SERVICE_ALLOCATE,
     LogThrottle,
-    declare_machine,
     diagnostic_array,
+    machine_stamp,
     run_node,
+    step_to_stamp,
     vector_to_array,
 )
+from hybrid_mt_control.machine import load_machine
+from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_control.validation import validate_allocation_request
 from hybrid_mt_ga.allocation import STRATEGIES, GAOptions, allocate, compile_kernels
+from hybrid_mt_ga.node_cli import MU_ALLOCATOR
 from hybrid_mt_msgs.srv import AllocateMotion
 
 
 class MuAllocator(Node):
     def __init__(self):
         super().__init__("mu_allocator")
-        p = self.declare_parameter
-        self.strategy = p(
-            "strategy",
-            "ga",
-            ParameterDescriptor(description=f"default allocation strategy: one of {STRATEGIES}"),
-        ).value
-        self.seed = p(
-            "seed",
-            1,
-            ParameterDescriptor(
-                description="seed of the GA's per-step random streams",
-                integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
-            ),
-        ).value
-        self.fixed_mu = list(
-            p(
-                "fixed_mu",
-                [1.0, 1.0],
-                ParameterDescriptor(
-                    description="(mu_x, mu_y) of the fixed strategy, each in [0, 1]"
-                ),
-            ).value
-        )
-        self.ga_options = GAOptions(
-            p(
-                "warm_start",
-                False,
-                ParameterDescriptor(
-                    description="GA: the previous mu and (1, 1) in the initial population "
-                    "(not the paper's)"
-                ),
-            ).value,
-            p(
-                "change_weight",
-                0.0,
-                ParameterDescriptor(
-                    description="GA: weight of the penalty on |mu(n) - mu(n-1)| times the step, "
-                    "added to Eq. 14 (0: the paper's)",
-                    floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e6)],
-                ),
-            ).value,
-        )
+        # The table in node_cli is the one source of this node's parameters (and of --help).
+        values = declare_parameters(self, MU_ALLOCATOR)
+        self.strategy = values["strategy"]
+        self.seed = values["seed"]
+        self.fixed_mu = list(values["fixed_mu"])
+        self.ga_options = GAOptions(values["warm_start"], values["change_weight"])
         try:
             self.ga_options.check()
         except ValueError as exc:
             raise ValueError(f"parameter {exc}") from None
-        if self.strategy not in STRATEGIES:
-            raise ValueError(
-                f"parameter strategy must be one of {STRATEGIES}, got {self.strategy!r}"
-            )
-        self.geometry = declare_machine(self).geometry
+        machine = load_machine(values["machine_file"])
+        self.geometry = machine.geometry
+        self.period_s = machine.control_period_s  # the /diagnostics stamp: step n at nT
         compile_kernels(self.geometry)
         self.log = LogThrottle(self.get_logger())
         self.served = self.rejected = 0
+        self.last_step: int | None = None  # of the last request served
         self.solve_times: list[float] = []
         self.last_reject = ""
         self.create_service(AllocateMotion, SERVICE_ALLOCATE, self.on_request)
@@ -140,6 +106,7 @@ class MuAllocator(Node):
                 self.publish_diagnostics()
             return response
         self.served += 1
+        self.last_step = int(request.step_index)
         self.solve_times.append(result.solve_time_s)
         del self.solve_times[:-1000]  # bounded: the last 1000 solves for /diagnostics
         response.success = True
@@ -173,6 +140,12 @@ class MuAllocator(Node):
                     "requests_served": str(self.served),
                     "requests_rejected": str(self.rejected),
                 },
+                # Machine time: the last request's step (a request carries a step, no stamp).
+                machine_stamp(
+                    None
+                    if self.last_step is None
+                    else step_to_stamp(self.last_step, self.period_s)
+                ),
             )
         )
 

@@ -21,11 +21,20 @@ from __future__ import annotations
 from rclpy.parameter import Parameter
 
 from hybrid_mt_control.graph_interface import run_node
+from hybrid_mt_sim.node_cli import PCI8134_SIM_IDEAL
 from hybrid_mt_sim.pci8134_sim_node import Pci8134Sim
 
 
 class IdealCardSim(Pci8134Sim):
     """Pci8134Sim whose card cycle equals its control period."""
+
+    spec = PCI8134_SIM_IDEAL
+    replaced_cycle = ""
+
+    def __init__(self):
+        super().__init__()
+        if self.replaced_cycle:
+            self.get_logger().info(self.replaced_cycle)
 
     def declare_parameter(self, name, value=None, descriptor=None, ignore_override=False):
         declared = super().declare_parameter(name, value, descriptor, ignore_override)
@@ -34,7 +43,8 @@ class IdealCardSim(Pci8134Sim):
         # Pci8134Sim declares control_period_s before card_cycle_s and reads both right away.
         period = self.get_parameter("control_period_s").value
         if declared.value != period:
-            self.get_logger().info(
+            # Said once the node is up: a refused setting must be the only line on stderr.
+            self.replaced_cycle = (
                 f"ideal card: card_cycle_s {declared.value:g} s replaced by "
                 f"control_period_s {period:g} s"
             )

@@ -43,7 +43,6 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -61,15 +60,20 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_AXIS_COMMAND,
     TOPIC_JOINT_STATES,
     LogThrottle,
-    declare_limit,
-    declare_machine,
     diagnostic_array,
+    machine_stamp,
     run_node,
     step_to_stamp,
 )
 from hybrid_mt_control.input_gate import StampOrder, cdr_header
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
-from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, load_trajectory
+from hybrid_mt_control.machine import load_machine
+from hybrid_mt_control.node_parameters import declare_parameters, declared_machine_file
+from hybrid_mt_control.trajectories import (
+    TrajectoryError,
+    load_trajectory,
+    start_pose_refusal,
+)
 from hybrid_mt_control.validation import frame_refusal, validate_axis_command
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
@@ -79,17 +83,9 @@ from hybrid_mt_sim.driver_policy import (
     SoftLimits,
     lockstep_step_refusal,
 )
+from hybrid_mt_sim.node_cli import PCI8134_SIM
 from hybrid_mt_sim.plants import DiscretePlantBank
 from hybrid_mt_sim.scales import OpticalScales
-
-
-def _descriptor(
-    text: str, lo: float | None = None, hi: float | None = None
-) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text)
-    if lo is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
 
 
 def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeometry):
@@ -106,127 +102,45 @@ def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeo
 
 
 class Pci8134Sim(Node):
+    spec = PCI8134_SIM  # the parameter table (node_cli)
+
     def __init__(self):
         super().__init__("pci8134_sim")
-        p = self.declare_parameter
-        self.clock_mode = p(
-            "clock_mode",
-            "lockstep",
-            ParameterDescriptor(
-                description="lockstep (this node owns /clock) or realtime (wall timers)"
-            ),
-        ).value
-        machine = declare_machine(self)
-        period = p(
-            "control_period_s",
-            machine.control_period_s,
-            _descriptor("control period T, s", 0.001, 1.0),
-        ).value
-        cycle = p(
-            "card_cycle_s",
-            machine.card_cycle_s,
-            _descriptor("PCI-8134 pulse cycle, s", 0.001, 1.0),
-        ).value
-        resolution = p(
-            "scale_resolution_mm",
-            machine.scale_resolution_mm,
-            _descriptor("optical scale resolution, mm", 1e-6, 0.1),
-        ).value
-        self.max_command = declare_limit(
-            self,
-            "max_command",
-            machine.max_card_command,
-            "largest |command| per axis the card accepts, card units",
-        )
-        trajectory = p(
-            "start_trajectory",
-            "three",
-            ParameterDescriptor(
-                description=f"start at the first sample of this trajectory (one of "
-                f"{PAPER_TRAJECTORIES} or a trajectory CSV path), or '' to start at "
-                "initial_platform_pose / initial_base_xy_mm"
-            ),
-        ).value
+        # The table in node_cli is the one source of this node's parameters (and of --help).
+        machine = load_machine(declared_machine_file(self, self.spec))
         geometry = machine.geometry
-        pose = p(
-            "initial_platform_pose",
-            geometry.home_pose().tolist(),
-            ParameterDescriptor(
-                description="platform pose at power-up when start_trajectory is '': x, y, z mm, "
-                "alpha, beta, gamma rad"
-            ),
-        ).value
-        base = p(
-            "initial_base_xy_mm",
-            [0.0, 0.0],
-            ParameterDescriptor(
-                description="base position at power-up when start_trajectory is '', mm"
-            ),
-        ).value
-        self.resend_s = p(
-            "lockstep_resend_s",
-            0.2,
-            _descriptor(
-                "lockstep: re-send the waiting instant after this wall time, s", 0.01, 10.0
-            ),
-        ).value
-        leg_limits_mm = (geometry.stroke_min_mm, geometry.stroke_max_mm)
-        self.base_travel_mm = declare_limit(
+        values = declare_parameters(
             self,
-            "base_travel_mm",
-            machine.base_travel_mm,
-            "soft limit: base travel either side of its start, mm",
+            self.spec,
+            machine,
+            defaults={"initial_platform_pose": geometry.home_pose().tolist()},
         )
-        # Tighter is a wider margin: at least the machine's.
-        self.soft_margin_mm = p(
-            "soft_limit_margin_mm",
-            machine.soft_limit_margin_mm,
-            _descriptor(
-                "soft limits act this far inside the stroke ends and the base travel, mm (at "
-                "least "
-                f"the machine's {machine.soft_limit_margin_mm:g})",
-                machine.soft_limit_margin_mm,
-                10.0,
-            ),
-        ).value
-        self.started = p(
-            "lockstep_autostart",
-            True,
-            ParameterDescriptor(
-                description="lockstep: start at once; false: wait for a call of the /hmt/start "
-                "service (std_srvs/Trigger), so observers can connect before instant 0"
-            ),
-        ).value
-        self.command_wait_s = p(
-            "command_wait_s",
-            machine.command_wait_s,
-            _descriptor(
-                "realtime: wall time the tick of a control instant waits for its command, s",
-                0.0,
-                0.1,
-            ),
-        ).value
-        # Tighter is shorter; 0 (never) only where the machine's file says 0.
-        timeout_low = min(0.001, machine.command_timeout_s)
-        self.command_timeout_s = p(
-            "command_timeout_s",
-            machine.command_timeout_s,
-            _descriptor(
-                "realtime: write a zero command to the card when no command has been accepted for "
-                "this long, s (ignored in lockstep; at most the machine's "
-                f"{machine.command_timeout_s:g})",
-                timeout_low,
-                machine.command_timeout_s,
-            ),
-        ).value
-        if self.clock_mode not in ("lockstep", "realtime"):
-            raise ValueError(
-                f"clock_mode must be 'lockstep' or 'realtime', got {self.clock_mode!r}"
-            )
+        self.clock_mode = values["clock_mode"]
+        period = values["control_period_s"]
+        cycle = values["card_cycle_s"]
+        resolution = values["scale_resolution_mm"]
+        self.max_command = values["max_command"]
+        trajectory = values["start_trajectory"]
+        pose = values["initial_platform_pose"]
+        base = values["initial_base_xy_mm"]
+        self.resend_s = values["lockstep_resend_s"]
+        leg_limits_mm = (geometry.stroke_min_mm, geometry.stroke_max_mm)
+        self.base_travel_mm = values["base_travel_mm"]
+        self.soft_margin_mm = values["soft_limit_margin_mm"]
+        self.started = values["lockstep_autostart"]
+        self.command_wait_s = values["command_wait_s"]
+        self.command_timeout_s = values["command_timeout_s"]
+        if not trajectory:
+            why = start_pose_refusal(pose, geometry)
+            if why:
+                raise ValueError(f"parameter initial_platform_pose = {list(pose)}: {why}")
+        try:
+            legs0, base0 = start_axes(trajectory, pose, base, geometry)
+        except TrajectoryError as error:
+            raise ValueError(f"parameter start_trajectory = {trajectory!r}: {error}") from None
 
         self.timing = CardTiming(control_period_s=period, card_cycle_s=cycle)
         self.bank = DiscretePlantBank.from_paper(self.timing.sim_step_s)
-        legs0, base0 = start_axes(trajectory, pose, base, geometry)
         self.scales = OpticalScales.for_machine(legs0, base0, resolution)
         self.resolution_m = resolution * 1e-3
         self.plant_state = self.bank.initial_state(1)
@@ -254,6 +168,7 @@ class Pci8134Sim(Node):
         self.rejected = 0
         self.accepted = 0
         self.last_reject = ""
+        self.last_limit_stop = ""
         # Realtime: a command of an instant before the last accepted one is stale (a replay).
         self.command_order = StampOrder(repeat_ok=True)
         self.reported = None  # (level, timed out) last published on /diagnostics
@@ -366,6 +281,9 @@ class Pci8134Sim(Node):
         )
         if stopped.size:
             names = [JOINT_NAMES[i] for i in stopped]
+            self.last_limit_stop = (
+                f"step {self.control_step}: no outward command for {', '.join(names)}"
+            )
             self.log(
                 "warning", "soft", lambda: f"soft limit: no outward command for {', '.join(names)}"
             )
@@ -487,6 +405,12 @@ class Pci8134Sim(Node):
         if self.rejected:
             problems.append(f"last rejected: {self.last_reject}")
         status.message = "; ".join(problems) or "ok"
+        # Lockstep: the instant last published, machine time (this node's clock reads wall time).
+        stamp = (
+            machine_stamp(step_to_stamp(self.control_step, self.timing.control_period_s))
+            if self.clock_mode == "lockstep"
+            else None
+        )
         self.diag_pub.publish(
             diagnostic_array(
                 self,
@@ -500,9 +424,11 @@ class Pci8134Sim(Node):
                     "commands_late": str(self.window.late),
                     "commands_overrun": str(self.window.overruns),
                     "soft_limit_stops": str(self.soft_limits.stops),
+                    "last_soft_limit_stop": self.last_limit_stop,
                     "last_rejection": self.last_reject,
                     "miss_events": self.window.events_text(),
                 },
+                stamp,
             )
         )
 
