@@ -8,6 +8,7 @@ import fcntl
 import itertools
 import json
 import os
+import select
 import subprocess
 import sys
 from pathlib import Path
@@ -93,6 +94,43 @@ class Peer:
         if self.process.poll() is None:
             self.process.kill()
             self.process.communicate()
+
+
+class StreamObserver:
+    """test/programs/startup_observer.py in its own process: counts what reaches the graph's
+    streams (its stdin tells it to stop)."""
+
+    def __init__(self, env):
+        self.process = subprocess.Popen(
+            [sys.executable, str(PROGRAMS / "startup_observer.py")],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        ready, _, _ = select.select([self.process.stdout], [], [], 60.0)
+        assert ready, "the observer did not start"
+        assert json.loads(self.process.stdout.readline()) == {"ready": True}
+
+    def counts(self) -> dict:
+        out, err = self.process.communicate("stop\n", timeout=60)
+        assert self.process.returncode == 0, err
+        (record,) = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+        return record["counts"]
+
+    def kill(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.communicate()
+
+
+@pytest.fixture
+def observer(ros_env):
+    """An independent observer of the graph's streams in ros_env's domain (StreamObserver)."""
+    watcher = StreamObserver(ros_env)
+    yield watcher
+    watcher.kill()
 
 
 @pytest.fixture

@@ -7,10 +7,8 @@ independent observer process (test/programs/startup_observer.py: rclpy, the mess
 literal topic names only) listens on the graph's streams.
 """
 
-import json
 import select
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -316,41 +314,6 @@ def _command(executable: str, overrides, files, tmp: Path) -> list[str]:
     for override in overrides:
         cmd += ["-p", override]
     return cmd
-
-
-class Observer:
-    """startup_observer.py in its own process (its stdin tells it to stop)."""
-
-    def __init__(self, env):
-        self.process = subprocess.Popen(
-            [sys.executable, str(PROGRAMS / "startup_observer.py")],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=env,
-        )
-        ready, _, _ = select.select([self.process.stdout], [], [], 60.0)
-        assert ready, "the observer did not start"
-        assert json.loads(self.process.stdout.readline()) == {"ready": True}
-
-    def counts(self) -> dict:
-        out, err = self.process.communicate("stop\n", timeout=60)
-        assert self.process.returncode == 0, err
-        (record,) = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
-        return record["counts"]
-
-    def kill(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.communicate()
-
-
-@pytest.fixture
-def observer(ros_env):
-    watcher = Observer(ros_env)
-    yield watcher
-    watcher.kill()
 
 
 @pytest.fixture

@@ -2,11 +2,10 @@
 dies named with its reason, a realtime run that ends with a summary.
 
 Every case runs the runner as a user does (``python -m hybrid_mt_bringup.runner``) in its own
-process; an independent observer (test/programs/topic_counter.py: rclpy and the message packages
-only) records the command topics in the same ROS domain.
+process; an independent observer (test/programs/startup_observer.py: rclpy and the message
+packages only) records the command topics in the same ROS domain.
 """
 
-import signal
 import subprocess
 import sys
 import time
@@ -39,22 +38,7 @@ def write_csv(path: Path, edit=None, z_rate_mm_s: float = 0.0) -> str:
     return str(path)
 
 
-def start_counter(start_peer):
-    counter = start_peer("topic_counter.py")
-    assert counter.process.stdout.readline().strip() == "ready"
-    return counter
-
-
-def stop_counter(counter) -> dict:
-    counter.process.send_signal(signal.SIGINT)
-    code, records, err = counter.finish(timeout_s=20)
-    assert code == 0 and records, err
-    return records[-1]
-
-
-def test_bad_settings_are_refused_in_one_line_before_any_node_starts(
-    ros_env, start_peer, tmp_path
-):
+def test_bad_settings_are_refused_in_one_line_before_any_node_starts(ros_env, observer, tmp_path):
     gains = shipped_gains()
     bag = tmp_path / "existing_bag"
     bag.mkdir()
@@ -85,7 +69,6 @@ def test_bad_settings_are_refused_in_one_line_before_any_node_starts(
         (["driver_package:=no_such_driver"], "driver_package"),
         (["clock_mode:=realtime", "process_niceness:=-21"], "process_niceness"),
     ]
-    counter = start_counter(start_peer)
     took = []
     try:
         for k, (arguments, named) in enumerate(cases):
@@ -105,7 +88,7 @@ def test_bad_settings_are_refused_in_one_line_before_any_node_starts(
             assert "Traceback" not in run.stderr + run.stdout
             assert "started" not in run.stdout and not logs.exists(), arguments
     finally:
-        counts = stop_counter(counter)
+        counts = observer.counts()
     print(f"refusals took {min(took):.2f}-{max(took):.2f} s (median {np.median(took):.2f} s)")
     assert max(took) < CONSOLE_BOUND_S
     assert not any(counts.values()), counts
@@ -161,13 +144,22 @@ def test_a_node_killed_mid_run_stops_the_graph_and_is_named(ros_env, tmp_path):
 def test_a_node_that_refuses_its_parameters_is_named_with_its_reason(ros_env, tmp_path):
     from hybrid_mt_bringup.runner import default_launch_file
 
-    # A launch file (not the runner's arguments) gives the splitter a budget its declared range
-    # refuses: the runner's preflight cannot see it, the node refuses it at its own start-up.
+    # A launch file whose splitter takes, from a parameter file of its own (the preflight
+    # checks the launch's name/value parameters, the machine and the gains file, not others),
+    # a probe period its declared range refuses: the node refuses it at its own start-up.
     launch = Path(default_launch_file()).read_text()
     budget = '$(eval \'2.0 if \\"$(var clock_mode)\\" == \\"lockstep\\" else 0.005\')'
     assert budget in launch
+    extra = tmp_path / "splitter.yaml"
+    extra.write_text("ik_splitter:\n  ros__parameters:\n    allocation_probe_s: -1.0\n")
     bad = tmp_path / "bad.launch.yaml"
-    bad.write_text(launch.replace(budget, "-1.0"))
+    bad.write_text(
+        launch.replace(
+            f'    - {{name: allocation_budget_s, value: "{budget}"}}',
+            f'    - {{name: allocation_budget_s, value: "{budget}"}}\n    - {{from: {extra}}}',
+        )
+    )
+    assert str(extra) in bad.read_text()
     logs = tmp_path / "logs"
     run = subprocess.run(
         RUNNER + ["--launch-file", str(bad), "--until-finished", "--log-dir", str(logs)],
@@ -181,7 +173,7 @@ def test_a_node_that_refuses_its_parameters_is_named_with_its_reason(ros_env, tm
     print(f"runner exited {took:.2f} s after the splitter's last log line")
     assert run.returncode != 0
     lines = [line for line in run.stderr.splitlines() if "ik_splitter exited" in line]
-    assert len(lines) == 1 and "status 2" in lines[0] and "allocation_budget_s" in lines[0], (
+    assert len(lines) == 1 and "status 2" in lines[0] and "allocation_probe_s" in lines[0], (
         run.stderr
     )
     assert "Traceback" not in run.stdout + run.stderr

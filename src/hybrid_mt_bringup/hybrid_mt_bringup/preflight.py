@@ -108,6 +108,47 @@ def _bag_path_free(variables: dict[str, str]) -> None:
         raise _refuse("bag_path", value, f"cannot be created: {existing} is not writable")
 
 
+def _node_tables() -> dict:
+    """(package, executable) -> the parameter table the node itself checks at start-up."""
+    from hybrid_mt_bringup import node_cli as bringup
+    from hybrid_mt_control import node_cli as control
+    from hybrid_mt_ga import node_cli as ga
+    from hybrid_mt_sim import node_cli as sim
+
+    tables = (
+        control.TRAJECTORY_GENERATOR,
+        control.CCPM_CONTROLLER,
+        control.IK_SPLITTER,
+        ga.MU_ALLOCATOR,
+        ga.GAIN_TUNER,
+        sim.PCI8134_SIM,
+        sim.PCI8134_SIM_IDEAL,
+        bringup.RECORDER,
+    )
+    return {(t.package, t.executable): t for t in tables}
+
+
+def _node_parameters(nodes, machine_path: Path) -> None:
+    """Every name/value parameter the launch gives a node of this project, against the node's
+    own table (type, range, choices, machine.yaml bounds): what the node would refuse at
+    start-up, refused before any node starts. Another package's driver checks its own."""
+    import yaml
+
+    from hybrid_mt_control.node_parameters import node_parameters_refusal, read_machine_document
+
+    tables = _node_tables()
+    document = read_machine_document(machine_path)
+    for spec in nodes:
+        table = tables.get((spec.package, spec.executable))
+        if table is None:
+            continue
+        # As runner.NodeSpec.command writes them into the node's parameter file.
+        values = {key: yaml.safe_load(value) if value != "" else "" for key, value in spec.params}
+        why = node_parameters_refusal(table, values, document)
+        if why:
+            raise PreflightError(f"{spec.name}: {why}")
+
+
 # The node parameters these arguments become declare the same ranges (mu_allocator.seed,
 # process_niceness, mu_allocator.change_weight).
 _INTEGERS = {"allocation_seed": (0, 2**31 - 1), "process_niceness": (-20, 19)}
@@ -163,6 +204,7 @@ def check_launch_arguments(
         )
     if not Path(gains_path).is_file():
         raise _refuse("gains_file", gains_path, "no such gains file")
+    _node_parameters(nodes, machine_path)
     # The files' contents: the loaders the nodes use.
     from hybrid_mt_control.machine import load_machine
     from hybrid_mt_control.trajectories import check_feasibility, load_trajectory
