@@ -38,15 +38,30 @@ def _lock_free_domain():
     raise RuntimeError("no free ROS domain in 1..100")
 
 
-@pytest.fixture
-def ros_env():
-    """Environment for child processes: the current one plus an isolated ROS domain."""
+def _isolated_env():
+    """(environment for child processes: the current one plus an isolated ROS domain, lock)."""
     domain_id, lock = _lock_free_domain()
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     env.pop("ROS_STATIC_PEERS", None)
+    return env, lock
+
+
+@pytest.fixture
+def ros_env():
+    """Environment for child processes: the current one plus an isolated ROS domain."""
+    env, lock = _isolated_env()
+    yield env
+    lock.close()
+
+
+@pytest.fixture(scope="module")
+def module_ros_env():
+    """As ros_env, one domain for a whole test module (its tests must not start graphs that
+    outlive them)."""
+    env, lock = _isolated_env()
     yield env
     lock.close()
 
@@ -98,7 +113,7 @@ class Peer:
 
 class StreamObserver:
     """test/programs/startup_observer.py in its own process: counts what reaches the graph's
-    streams (its stdin tells it to stop)."""
+    streams since it started (``counts()`` asks; closing its stdin ends it)."""
 
     def __init__(self, env):
         self.process = subprocess.Popen(
@@ -109,20 +124,31 @@ class StreamObserver:
             text=True,
             env=env,
         )
+        assert json.loads(self._line()) == {"ready": True}
+
+    def _line(self) -> str:
         ready, _, _ = select.select([self.process.stdout], [], [], 60.0)
-        assert ready, "the observer did not start"
-        assert json.loads(self.process.stdout.readline()) == {"ready": True}
+        assert ready and self.process.poll() is None, "the observer did not answer"
+        return self.process.stdout.readline()
 
     def counts(self) -> dict:
-        out, err = self.process.communicate("stop\n", timeout=60)
-        assert self.process.returncode == 0, err
-        (record,) = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
-        return record["counts"]
+        """topic -> messages received so far (after a short wait for any still in flight)."""
+        self.process.stdin.write("count\n")
+        self.process.stdin.flush()
+        return json.loads(self._line())["counts"]
 
     def kill(self) -> None:
         if self.process.poll() is None:
             self.process.kill()
             self.process.communicate()
+
+
+@pytest.fixture(scope="module")
+def module_observer(module_ros_env):
+    """A StreamObserver in module_ros_env's domain, for a whole test module."""
+    watcher = StreamObserver(module_ros_env)
+    yield watcher
+    watcher.kill()
 
 
 @pytest.fixture

@@ -9,6 +9,7 @@ literal topic names only) listens on the graph's streams.
 
 import select
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -325,13 +326,16 @@ def workdir(tmp_path):
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_a_bad_setting_stops_the_node_before_it_publishes(case, ros_env, observer, workdir):
+def test_a_bad_setting_stops_the_node_before_it_publishes(
+    case, module_ros_env, module_observer, workdir
+):
+    # One observer for every case (its counts are since it started): all of them must stay 0.
     executable, overrides, files, words = CASES[case]
     cmd = _command(executable, overrides, files, workdir)
     result = subprocess.run(
-        cmd, env=ros_env, cwd=workdir, capture_output=True, text=True, timeout=60
+        cmd, env=module_ros_env, cwd=workdir, capture_output=True, text=True, timeout=60
     )
-    counts = observer.counts()
+    counts = module_observer.counts()
     assert result.returncode == 2, (result.returncode, result.stderr[-3000:])
     assert "Traceback" not in result.stderr + result.stdout
     lines = result.stderr.strip().splitlines()
@@ -362,7 +366,11 @@ def test_the_observer_sees_a_node_that_starts(ros_env, observer, workdir):
             ready, _, _ = select.select([process.stderr], [], [], 60.0)
             assert ready and process.poll() is None, seen
             seen.append(process.stderr.readline())
+        # Discovery of the new publisher takes its time: ask until the path is in (or 30 s).
+        deadline = time.monotonic() + 30.0
         counts = observer.counts()
+        while counts["/hmt/planned_path"] < 1 and time.monotonic() < deadline:
+            counts = observer.counts()
     finally:
         process.terminate()
         process.communicate(timeout=30)

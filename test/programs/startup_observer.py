@@ -3,8 +3,9 @@
 Uses only rclpy, the message packages and literal topic names / QoS profiles of its own (none of
 the nodes' code), as an outside party on the bus would. Subscribes reliable and transient-local
 (so a latched or kept sample published before the match still arrives), prints
-{"ready": true} once subscribed, spins until a line arrives on stdin, spins 1 s more, then
-prints {"counts": {topic: n}} and exits.
+{"ready": true} once subscribed; for each line on stdin it spins 1 s more (for messages still
+in flight), then prints {"counts": {topic: n}} (what arrived since it started); it exits when
+stdin is closed.
 
     startup_observer.py
 """
@@ -56,6 +57,10 @@ TOPICS = {
 }
 
 
+#: How long a question waits for messages still in flight before the counts are given, s.
+SETTLE_S = 1.0
+
+
 def main() -> None:
     rclpy.init()
     node = Node("hmt_startup_observer")
@@ -70,13 +75,16 @@ def main() -> None:
     for topic, (kind, qos) in TOPICS.items():
         node.create_subscription(kind, topic, counter(topic), qos)
     print(json.dumps({"ready": True}), flush=True)
-    stop_at = None
-    while stop_at is None or time.monotonic() < stop_at:
-        rclpy.spin_once(node, timeout_sec=0.05)
-        if stop_at is None and select.select([sys.stdin], [], [], 0)[0]:
-            sys.stdin.readline()
-            stop_at = time.monotonic() + 1.0
-    print(json.dumps({"counts": counts}), flush=True)
+    answer_at = None
+    while True:
+        rclpy.spin_once(node, timeout_sec=0.02)
+        if answer_at is not None and time.monotonic() >= answer_at:
+            print(json.dumps({"counts": counts}), flush=True)
+            answer_at = None
+        if answer_at is None and select.select([sys.stdin], [], [], 0)[0]:
+            if not sys.stdin.readline():
+                break  # stdin closed: the test is done
+            answer_at = time.monotonic() + SETTLE_S
     node.destroy_node()
     rclpy.try_shutdown()
 
