@@ -3,7 +3,7 @@
 A bad setting is refused with one line naming the argument, its value and the rule
 (:class:`PreflightError`), so that nothing moves and nobody waits for a graph that cannot run.
 The checks are the ones the nodes make at their own start-up, called here through the same
-functions (trajectories.load_trajectory / check_feasibility, machine.load_machine,
+functions (trajectories.load_checked_trajectory, machine.load_machine,
 gains_file.read_gains_file), so the runner and the nodes cannot disagree. Cheap checks (choices,
 numbers, files that exist) come first, so most mistakes are refused before numpy and numba load.
 ROS-free apart from the ament index, which finds the driver executable as `ros2 run` does.
@@ -207,7 +207,7 @@ def check_launch_arguments(
     _node_parameters(nodes, machine_path)
     # The files' contents: the loaders the nodes use.
     from hybrid_mt_control.machine import load_machine
-    from hybrid_mt_control.trajectories import check_feasibility, load_trajectory
+    from hybrid_mt_control.trajectories import load_checked_trajectory
     from hybrid_mt_ga.gains_file import read_gains_file
 
     try:
@@ -219,12 +219,11 @@ def check_launch_arguments(
     except ValueError as error:
         raise _refuse("gains_file", gains_path, str(error)) from None
     try:
-        path = load_trajectory(trajectory, machine.control_period_s)
-        if abs(path.period_s - machine.control_period_s) > 1e-9:
-            raise ValueError(
-                f"sampled every {path.period_s} s, the control period is "
-                f"{machine.control_period_s} s"
-            )
-        check_feasibility(path, machine.geometry, base_travel_mm=machine.base_travel_mm)
-    except (ValueError, OSError) as error:
+        load_checked_trajectory(
+            trajectory,
+            machine.control_period_s,
+            geometry=machine.geometry,
+            base_travel_mm=machine.base_travel_mm,
+        )
+    except ValueError as error:
         raise _refuse("trajectory", trajectory, str(error)) from None
