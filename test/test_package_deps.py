@@ -63,6 +63,7 @@ ROSDEP_KEYS = {
 NO_ROSDEP_KEY = {
     "distributed": "distributed",
     "pygad": "pygad",
+    "ruckig": "ruckig",
 }
 
 # What a package's launch files need besides their node packages: the launch core, the YAML

@@ -23,6 +23,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- no rosdep key: pip install ruckig (the feed planner's jerk-limited time parametrisation,
+       feed_planning.py; requirements/python.txt pins it). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -193,14 +193,14 @@ def check_launch_arguments(
         raise _refuse(
             "trajectory",
             trajectory,
-            f"not one of {', '.join(PAPER_TRAJECTORIES)} and no such CSV file",
+            f"not one of {', '.join(PAPER_TRAJECTORIES)} and no such CSV file or part program",
         )
     machine_path = _existing_file(variables, "machine_file", "machine")
     gains_path = variables.get("gains_file", "")
     if trajectory not in PAPER_TRAJECTORIES and "gains_file" not in given:
         raise PreflightError(
-            "gains_file: not given; a CSV trajectory has no shipped gains: give "
-            "gains_file:=<file> (tune_offline --trajectory <csv> writes one)"
+            "gains_file: not given; a CSV trajectory or part program has no shipped gains: "
+            "give gains_file:=<file> (tune_offline --trajectory <file> writes one)"
         )
     if not Path(gains_path).is_file():
         raise _refuse("gains_file", gains_path, "no such gains file")
@@ -224,6 +224,7 @@ def check_launch_arguments(
             machine.control_period_s,
             geometry=machine.geometry,
             base_travel_mm=machine.base_travel_mm,
+            machine=machine,
         )
     except ValueError as error:
         raise _refuse("trajectory", trajectory, str(error)) from None

@@ -46,3 +46,20 @@ hybrid_mt_machine:
     max_condition_number: 20.0
     pairing: offset_60
     plants: paper                 # the identified axis models of Eq. 15-17
+# Not a node either: what a part program (G-code) is placed at and planned within
+# (hybrid_mt_control.feed_planning, docs/part-programs.md). The program's origin sits at the
+# datum; the planned reference keeps every drive inside these limits at every sample. They are
+# planning limits, inside what the splitter passes (max_leg_command: about 80 mm/s a leg,
+# max_base_command: about 100 mm/s), so the controller keeps room for its corrections.
+hybrid_mt_part_program:
+  ros__parameters:
+    datum_x_mm: 0.0
+    datum_y_mm: 0.0
+    datum_z_mm: 265.0             # mid-stroke height of the level, centred platform
+    rapid_feed_mm_min: 600.0      # G0 traverse rate along x-y-z; a tilt-only G0 has the drives' limits
+    leg_max_velocity_mm_s: 40.0
+    leg_max_acceleration_mm_s2: 50.0
+    leg_max_jerk_mm_s3: 500.0
+    base_max_velocity_mm_s: 50.0
+    base_max_acceleration_mm_s2: 50.0
+    base_max_jerk_mm_s3: 500.0

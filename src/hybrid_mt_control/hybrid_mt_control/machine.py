@@ -74,6 +74,37 @@ _FIELDS = (
     ("hybrid_mt_machine", "max_condition_number", "max_condition_number", float, 1.0, True),
     ("hybrid_mt_machine", "pairing", "pairing", str, None, False),
     ("hybrid_mt_machine", "plants", "plants", str, None, False),
+    ("hybrid_mt_part_program", "datum_x_mm", "program_datum_x_mm", float, None, False),
+    ("hybrid_mt_part_program", "datum_y_mm", "program_datum_y_mm", float, None, False),
+    ("hybrid_mt_part_program", "datum_z_mm", "program_datum_z_mm", float, None, False),
+    ("hybrid_mt_part_program", "rapid_feed_mm_min", "rapid_feed_mm_min", float, 0.0, True),
+    ("hybrid_mt_part_program", "leg_max_velocity_mm_s", "leg_max_velocity_mm_s", float, 0.0, True),
+    (
+        "hybrid_mt_part_program",
+        "leg_max_acceleration_mm_s2",
+        "leg_max_acceleration_mm_s2",
+        float,
+        0.0,
+        True,
+    ),
+    ("hybrid_mt_part_program", "leg_max_jerk_mm_s3", "leg_max_jerk_mm_s3", float, 0.0, True),
+    (
+        "hybrid_mt_part_program",
+        "base_max_velocity_mm_s",
+        "base_max_velocity_mm_s",
+        float,
+        0.0,
+        True,
+    ),
+    (
+        "hybrid_mt_part_program",
+        "base_max_acceleration_mm_s2",
+        "base_max_acceleration_mm_s2",
+        float,
+        0.0,
+        True,
+    ),
+    ("hybrid_mt_part_program", "base_max_jerk_mm_s3", "base_max_jerk_mm_s3", float, 0.0, True),
 )
 
 
@@ -107,7 +138,22 @@ class MachineConfig:
     max_condition_number: float
     pairing: str
     plants: str
+    program_datum_x_mm: float
+    program_datum_y_mm: float
+    program_datum_z_mm: float
+    rapid_feed_mm_min: float
+    leg_max_velocity_mm_s: float
+    leg_max_acceleration_mm_s2: float
+    leg_max_jerk_mm_s3: float
+    base_max_velocity_mm_s: float
+    base_max_acceleration_mm_s2: float
+    base_max_jerk_mm_s3: float
     source: str = field(default="", compare=False)
+
+    @property
+    def program_datum_mm(self) -> tuple[float, float, float]:
+        """Where a part program's origin sits in the machine frame (x, y, z mm)."""
+        return (self.program_datum_x_mm, self.program_datum_y_mm, self.program_datum_z_mm)
 
     @property
     def geometry(self) -> PlatformGeometry:

@@ -76,6 +76,7 @@ class TrajectoryGenerator(Node):
                 values["duration_s"],
                 machine.geometry,
                 base_travel_mm=machine.base_travel_mm,
+                machine=machine,
             )
         except TrajectoryError as error:
             raise ValueError(f"parameter trajectory = {spec!r}: {error}") from None

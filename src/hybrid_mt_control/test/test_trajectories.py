@@ -600,7 +600,8 @@ def test_load_trajectory_names_an_unknown_spec_and_the_choices(spec):
     with pytest.raises(UnknownTrajectoryError) as info:
         load_trajectory(spec)
     assert str(info.value) == (
-        f"unknown trajectory {spec!r}: not one of one, two, three and no such CSV file"
+        f"unknown trajectory {spec!r}: not one of one, two, three and no such CSV file or "
+        "part program"
     )
     assert isinstance(info.value, TrajectoryError)  # callers that catch TrajectoryError still do
 

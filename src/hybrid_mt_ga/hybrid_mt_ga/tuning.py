@@ -32,7 +32,6 @@ family at zero) is evaluated too and kept when the GA found nothing better.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
@@ -218,9 +217,12 @@ def late_command_machine(machine: MachineModel) -> MachineModel | None:
 def stability_check_machine(machine: MachineModel) -> MachineModel:
     """``machine`` as the constant-mu checks run it: the literal split (Eq. 24-26 in card units:
     through the legs the x-y loop gain is up to 1.43x the base's, the harsher of the two splits)
-    and no platform band (which would hand the x-y motion back to the base at its edge). Gains
-    that pass are stable under either split."""
-    return replace(machine, split="literal", platform_xy_band_mm=math.inf)
+    and the machine's platform band, the limit the graph's splitter enforces: the legs carry the
+    x-y motion up to the band's edge and the base the rest. Without the band a path whose x-y
+    span passes the legs' reach (a part program's pocket) held every candidate at mu = 0. The
+    paper's trajectories stay inside the band, so their checks do not change. Gains that pass
+    are stable under either split."""
+    return replace(machine, split="literal")
 
 
 def tuned_axes(trajectory: Trajectory, level: int) -> list[int]:

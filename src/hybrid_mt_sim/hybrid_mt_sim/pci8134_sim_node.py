@@ -88,11 +88,14 @@ from hybrid_mt_sim.plants import DiscretePlantBank
 from hybrid_mt_sim.scales import OpticalScales
 
 
-def start_axes(trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeometry):
-    """(leg lengths [6], base xy [2]) where the machine starts: at a paper trajectory's first
-    sample (platform centred under the tool, the base carrying x-y), or at the given pose."""
+def start_axes(
+    trajectory: str, platform_pose, base_xy_mm, geometry: PlatformGeometry, machine=None
+):
+    """(leg lengths [6], base xy [2]) where the machine starts: at a trajectory's first sample
+    (platform centred under the tool, the base carrying x-y; a part program planned within
+    ``machine``), or at the given pose."""
     if trajectory:
-        source = load_trajectory(trajectory)
+        source = load_trajectory(trajectory, machine=machine)
         pose = source.pose[0].copy()
         base = pose[:2].copy()
         pose[:2] = 0.0
@@ -135,7 +138,7 @@ class Pci8134Sim(Node):
             if why:
                 raise ValueError(f"parameter initial_platform_pose = {list(pose)}: {why}")
         try:
-            legs0, base0 = start_axes(trajectory, pose, base, geometry)
+            legs0, base0 = start_axes(trajectory, pose, base, geometry, machine)
         except TrajectoryError as error:
             raise ValueError(f"parameter start_trajectory = {trajectory!r}: {error}") from None
 
