@@ -27,8 +27,9 @@ lint: $(VENV_STAMP)
 test: build lint
 	@$(RUN) python -m pytest
 
+# make demo PROGRAM=examples/programs/pocket.ngc runs a part program instead of the paper's job.
 demo: build
-	@$(RUN) python -m hybrid_mt_bringup.demo
+	@$(RUN) python -m hybrid_mt_bringup.demo $(if $(PROGRAM),--program $(PROGRAM))
 
 bench: build
 	@$(RUN) python -m hybrid_mt_bringup.bench

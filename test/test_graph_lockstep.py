@@ -430,3 +430,34 @@ def test_launch_arguments_override_values_of_the_gains_file(isolated_domain, tmp
         node.destroy_node()
         rclpy.try_shutdown()
         graph.stop()
+
+
+def test_a_part_program_through_the_lockstep_graph_equals_the_simulator(isolated_domain, tmp_path):
+    """The example five-axis program (lines and arcs with A and B): the generator and the sim
+    driver plan it from the file (trajectory:=five_axis.ngc) as the simulator's
+    load_trajectory does, and the graph reproduces the simulator sample by sample (#18)."""
+    program = ROOT / "examples" / "programs" / "five_axis.ngc"
+    gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_one.yaml"
+    trajectory = load_trajectory(program)
+    expected = simulate(
+        trajectory,
+        read_gains_file(gains_file).applied(),
+        MachineModel(),
+        make_allocator("ga", seed=1),
+    )
+    assert int(expected.diverged_at[0]) < 0, expected.reason  # the simulator finishes
+    variables, record, _ = run_graph(
+        isolated_domain,
+        tmp_path,
+        trajectory=program,
+        allocation_strategy="ga",
+        gains_file=gains_file,
+    )
+    assert int(variables["allocation_seed"]) == 1
+    n = trajectory.n_samples
+    assert sorted(record.states) == list(range(n))
+    np.testing.assert_allclose(record.tool_pose(), expected.tool_pose[0, :n], rtol=0, atol=1e-9)
+    pos, _ = record.contour_errors()
+    np.testing.assert_allclose(pos, expected.position_contour_error[0, : n - 1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(record.mu(), expected.mu[0, : n - 1], rtol=0, atol=0)
+    assert abs(record.last.iae_position_mm - expected.iae_position[0]) <= 1e-9

@@ -102,6 +102,9 @@ FILES = {
     # z rises 20 mm a sample: leg_1 is past the 308 mm stroke end at the second sample.
     "too_far.csv": _csv([f"{0.02 * k:.2f},0,0,{290 + 20 * k},0,0,0" for k in range(10)]),
     "slow.csv": _csv([f"{0.05 * k:.2f},0,0,290,0,0,0" for k in range(10)]),
+    # Part programs (#18): an unsupported word, and a block beyond the base's travel.
+    "g64.ngc": "G21 G90\nG1 X5 F300\nG64 P0.1\nG1 X10\nM30\n",
+    "far.ngc": "G21 G90\nG1 X5 F300\nG1 X150\nM30\n",
     "gains_five.yaml": "ccpm_controller:\n  ros__parameters:\n    kc: [1.0, 1.0, 1.0, 1.0, 1.0]\n",
     "gains_integers.yaml": "ccpm_controller:\n  ros__parameters:\n    kc: [1, 1, 1, 1, 1, 1]\n",
     "gains_negative.yaml": (
@@ -177,6 +180,18 @@ CASES = {
         ["trajectory:={tmp}/too_far.csv"],
         {},
         ["trajectory", "too_far.csv", "leg_1 length", "exceeds stroke max 308.0 mm"],
+    ),
+    "generator_unsupported_gcode": (
+        "trajectory_generator",
+        ["trajectory:={tmp}/g64.ngc"],
+        {},
+        ["trajectory", "g64.ngc:3:", "G64", "not supported"],
+    ),
+    "generator_program_out_of_workspace": (
+        "trajectory_generator",
+        ["trajectory:={tmp}/far.ngc"],
+        {},
+        ["trajectory", "far.ngc:3:", "base_x", "beyond the travel"],
     ),
     "generator_other_period": (
         "trajectory_generator",

@@ -23,13 +23,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <!-- no rosdep key: pip install ruckig (the feed planner's jerk-limited time parametrisation,
        feed_planning.py; requirements/python.txt pins it). -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
-  <!-- scipy: the tests' independent references (minimize_scalar, Rotation). -->
-  <test_depend>python3-scipy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -5,7 +5,8 @@ in the same run where the target is a ratio, so a noisy shared machine slows bot
 Each entry: name, value, unit, target (text), met (bool or null when there is no target).
 
     python -m hybrid_mt_bringup.bench [--only BENCH ...] [--output out/bench/bench.json]
-        [--realtime-s 120]   # BENCH: kinematics tuning allocation console graph; realtime alone
+        [--realtime-s 120]   # BENCH: kinematics tuning allocation console part_program graph;
+                             # realtime alone
 """
 
 from __future__ import annotations
@@ -727,6 +728,82 @@ def _wall_s(command: list[str], repeats: int = 3) -> tuple[float, int]:
     return statistics.median(times), code
 
 
+def synthetic_program(lines: int, seed: int = 1) -> str:
+    """A part program of ``lines`` motion blocks (two G1 of 0.5-3 mm with z steps, then a G2/G3
+    R arc, repeated) wandering inside +/-40 mm of the datum: the planner's benchmark load."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    out = ["G21 G90 G17", "G0 X0 Y0 Z0", "F600"]
+    x = y = 0.0
+    for i in range(lines):
+        nx = float(np.clip(x + rng.uniform(-3, 3), -40, 40))
+        ny = float(np.clip(y + rng.uniform(-3, 3), -40, 40))
+        chord = float(np.hypot(nx - x, ny - y))
+        if i % 3 == 2 and chord > 1e-3:
+            out.append(f"G{2 + i % 2} X{nx:.3f} Y{ny:.3f} R{chord / 2 + 0.5:.3f}")
+        else:
+            out.append(f"G1 X{nx:.3f} Y{ny:.3f} Z{rng.uniform(-2, 2):.3f}")
+        x, y = nx, ny
+    out.append("M30")
+    return "\n".join(out) + "\n"
+
+
+def bench_part_program() -> list[Figure]:
+    """Parsing and feed planning of a 1000-line program (median of 3 after a warm-up), and the
+    planned result checked on all eight drives at every sample."""
+    from hybrid_mt_control.feed_planning import AxisLimits, limit_violations, plan_program
+    from hybrid_mt_control.machine import load_machine
+    from hybrid_mt_control.part_program import parse_program
+
+    machine = load_machine()
+    limits = AxisLimits.from_machine(machine)
+    text = synthetic_program(1000)
+
+    def plan():
+        program = parse_program(text, "synthetic.ngc", machine.program_datum_mm)
+        return plan_program(
+            program,
+            machine.control_period_s,
+            limits,
+            machine.geometry,
+            machine.base_travel_mm,
+            rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
+        )
+
+    plan()
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        planned = plan()
+        times.append(time.perf_counter() - start)
+    seconds = statistics.median(times)
+    violations = limit_violations(
+        planned.trajectory.pose,
+        machine.control_period_s,
+        machine.geometry,
+        limits,
+        planned.feed_mm_s,
+    )
+    return [
+        figure(
+            "part_program.plan_1000_lines_s",
+            seconds,
+            "s",
+            "<= 1 s",
+            seconds <= 1.0,
+            samples=planned.trajectory.n_samples,
+        ),
+        figure(
+            "part_program.limit_violations",
+            float(len(violations)),
+            "samples x axes",
+            "0",
+            not violations,
+        ),
+    ]
+
+
 def bench_console() -> list[Figure]:
     """What a user waits for at the console: the runner refusing a bad setting (a name, and an
     unreachable CSV trajectory, the slowest check: it loads the kinematics), and the slowest
@@ -786,12 +863,13 @@ BENCHES = {
     "tuning": bench_tuning,
     "allocation": bench_allocation,
     "console": bench_console,
+    "part_program": bench_part_program,
     "graph": bench_graph,
     # Section 3 of graph alone (its figures keep their graph. names); not in the default run.
     "realtime": bench_realtime,
 }
 #: Run by default: every bench once (graph includes realtime).
-DEFAULT_BENCHES = ["kinematics", "tuning", "allocation", "console", "graph"]
+DEFAULT_BENCHES = ["kinematics", "tuning", "allocation", "console", "part_program", "graph"]
 
 
 def machine_info() -> dict:

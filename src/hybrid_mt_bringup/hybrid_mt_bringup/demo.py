@@ -125,6 +125,32 @@ def verdict(rows: list[dict]) -> str:
     )
 
 
+def program_demo(args) -> int:
+    """``--program``: the part program through the graph (program_run)."""
+    from ament_index_python.packages import get_package_share_directory
+
+    from hybrid_mt_bringup.program_run import run_program
+    from hybrid_mt_control.trajectories import TrajectoryError, load_trajectory
+
+    if not args.program.is_file():
+        print(f"demo: error: --program {args.program}: no such file", file=sys.stderr)
+        return 2
+    try:
+        load_trajectory(args.program)  # a refusal names the line before anything starts
+    except TrajectoryError as error:
+        print(f"demo: error: --program {args.program}: {error}", file=sys.stderr)
+        return 2
+    gains = args.gains or (
+        Path(get_package_share_directory("hybrid_mt_bringup")) / "config" / "gains_one.yaml"
+    )
+    if not gains.is_file():
+        print(f"demo: error: --gains {gains}: no such file", file=sys.stderr)
+        return 2
+    # Without allocation and with the recommended one (the first and third of strategies()).
+    chosen = [strategies()[0], strategies()[2]]
+    return run_program(args.program, gains, args.out, args.timeout, chosen)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="demo",
@@ -147,8 +173,23 @@ def main(argv=None) -> int:
         "--seed", type=int, default=1, help="GA seed of the tuning when there are no gains yet"
     )
     parser.add_argument("--timeout", type=float, default=300.0, help="seconds per graph run")
+    parser.add_argument(
+        "--program",
+        type=Path,
+        help="run this part program (G-code, e.g. examples/programs/pocket.ngc) instead: "
+        "planned, run through the graph without allocation and with the recommended one, and "
+        "judged by its contour error along the programmed path (OUT/demo/program_<name>.*)",
+    )
+    parser.add_argument(
+        "--gains",
+        type=Path,
+        help="with --program: the gains file (default: the shipped gains of trajectory one, "
+        "tuned for x-y-z motion; tune_offline --trajectory <program> tunes your own)",
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.program is not None:
+        return program_demo(args)
     gains = args.out / "tuning" / f"gains_{args.trajectory}.yaml"
     tuning = ensure_gains(gains, args.trajectory, args.seed)
 

@@ -6,7 +6,7 @@
 # Recording: record:=true bag_path:=out/bags/my_run writes a rosbag2 bag (MCAP) of every /hmt
 # topic, /clock and /diagnostics (docs/recording-and-report.md).
 launch:
-- arg: {name: trajectory, default: "three", description: "one, two, three or a trajectory CSV path"}
+- arg: {name: trajectory, default: "three", description: "one, two, three, a trajectory CSV path or a part program (.ngc, .nc, .gcode, .tap)"}
 - arg: {name: control_level, default: "CCPM", description: "US, CCS or CCPM (Table 1)",
         choice: [{value: US}, {value: CCS}, {value: CCPM}]}
 - arg: {name: allocation_strategy, default: "ga", description: "ga, exact or fixed",
@@ -17,7 +17,7 @@ launch:
 - arg: {name: driver_executable, default: "pci8134_sim", description: "card driver executable"}
 - arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_$(var trajectory).yaml",
         description: "ROS parameter YAML with the ccpm_controller gains (tune_offline writes it); the
-          default is the shipped file of a paper trajectory: give one for a CSV trajectory"}
+          default is the shipped file of a paper trajectory: give one for a CSV trajectory or a part program"}
 - arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_control)/config/machine.yaml",
         description: "the machine description (periods, limits, scales, geometry): passed to every
           node as parameters and as its machine_file, whose limits no parameter may exceed"}

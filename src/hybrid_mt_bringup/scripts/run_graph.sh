@@ -13,13 +13,13 @@ set -euo pipefail
 
 # name|default|description: the launch file's arguments (test_run_graph_script checks they match).
 ARGUMENTS=(
-  "trajectory|three|one, two, three or a trajectory CSV path"
+  "trajectory|three|one, two, three, a trajectory CSV path or a part program (.ngc, .nc, .gcode, .tap)"
   "control_level|CCPM|US, CCS or CCPM (Table 1)"
   "allocation_strategy|ga|ga, exact or fixed"
   "clock_mode|lockstep|lockstep (sim driver owns /clock) or realtime"
   "driver_package|hybrid_mt_sim|package of the card driver"
   "driver_executable|pci8134_sim|card driver executable"
-  "gains_file|\$(find-pkg-share hybrid_mt_bringup)/config/gains_\$(var trajectory).yaml|ccpm_controller gains (ROS parameter YAML, tune_offline writes it); give one for a CSV trajectory"
+  "gains_file|\$(find-pkg-share hybrid_mt_bringup)/config/gains_\$(var trajectory).yaml|ccpm_controller gains (ROS parameter YAML, tune_offline writes it); give one for a CSV trajectory or a part program"
   "machine_file|\$(find-pkg-share hybrid_mt_control)/config/machine.yaml|the machine description, given to every node"
   "allocation_seed|1|seed of the online GA's random streams"
   "allocation_warm_start|false|online GA: the previous mu and (1, 1) in its initial population"
@@ -94,7 +94,7 @@ case "$trajectory" in
   *)
     [ -f "$trajectory" ] || fail "trajectory:='$trajectory': not one of one, two, three and no such CSV file"
     # The shipped gains are tuned for the paper trajectories only.
-    [ -v "given[gains_file]" ] || fail "trajectory:='$trajectory' is a CSV trajectory: give its gains with gains_file:=... (e.g. tune_offline's output)"
+    [ -v "given[gains_file]" ] || fail "trajectory:='$trajectory' is a CSV trajectory or part program: give its gains with gains_file:=... (e.g. tune_offline's output)"
     ;;
 esac
 if [ ! -v "given[gains_file]" ]; then

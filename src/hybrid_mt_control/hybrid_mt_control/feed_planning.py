@@ -35,9 +35,12 @@ __all__ = [
     "AxisLimits",
     "PlannedProgram",
     "axis_positions",
+    "corner_points",
+    "distance_to_program",
     "limit_violations",
     "plan_program",
     "plan_program_file",
+    "programmed_path",
 ]
 
 AXIS_NAMES = (*LEG_NAMES, "base_x", "base_y")
@@ -389,3 +392,44 @@ def plan_program_file(path, period_s: float, machine=None) -> PlannedProgram:
         name=Path(path).stem,
         rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
     )
+
+
+def programmed_path(program: Program, spacing_mm: float = 0.005) -> np.ndarray:
+    """Points [M, 3] (x, y, z mm) along the program's geometry, at most ``spacing_mm`` apart,
+    every block end included (the corners of an exact-stop path)."""
+    pieces = []
+    for move in program.moves:
+        if move.kind == "dwell":
+            continue
+        n = max(2, int(math.ceil(move.length_mm / spacing_mm)) + 1)
+        pieces.append(move.point(np.linspace(0.0, 1.0, n))[:, :3])
+    return np.vstack(pieces) if pieces else np.zeros((0, 3))
+
+
+def distance_to_program(points: np.ndarray, program: Program, spacing_mm: float = 0.005):
+    """The true contour error: each point's [N, 3] nearest distance (mm) to the programmed
+    geometry (not to the sampled reference), through a k-d tree of ``programmed_path``. It
+    overstates the exact distance by at most ``spacing_mm`` / 2."""
+    from scipy.spatial import cKDTree
+
+    distance, _ = cKDTree(programmed_path(program, spacing_mm)).query(np.asarray(points)[:, :3])
+    return distance
+
+
+def corner_points(program: Program, min_turn_deg: float = 10.0) -> np.ndarray:
+    """Points [C, 3] where the programmed x-y-z path turns by more than ``min_turn_deg``
+    between one block's end tangent and the next one's start tangent (a corner the exact stop
+    passes at rest)."""
+    moves = [m for m in program.moves if m.kind != "dwell" and m.length_mm > 1e-9]
+    corners = []
+    eps = 1e-6
+    for before, after in zip(moves, moves[1:]):
+        t_out = before.point(np.array([1.0]))[0, :3] - before.point(np.array([1.0 - eps]))[0, :3]
+        t_in = after.point(np.array([eps]))[0, :3] - after.point(np.array([0.0]))[0, :3]
+        norms = np.linalg.norm(t_out) * np.linalg.norm(t_in)
+        if norms <= 0.0:
+            continue
+        cos = float(np.clip(np.dot(t_out, t_in) / norms, -1.0, 1.0))
+        if math.degrees(math.acos(cos)) > min_turn_deg:
+            corners.append(after.start[:3])
+    return np.array(corners).reshape(-1, 3)

@@ -68,8 +68,9 @@ TRAJECTORY_GENERATOR = NodeSpec(
         Param(
             "trajectory",
             "string",
-            "one, two, three (the paper's, Sec. 4.4) or a CSV path with columns "
-            "t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad",
+            "one, two, three (the paper's, Sec. 4.4), a CSV path with columns "
+            "t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad, or a part program (.ngc, .nc, "
+            ".gcode, .tap; docs/part-programs.md)",
             default="three",
         ),
         MACHINE_FILE,

@@ -219,7 +219,10 @@ def main(argv=None) -> int:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument(
-        "--trajectory", nargs="+", default=["three"], help="one, two, three or CSV paths"
+        "--trajectory",
+        nargs="+",
+        default=["three"],
+        help="one, two, three, CSV paths or part programs (.ngc)",
     )
     parser.add_argument("--seeds", type=int, default=8, help="seeds --seed .. --seed + N - 1")
     parser.add_argument("--seed", type=int, default=1, help="first seed")

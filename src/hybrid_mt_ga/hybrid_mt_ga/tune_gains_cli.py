@@ -80,8 +80,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser.add_argument(
         "--trajectory",
         default="three",
-        help="one, two, three, or a CSV path (t_s,x_mm,...,gamma_rad) readable "
-        "by the server (sent as an absolute path)",
+        help="one, two, three, a CSV path (t_s,x_mm,...,gamma_rad) or a part program (.ngc), "
+        "readable by the server (sent as an absolute path)",
     )
     parser.add_argument(
         "--level",

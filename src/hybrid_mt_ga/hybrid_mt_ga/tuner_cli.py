@@ -571,7 +571,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--trajectory",
         nargs="+",
         default=["three"],
-        help="one, two, three, or CSV paths (t_s,x_mm,...,gamma_rad); several: each is tuned "
+        help="one, two, three, CSV paths (t_s,x_mm,...,gamma_rad) or part programs (.ngc); "
+        "several: each is tuned "
         "and tables.md lists them all",
     )
     parser.add_argument(

@@ -247,8 +247,8 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
     spec = getattr(goal, "trajectory")
     if not isinstance(spec, str) or not spec.strip():
         raise GoalError(
-            f"trajectory must be one of {', '.join(PAPER_TRAJECTORIES)} or a CSV path, "
-            f"got {spec!r}"
+            f"trajectory must be one of {', '.join(PAPER_TRAJECTORIES)} or a CSV or "
+            f"part-program path, got {spec!r}"
         )
     level = getattr(goal, "control_level")
     if (

@@ -3,9 +3,11 @@ every refusal (arguments, trajectories, the output folder) before any tuning, --
 the model's imports (the same for the other non-node executables)."""
 
 import io
+import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -280,3 +282,32 @@ def test_help_imports_none_of_the_heavy_modules(module):
     assert any(line.startswith("usage:") for line in usage)
     assert "default" in "\n".join(usage)
     assert imported == "", f"{module} --help imported {imported}"
+
+
+# -- a part program is tuned like any trajectory (#18) -----------------------------------------
+
+
+def test_a_part_program_is_tuned_and_its_gains_file_reads_back(tmp_path, capsys):
+    from hybrid_mt_ga.gains_file import read_gains_file
+
+    root = Path(__file__).resolve().parents[3]
+    program = root / "examples" / "programs" / "helix.ngc"
+    rc = tuner_cli.main(
+        [
+            "--trajectory",
+            str(program),
+            "--population",
+            "4",
+            "--generations",
+            "2",
+            "--output-dir",
+            str(tmp_path),
+        ]
+    )
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "part program" in out and "exact stop" in out
+    gains = read_gains_file(tmp_path / "gains_helix.yaml")
+    assert gains.applied().kc.shape == (6,)
+    summary = json.loads((tmp_path / "tuning_helix.json").read_text())
+    assert summary["trajectory"] == "helix"

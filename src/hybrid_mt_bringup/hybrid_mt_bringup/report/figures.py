@@ -268,3 +268,40 @@ def make_figures(runs: dict, trajectories, fig_dir: Path) -> list[str]:
             if path is not None:
                 made.append(str(path))
     return made
+
+
+def figure_program_contour(
+    title: str,
+    programmed: np.ndarray,
+    actual: np.ndarray,
+    error_mm: np.ndarray,
+    corners: np.ndarray,
+    path: Path,
+) -> Path:
+    """The x-y path of a part program's run coloured by its true contour error (distance to the
+    programmed geometry), over the programmed path, corners marked."""
+    plt = _plt()
+    from matplotlib.collections import LineCollection
+
+    fig, ax = plt.subplots(figsize=(7.5, 6.0))
+    ax.plot(programmed[:, 0], programmed[:, 1], color="0.6", lw=0.8, label="programmed")
+    segments = np.stack([actual[:-1, :2], actual[1:, :2]], axis=1)
+    shade = np.maximum(error_mm[:-1], error_mm[1:])
+    lines = LineCollection(segments, cmap="viridis", linewidths=2.0)
+    lines.set_array(shade)
+    ax.add_collection(lines)
+    if corners.size:
+        ax.scatter(
+            corners[:, 0], corners[:, 1], marker="x", color="tab:red", s=30, label="corners"
+        )
+    fig.colorbar(lines, ax=ax, label="contour error: distance to the programmed path (mm)")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
