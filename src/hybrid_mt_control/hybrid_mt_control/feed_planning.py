@@ -329,7 +329,8 @@ def plan_program(
     scale = np.ones(len(moves))
     feed = np.where(feeds > 0.0, feeds, math.inf)  # the check's feed of each move
     for _ in range(_REPLANS + 1):
-        profiles, durations = [], np.zeros(len(moves))
+        profiles: list = []
+        durations = np.zeros(len(moves))
         for i, move in enumerate(moves):
             if not math.isfinite(path_limits[i][0]):
                 profiles.append(None)
