@@ -216,9 +216,17 @@ class observer_niceness:
         self.set(self.before)
 
 
-def p99(values) -> float:
+def quantile(values, q: float) -> float:
     ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, math.ceil(0.99 * len(ordered)) - 1)]
+    return ordered[min(len(ordered) - 1, max(0, math.ceil(q * len(ordered)) - 1))]
+
+
+def p99(values) -> float:
+    return quantile(values, 0.99)
+
+
+def p90(values) -> float:
+    return quantile(values, 0.90)
 
 
 #: The loop nodes' nice value in the timed tests, as the bench runs them: ahead of other work on
@@ -233,11 +241,12 @@ LOOP_NICENESS = -10
 #: would add about 5 ms. Compared within one run, as the machine's speed varies between runs
 #: (absolute medians measured here 2.4-7.0 ms, both sides alike; they are printed).
 FALLBACK_LATENCY_EXCESS_MS = 1.0
-#: The feedback watchdog of this test's machine file, periods (machine.yaml: 3). This test is
-#: about the breaker; on this shared VM a vCPU is now and then taken away for a few hundred ms
-#: (steal time in /proc/stat; instrumented runs saw the controller's own timers stop for 343 ms
-#: while the driver kept publishing), and the 60 ms watchdog then holds the path, rightly, and
-#: ends what this test measures. The watchdog's own faults are test_killed_card_driver_*.
+#: The feedback watchdog of the breaker and flood tests' machine file, periods (machine.yaml: 3).
+#: These tests are about the breaker and the input gate. On this shared VM a vCPU is now and then
+#: taken away for a few hundred ms (steal time in /proc/stat; instrumented runs saw the
+#: controller's own timers stop for 343 ms while the driver kept publishing), and the 60 ms
+#: watchdog then holds the path, rightly, and ends what the test measures. The watchdog's own
+#: faults are test_killed_driver_* and test_killed_trajectory_generator_*.
 BREAKER_TEST_FEEDBACK_TIMEOUT_PERIODS = 50
 
 
@@ -442,12 +451,21 @@ FLOOD_COUNTERS = {
 FLOOD_RATE_HZ = 5000.0
 FLOOD_S = 1.0
 FLOOD_GAP_S = 1.5  # > the 1 s diagnostics period: a status between two floods
-#: Control period p99 while a flood lasts, ms: intervals between the instants (the readings'
-#: stamps, the driver's clock) of the successive steps the controller computed, from its states
-#: (a topic no flood touches): a period the driver's timer stretched, or an instant the
-#: controller skipped, shows; the observer's own scheduling does not. The commands' side of the
-#: loop, splitter and card included, is the driver's overrun count over the same flood.
-FLOOD_PERIOD_P99_MS = 25.0
+#: Control period while a flood lasts: intervals between the instants (the readings' stamps, the
+#: driver's clock) of the successive steps the controller computed, from its states (a topic no
+#: flood touches): a period the driver's timer stretched, or an instant the controller skipped,
+#: shows; the observer's own scheduling does not. The commands' side of the loop, splitter and
+#: card included, is the driver's overrun count over the same flood. A timing bound, so it is
+#: compared within the run (timings on these shared machines are compared in one run): a flood's
+#: p90 may exceed the p90 of the second before it by at most FLOOD_PERIOD_EXCESS_MS, and its
+#: median must stay within FLOOD_MEDIAN_SLACK_MS of the period. The p90, not the p99: over the
+#: about 58 intervals of a flood the p99 is the largest one, which one stall of the host decides
+#: (the quiet seconds themselves had p99 20.6-39.2 ms here). As an absolute bound, p99 <= 25 ms,
+#: it held in 8 runs at 20.1-23.5 ms and failed a fresh-clone run at 25.7-39.5 ms on every flood.
+#: Measured with this rule (3 runs, 18 floods): p90 20.0-22.7 ms, the second before 20.1-22.7 ms,
+#: a flood at most 1.8 ms above its quiet second.
+FLOOD_PERIOD_EXCESS_MS = 5.0
+FLOOD_MEDIAN_SLACK_MS = 1.0
 
 
 def test_floods_of_replays_on_every_input_are_counted_and_do_not_take_the_period(
@@ -458,6 +476,9 @@ def test_floods_of_replays_on_every_input_are_counted_and_do_not_take_the_period
         tmp_path / "logs",
         allocation_strategy="fixed",
         process_niceness=LOOP_NICENESS,
+        # A flood that takes the period shows in the period and the steps below; the watchdog
+        # would also trip on the host's own stalls (patient_machine_file).
+        machine_file=patient_machine_file(tmp_path),
         **long_realtime_path(tmp_path, 40.0),
     )
     obs = Observer(())
@@ -499,12 +520,23 @@ def test_floods_of_replays_on_every_input_are_counted_and_do_not_take_the_period
                 line += f", counted {after - before} ({(after - before) / f['sent']:.0%})"
                 if after - before < share * f["sent"]:
                     failures.append(f"{topic}: not counted")
+            quiet = [at for t, _, at in obs.real_states if start - 1.0 <= t < start - 0.05]
+            quiet_ms = [(b - a) * 1e3 for a, b in zip(quiet, quiet[1:])] or [math.inf]
+            line += (
+                f", p90 {p90(intervals_ms):.1f} ms; the second before it: p90 "
+                f"{p90(quiet_ms):.1f} ms, p99 {p99(quiet_ms):.1f} ms"
+            )
             report.append(line)
             # The achieved rate (Python, publishing in bursts of 25 without spinning).
             if f["rate_hz"] < 0.9 * FLOOD_RATE_HZ:
                 failures.append(f"{topic}: injector reached only {f['rate_hz']:.0f}/s")
-            if p99(intervals_ms) > FLOOD_PERIOD_P99_MS:
-                failures.append(f"{topic}: period p99 {p99(intervals_ms):.1f} ms")
+            if p90(intervals_ms) > p90(quiet_ms) + FLOOD_PERIOD_EXCESS_MS:
+                failures.append(
+                    f"{topic}: period p90 {p90(intervals_ms):.1f} ms, quiet {p90(quiet_ms):.1f} ms"
+                )
+            median_ms = sorted(intervals_ms)[len(intervals_ms) // 2]
+            if median_ms > PERIOD_S * 1e3 + FLOOD_MEDIAN_SLACK_MS:
+                failures.append(f"{topic}: period median {median_ms:.1f} ms")
             if modes != {ControllerState.MODE_RUNNING}:
                 failures.append(f"{topic}: modes {modes}")
             # No freeze: the step advances with the period through the flood.

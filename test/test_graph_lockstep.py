@@ -432,11 +432,15 @@ def test_launch_arguments_override_values_of_the_gains_file(isolated_domain, tmp
         graph.stop()
 
 
-def test_a_part_program_through_the_lockstep_graph_equals_the_simulator(isolated_domain, tmp_path):
-    """The example five-axis program (lines and arcs with A and B): the generator and the sim
-    driver plan it from the file (trajectory:=five_axis.ngc) as the simulator's
-    load_trajectory does, and the graph reproduces the simulator sample by sample (#18)."""
-    program = ROOT / "examples" / "programs" / "five_axis.ngc"
+@pytest.mark.parametrize("name", ["pocket", "helix", "five_axis"])
+def test_an_example_part_program_through_the_lockstep_graph_equals_the_simulator(
+    name, isolated_domain, tmp_path
+):
+    """The example programs (a pocket with sharp and rounded corners, a helix of full circles,
+    lines and arcs with A and B): the generator and the sim driver plan each from the file
+    (trajectory:=<name>.ngc) as the simulator's load_trajectory does, and the graph reproduces
+    the simulator sample by sample, with the paper's GA allocation (#18)."""
+    program = ROOT / "examples" / "programs" / f"{name}.ngc"
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_one.yaml"
     trajectory = load_trajectory(program)
     expected = simulate(

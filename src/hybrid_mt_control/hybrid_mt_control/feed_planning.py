@@ -96,7 +96,7 @@ class PlannedProgram:
     program: Program
     trajectory: Trajectory
     line: np.ndarray  # [N] source line of the block each sample belongs to
-    feed_mm_s: np.ndarray  # [N] the block's programmed feed (inf for rapids and dwells)
+    feed_mm_s: np.ndarray  # [N] the block's feed, mm/s: programmed, rapid for G0, inf for dwells
     durations_s: np.ndarray  # [moves] planned time of each move
 
 

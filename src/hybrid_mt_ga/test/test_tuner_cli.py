@@ -287,11 +287,12 @@ def test_help_imports_none_of_the_heavy_modules(module):
 # -- a part program is tuned like any trajectory (#18) -----------------------------------------
 
 
-def test_a_part_program_is_tuned_and_its_gains_file_reads_back(tmp_path, capsys):
+@pytest.mark.parametrize("name", ["pocket", "helix", "five_axis"])
+def test_an_example_part_program_is_tuned_and_its_gains_file_reads_back(name, tmp_path, capsys):
     from hybrid_mt_ga.gains_file import read_gains_file
 
     root = Path(__file__).resolve().parents[3]
-    program = root / "examples" / "programs" / "helix.ngc"
+    program = root / "examples" / "programs" / f"{name}.ngc"
     rc = tuner_cli.main(
         [
             "--trajectory",
@@ -307,7 +308,7 @@ def test_a_part_program_is_tuned_and_its_gains_file_reads_back(tmp_path, capsys)
     assert rc == 0
     out = capsys.readouterr().out
     assert "part program" in out and "exact stop" in out
-    gains = read_gains_file(tmp_path / "gains_helix.yaml")
+    gains = read_gains_file(tmp_path / f"gains_{name}.yaml")
     assert gains.applied().kc.shape == (6,)
-    summary = json.loads((tmp_path / "tuning_helix.json").read_text())
-    assert summary["trajectory"] == "helix"
+    summary = json.loads((tmp_path / f"tuning_{name}.json").read_text())
+    assert summary["trajectory"] == name
