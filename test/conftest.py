@@ -171,3 +171,22 @@ def start_peer(ros_env):
     yield start
     for peer in peers:
         peer.kill()
+
+
+@pytest.fixture
+def machine_variant(tmp_path):
+    """``machine_variant(*(old, new))``: the default machine file with each text replaced,
+    written under tmp_path; returns (the file to give the graph, its MachineConfig for the
+    simulator)."""
+    from hybrid_mt_control.machine import MachineConfig
+
+    def write(*replacements):
+        text = Path(MachineConfig.load().source).read_text()
+        for old, new in replacements:
+            assert old in text, old  # a replacement that misses would test the default machine
+            text = text.replace(old, new)
+        path = tmp_path / "machine.yaml"
+        path.write_text(text)
+        return path, MachineConfig.load(path)
+
+    return write

@@ -250,28 +250,25 @@ FALLBACK_LATENCY_EXCESS_MS = 1.0
 BREAKER_TEST_FEEDBACK_TIMEOUT_PERIODS = 50
 
 
-def patient_machine_file(tmp_path) -> str:
+def patient_machine_file(machine_variant) -> str:
     """The default machine file with the feedback watchdog at
     BREAKER_TEST_FEEDBACK_TIMEOUT_PERIODS."""
-    from hybrid_mt_control.machine import MachineConfig
-
-    text = FilePath(MachineConfig.load().source).read_text()
-    old = "feedback_timeout_periods: 3 "
-    assert old in text
-    path = tmp_path / "machine_patient_watchdog.yaml"
-    path.write_text(
-        text.replace(old, f"feedback_timeout_periods: {BREAKER_TEST_FEEDBACK_TIMEOUT_PERIODS} ")
+    watchdog = "feedback_timeout_periods: {} "
+    path, _ = machine_variant(
+        (watchdog.format(3), watchdog.format(BREAKER_TEST_FEEDBACK_TIMEOUT_PERIODS))
     )
     return str(path)
 
 
-def test_killed_allocation_service_opens_the_breaker_and_its_restart_closes_it(domain, tmp_path):
+def test_killed_allocation_service_opens_the_breaker_and_its_restart_closes_it(
+    domain, tmp_path, machine_variant
+):
     graph, nodes = launch(
         domain,
         tmp_path / "logs",
         allocation_strategy="ga",
         process_niceness=LOOP_NICENESS,
-        machine_file=patient_machine_file(tmp_path),
+        machine_file=patient_machine_file(machine_variant),
         **long_realtime_path(tmp_path, 40.0),
     )
     obs = Observer(("axis", "readings"))
@@ -469,7 +466,7 @@ FLOOD_MEDIAN_SLACK_MS = 1.0
 
 
 def test_floods_of_replays_on_every_input_are_counted_and_do_not_take_the_period(
-    domain, tmp_path, start_peer
+    domain, tmp_path, start_peer, machine_variant
 ):
     graph, _ = launch(
         domain,
@@ -478,7 +475,7 @@ def test_floods_of_replays_on_every_input_are_counted_and_do_not_take_the_period
         process_niceness=LOOP_NICENESS,
         # A flood that takes the period shows in the period and the steps below; the watchdog
         # would also trip on the host's own stalls (patient_machine_file).
-        machine_file=patient_machine_file(tmp_path),
+        machine_file=patient_machine_file(machine_variant),
         **long_realtime_path(tmp_path, 40.0),
     )
     obs = Observer(())

@@ -27,7 +27,6 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLATFORM_POSE,
     TOPIC_REFERENCE,
 )
-from hybrid_mt_control.machine import MachineConfig
 from hybrid_mt_control.trajectories import load_trajectory, paper_trajectory
 from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS, GAOptions, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
@@ -66,18 +65,6 @@ def run_graph(env, tmp_path, expect="finished", **arguments) -> tuple[dict, RunR
     # The exit codes first and whole (a node that hangs past SIGINT shows as -15 or -9).
     assert not bad, f"nodes did not exit cleanly: {bad}\n{logs}"
     return variables, record, topics
-
-
-def machine_variant(tmp_path, *replacements) -> tuple[Path, MachineConfig]:
-    """The default machine file with each (old, new) text replaced, written under tmp_path: the
-    file to give the graph and its MachineConfig for the simulator."""
-    text = Path(MachineConfig.load().source).read_text()
-    for old, new in replacements:
-        assert old in text, old  # a replacement that misses would test the default machine
-        text = text.replace(old, new)
-    path = tmp_path / "machine.yaml"
-    path.write_text(text)
-    return path, MachineConfig.load(path)
 
 
 def graph_topics() -> dict:
@@ -179,14 +166,12 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(
 
 
 def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and_it_holds(
-    isolated_domain, tmp_path
+    isolated_domain, tmp_path, machine_variant
 ):
     """A machine file with a tighter leg limit (100 units a period), given to the graph and to
     the simulator alike: the splitter turns the periods beyond it into stops and the run ends in
     the controller's following-error HOLD, at the same sample in both."""
-    machine_file, machine = machine_variant(
-        tmp_path, ("max_leg_command: 300.0", "max_leg_command: 100.0")
-    )
+    machine_file, machine = machine_variant(("max_leg_command: 300.0", "max_leg_command: 100.0"))
     assert machine.max_leg_command == 100.0
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
     variables, record, _topics = run_graph(
@@ -229,7 +214,7 @@ def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and
 
 
 def test_lockstep_graph_equals_the_simulator_where_the_platform_band_binds(
-    isolated_domain, tmp_path
+    isolated_domain, tmp_path, machine_variant
 ):
     """A long straight segment with a steady tilting walks the platform under the exact
     allocation; a machine file with a 1 mm band, given to the graph and the simulator alike,
@@ -244,7 +229,7 @@ def test_lockstep_graph_equals_the_simulator_where_the_platform_band_binds(
     rows += [",".join(repr(float(v)) for v in (ti, *p)) for ti, p in zip(t, pose)]
     csv.write_text("\n".join(rows) + "\n")
     machine_file, machine = machine_variant(
-        tmp_path, ("platform_xy_band_mm: 10.0", "platform_xy_band_mm: 1.0")
+        ("platform_xy_band_mm: 10.0", "platform_xy_band_mm: 1.0")
     )
     assert machine.platform_xy_band_mm == 1.0
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / "gains_three.yaml"
@@ -274,12 +259,13 @@ def test_lockstep_graph_equals_the_simulator_where_the_platform_band_binds(
     )
 
 
-def test_lockstep_graph_equals_the_simulator_with_the_other_reading(isolated_domain, tmp_path):
+def test_lockstep_graph_equals_the_simulator_with_the_other_reading(
+    isolated_domain, tmp_path, machine_variant
+):
     """The allocation asked for the reference increment and the platform's share in card units
     (machine.yaml allocation_input: reference, split: literal: the reading of Eq. 8 and 24-26 as
     written), in the graph and the simulator alike: the same mu, poses and axis commands."""
     machine_file, machine = machine_variant(
-        tmp_path,
         ("allocation_input: command ", "allocation_input: reference "),
         ("split: plant_normalised ", "split: literal "),
     )

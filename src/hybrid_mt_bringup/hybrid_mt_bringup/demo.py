@@ -65,6 +65,13 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
     return json.loads(summary.read_text()) if summary.exists() else None
 
 
+def outcome(record) -> str:
+    """A run's outcome in the demo's tables: finished, or where and why it held."""
+    if record.finished:
+        return "finished"
+    return f"HOLD at step {record.last.step_index}: {record.hold_reason}"
+
+
 def run_graph(
     trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float, extra: dict
 ):
@@ -130,13 +137,17 @@ def program_demo(args) -> int:
     from ament_index_python.packages import get_package_share_directory
 
     from hybrid_mt_bringup.program_run import run_program
-    from hybrid_mt_control.trajectories import TrajectoryError, load_trajectory
+    from hybrid_mt_control.feed_planning import plan_program_file
+    from hybrid_mt_control.machine import load_machine
+    from hybrid_mt_control.trajectories import TrajectoryError
 
     if not args.program.is_file():
         print(f"demo: error: --program {args.program}: no such file", file=sys.stderr)
         return 2
+    machine = load_machine()
     try:
-        load_trajectory(args.program)  # a refusal names the line before anything starts
+        # Planned once, here: a refusal names the line before anything starts.
+        planned = plan_program_file(args.program, machine.control_period_s, machine)
     except TrajectoryError as error:
         print(f"demo: error: --program {args.program}: {error}", file=sys.stderr)
         return 2
@@ -148,7 +159,7 @@ def program_demo(args) -> int:
         return 2
     # Without allocation and with the recommended one (the first and third of strategies()).
     chosen = [strategies()[0], strategies()[2]]
-    return run_program(args.program, gains, args.out, args.timeout, chosen)
+    return run_program(planned, args.program, gains, args.out, args.timeout, chosen)
 
 
 def main(argv=None) -> int:
@@ -221,9 +232,7 @@ def main(argv=None) -> int:
             {
                 "run": label,
                 "strategy": strategy,
-                "outcome": "finished"
-                if record.finished
-                else f"HOLD at step {last.step_index}: {record.hold_reason}",
+                "outcome": outcome(record),
                 "steps": len(record.states),
                 "iae_position_mm": last.iae_position_mm,
                 "er_max_position_mm": last.er_max_position_mm,

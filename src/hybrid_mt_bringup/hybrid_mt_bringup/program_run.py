@@ -19,8 +19,9 @@ import numpy as np
 CORNER_RADIUS_MM = 1.0
 
 
-def contour_summary(program, tool_xyz: np.ndarray, estimate_mm: np.ndarray) -> dict:
-    """Max and mean of the estimate and of the true distance, overall and at corners."""
+def contour_summary(program, tool_xyz: np.ndarray, estimate_mm: np.ndarray):
+    """(summary, true distance [N] mm, corners [C, 3]): the summary holds the max and mean of
+    the estimate and of the true distance, overall and at corners."""
     from hybrid_mt_control.feed_planning import corner_points, distance_to_program
 
     true_mm = distance_to_program(tool_xyz, program)
@@ -39,7 +40,7 @@ def contour_summary(program, tool_xyz: np.ndarray, estimate_mm: np.ndarray) -> d
         )
 
     every = np.ones(len(tool_xyz), dtype=bool)
-    return {
+    summary = {
         "samples": int(len(tool_xyz)),
         "corners": int(len(corners)),
         "samples_at_corners": int(at_corner.sum()),
@@ -48,29 +49,27 @@ def contour_summary(program, tool_xyz: np.ndarray, estimate_mm: np.ndarray) -> d
             "all": stats(estimate_mm, every),
             "at_corners": stats(estimate_mm, at_corner),
         },
-        "_true_mm": true_mm,
-        "_corners": corners,
     }
+    return summary, true_mm, corners
 
 
 def run_program(
+    planned,
     program_path: Path,
     gains: Path,
     out: Path,
     timeout_s: float,
     runs: list[tuple[str, str, dict]],
 ) -> int:
-    """Run ``program_path`` through the graph once per (strategy, label, extra launch
-    arguments); write OUT/demo/program_<name>.{md,json,png}. Returns the exit status."""
+    """Run ``program_path`` (``planned``: its PlannedProgram) through the graph once per
+    (strategy, label, extra launch arguments); write OUT/demo/program_<name>.{md,json,png}.
+    Returns the exit status."""
     import sys
 
-    from hybrid_mt_bringup.demo import run_graph
+    from hybrid_mt_bringup.demo import outcome, run_graph
     from hybrid_mt_bringup.report.figures import figure_program_contour
-    from hybrid_mt_control.feed_planning import plan_program_file, programmed_path
-    from hybrid_mt_control.machine import load_machine
+    from hybrid_mt_control.feed_planning import programmed_path
 
-    machine = load_machine()
-    planned = plan_program_file(program_path, machine.control_period_s, machine)
     program, trajectory = planned.program, planned.trajectory
     name = Path(program_path).stem
     print(
@@ -98,8 +97,7 @@ def run_program(
         steps = sorted(record.states)
         tool = record.tool_pose()[:, :3]
         estimate = np.array([record.states[n].position_contour_error_mm for n in steps])
-        summary = contour_summary(program, tool, estimate)
-        true_mm, corners = summary.pop("_true_mm"), summary.pop("_corners")
+        summary, true_mm, corners = contour_summary(program, tool, estimate)
         figure = out_dir / f"program_{name}_{k}_{strategy}.png"
         figure_program_contour(
             f"{name}: {label}, true contour error max {true_mm.max():.3f} mm",
@@ -115,9 +113,7 @@ def run_program(
             {
                 "run": label,
                 "strategy": strategy,
-                "outcome": "finished"
-                if record.finished
-                else f"HOLD at step {last.step_index}: {record.hold_reason}",
+                "outcome": outcome(record),
                 "iae_position_mm": last.iae_position_mm,
                 "er_max_position_mm": last.er_max_position_mm,
                 "contour": summary,

@@ -16,7 +16,8 @@ def test_contour_summary_reports_the_true_distance_overall_and_at_corners():
     # On the path, 0.2 mm off the first edge, and 0.5 mm outside the corner at (10, 0).
     tool = np.array([[2.0, 0.0, 0.0], [5.0, 0.2, 0.0], [10.3, -0.4, 0.0], [10.0, 5.0, 0.0]])
     estimate = np.array([0.0, 0.25, 0.45, 0.0])
-    summary = contour_summary(program, tool, estimate)
+    summary, true_mm, corners = contour_summary(program, tool, estimate)
+    assert true_mm.shape == (4,) and corners.shape == (2, 3)
     assert summary["corners"] == 2  # (10, 0) and (10, 10)
     assert summary["samples_at_corners"] == 1  # only (10.3, -0.4) is within 1 mm of one
     assert CORNER_RADIUS_MM == 1.0
