@@ -112,7 +112,7 @@ def test_a_campaign_runs_on_a_dask_scheduler_given_by_address(dask_cluster, shor
     assert f"dask scheduler {dask_cluster}" in done.stdout
     records = campaign.read_results(out / "results.jsonl")
     assert sorted(records) == sorted(
-        f"{short_csv}|{variant}|{seed}"
+        f"{short_csv}|{variant}|tracking_p|{seed}"
         for variant in ("nominal", "plant_gain_-10")
         for seed in (1, 2)
     )
@@ -123,7 +123,7 @@ def test_a_campaign_runs_on_a_dask_scheduler_given_by_address(dask_cluster, shor
     here = campaign.run_task(
         campaign.Task(str(short_csv), 2, "nominal"), {"population": 6, "generations": 2}, 1
     )
-    there = records[f"{short_csv}|nominal|2"]
+    there = records[f"{short_csv}|nominal|tracking_p|2"]
     assert here["levels"][-1]["gains"] == there["levels"][-1]["gains"]
 
 

@@ -57,9 +57,10 @@ def test_tuning_action_goal_feedback_result_across_processes(start_peer):
     assert feedback[0]["kc"] == [7.0] * 6
     (result,) = [r for r in records if r["kind"] == "result"]
     assert result["status"] == GoalStatus.STATUS_SUCCEEDED
-    assert result["success"] and result["message"] == "tuned one"
+    assert result["success"] and result["message"] == "tuned one, law paper"
     assert result["evaluations"] == 120
     assert result["kv"] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    assert result["kp"] == [0.5, 1.5, 2.5, 3.5, 4.5, 5.5]
     assert result["gains_on_bound"] == ["kc_x"]
 
 

@@ -97,6 +97,10 @@ def ros_run(node: str, env, *parameters: str) -> subprocess.Popen:
 
 
 def _value(v) -> ParameterValue:
+    if isinstance(v, list):
+        return ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[float(x) for x in v]
+        )
     if isinstance(v, int) and not isinstance(v, bool):
         return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
     return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(v))
@@ -171,6 +175,27 @@ def test_every_node_started_with_no_parameters_enforces_the_machine_limits(isola
             assert process.poll() is None, process.communicate()[1][-2000:]
     finally:
         _stop(processes)
+
+
+def test_the_controllers_gains_kp_included_change_at_run_time_within_their_range(
+    isolated_domain, probe
+):
+    """The gains are not limits: the parameter callback takes kc, ke, kv and kp at run time
+    (six values in [0, max_gain]) and refuses a value out of range. Kp defaults to zeros: the
+    paper's law."""
+    process = ros_run("ccpm_controller", isolated_domain)
+    try:
+        assert list(probe.get("ccpm_controller", ["kp"])["kp"]) == [0.0] * 6
+        for name in ("kc", "ke", "kv", "kp"):
+            gains = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
+            assert probe.set("ccpm_controller", name, gains), name
+            assert list(probe.get("ccpm_controller", [name])[name]) == gains, name
+            assert not probe.set("ccpm_controller", name, [-1.0] + [0.0] * 5), name
+            assert not probe.set("ccpm_controller", name, [1e6] * 6), name  # beyond max_gain
+            assert list(probe.get("ccpm_controller", [name])[name]) == gains, name
+        assert process.poll() is None, process.communicate()[1][-2000:]
+    finally:
+        _stop([process])
 
 
 def test_a_tighter_limit_is_taken_at_start(isolated_domain, probe):

@@ -110,7 +110,7 @@ def by_kind(records, kind):
 
 
 def as_lists(gains):
-    return {name: [float(v) for v in getattr(gains, name)] for name in ("kc", "ke", "kv")}
+    return {name: [float(v) for v in getattr(gains, name)] for name in ("kc", "ke", "kv", "kp")}
 
 
 # -- goal, feedback, result --------------------------------------------------------------------
@@ -226,10 +226,18 @@ def test_zero_fields_mean_the_paper_defaults(short_csv):
     )
     assert job.bits_per_gain == 20 and job.ranges == DEFAULT_RANGES
     assert (job.start_level, job.up_to_level, job.fixed) == (LEVEL_US, LEVEL_CCPM, None)
+    assert job.law == "tracking_p" and "law tracking_p" in job.describe()  # empty: the default
+    assert resolve_goal(fields(short_csv, law="paper")).law == "paper"
+    assert resolve_goal(fields(short_csv, law="tracking_p")).law == "tracking_p"
     assert resolve_goal(fields(short_csv, control_level=1)).levels == [0, 1]
     assert resolve_goal(fields(short_csv, control_level=0)).levels == [0]
     held = resolve_goal(fields(short_csv, fixed_gains=GainArrays(kc=[5.0, 5.0, 2.0, 0, 0, 0])))
     assert held.levels == [1, 2] and list(held.fixed.kc) == [5.0, 5.0, 2.0, 0.0, 0.0, 0.0]
+    # Kp goes with Kc: fixed Kc and Kp start at CCS, and Kp is held.
+    held = resolve_goal(
+        fields(short_csv, fixed_gains=GainArrays(kc=[5.0] * 6, kp=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]))
+    )
+    assert held.levels == [1, 2] and list(held.fixed.kp) == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
 
 
 @pytest.mark.parametrize(
@@ -253,12 +261,41 @@ def test_zero_fields_mean_the_paper_defaults(short_csv):
         ),
         ({"fixed_gains": GainArrays(ke=[1.0] * 6)}, "fixed_gains must give Kc, or Kc and Ke"),
         ({"fixed_gains": GainArrays(kc=[1.0] * 6), "control_level": 0}, "nothing to tune"),
+        (
+            {"fixed_gains": GainArrays(kp=[1.0] * 6), "control_level": 0},
+            "nothing to tune: fixed_gains already holds kp",
+        ),
+        ({"fixed_gains": GainArrays(kv=[1.0] * 6)}, "fixed_gains must give Kc, or Kc and Ke"),
+        ({"law": "pid"}, "law must be tracking_p or paper (empty = tracking_p), got 'pid'"),
+        ({"law": 3}, "law must be tracking_p or paper"),
+        (
+            {"law": "paper", "fixed_gains": GainArrays(kc=[1.0] * 6, kp=[2.0] * 6)},
+            "fixed_gains.kp must be zero under law paper",
+        ),
+        (
+            {"range_min": GainArrays(kp=[5.0] * 6), "range_max": GainArrays(kp=[5.0] * 6)},
+            "search range of kp: kp_x: need lower < upper",
+        ),
     ],
 )
 def test_invalid_goals_are_refused_with_a_reason(short_csv, changes, reason):
     with pytest.raises(GoalError) as error:
         resolve_goal(fields(short_csv, **changes))
     assert reason in str(error.value)
+
+
+def test_the_cli_goal_carries_the_law_and_every_gain_family(short_csv):
+    from hybrid_mt_ga import tune_gains_cli
+
+    assert tune_gains_cli.parse_args([]).law == "tracking_p"
+    args = tune_gains_cli.parse_args(["--trajectory", str(short_csv), "--law", "paper"])
+    goal = tune_gains_cli.goal_fields(args)
+    assert goal.law == "paper" and resolve_goal(goal).law == "paper"
+    goal.fixed_gains = GainArrays(kc=[1.0] * 6, kp=[2.0] * 6)
+    goal.range_max = GainArrays(kp=[9.0] * 6)
+    msg = tune_gains_cli.goal_message(goal)
+    assert msg.law == "paper" and list(msg.fixed_gains.kp) == [2.0] * 6
+    assert list(msg.fixed_gains.kc) == [1.0] * 6 and list(msg.range_max.kp) == [9.0] * 6
 
 
 def test_unreachable_and_off_period_trajectories_are_refused(tmp_path):
@@ -292,6 +329,33 @@ def test_invalid_goal_is_refused_by_the_cli_and_rejected_by_the_server(
     assert "rejected goal" in gain_tuner.log() and "crossover_rate (Pc)" in gain_tuner.log()
 
 
+@pytest.mark.graph
+def test_the_server_refuses_an_unknown_law_and_tunes_the_papers_law_on_request(
+    gain_tuner, start_peer, short_csv
+):
+    goal = {"trajectory": str(short_csv), "control_level": 0, "law": "pid", **SMALL}
+    rc, records, err = start_peer("tuning_client.py", json.dumps(goal)).finish()
+    assert rc == 0, err + gain_tuner.log()
+    assert by_kind(records, "accepted") == [{"kind": "accepted", "accepted": False}]
+    (diag,) = by_kind(records, "diagnostics")
+    assert diag["last_rejection"].startswith("law must be tracking_p or paper")
+    assert "'pid'" in diag["last_rejection"]
+
+    goal["law"] = "paper"
+    rc, records, err = start_peer("tuning_client.py", json.dumps(goal)).finish()
+    assert rc == 0, err + gain_tuner.log()
+    (result,) = by_kind(records, "result")
+    assert result["status"] == GoalStatus.STATUS_SUCCEEDED
+    expected = tune_loopwise(
+        trajectory_from_csv(short_csv),
+        LEVEL_US,
+        settings=GASettings(population=6, generations=3, seed=SEED),
+        law="paper",
+    )
+    assert result["gains"] == as_lists(expected.gains) and result["gains"]["kp"] == [0.0] * 6
+    assert all(f["best_gains"]["kp"] == [0.0] * 6 for f in by_kind(records, "feedback"))
+
+
 def test_cli_without_a_server_exits_2_after_the_timeout(ros_env, short_csv, tmp_path):
     cli = run_cli(ros_env, *small_cli_args(short_csv, tmp_path / "out"), "--timeout", 0.5)
     assert cli.returncode == 2
@@ -312,12 +376,13 @@ def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(
     assert list(document) == ["ccpm_controller"]
     assert list(document["ccpm_controller"]) == ["ros__parameters"]
     params = document["ccpm_controller"]["ros__parameters"]
-    assert set(params) == {"control_level", "kc", "ke", "kv"}
+    assert set(params) == {"control_level", "kc", "ke", "kv", "kp"}
     assert params["control_level"] == "CCPM"
     assert all(
         len(params[k]) == 6 and all(math.isfinite(v) for v in params[k])
-        for k in ("kc", "ke", "kv")
+        for k in ("kc", "ke", "kv", "kp")
     )
+    assert any(v > 0.0 for v in params["kp"])  # the default law profile, tracking_p
 
     assert (
         tuner_cli.main(

@@ -167,9 +167,12 @@ def run_tune_server(node: Node):
             time.sleep(0.3)
         goal_handle.succeed()
         result = TuneGains.Result(
-            success=True, message=f"tuned {goal.trajectory}", evaluations=goal.population * 3
+            success=True,
+            message=f"tuned {goal.trajectory}, law {goal.law}",
+            evaluations=goal.population * 3,
         )
         result.gains.kv = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+        result.gains.kp = [0.5, 1.5, 2.5, 3.5, 4.5, 5.5]
         result.gains_on_bound = ["kc_x"]
         return result
 
@@ -193,7 +196,11 @@ def run_tune_client(node: Node, cancel: bool):
     if not client.wait_for_server(timeout_sec=DEADLINE_S):
         raise SystemExit("action server not available")
     goal = TuneGains.Goal(
-        trajectory="one", control_level=TuneGains.Goal.LEVEL_ALL, population=40, seed=7
+        trajectory="one",
+        control_level=TuneGains.Goal.LEVEL_ALL,
+        population=40,
+        seed=7,
+        law="paper",
     )
     feedbacks = []
     send = client.send_goal_async(goal, feedback_callback=lambda f: feedbacks.append(f.feedback))
@@ -223,6 +230,7 @@ def run_tune_client(node: Node, cancel: bool):
         message=r.message,
         evaluations=r.evaluations,
         kv=list(r.gains.kv),
+        kp=list(r.gains.kp),
         gains_on_bound=list(r.gains_on_bound),
     )
 

@@ -27,7 +27,7 @@ def emit(**record):
 
 
 def gain_set(msg):
-    return {"kc": list(msg.kc), "ke": list(msg.ke), "kv": list(msg.kv)}
+    return {"kc": list(msg.kc), "ke": list(msg.ke), "kv": list(msg.kv), "kp": list(msg.kp)}
 
 
 def goal_from_json(fields: dict) -> TuneGains.Goal:

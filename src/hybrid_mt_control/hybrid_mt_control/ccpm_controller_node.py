@@ -13,9 +13,11 @@ the card driver), /hmt/planned_path (nav_msgs/Path, latched; for the true path d
 Publishes /hmt/motion_command (MotionCommand), /hmt/controller_state (ControllerState),
 /hmt/platform_pose (geometry_msgs/PoseStamped) and /diagnostics.
 
-Parameters: gains ``kc``, ``ke``, ``kv`` (6 each: x, y, z, alpha, beta, gamma), ``control_level``
-(US, CCS, CCPM: Table 1 zeroes the gains the level does not use), settable at run time and
-validated (6 finite values in [0, max_gain]); load the tuner's YAML with --params-file.
+Parameters: gains ``kc``, ``ke``, ``kv`` (6 each: x, y, z, alpha, beta, gamma), ``kp`` (the
+proportional gains on the tracking error, a departure from the paper; zero is the paper's law),
+``control_level`` (US, CCS, CCPM: Table 1 zeroes the gains the level does not use; Kp is kept at
+every level), settable at run time and validated (6 finite values in [0, max_gain]); load the
+tuner's YAML with --params-file.
 
 Lockstep: sample n is processed once both the reference n and the readings of instant n are in.
 A duplicate of an instant already processed (the driver re-sends while it waits) makes the node
@@ -102,7 +104,7 @@ from hybrid_mt_control.validation import (
 )
 from hybrid_mt_msgs.msg import ControllerState, MotionCommand, TaskSpaceReference
 
-GAIN_NAMES = ("kc", "ke", "kv")
+GAIN_NAMES = ("kc", "ke", "kv", "kp")
 #: Reference samples kept: from the one in use (or where HOLD began) this many on; a sample
 #: beyond is refused (the generator publishes a few ahead; a HOLD longer than 40 s loses the
 #: samples past this, and the resume then holds on the missing reference).

@@ -6,16 +6,20 @@ Per control period n (T = 0.02 s), for the six task coordinates q in (x, y, z, a
 gamma), with P_f the reference and P_a the actual tool pose (forward kinematics of the leg
 scales plus the base scales, Eq. 13):
 
-    E(n)    = E(n-1) + [P_f(n) - P_a(n)]                          accumulated feeding error (Eq.
+    e(n)    = P_f(n) - P_a(n)                                      tracking (feeding) error
+    E(n)    = E(n-1) + e(n)                                        accumulated feeding error (Eq.
     20-21)
     eps(n)  = contour-error estimate of P_a(n) at P_f(n)           (hybrid_mt_control.contour)
-    Dp(n+1) = Kc * E(n) + Ke * eps(n) + Kv * [P_f(n+1) - P_f(n)]   (Eq. 22-23 + pre-compensation)
+    Dp(n+1) = Kc * E(n) + Kp * e(n) + Ke * eps(n) + Kv * [P_f(n+1) - P_f(n)]
+                                                        (Eq. 22-23 + Kp + pre-compensation)
 
-element by element (each coordinate has its own three gains). The last term is our reading of
+element by element (each coordinate has its own four gains). The last term is our reading of
 the speed pre-compensation gain Kv, which the paper names but does not print: a velocity
-feed-forward of the reference increment over the coming period (docs/control-law.md). The
-levels of Table 1 are selected by zeroing gains: US has Kc only, CCS adds Ke, CCPM adds Kv.
-Dp is in card command units per control period (the input units of Eq. 15-17).
+feed-forward of the reference increment over the coming period (docs/control-law.md). Kp, the
+proportional term on the tracking error, is a departure from the paper (law profile
+``tracking_p``): with Kp = 0 the command is the paper's law, bit for bit. The levels of Table 1
+are selected by zeroing gains: US has Kc (and Kp) only, CCS adds Ke, CCPM adds Kv. Dp is in
+card command units per control period (the input units of Eq. 15-17).
 
 The split (Eq. 24-26): the base takes (mu_x Dx, mu_y Dy); the platform takes
 Dp_PS = ((1 - mu_x) Dx, (1 - mu_y) Dy, Dz, Dalpha, Dbeta, Dgamma). Eq. 26 applies inverse
@@ -35,6 +39,7 @@ from hybrid_mt_control.allocation_split import xy_leg_scale
 from hybrid_mt_control.contour import contour_error_3
 from hybrid_mt_control.gains import (
     GAIN_AXES,
+    GAIN_FAMILIES,
     LEVEL_CCPM,
     LEVEL_CCS,
     LEVEL_NAMES,
@@ -54,6 +59,7 @@ from hybrid_mt_control.splitter_policy import axis_command_refusal, band_limited
 
 __all__ = [
     "GAIN_AXES",
+    "GAIN_FAMILIES",
     "LEVELS",
     "LEVEL_CCPM",
     "LEVEL_CCS",
@@ -124,20 +130,35 @@ def initial_control_state(platform_pose, batch_shape: tuple[int, ...] = ()) -> C
     return ControlLawState(np.zeros(batch_shape + (6,)), pose)
 
 
-@numba.vectorize(["float64(float64, float64, float64, float64, float64, float64)"], cache=True)
-def ccpm_law(kc, ke, kv, accumulated_error, contour_error, increment):
-    """Dp(n+1) = Kc E(n) + Ke eps(n) + Kv [P_f(n+1) - P_f(n)] for one coordinate (a ufunc; compiled
-    code calls it on scalars, numpy on arrays: one implementation)."""
-    return kc * accumulated_error + ke * contour_error + kv * increment
+@numba.vectorize(
+    ["float64(float64, float64, float64, float64, float64, float64, float64, float64)"],
+    cache=True,
+)
+def ccpm_law(kc, ke, kv, kp, accumulated_error, tracking_error, contour_error, increment):
+    """Dp(n+1) = Kc E(n) + Kp e(n) + Ke eps(n) + Kv [P_f(n+1) - P_f(n)] for one coordinate (a
+    ufunc; compiled code calls it on scalars, numpy on arrays: one implementation).
+
+    The paper's three terms are summed first, as before Kp, and Kp e(n) is added only when Kp is
+    not zero: with Kp = 0 the command is the paper's law bit for bit, even a zero's sign (adding
+    +0.0 to -0.0 gives +0.0) and whatever e(n) holds."""
+    command = kc * accumulated_error + ke * contour_error + kv * increment
+    if kp != 0.0:
+        command = command + kp * tracking_error
+    return command
 
 
-def ccpm_command(gains: Gains, accumulated_error, contour_error, increment) -> np.ndarray:
-    """Dp(n+1) = Kc E(n) + Ke eps(n) + Kv [P_f(n+1) - P_f(n)], element by element, [..., 6]."""
+def ccpm_command(
+    gains: Gains, accumulated_error, tracking_error, contour_error, increment
+) -> np.ndarray:
+    """Dp(n+1) = Kc E(n) + Kp e(n) + Ke eps(n) + Kv [P_f(n+1) - P_f(n)], element by element,
+    [..., 6]; ``tracking_error`` is e(n) = P_f(n) - P_a(n)."""
     return ccpm_law(
         gains.kc,
         gains.ke,
         gains.kv,
+        gains.kp,
         np.asarray(accumulated_error, dtype=float),
+        np.asarray(tracking_error, dtype=float),
         np.asarray(contour_error, dtype=float),
         np.asarray(increment, dtype=float),
     )
@@ -148,6 +169,7 @@ def control_period(
     kc,
     ke,
     kv,
+    kp,
     accumulated,
     warm_pose,
     ref_pose,
@@ -203,9 +225,12 @@ def control_period(
         eps_o,
     )
     for j in range(6):
-        accumulated[j] = accumulated[j] + (ref_pose[j] - tool[j])
+        error = ref_pose[j] - tool[j]  # e(n), the tracking error
+        accumulated[j] = accumulated[j] + error
         contour = eps_p[j] if j < 3 else eps_o[j - 3]
-        command[j] = ccpm_law(kc[j], ke[j], kv[j], accumulated[j], contour, increment[j])
+        command[j] = ccpm_law(
+            kc[j], ke[j], kv[j], kp[j], accumulated[j], error, contour, increment[j]
+        )
     if converged:
         for j in range(6):
             warm_pose[j] = platform[j]
@@ -217,16 +242,17 @@ def _control_batch(
     kc,
     ke,
     kv,
+    kp,
     accumulated,
     warm_pose,
     ref_pose,
     increment,
     tp,
     np_,
-    kp,
+    curvature_p,
     to,
     no,
-    ko,
+    curvature_o,
     legs,
     base_xy,
     base_joints,
@@ -246,16 +272,17 @@ def _control_batch(
             kc[k],
             ke[k],
             kv[k],
+            kp[k],
             accumulated[k],
             warm_pose[k],
             ref_pose[k],
             increment[k],
             tp[k],
             np_[k],
-            kp[k],
+            curvature_p[k],
             to[k],
             no[k],
-            ko[k],
+            curvature_o[k],
             legs[k],
             base_xy[k],
             base_joints,
@@ -313,6 +340,7 @@ def controller_step(
         flat_batch(gains.kc, batch, six),
         flat_batch(gains.ke, batch, six),
         flat_batch(gains.kv, batch, six),
+        flat_batch(gains.kp, batch, six),
         accumulated,
         warm,
         flat_batch(reference.pose, batch, six),

@@ -123,6 +123,17 @@ CCPM_CONTROLLER = NodeSpec(
             for name in ("kc", "ke", "kv")
         ),
         Param(
+            "kp",
+            "double[]",
+            "kp: proportional gains on the tracking error P_f - P_a for x, y, z, alpha, beta, "
+            "gamma (card units per mm or rad), each in [0, max_gain]; a departure from the paper "
+            "(law profile tracking_p), kept at every control level; zero is the paper's law",
+            default=[0.0] * 6,
+            length=6,
+            low=0.0,
+            read_only=False,
+        ),
+        Param(
             "control_level",
             "string",
             "US, CCS or CCPM (Table 1: the level zeroes the gains it does not use)",

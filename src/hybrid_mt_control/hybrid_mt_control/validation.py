@@ -234,7 +234,7 @@ def validate_allocation_request(delta_pose, platform_pose, limits: Limits = DEFA
 
 
 def validate_gains(name: str, values: Sequence, max_gain: float) -> str:
-    """One gain family (kc, ke, kv): six finite values in [0, max_gain]."""
+    """One gain family (kc, ke, kv, kp): six finite values in [0, max_gain]."""
     numbers, why = _vector(name, values, 6)
     if why:
         return why

@@ -84,7 +84,9 @@ def _gains(gains: dict) -> Gains:
         *(
             np.array([gains[f"{family}_{axis}"] for axis in GAIN_AXES])
             for family in ("kc", "ke", "kv")
-        )
+        ),
+        # Kp: a tuning from before the law profiles has none (the paper's law, zeros).
+        np.array([gains.get(f"kp_{axis}", 0.0) for axis in GAIN_AXES]),
     )
 
 

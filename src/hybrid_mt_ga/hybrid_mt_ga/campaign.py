@@ -5,10 +5,12 @@ Examples:
     tune_campaign --trajectory one two three --seeds 8                    # a LocalCluster here
     tune_campaign --trajectory three --variant nominal plant_gain_-10 card_20ms
     tune_campaign --trajectory three --seeds 8 --scheduler tcp://10.0.0.5:8786   # a cluster
+    tune_campaign --trajectory three --law paper          # the paper's law (Kp = 0)
 
 Every finished task is appended to <output-dir>/results.jsonl at once, so an interrupted
-campaign resumes where it stopped: tasks already in the file are not run again. results.md is
-the table over everything in the file: per trajectory, variant and level, the best seed and the
+campaign resumes where it stopped: tasks already in the file are not run again (a task is its
+trajectory, variant, law profile and seed). results.md is the table over everything in the
+file: per trajectory, variant, law and level, the best seed and the
 median [min, max] over seeds of IAE and Er,max. Inside a worker the simulator runs on one thread
 (numba), so a LocalCluster of one worker per core does not oversubscribe the cores.
 """
@@ -41,10 +43,11 @@ class Task:
     trajectory: str
     seed: int
     variant: str
+    law: str = "tracking_p"  # tuning.LAW_PROFILES
 
     @property
     def key(self) -> str:
-        return f"{self.trajectory}|{self.variant}|{self.seed}"
+        return f"{self.trajectory}|{self.variant}|{self.law}|{self.seed}"
 
 
 IDEAL_CARD_CYCLE_S = 0.020  # a card that latches every control period
@@ -94,13 +97,18 @@ def run_task(task: Task, settings: dict, level: int) -> dict:
     ga = GASettings(**{**settings, "seed": task.seed})
     started = time.perf_counter()
     outcome = tune_loopwise(
-        load_trajectory(task.trajectory), level, settings=ga, machine=machine_variant(task.variant)
+        load_trajectory(task.trajectory),
+        level,
+        settings=ga,
+        machine=machine_variant(task.variant),
+        law=task.law,
     )
     record = summary(outcome, ga)
     record.update(
         key=task.key,
         trajectory_spec=task.trajectory,
         variant=task.variant,
+        law=task.law,
         task_wall_time_s=time.perf_counter() - started,
     )
     return record
@@ -159,19 +167,23 @@ def run_campaign(tasks: list[Task], results: Path, settings: dict, level: int, c
 
 
 def spread_rows(records: dict[str, dict]) -> list[dict]:
-    """Per trajectory, variant and level: best seed (lowest final cost) and median/min/max."""
+    """Per trajectory, variant, law and level: best seed (lowest final cost) and
+    median/min/max."""
     import numpy as np
 
-    groups: dict[tuple[str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, str], list[dict]] = {}
     for record in records.values():
-        groups.setdefault((record["trajectory_spec"], record["variant"]), []).append(record)
+        # A record from before the law profiles ran the paper's law.
+        key = (record["trajectory_spec"], record["variant"], record.get("law", "paper"))
+        groups.setdefault(key, []).append(record)
     rows = []
-    for (trajectory, variant), group in sorted(groups.items()):
+    for (trajectory, variant, law), group in sorted(groups.items()):
         best = min(group, key=lambda r: r["levels"][-1]["best_cost"])
         for i in range(min(len(r["levels"]) for r in group)):
             row = {
                 "trajectory": trajectory,
                 "variant": variant,
+                "law": law,
                 "seeds": sorted(r["seed"] for r in group),
                 "best_seed": best["seed"],
                 "level": group[0]["levels"][i]["level"],
@@ -192,9 +204,9 @@ def rows_markdown(rows: list[dict]) -> str:
     lines = [
         "Each cell: the best seed's value (lowest final cost), then median [min, max] over seeds.",
         "",
-        "| trajectory | variant | seeds | level | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) "
-        "| Er,max ori (rad) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| trajectory | variant | seeds | level | law | IAE pos (mm) | Er,max pos (mm) | IAE ori "
+        "(rad) | Er,max ori (rad) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         cells = [
@@ -204,14 +216,19 @@ def rows_markdown(rows: list[dict]) -> str:
         ]
         lines.append(
             f"| {row['trajectory']} | {row['variant']} | {len(row['seeds'])} | {row['level']} | "
-            + " | ".join(cells)
-            + " |"
+            f"{row['law']} | " + " | ".join(cells) + " |"
         )
     return "\n".join(lines + [""])
 
 
 def main(argv=None) -> int:
-    from hybrid_mt_ga.tuner_cli import DEFAULT_GENERATIONS, DEFAULT_POPULATION, LEVEL_CHOICES
+    from hybrid_mt_ga.tuner_cli import (
+        DEFAULT_GENERATIONS,
+        DEFAULT_LAW,
+        DEFAULT_POPULATION,
+        LAW_CHOICES,
+        LEVEL_CHOICES,
+    )
 
     parser = argparse.ArgumentParser(
         prog="tune_campaign",
@@ -231,6 +248,13 @@ def main(argv=None) -> int:
     )
     parser.add_argument(
         "--level", default="CCPM", choices=LEVEL_CHOICES, help="tune up to this level"
+    )
+    parser.add_argument(
+        "--law",
+        default=DEFAULT_LAW,
+        choices=LAW_CHOICES,
+        help="law profile: tracking_p adds a proportional term Kp on the tracking error, tuned "
+        "with Kc at US (a departure from the paper); paper is the paper's law, Kc alone (Kp = 0)",
     )
     parser.add_argument(
         "--population", type=int, default=DEFAULT_POPULATION, help="GA population size"
@@ -268,7 +292,7 @@ def main(argv=None) -> int:
         print(f"tune_campaign: error: {exc}", file=sys.stderr)
         return 2
     tasks = [
-        Task(spec, seed, variant)
+        Task(spec, seed, variant, args.law)
         for spec in args.trajectory
         for variant in args.variant
         for seed in range(args.seed, args.seed + args.seeds)

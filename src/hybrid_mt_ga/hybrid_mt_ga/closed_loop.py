@@ -239,7 +239,7 @@ def _sense_and_control(m, n, machine, reference, gains, state, scratch):
         curvature_term,
         fk_max_iterations,
     ) = machine[:12]
-    ref_pose, increment, tp, np_, kp, to, no, ko = reference
+    ref_pose, increment, tp, np_, curvature_p, to, no, curvature_o = reference
     displacement, accumulated, warm = state[0], state[4], state[5]
     readings, command, tool, platform, eps_p, eps_o, fk_iterations = scratch[:7]
     for a in range(8):
@@ -256,16 +256,17 @@ def _sense_and_control(m, n, machine, reference, gains, state, scratch):
         gains[0][m],
         gains[1][m],
         gains[2][m],
+        gains[3][m],
         accumulated[m],
         warm[m],
         ref_pose[n],
         increment[n],
         tp[n],
         np_[n],
-        kp[n],
+        curvature_p[n],
         to[n],
         no[n],
-        ko[n],
+        curvature_o[n],
         readings[m, :6],
         readings[m, 6:],
         base_joints,
@@ -425,11 +426,20 @@ def _actuate_all(n, mu, machine, state, scratch, history, diverged_at, reason, s
 
 
 def _reference_arrays(trajectory: Trajectory) -> tuple[np.ndarray, ...]:
-    tp, np_, kp = trajectory.position_frame()
-    to, no, ko = trajectory.orientation_frame()
+    tp, np_, curvature_p = trajectory.position_frame()
+    to, no, curvature_o = trajectory.orientation_frame()
     return tuple(
         np.ascontiguousarray(a, dtype=float)
-        for a in (trajectory.pose, trajectory.increments, tp, np_, kp, to, no, ko)
+        for a in (
+            trajectory.pose,
+            trajectory.increments,
+            tp,
+            np_,
+            curvature_p,
+            to,
+            no,
+            curvature_o,
+        )
     )
 
 
@@ -453,7 +463,7 @@ def simulate(
             f"{machine.period_s} s"
         )
     if gains.batch_shape == ():
-        gains = Gains(gains.kc[None], gains.ke[None], gains.kv[None])
+        gains = gains.member(None)  # a population of one
     if len(gains.batch_shape) != 1:
         raise ValueError(f"gains must have batch shape [P] or (), got {gains.batch_shape}")
     pop = gains.batch_shape[0]
@@ -510,7 +520,7 @@ def simulate(
     )
     reference = _reference_arrays(trajectory)
     gain_arrays = tuple(
-        np.ascontiguousarray(getattr(gains, k), dtype=float) for k in ("kc", "ke", "kv")
+        np.ascontiguousarray(getattr(gains, k), dtype=float) for k in ("kc", "ke", "kv", "kp")
     )
     state = (
         np.zeros((pop, n_axes)),

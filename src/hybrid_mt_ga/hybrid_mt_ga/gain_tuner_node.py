@@ -1,7 +1,8 @@
 """`ros2 run hybrid_mt_ga gain_tuner`: the offline loop-wise gain tuner as a ROS 2 action server.
 
 Serves /hmt/tune_gains (hybrid_mt_msgs/TuneGains): a goal names a trajectory (one, two, three
-or a CSV path on this machine) and the GA settings; the server runs ``tune_loopwise`` (the batch
+or a CSV path on this machine), the GA settings and the law profile (tracking_p or paper); the
+server runs ``tune_loopwise`` (the batch
 closed-loop simulator, the same call as ``tune_offline``) and publishes one feedback per
 evaluated generation. docs/tuning-action.md is the contract.
 
@@ -49,8 +50,8 @@ from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.node_cli import GAIN_TUNER
-from hybrid_mt_ga.tuning import LEVEL_GAIN, LevelOutcome, TuningOutcome, tuned_axes
-from hybrid_mt_ga.tuning_goal import FAMILIES, GoalError, TuningJob, resolve_goal
+from hybrid_mt_ga.tuning import LevelOutcome, TuningOutcome, genome_gains
+from hybrid_mt_ga.tuning_goal import GoalError, TuningJob, resolve_goal
 from hybrid_mt_msgs.action import TuneGains
 from hybrid_mt_msgs.msg import GainSet, LevelResult
 
@@ -70,6 +71,7 @@ def gains_to_msg(gains: Gains) -> GainSet:
         kc=[float(v) for v in gains.kc],
         ke=[float(v) for v in gains.ke],
         kv=[float(v) for v in gains.kv],
+        kp=[float(v) for v in gains.kp],
     )
 
 
@@ -78,6 +80,7 @@ def msg_to_gains(msg: GainSet) -> Gains:
         kc=np.array(msg.kc, dtype=float),
         ke=np.array(msg.ke, dtype=float),
         kv=np.array(msg.kv, dtype=float),
+        kp=np.array(msg.kp, dtype=float),
     )
 
 
@@ -116,13 +119,13 @@ def outcome_to_result(outcome: TuningOutcome, wall_time_s: float) -> TuneGains.R
 
 class BestSoFar:
     """The full gain set of the best individual the GA has seen so far in the level being tuned,
-    rebuilt from its generation records exactly as tune_level builds it (the family of the level
-    on its tuned axes, the other gains from the results of the levels before). A level whose GA
-    found nothing better than its incumbent ends with the incumbent (its result says so), not
-    with this."""
+    rebuilt from its generation records exactly as tune_level builds it (tuning.genome_gains: the
+    families of the level and law on its tuned axes, the other gains from the results of the
+    levels before). A level whose GA found nothing better than its incumbent ends with the
+    incumbent (its result says so), not with this."""
 
     def __init__(self, job: TuningJob):
-        self.trajectory = job.trajectory
+        self.trajectory, self.law = job.trajectory, job.law
         self.previous = job.fixed if job.fixed is not None else Gains.zeros()
         self.level: Optional[int] = None
         self.cost = np.inf
@@ -137,9 +140,9 @@ class BestSoFar:
             self.level, self.gains = level, None
         if self.gains is None or record.best_cost < self.cost:  # run_ga's rule for the best
             base = self.previous.at_level(level)
-            arrays = {name: getattr(base, name).copy() for name in FAMILIES}
-            arrays[LEVEL_GAIN[level]][tuned_axes(self.trajectory, level)] = record.best_values
-            self.cost, self.gains = record.best_cost, Gains(**arrays)
+            values = np.asarray(record.best_values, dtype=float)[None]
+            best = genome_gains(base, values, self.trajectory, level, self.law).member(0)
+            self.cost, self.gains = record.best_cost, best
         return self.gains
 
 

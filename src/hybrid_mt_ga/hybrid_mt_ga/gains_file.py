@@ -6,6 +6,7 @@
         kc: [6 numbers]           # ordered x, y, z, alpha, beta, gamma
         ke: [6 numbers]
         kv: [6 numbers]
+        kp: [6 numbers]           # optional: without it zeros, the paper's law
 
 tune_offline and the tune_gains action write it, the launch file passes it to the controller
 (``gains_file:=``), and compare_allocation, the recorder and the report read it. Other
@@ -33,7 +34,10 @@ __all__ = [
 ]
 
 CONTROLLER_NODE = "ccpm_controller"
+#: Families every gains file holds; kp (our departure from the paper) is written always, read
+#: when present, zeros when absent (a file without it is the paper's law).
 GAIN_FAMILIES = ("kc", "ke", "kv")
+OPTIONAL_FAMILIES = ("kp",)
 
 
 class GainsFileError(ValueError):
@@ -53,14 +57,18 @@ class GainsFile(NamedTuple):
         return self.gains.at_level(LEVELS[self.level or default_level])
 
     def parameters(self) -> dict:
-        """control_level (if set) and kc/ke/kv as lists of floats, in the file's order."""
+        """control_level (if set) and kc/ke/kv/kp as lists of floats, in the file's order."""
         out = {"control_level": self.level} if self.level is not None else {}
         return {**out, **gain_lists(self.gains)}
 
 
 def gain_lists(gains: Gains) -> dict:
-    """{"kc": [6 floats], "ke": [...], "kv": [...]}: the gains as the file and a bag hold them."""
-    return {family: [float(v) for v in getattr(gains, family)] for family in GAIN_FAMILIES}
+    """{"kc": [6 floats], "ke": [...], "kv": [...], "kp": [...]}: the gains as the file and a bag
+    hold them."""
+    return {
+        family: [float(v) for v in getattr(gains, family)]
+        for family in GAIN_FAMILIES + OPTIONAL_FAMILIES
+    }
 
 
 def read_gains_file(path: str | Path) -> GainsFile:
@@ -88,8 +96,10 @@ def gains_from_parameters(params, where: str) -> GainsFile:
     if not isinstance(params, dict):
         raise GainsFileError(f"{where} is not a mapping")
     arrays = {}
-    for family in GAIN_FAMILIES:
+    for family in GAIN_FAMILIES + OPTIONAL_FAMILIES:
         if family not in params:
+            if family in OPTIONAL_FAMILIES:
+                continue  # zeros: the paper's law
             raise GainsFileError(f"{where}.{family} is missing")
         value = params[family]
         try:
@@ -115,7 +125,7 @@ def gains_from_parameters(params, where: str) -> GainsFile:
         raise GainsFileError(
             f"{where}.control_level must be one of {', '.join(LEVELS)}, got {level!r}"
         )
-    return GainsFile(Gains(arrays["kc"], arrays["ke"], arrays["kv"]), level)
+    return GainsFile(Gains(**arrays), level)
 
 
 def write_gains_file(path: str | Path, gains: Gains, level: int | str, comment: str = "") -> Path:

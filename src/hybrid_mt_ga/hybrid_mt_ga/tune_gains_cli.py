@@ -3,6 +3,7 @@
 Examples:
     tune_gains --trajectory three --seed 1
     tune_gains --trajectory my_path.csv --level CCS --population 20 --generations 30
+    tune_gains --trajectory three --law paper   # the paper's law: Kc alone at US, Kp = 0
 
 The goal is validated here first, with the function the server uses (a rejected action goal
 carries no reason): an invalid goal prints the reason and exits 2 without contacting the server.
@@ -41,6 +42,8 @@ EXIT_OK, EXIT_STOPPED, EXIT_INVALID = 0, 1, 2
 #: tuning_goal.LEVEL_ALL (TuneGains.Goal.LEVEL_ALL), here so --level parses without the model;
 #: test_tuner_cli checks they agree.
 LEVEL_ALL = 255
+#: tuning.LAW_PROFILES (the first is the default), here for the same reason.
+LAW_CHOICES = ("tracking_p", "paper")
 
 
 def status_name(status: int) -> str:
@@ -89,6 +92,13 @@ def parse_args(argv=None) -> argparse.Namespace:
         default="ALL",  # argparse passes a default string through level_arg too
         help="tune up to this level: US, CCS, CCPM or ALL (= CCPM)",
     )
+    parser.add_argument(
+        "--law",
+        default=LAW_CHOICES[0],
+        choices=LAW_CHOICES,
+        help="law profile: tracking_p adds a proportional term Kp on the tracking error, tuned "
+        "with Kc at US (a departure from the paper); paper is the paper's law, Kc alone (Kp = 0)",
+    )
     parser.add_argument("--seed", type=int, default=1, help="GA seed")
     parser.add_argument("--population", type=int, default=0, help="0 = paper default 40")
     parser.add_argument("--generations", type=int, default=0, help="0 = paper default 60")
@@ -131,6 +141,7 @@ def goal_fields(args: argparse.Namespace) -> GoalFields:
         mutation_rate=args.pm,
         elitism=args.elitism,
         seed=args.seed,
+        law=args.law,
     )
 
 
@@ -147,10 +158,11 @@ def goal_message(fields: GoalFields) -> TuneGains.Goal:
         mutation_rate=float(fields.mutation_rate),
         elitism=fields.elitism,
         seed=fields.seed,
+        law=fields.law,
     )
     for name in ("range_min", "range_max", "fixed_gains"):
         source, target = getattr(fields, name), getattr(goal, name)
-        for family in ("kc", "ke", "kv"):
+        for family in ("kc", "ke", "kv", "kp"):
             setattr(target, family, [float(v) for v in getattr(source, family)])
     return goal
 
@@ -204,6 +216,7 @@ def outcome_from_result(
                 er_max_orientation_ab_rad=lv.er_max_orientation_ab_rad,
                 allocation_check=tuple(lv.allocation_check),
                 late_command_check=lv.late_command_check,
+                law=job.law,
             )
         )
     return TuningOutcome(job.trajectory.name, job.settings.seed, levels)

@@ -4,6 +4,8 @@ Examples:
     tune_offline --trajectory three --seed 1
     tune_offline --trajectory three --seeds 8   # seeds 1..8, keeps the best, reports the spread
     tune_offline --paper-tables            # all three paper trajectories, Tables 3/5/7 form
+                                           # (the paper's law: --paper-tables implies --law paper)
+    tune_offline --trajectory three --law paper   # Kc alone at US, Kp = 0
 
 Writes, under --output-dir (default out/tuning; a new or empty folder, or --force to write
 into an earlier run's, overwriting its files of the same name):
@@ -42,6 +44,11 @@ if TYPE_CHECKING:
 # --help shows are therefore repeated here; test_tuner_cli checks them against their sources.
 #: control_law.LEVELS, in order.
 LEVEL_CHOICES = ("US", "CCS", "CCPM")
+#: tuning.LAW_PROFILES and tuning.DEFAULT_LAW: tracking_p adds Kp on the tracking error (tuned
+#: with Kc at US), paper is the paper's law (Kp = 0).
+LAW_CHOICES, DEFAULT_LAW = ("tracking_p", "paper"), "tracking_p"
+#: The law --paper-tables tunes with, whatever --law says: Tables 3, 5, 7 are the paper's law.
+PAPER_TABLES_LAW = "paper"
 #: tuning.ALLOCATION_CHECK: the constant allocations every candidate must also survive.
 DEFAULT_ALLOCATION_CHECK = (0.5, 0.0)
 #: tuning.BITS_PER_GAIN and genome.MAX_BITS_PER_VARIABLE.
@@ -107,15 +114,21 @@ def table_markdown(outcome: TuningOutcome) -> str:
     axes = [
         i
         for i, a in enumerate(GAIN_AXES)
-        if any(getattr(lv.gains, f)[i] != 0.0 for lv in outcome.levels for f in ("kc", "ke", "kv"))
+        if any(
+            getattr(lv.gains, f)[i] != 0.0
+            for lv in outcome.levels
+            for f in ("kc", "ke", "kv", "kp")
+        )
     ]
+    laws = sorted({lv.law for lv in outcome.levels})
     lines = [
-        f"### Trajectory {outcome.trajectory} (seed {outcome.seed})",
+        f"### Trajectory {outcome.trajectory} (seed {outcome.seed}, law {', '.join(laws)})",
         "",
         "| level | axis | Kv | Ke | Kc | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max "
         "ori (rad) |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
+    kp_axes = [i for i in axes if any(lv.gains.kp[i] != 0.0 for lv in outcome.levels)]
     for lv in outcome.levels:
         for row, i in enumerate(axes):
             idx = (
@@ -132,6 +145,14 @@ def table_markdown(outcome: TuningOutcome) -> str:
                 f"{lv.gains.kc[i]:.4g} | {idx} |"
             )
     bound = sorted({g for lv in outcome.levels for g in lv.gains_on_bound})
+    if kp_axes:  # law tracking_p: Kp is not in the paper's tables, so it is listed beside them
+        lines += [
+            "",
+            "Kp (proportional gains on the tracking error, a departure from the paper; fixed "
+            "from US on): "
+            + ", ".join(f"{GAIN_AXES[i]} {outcome.levels[-1].gains.kp[i]:.4g}" for i in kp_axes)
+            + ".",
+        ]
     lines += [
         "",
         f"Gains that ended on a search bound: {', '.join(bound) if bound else 'none'}.",
@@ -446,12 +467,17 @@ def check_bits(bits: int) -> None:
     from hybrid_mt_ga.genome import VariableSpec
     from hybrid_mt_ga.tuning import DEFAULT_RANGES
 
-    for family in ("kc", "ke", "kv"):
+    for family in ("kc", "ke", "kv", "kp"):
         for lo, hi in zip(*DEFAULT_RANGES.bounds(family)):
             VariableSpec(family, bits, float(lo), float(hi))
 
 
 # -- tuning ------------------------------------------------------------------------------------
+
+
+def tuned_law(args: argparse.Namespace) -> str:
+    """The law profile a tune_offline run tunes: --law, but the paper's with --paper-tables."""
+    return PAPER_TABLES_LAW if args.paper_tables else args.law
 
 
 def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[SeedCampaign, dict]:
@@ -471,8 +497,12 @@ def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[See
     level = LEVELS[args.level]
     seeds = list(range(args.seed, args.seed + args.seeds))
     check = tuple(args.allocation_check)
+    law = tuned_law(args)
     print(
         f"tuning trajectory {trajectory.name} ({trajectory.description}) up to {args.level}, "
+        f"law {law}"
+        + (" (Kc and Kp at US)" if law == "tracking_p" else " (the paper's: Kp = 0)")
+        + ", "
         f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}, population "
         f"{settings.population}, {settings.generations} generations"
         + (f", elitism {settings.elitism}" if settings.elitism else ", no elitism (the paper's)")
@@ -529,6 +559,7 @@ def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[See
         callback=progress,
         allocation_check=check,
         late_command_check=args.late_command_check,
+        law=law,
     )
     if progress is not None:
         progress.close()
@@ -543,7 +574,7 @@ def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[See
         final_level,
         f"CCPM gains tuned by tune_offline on trajectory {trajectory.name}, seed {best.seed}"
         + (f" (the best of seeds {seeds[0]}..{seeds[-1]})" if len(seeds) > 1 else "")
-        + ".\nArrays ordered x, y, z, alpha, beta, gamma.",
+        + f", law profile {law}.\nArrays ordered x, y, z, alpha, beta, gamma.",
     )
     record = campaign_record(campaign, settings, trajectory, machine)
     print(robustness_markdown(record["robustness"]))
@@ -578,7 +609,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--paper-tables",
         action="store_true",
-        help="tune all three paper trajectories and write tables.md",
+        help="tune all three paper trajectories with the paper's law (Kp = 0, whatever --law "
+        "says) and write tables.md",
+    )
+    parser.add_argument(
+        "--law",
+        default=DEFAULT_LAW,
+        choices=LAW_CHOICES,
+        help="law profile: tracking_p adds a proportional term Kp on the tracking error, tuned "
+        "with Kc at US (a departure from the paper); paper is the paper's law, Kc alone (Kp = 0)",
     )
     parser.add_argument(
         "--level", default="CCPM", choices=LEVEL_CHOICES, help="tune up to this level"

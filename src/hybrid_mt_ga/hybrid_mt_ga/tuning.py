@@ -1,8 +1,13 @@
 """Loop-wise offline tuning of the CCPM gains by the GA (Chin & Chen 2007, Sec. 3.2), ROS-free.
 
-US first (Kc of the trajectory's active axes, Ke = Kv = 0), then CCS (Ke, with the US Kc
-fixed), then CCPM (Kv, with Kc and Ke fixed). Each level is one GA run (``engine.run_ga``) whose
-cost function simulates the whole population at once (``closed_loop.simulate``).
+US first (Kc of every axis, Ke = Kv = 0), then CCS (Ke, with the US Kc fixed), then CCPM (Kv,
+with Kc and Ke fixed). Each level is one GA run (``engine.run_ga``) whose cost function
+simulates the whole population at once (``closed_loop.simulate``).
+
+Law profiles (``LAW_PROFILES``): under ``tracking_p`` (the default) the GA tunes Kc and Kp, the
+proportional gains on the tracking error (a departure from the paper, docs/control-law.md),
+together at US (the genome: every axis's Kc, then every axis's Kp), and Kp stays fixed with Kc
+at CCS and CCPM; under ``paper`` it tunes Kc alone and Kp stays zero: the paper's law.
 
 The cost is IAE_position + w IAE_orientation with w = ``orientation_weight_mm_per_rad``
 (default: the platform radius, 120 mm/rad, i.e. the orientation error measured as the arc it
@@ -40,6 +45,7 @@ import numpy as np
 
 from hybrid_mt_control.control_law import (
     GAIN_AXES,
+    GAIN_FAMILIES,
     LEVEL_CCPM,
     LEVEL_CCS,
     LEVEL_NAMES,
@@ -53,7 +59,9 @@ from hybrid_mt_ga.genome import GASettings, GenomeLayout, VariableSpec
 
 __all__ = [
     "ALLOCATION_CHECK",
+    "DEFAULT_LAW",
     "DEFAULT_RANGES",
+    "LAW_PROFILES",
     "GainRanges",
     "LevelOutcome",
     "SeedCampaign",
@@ -61,6 +69,9 @@ __all__ = [
     "late_command_machine",
     "stability_check_machine",
     "TuningOutcome",
+    "check_law",
+    "genome_gains",
+    "genome_layout",
     "level_seed",
     "moved_axes",
     "orientation_without_gamma",
@@ -68,10 +79,21 @@ __all__ = [
     "tune_loopwise",
     "tune_seeds",
     "tuned_axes",
+    "tuned_families",
     "tuning_cost",
 ]
 
+#: The family each level adds (Table 1).
 LEVEL_GAIN = {LEVEL_US: "kc", LEVEL_CCS: "ke", LEVEL_CCPM: "kv"}
+#: Law profiles: ``tracking_p`` adds Kp on the tracking error (tuned with Kc at US); ``paper`` is
+#: the paper's law (Kp = 0).
+LAW_PROFILES = ("tracking_p", "paper")
+DEFAULT_LAW = "tracking_p"
+#: The gain families the GA tunes at each level, per law profile, in genome order.
+LEVEL_FAMILIES: dict[str, dict[int, tuple[str, ...]]] = {
+    "tracking_p": {LEVEL_US: ("kc", "kp"), LEVEL_CCS: ("ke",), LEVEL_CCPM: ("kv",)},
+    "paper": {LEVEL_US: ("kc",), LEVEL_CCS: ("ke",), LEVEL_CCPM: ("kv",)},
+}
 #: Constant allocations (mu_x = mu_y) every candidate must also track under (module docstring).
 ALLOCATION_CHECK = (0.5, 0.0)
 BITS_PER_GAIN = 20
@@ -79,13 +101,19 @@ BITS_PER_GAIN = 20
 ON_BOUND_FRACTION = 0.01
 
 
+#: The default search range of Kp (law profile tracking_p), lower and upper per axis.
+DEFAULT_KP_RANGE = ((0.0,) * 6, (30.0, 30.0, 60.0, 60.0, 60.0, 60.0))
+
+
 @dataclass(frozen=True)
 class GainRanges:
-    """Search range [lower, upper] per gain family, per axis (x, y, z, alpha, beta, gamma)."""
+    """Search range [lower, upper] per gain family, per axis (x, y, z, alpha, beta, gamma); kp's
+    is searched under the law profile tracking_p only."""
 
     kc: tuple[tuple[float, ...], tuple[float, ...]]
     ke: tuple[tuple[float, ...], tuple[float, ...]]
     kv: tuple[tuple[float, ...], tuple[float, ...]]
+    kp: tuple[tuple[float, ...], tuple[float, ...]] = DEFAULT_KP_RANGE
 
     def bounds(self, family: str) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = getattr(self, family)
@@ -100,6 +128,7 @@ DEFAULT_RANGES = GainRanges(
     kc=((0.0,) * 6, (20.0, 20.0, 5.0, 5.0, 5.0, 5.0)),
     ke=((0.0,) * 6, (300.0,) * 6),
     kv=((0.0,) * 6, (1000.0,) * 6),
+    kp=DEFAULT_KP_RANGE,
 )
 
 
@@ -150,10 +179,13 @@ class LevelOutcome:
     allocation_check: tuple[float, ...] = ()
     #: Every candidate also had to run with each command one simulation step late.
     late_command_check: bool = False
+    #: The law profile tuned (LAW_PROFILES): tracking_p (Kc and Kp at US) or paper (Kp = 0).
+    law: str = DEFAULT_LAW
 
     def summary(self) -> dict:
         return {
             "level": LEVEL_NAMES[self.level],
+            "law": self.law,
             "gains": self.gains.as_dict(),
             "iae_position_mm": self.iae_position_mm,
             "iae_orientation_rad": self.iae_orientation_rad,
@@ -233,6 +265,53 @@ def tuned_axes(trajectory: Trajectory, level: int) -> list[int]:
     return moved_axes(trajectory)
 
 
+def check_law(law: str) -> str:
+    """``law`` if it is one of LAW_PROFILES, else ValueError naming it."""
+    if law not in LAW_PROFILES:
+        raise ValueError(f"unknown law profile {law!r}; expected one of {', '.join(LAW_PROFILES)}")
+    return law
+
+
+def tuned_families(level: int, law: str = DEFAULT_LAW) -> tuple[str, ...]:
+    """The gain families the GA tunes at ``level`` under ``law``, in genome order."""
+    return LEVEL_FAMILIES[check_law(law)][level]
+
+
+def genome_layout(
+    trajectory: Trajectory,
+    level: int,
+    ranges: GainRanges = DEFAULT_RANGES,
+    bits_per_gain: int = BITS_PER_GAIN,
+    law: str = DEFAULT_LAW,
+) -> GenomeLayout:
+    """The GA's genome at ``level``: each tuned family's gains on the tuned axes, family after
+    family (``<family>_<axis>``: at US under tracking_p every kc, then every kp)."""
+    axes = tuned_axes(trajectory, level)
+    variables = []
+    for family in tuned_families(level, law):
+        lo, hi = ranges.bounds(family)
+        variables += [
+            VariableSpec(f"{family}_{GAIN_AXES[i]}", bits_per_gain, lo[i], hi[i]) for i in axes
+        ]
+    return GenomeLayout(variables)
+
+
+def genome_gains(
+    base: Gains, values: np.ndarray, trajectory: Trajectory, level: int, law: str = DEFAULT_LAW
+) -> Gains:
+    """The population [P] of gain sets whose tuned gains are ``values`` [P, genome variables]
+    (``genome_layout``'s order) and whose other gains are those of ``base`` (one gain set)."""
+    values = np.asarray(values, dtype=float)
+    axes = tuned_axes(trajectory, level)
+    arrays = {
+        name: np.repeat(getattr(base, name)[None], values.shape[0], axis=0)
+        for name in GAIN_FAMILIES
+    }
+    for k, family in enumerate(tuned_families(level, law)):
+        arrays[family][:, axes] = values[:, k * len(axes) : (k + 1) * len(axes)]
+    return Gains(**arrays)
+
+
 def tune_level(
     trajectory: Trajectory,
     level: int,
@@ -245,21 +324,23 @@ def tune_level(
     callback: Optional[Callable[[int, GenerationRecord], Optional[bool]]] = None,
     allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
     late_command_check: bool = True,
+    law: str = DEFAULT_LAW,
 ) -> LevelOutcome:
-    """Tune the gain family of ``level`` (Kc for US, Ke for CCS, Kv for CCPM) with the others
-    held at ``fixed`` (a single gain set); returns the best gains found (the best ever seen)."""
+    """Tune the gain families of ``level`` (Kc, and Kp under ``law`` tracking_p, for US; Ke for
+    CCS; Kv for CCPM) with the others held at ``fixed`` (a single gain set); returns the best
+    gains found (the best ever seen). ``law`` paper refuses fixed gains with a Kp."""
+    check_law(law)
+    if law == "paper" and fixed.kp.any():
+        raise ValueError(
+            f"law profile 'paper' has no Kp, but the fixed gains have kp {fixed.kp.tolist()}"
+        )
     machine = machine or MachineModel()
     weight = (
         machine.geometry.platform_radius_mm
         if orientation_weight_mm_per_rad is None
         else float(orientation_weight_mm_per_rad)
     )
-    family = LEVEL_GAIN[level]
-    axes = tuned_axes(trajectory, level)
-    lo, hi = ranges.bounds(family)
-    layout = GenomeLayout(
-        [VariableSpec(f"{family}_{GAIN_AXES[i]}", bits_per_gain, lo[i], hi[i]) for i in axes]
-    )
+    layout = genome_layout(trajectory, level, ranges, bits_per_gain, law)
     base = fixed.at_level(level)
     late_machine = late_command_machine(machine) if late_command_check else None
     # The runs every candidate must also survive: each constant allocation, then late commands.
@@ -269,12 +350,7 @@ def tune_level(
         checks.append((late_machine, fixed_allocator()))  # mu = 1, the default
 
     def population_gains(values: np.ndarray) -> Gains:
-        arrays = {
-            name: np.repeat(getattr(base, name)[None], values.shape[0], axis=0)
-            for name in ("kc", "ke", "kv")
-        }
-        arrays[family][:, axes] = values
-        return Gains(**arrays)
+        return genome_gains(base, values, trajectory, level, law)
 
     def robust_cost(gains: Gains) -> np.ndarray:
         cost = tuning_cost(simulate(trajectory, gains, machine), trajectory, weight)
@@ -291,7 +367,7 @@ def tune_level(
 
     started = time.perf_counter()
     ga: GAResult = run_ga(cost, layout, settings, callback=callback)
-    incumbent = population_gains(np.zeros((1, len(axes))))
+    incumbent = population_gains(np.zeros((1, len(layout.variables))))
     incumbent_cost = float(robust_cost(incumbent)[0])
     kept = not ga.best_cost < incumbent_cost  # also when every member of every generation diverged
     if kept:
@@ -333,6 +409,7 @@ def tune_level(
         er_max_orientation_ab_rad=float(peak_ab[0]),
         allocation_check=tuple(allocation_check),
         late_command_check=late_machine is not None,
+        law=law,
     )
 
 
@@ -355,8 +432,10 @@ def tune_loopwise(
     allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
     on_level: Optional[Callable[[LevelOutcome], None]] = None,
     late_command_check: bool = True,
+    law: str = DEFAULT_LAW,
 ) -> TuningOutcome:
-    """US, then CCS with Kc fixed, then CCPM with Kc and Ke fixed (Sec. 3.2).
+    """US, then CCS with Kc fixed, then CCPM with Kc and Ke fixed (Sec. 3.2); under ``law``
+    tracking_p (LAW_PROFILES) Kp is tuned with Kc at US and fixed with it after.
 
     ``start_level`` above US needs ``fixed`` with the gains of the levels below. Each level's GA
     uses ``settings`` with the seed ``level_seed(seed, level)`` (3 seed + level), so the three
@@ -365,6 +444,7 @@ def tune_loopwise(
     ``callback(level, generation, record)`` returning False cancels: the level in progress
     returns its best so far and no further level runs. ``on_level(outcome)`` after each level.
     """
+    check_law(law)
     machine = machine or MachineModel()
     gains = fixed if fixed is not None else Gains.zeros()
     if start_level != LEVEL_US and fixed is None:
@@ -385,6 +465,7 @@ def tune_loopwise(
             level_callback,
             allocation_check,
             late_command_check,
+            law,
         )
         levels.append(outcome)
         if on_level is not None:
@@ -449,15 +530,20 @@ def tune_seeds(
     seeds: list[int],
     settings: GASettings = GASettings(),
     on_seed: Optional[Callable[[int, TuningOutcome], None]] = None,
+    law: str = DEFAULT_LAW,
     **loopwise,
 ) -> SeedCampaign:
-    """``tune_loopwise`` once per seed (each with ``settings`` but that seed); ``on_seed(seed,
-    outcome)`` after each. Cancelling one tuning (its callback) ends the campaign there."""
+    """``tune_loopwise`` once per seed (each with ``settings`` but that seed, and ``law``);
+    ``on_seed(seed, outcome)`` after each. Cancelling one tuning (its callback) ends the campaign
+    there."""
+    check_law(law)
     if not seeds:
         raise ValueError("a seed campaign needs at least one seed")
     outcomes = []
     for seed in seeds:
-        outcome = tune_loopwise(trajectory, settings=replace(settings, seed=seed), **loopwise)
+        outcome = tune_loopwise(
+            trajectory, settings=replace(settings, seed=seed), law=law, **loopwise
+        )
         outcomes.append(outcome)
         if on_seed is not None:
             on_seed(seed, outcome)

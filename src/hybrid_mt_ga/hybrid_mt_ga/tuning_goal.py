@@ -40,14 +40,16 @@ from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.genome import MAX_BITS_PER_VARIABLE, GASettings, GenomeLayout, VariableSpec
 from hybrid_mt_ga.tuning import (
     BITS_PER_GAIN,
+    DEFAULT_LAW,
     DEFAULT_RANGES,
-    LEVEL_GAIN,
+    LAW_PROFILES,
     GainRanges,
     LevelOutcome,
     TuningOutcome,
     moved_axes,
     tune_loopwise,
     tuned_axes,
+    tuned_families,
 )
 
 __all__ = [
@@ -72,7 +74,9 @@ GOAL_LEVELS = {
     LEVEL_CCPM: LEVEL_CCPM,
     LEVEL_ALL: LEVEL_CCPM,
 }
-FAMILIES = ("kc", "ke", "kv")
+FAMILIES = ("kc", "ke", "kv", "kp")
+#: The families fixed_gains gives per level below the first tuned one (Kp belongs with Kc to US).
+LEVEL_FIXED = {LEVEL_US: ("kc", "kp"), LEVEL_CCS: ("ke",), LEVEL_CCPM: ("kv",)}
 _PAPER = GASettings()
 #: What a zero field of the goal means (Tables 2, 4, 6).
 DEFAULTS = {
@@ -101,6 +105,7 @@ class GainArrays:
     kc: Sequence[float] = field(default_factory=lambda: [0.0] * 6)
     ke: Sequence[float] = field(default_factory=lambda: [0.0] * 6)
     kv: Sequence[float] = field(default_factory=lambda: [0.0] * 6)
+    kp: Sequence[float] = field(default_factory=lambda: [0.0] * 6)
 
 
 @dataclass
@@ -120,6 +125,7 @@ class GoalFields:
     range_min: GainArrays = field(default_factory=GainArrays)
     range_max: GainArrays = field(default_factory=GainArrays)
     fixed_gains: GainArrays = field(default_factory=GainArrays)
+    law: str = ""
 
 
 @dataclass(frozen=True)
@@ -135,6 +141,7 @@ class TuningJob:
     bits_per_gain: int
     ranges: GainRanges
     default_range_families: tuple[str, ...]  # families searched over DEFAULT_RANGES
+    law: str = DEFAULT_LAW  # tuning.LAW_PROFILES
 
     @property
     def levels(self) -> list[int]:
@@ -148,7 +155,7 @@ class TuningJob:
         return (
             f"trajectory {self.trajectory.name} ({self.trajectory_spec}), levels {levels}, "
             f"population {s.population}, {s.generations} generations, {self.bits_per_gain} bits, "
-            f"Pc {s.pc:g}, Pm {s.pm:g}, elitism {s.elitism}, seed {s.seed}"
+            f"Pc {s.pc:g}, Pm {s.pm:g}, elitism {s.elitism}, seed {s.seed}, law {self.law}"
         )
 
     def run(
@@ -171,6 +178,7 @@ class TuningJob:
             orientation_weight_mm_per_rad=orientation_weight_mm_per_rad,
             callback=callback,
             on_level=on_level,
+            law=self.law,
         )
 
 
@@ -260,6 +268,12 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
             f"control_level must be 0 (US), 1 (CCS), 2 (CCPM) or 255 (LEVEL_ALL), got {level!r}"
         )
     up_to = GOAL_LEVELS[int(level)]
+    law = getattr(goal, "law")
+    if not isinstance(law, str) or (law.strip() and law.strip() not in LAW_PROFILES):
+        raise GoalError(
+            f"law must be {' or '.join(LAW_PROFILES)} (empty = {DEFAULT_LAW}), got {law!r}"
+        )
+    law = law.strip() or DEFAULT_LAW
 
     population = _uint(goal, "population") or DEFAULTS["population"]
     if population < 2:
@@ -310,37 +324,46 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
         families[family] = (tuple(lo[family].tolist()), tuple(hi[family].tolist()))
     ranges = GainRanges(**families)
 
-    # Fixed gains: the families given (a prefix kc, or kc and ke) are held and tuning starts at
-    # the first family left all zero.
+    # Fixed gains: the levels given (a prefix: US's Kc (and Kp), or those and CCS's Ke) are held
+    # and tuning starts at the first level whose families are left all zero.
     fixed_arrays = _gain_arrays(goal, "fixed_gains")
-    given = [bool(fixed_arrays[f].any()) for f in FAMILIES]
-    start = given.index(False) if False in given else len(FAMILIES)
+    if law == "paper" and fixed_arrays["kp"].any():
+        raise GoalError(
+            f"fixed_gains.kp must be zero under law paper (the paper's law has no Kp), got "
+            f"{fixed_arrays['kp'].tolist()}"
+        )
+    levels = sorted(LEVEL_FIXED)
+    given = [any(fixed_arrays[f].any() for f in LEVEL_FIXED[lv]) for lv in levels]
+    start = given.index(False) if False in given else len(levels)
+    held = [f for f in FAMILIES if fixed_arrays[f].any()]
     if any(given[start:]):
         raise GoalError(
-            "fixed_gains must give Kc, or Kc and Ke (the levels below the first "
-            f"tuned one); got {' and '.join(f for f, g in zip(FAMILIES, given) if g)}"
+            "fixed_gains must give Kc, or Kc and Ke (Kp goes with Kc; the levels below the first "
+            f"tuned one); got {' and '.join(held)}"
         )
     if start > up_to:
         raise GoalError(
-            f"nothing to tune: fixed_gains already holds "
-            f"{', '.join(FAMILIES[:start])}, but control_level stops at "
-            f"{LEVEL_NAMES[up_to]}"
+            f"nothing to tune: fixed_gains already holds {', '.join(held)}, but control_level "
+            f"stops at {LEVEL_NAMES[up_to]}"
         )
     fixed = Gains(**fixed_arrays) if start > LEVEL_US else None
 
     trajectory = _trajectory(spec, machine)
     if not moved_axes(trajectory):
         raise GoalError(f"trajectory {spec!r} moves no axis: nothing to tune")
-    for lv in range(start, up_to + 1):  # the layouts tune_level will build
+    for lv in range(start, up_to + 1):  # the layouts tune_level will build, family by family
         axes = tuned_axes(trajectory, lv)
-        family = LEVEL_GAIN[lv]
-        f_lo, f_hi = ranges.bounds(family)
-        try:
-            GenomeLayout(
-                [VariableSpec(f"{family}_{GAIN_AXES[i]}", bits, f_lo[i], f_hi[i]) for i in axes]
-            )
-        except ValueError as exc:
-            raise GoalError(f"search range of {family}: {exc}") from None
+        for family in tuned_families(lv, law):
+            f_lo, f_hi = ranges.bounds(family)
+            try:
+                GenomeLayout(
+                    [
+                        VariableSpec(f"{family}_{GAIN_AXES[i]}", bits, f_lo[i], f_hi[i])
+                        for i in axes
+                    ]
+                )
+            except ValueError as exc:
+                raise GoalError(f"search range of {family}: {exc}") from None
     return TuningJob(
         trajectory_spec=spec,
         trajectory=trajectory,
@@ -351,4 +374,5 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
         bits_per_gain=bits,
         ranges=ranges,
         default_range_families=tuple(defaulted),
+        law=law,
     )

@@ -86,3 +86,18 @@ def test_over_the_tuning_seeds_each_seeds_gains_are_run():
         )
         er.append(run.er_max_position[0] / base.er_max_position[0])
     assert row["er_max_ratio"] == [float(np.median(er)), min(er), max(er)]
+
+
+def test_a_tunings_kp_is_read_with_its_gains_and_one_without_kp_is_the_papers_law(tmp_path):
+    import json
+
+    from hybrid_mt_control.gains import Gains
+
+    tuned = Gains(*(np.full(6, v) for v in (1.0, 2.0, 3.0, 4.0)))
+    path = tmp_path / "tuning.json"
+    path.write_text(json.dumps({"levels": [{"gains": tuned.as_dict()}]}))
+    np.testing.assert_array_equal(committed_gains(path).kp, tuned.kp)
+    old = {k: v for k, v in tuned.as_dict().items() if not k.startswith("kp_")}
+    path.write_text(json.dumps({"levels": [{"gains": old}]}))
+    gains = committed_gains(path)
+    assert not gains.kp.any() and (gains.kv == 3.0).all()

@@ -51,6 +51,23 @@ def test_zeroing_kv_turns_ccpm_into_ccs_exactly():
     np.testing.assert_array_equal(zero_kv.iae_position, ccs.iae_position)
 
 
+def test_kp_acts_in_the_closed_loop_and_kp_zero_is_the_papers_law_bit_for_bit():
+    rng = np.random.default_rng(9)
+    gains = stable_gains(3, rng)
+    kp = rng.uniform(0.5, 3.0, (3, 6))
+    kp[:, 5] = 0.0
+    with_kp = simulate(SHORT_THREE, Gains(gains.kc, gains.ke, gains.kv, kp), MACHINE)
+    paper = simulate(SHORT_THREE, gains, MACHINE)
+    assert (with_kp.diverged_at < 0).all() and np.isfinite(with_kp.iae_position).all()
+    assert not np.array_equal(with_kp.axis_command, paper.axis_command)
+    zero_kp = simulate(SHORT_THREE, Gains(gains.kc, gains.ke, gains.kv, np.zeros((3, 6))), MACHINE)
+    for field in ("tool_pose", "axis_command", "iae_position", "er_max_orientation"):
+        np.testing.assert_array_equal(getattr(zero_kp, field), getattr(paper, field))
+    # One gain set with Kp runs as its member of the population.
+    one = simulate(SHORT_THREE, Gains(gains.kc, gains.ke, gains.kv, kp).member(1), MACHINE)
+    np.testing.assert_allclose(one.tool_pose[0], with_kp.tool_pose[1], rtol=0, atol=1e-12)
+
+
 def test_a_diverging_member_gets_infinite_indices_and_is_frozen_without_exception():
     rng = np.random.default_rng(7)
     gains = stable_gains(3, rng)

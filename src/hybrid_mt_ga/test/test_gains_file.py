@@ -20,6 +20,7 @@ GAINS = Gains(
     np.array([0.1, 1 / 3, 2.5e-4, 1.0, 0.0, 0.0]),
     np.array([1.9197, 1.9286, 1.8181, 0.0071, 0.0194, 0.0]),
     np.array([1967.0, 1700.2, 1237.9, 2.3056, 3.8527, 0.0]),
+    np.array([12.5, 1 / 7, 0.0, 33.0, 1e-3, 59.0]),
 )
 
 
@@ -31,11 +32,25 @@ def test_round_trip_is_bit_exact_with_level_and_comment(tmp_path):
     assert text.startswith("# line one\n# line two\nccpm_controller:\n  ros__parameters:\n")
     gains, level = read_gains_file(path)
     assert level == "CCS"
-    for family in ("kc", "ke", "kv"):
+    for family in ("kc", "ke", "kv", "kp"):
         np.testing.assert_array_equal(getattr(gains, family), getattr(GAINS, family))
-    # The level masks what the controller runs with (Table 1), not what the file holds.
+    # The level masks what the controller runs with (Table 1), not what the file holds; Kp is
+    # kept at every level.
     applied = read_gains_file(path).applied()
     assert not applied.kv.any() and np.array_equal(applied.ke, GAINS.ke)
+    assert np.array_equal(read_gains_file(path).applied("US").kp, GAINS.kp)
+
+
+def test_kp_is_written_after_kv_and_a_file_without_it_is_the_papers_law(tmp_path):
+    path = write_gains_file(tmp_path / "g.yaml", Gains(GAINS.kc, GAINS.ke, GAINS.kv), "CCPM")
+    params = yaml.safe_load(path.read_text())["ccpm_controller"]["ros__parameters"]
+    assert list(params) == ["control_level", "kc", "ke", "kv", "kp"]
+    assert params["kp"] == [0.0] * 6  # written always, zeros too
+    del params["kp"]
+    path.write_text(yaml.safe_dump({"ccpm_controller": {"ros__parameters": params}}))
+    gains = read_gains_file(path).gains
+    assert gains.kp.tolist() == [0.0] * 6
+    np.testing.assert_array_equal(gains.kv, GAINS.kv)
 
 
 def test_level_by_name_and_a_file_without_level(tmp_path):
@@ -56,14 +71,14 @@ def test_level_by_name_and_a_file_without_level(tmp_path):
 @pytest.mark.parametrize("name", ["one", "two", "three"])
 def test_the_shipped_gains_files_read(name):
     gains, level = read_gains_file(CONFIG / f"gains_{name}.yaml")
-    assert level is None and gains.kc.shape == (6,)
+    assert level is None and gains.kc.shape == (6,) and gains.kp.shape == (6,)
 
 
 def test_parameters_are_the_files_values_in_its_order(tmp_path):
     path = write_gains_file(tmp_path / "g.yaml", GAINS, LEVEL_CCPM)
     params = read_gains_file(path).parameters()
     assert params == yaml.safe_load(path.read_text())["ccpm_controller"]["ros__parameters"]
-    assert list(params) == ["control_level", "kc", "ke", "kv"]
+    assert list(params) == ["control_level", "kc", "ke", "kv", "kp"]
 
 
 def _params(**change):
@@ -77,6 +92,8 @@ def _params(**change):
     "document, message",
     [
         (_params(kv=None), r"ccpm_controller\.ros__parameters\.kv is missing"),
+        (_params(kp=[1.0] * 5), r"ccpm_controller\.ros__parameters\.kp must have 6 values"),
+        (_params(kp=[0.0, float("inf"), 0, 0, 0, 0]), r"\.kp is not finite for y"),
         (
             _params(ke=[1.0] * 5),
             r"ccpm_controller\.ros__parameters\.ke must have 6 values .*got 5",
@@ -121,6 +138,7 @@ def test_the_parameters_survive_json_as_a_bag_carries_them(tmp_path):
     copy = json.loads(json.dumps(read_gains_file(path).parameters()))
     gains, level = gains_from_parameters(copy, "bag x: custom_data hmt.gains")
     assert level == "CCS" and np.array_equal(gains.kv, GAINS.kv)
+    assert np.array_equal(gains.kp, GAINS.kp)
     del copy["ke"]
     with pytest.raises(GainsFileError, match=r"^bag x: custom_data hmt\.gains\.ke is missing$"):
         gains_from_parameters(copy, "bag x: custom_data hmt.gains")

@@ -188,6 +188,48 @@ def test_an_unknown_or_unreadable_trajectory_is_refused_before_tuning(tmp_path, 
     assert not (tmp_path / "o").exists()
 
 
+@pytest.fixture
+def tuned_laws(monkeypatch):
+    """tune_seeds replaced: records the law of each tuning asked for, then stops the CLI."""
+    from hybrid_mt_ga import tuning
+
+    laws = []
+
+    def record_law(*args, law, **kwargs):
+        laws.append(law)
+        raise TuningStarted
+
+    monkeypatch.setattr(tuning, "tune_seeds", record_law)
+    return laws
+
+
+@pytest.mark.parametrize(
+    "arguments, law",
+    [
+        ([], "tracking_p"),
+        (["--law", "paper"], "paper"),
+        (["--law", "tracking_p"], "tracking_p"),
+        # Tables 3, 5, 7 are the paper's law, whatever --law says.
+        (["--paper-tables"], "paper"),
+        (["--paper-tables", "--law", "tracking_p"], "paper"),
+    ],
+)
+def test_the_law_profile_tuned_is_law_and_the_papers_for_the_paper_tables(
+    tmp_path, tuned_laws, arguments, law
+):
+    with pytest.raises(TuningStarted):
+        tuner_cli.main(["--trajectory", "two", *arguments, "--output-dir", str(tmp_path)])
+    assert tuned_laws == [law]
+
+
+def test_an_unknown_law_is_refused_as_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        tuner_cli.main(["--law", "pid", "--output-dir", str(tmp_path / "o")])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --law: invalid choice: 'pid'" in err and err.count("\n") == 1
+
+
 # -- a real (tiny) tuning, progress as a log sees it ------------------------------------------
 
 
@@ -240,6 +282,9 @@ def test_the_defaults_help_shows_are_those_of_their_sources():
     from hybrid_mt_ga import tune_gains_cli, tuning_goal
 
     assert tune_gains_cli.LEVEL_ALL == tuning_goal.LEVEL_ALL
+    assert tuner_cli.LAW_CHOICES == tune_gains_cli.LAW_CHOICES == tuning.LAW_PROFILES
+    assert tuner_cli.DEFAULT_LAW == tune_gains_cli.LAW_CHOICES[0] == tuning.DEFAULT_LAW
+    assert tuner_cli.PAPER_TABLES_LAW in tuning.LAW_PROFILES
     parser = tuner_cli.build_parser()
     for action in parser._actions:
         if action.dest != "help":

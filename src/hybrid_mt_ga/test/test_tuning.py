@@ -14,8 +14,12 @@ from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.tuning import (
     DEFAULT_RANGES,
+    LAW_PROFILES,
     GainRanges,
+    genome_gains,
+    genome_layout,
     level_seed,
+    tune_level,
     tune_loopwise,
     tune_seeds,
 )
@@ -270,3 +274,88 @@ def test_a_card_that_latches_every_period_is_tuned_without_the_late_command_chec
     outcome = tune_loopwise(SHORT_ONE, LEVEL_US, settings=SMALL, machine=card_20ms)
     assert outcome.levels[0].late_command_check is False
     assert late_command_machine(MachineModel()).command_delay_s == 0.01
+
+
+# -- law profiles: tracking_p (Kc and Kp at US) and paper (Kc alone, Kp = 0) --------------------
+
+AXES = ("x", "y", "z", "alpha", "beta", "gamma")
+
+
+def test_the_us_genome_is_kc_then_kp_of_every_axis_under_tracking_p_and_kc_alone_under_paper():
+    assert LAW_PROFILES == ("tracking_p", "paper")
+    tracking = genome_layout(SHORT_ONE, LEVEL_US, law="tracking_p")
+    paper = genome_layout(SHORT_ONE, LEVEL_US, law="paper")
+    assert len(tracking.variables) == 12 and len(paper.variables) == 6
+    assert list(tracking.names) == [f"kc_{a}" for a in AXES] + [f"kp_{a}" for a in AXES]
+    assert list(paper.names) == [f"kc_{a}" for a in AXES]
+    kp = tracking.variables[6:]
+    assert [v.upper for v in kp] == [30.0, 30.0, 60.0, 60.0, 60.0, 60.0]
+    assert {v.lower for v in kp} == {0.0} and DEFAULT_RANGES.kp == GainRanges(
+        kc=DEFAULT_RANGES.kc, ke=DEFAULT_RANGES.ke, kv=DEFAULT_RANGES.kv
+    ).kp
+    # CCS and CCPM are the same under both: Ke, then Kv, on the moved axes (one: x, y, z).
+    for law in LAW_PROFILES:
+        assert list(genome_layout(SHORT_ONE, LEVEL_CCS, law=law).names) == ["ke_x", "ke_y", "ke_z"]
+        assert list(genome_layout(SHORT_ONE, LEVEL_CCPM, law=law).names) == [
+            "kv_x",
+            "kv_y",
+            "kv_z",
+        ]
+
+
+def test_genome_values_land_on_their_gains_and_the_rest_is_the_base():
+    from hybrid_mt_control.control_law import Gains
+
+    # A base with every family set, so that what is kept and what is overwritten shows.
+    base = Gains(*(np.full(6, v) for v in (5.0, 9.0, 11.0, 7.0)))
+    values = np.arange(24.0).reshape(2, 12)
+    gains = genome_gains(base, values, SHORT_ONE, LEVEL_US, "tracking_p")
+    np.testing.assert_array_equal(gains.kc, values[:, :6])
+    np.testing.assert_array_equal(gains.kp, values[:, 6:])
+    np.testing.assert_array_equal(gains.ke, np.full((2, 6), 9.0))
+    np.testing.assert_array_equal(gains.kv, np.full((2, 6), 11.0))
+    paper = genome_gains(base, values[:, :6], SHORT_ONE, LEVEL_US, "paper")
+    np.testing.assert_array_equal(paper.kc, values[:, :6])
+    np.testing.assert_array_equal(paper.kp, np.full((2, 6), 7.0))  # not tuned: the base's
+    # Above US the moved axes only (one: x, y, z); the others keep the base's.
+    ccs = genome_gains(base, np.array([[1.0, 2.0, 3.0]]), SHORT_ONE, LEVEL_CCS)
+    np.testing.assert_array_equal(ccs.ke[0], [1.0, 2.0, 3.0, 9.0, 9.0, 9.0])
+    np.testing.assert_array_equal(ccs.kp[0], base.kp)
+
+
+def test_under_tracking_p_us_tunes_kp_and_the_levels_above_keep_it():
+    outcome = tune_loopwise(SHORT_ONE, LEVEL_CCS, settings=SMALL)  # tracking_p: the default
+    us, ccs = outcome.levels
+    assert us.law == ccs.law == "tracking_p" and us.summary()["law"] == "tracking_p"
+    assert us.gains.kp.any()
+    np.testing.assert_array_equal(ccs.gains.kp, us.gains.kp)
+    assert set(us.summary()["gains"]) >= {f"kp_{a}" for a in AXES}
+
+
+def test_under_paper_kp_stays_zero_at_every_level():
+    outcome = tune_loopwise(SHORT_ONE, LEVEL_CCPM, settings=SMALL, law="paper")
+    assert [lv.law for lv in outcome.levels] == ["paper"] * 3
+    assert all(not lv.gains.kp.any() for lv in outcome.levels)
+    assert all(lv.summary()["law"] == "paper" for lv in outcome.levels)
+    assert not any(name.startswith("kp_") for lv in outcome.levels for name in lv.gains_on_bound)
+
+
+def test_an_unknown_law_is_refused_naming_it():
+    from hybrid_mt_control.control_law import Gains
+
+    for call in (
+        lambda: tune_level(SHORT_ONE, LEVEL_US, Gains.zeros(), settings=SMALL, law="pid"),
+        lambda: tune_loopwise(SHORT_ONE, LEVEL_US, settings=SMALL, law="pid"),
+        lambda: tune_seeds(SHORT_ONE, [1], SMALL, law="pid", up_to_level=LEVEL_US),
+        lambda: genome_layout(SHORT_ONE, LEVEL_US, law="pid"),
+    ):
+        with pytest.raises(ValueError, match="unknown law profile 'pid'.*tracking_p, paper"):
+            call()
+
+
+def test_the_paper_law_refuses_fixed_gains_with_a_kp():
+    from hybrid_mt_control.control_law import Gains
+
+    fixed = Gains(np.ones(6), np.zeros(6), np.zeros(6), np.full(6, 2.0))
+    with pytest.raises(ValueError, match="'paper' has no Kp"):
+        tune_level(SHORT_ONE, LEVEL_CCS, fixed, settings=SMALL, law="paper")

@@ -1,6 +1,6 @@
 # Result of tuning one control level (US, CCS or CCPM) on one trajectory.
 uint8 control_level            # MotionCommand.LEVEL_*
-GainSet gains                  # all 18 gains after this level (zeros where the level has none)
+GainSet gains                  # all 24 gains after this level (zeros where the level has none)
 float64 iae_position_mm        # mean |E_r|
 float64 iae_orientation_rad    # mean |E_or|
 float64 er_max_position_mm     # max |E_r|
