@@ -227,32 +227,17 @@ def bench_allocation() -> list[Figure]:
 
 
 def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
-    """A closed 10 s circle (x-y 8 mm radius, small z and tilt waves) repeated for duration_s."""
+    """A closed 10 s circle (x-y 8 mm radius, small z and tilt waves) repeated for duration_s:
+    the samples of ``long_paths.bench_circle``, written as a trajectory CSV."""
     import numpy as np
 
-    t = np.arange(int(round(duration_s / period_s)) + 1) * period_s
-    w = 2 * np.pi / 10.0
-    deg = np.pi / 180
-    rows = np.column_stack(
-        [
-            t,
-            8 * (np.cos(w * t) - 1),
-            8 * np.sin(w * t),
-            265 + 2 * np.sin(w * t),
-            2 * deg * np.sin(w * t),
-            2 * deg * (np.cos(w * t) - 1),
-            0 * t,
-        ]
-    )
+    from hybrid_mt_control.long_paths import bench_circle
+    from hybrid_mt_control.trajectories import CSV_COLUMNS
+
+    circle = bench_circle(duration_s, period_s)
+    rows = np.column_stack([circle.time_s, circle.pose])
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(
-        path,
-        rows,
-        delimiter=",",
-        header="t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad",
-        comments="",
-        fmt="%.9f",
-    )
+    np.savetxt(path, rows, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.9f")
     return path
 
 
