@@ -134,8 +134,11 @@ class ParameterProbe(Node):
         return {n: parameter_value_to_python(v) for n, v in zip(names, result.values)}
 
     def set(self, node: str, name: str, value) -> bool:
+        return self.set_result(node, name, value).successful
+
+    def set_result(self, node: str, name: str, value):
         request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=_value(value))])
-        return self.call(node, "set_parameters", SetParameters, request).results[0].successful
+        return self.call(node, "set_parameters", SetParameters, request).results[0]
 
 
 @pytest.fixture
@@ -186,13 +189,42 @@ def test_the_controllers_gains_kp_included_change_at_run_time_within_their_range
     process = ros_run("ccpm_controller", isolated_domain)
     try:
         assert list(probe.get("ccpm_controller", ["kp"])["kp"]) == [0.0] * 6
+        # Values the stability certificate accepts one family at a time from the zero defaults
+        # (kv is feed-forward: any value).
+        certified = {
+            "kc": [0.01, 0.02, 0.03, 0.04, 0.05, 0.06],
+            "ke": [0.5, 1.0, 1.5, 2.0, 2.5, 3.0],
+            "kv": [0.5, 1.0, 1.5, 2.0, 2.5, 3.0],
+            "kp": [0.5, 1.0, 1.5, 2.0, 2.5, 3.0],
+        }
         for name in ("kc", "ke", "kv", "kp"):
-            gains = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
+            gains = certified[name]
             assert probe.set("ccpm_controller", name, gains), name
             assert list(probe.get("ccpm_controller", [name])[name]) == gains, name
             assert not probe.set("ccpm_controller", name, [-1.0] + [0.0] * 5), name
             assert not probe.set("ccpm_controller", name, [1e6] * 6), name  # beyond max_gain
             assert list(probe.get("ccpm_controller", [name])[name]) == gains, name
+        assert process.poll() is None, process.communicate()[1][-2000:]
+    finally:
+        _stop([process])
+
+
+def test_the_controller_refuses_a_gains_change_without_a_stability_certificate(
+    isolated_domain, probe
+):
+    """Issue 25: a set-parameters call that would leave the controller with unproven gains is
+    unsuccessful, with the reason (axis and margin), and the old gains stay."""
+    process = ros_run("ccpm_controller", isolated_domain)
+    try:
+        stable = [0.05] * 6
+        assert probe.set("ccpm_controller", "kc", stable)
+        result = probe.set_result("ccpm_controller", "kc", [4.0] * 6)  # integral alone, too high
+        assert not result.successful
+        assert "no stability certificate" in result.reason and "axis " in result.reason, result
+        assert "spectral radius" in result.reason, result.reason
+        assert list(probe.get("ccpm_controller", ["kc"])["kc"]) == stable
+        # The level is part of the gains the controller runs: US alone is judged too.
+        assert probe.set("ccpm_controller", "ke", [100.0] * 6) is False
         assert process.poll() is None, process.communicate()[1][-2000:]
     finally:
         _stop([process])

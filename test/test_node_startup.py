@@ -25,6 +25,8 @@ GAINS = (
     INSTALL / "hybrid_mt_bringup" / "share" / "hybrid_mt_bringup" / "config" / "gains_three.yaml"
 )
 HEADER = "t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad"
+#: gains_three.yaml as shipped at 2884bd6: it diverges on the bench circle (issue 25).
+UNCERTIFIED = ROOT / "test" / "fixtures" / "gains_three_2884bd6.yaml"
 
 
 def _common():
@@ -252,6 +254,19 @@ CASES = {
         [],
         {1: "{tmp}/gains_negative.yaml"},
         ["ke", "-1"],
+    ),
+    # No stability certificate: refused naming the axis and the margin (docs/stability.md).
+    "controller_gains_uncertified": (
+        "ccpm_controller",
+        [],
+        {1: str(UNCERTIFIED)},
+        ["no stability certificate at CCPM", "axis ", "spectral radius"],
+    ),
+    "controller_gains_uncertified_at_us": (
+        "ccpm_controller",
+        ["control_level:=US"],
+        {1: str(UNCERTIFIED)},
+        ["no stability certificate at US", "axis ", "spectral radius"],
     ),
     "controller_unknown_level": (
         "ccpm_controller",

@@ -24,6 +24,9 @@
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <!-- python-control (plant_models.py, stability.py: the plants' discretisation and the loops'
+       margins): rosdep's key installs it with pip. -->
+  <exec_depend>python-control-pip</exec_depend>
   <!-- no rosdep key: pip install ruckig (the feed planner's jerk-limited time parametrisation,
        feed_planning.py; requirements/python.txt pins it). -->
 

@@ -25,6 +25,7 @@ setup(
             "compare_allocation = hybrid_mt_ga.allocation_cli:main",
             "allocation_study = hybrid_mt_ga.allocation_study:main",
             "tune_campaign = hybrid_mt_ga.campaign:main",
+            "check_gains = hybrid_mt_ga.check_gains_cli:main",
             "stability_study = hybrid_mt_ga.stability_study:main",
         ]
     },

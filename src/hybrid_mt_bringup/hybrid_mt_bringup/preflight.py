@@ -215,11 +215,11 @@ def check_launch_arguments(
     except (ValueError, OSError) as error:
         raise _refuse("machine_file", str(machine_path), str(error)) from None
     try:
-        read_gains_file(gains_path)
+        gains_file = read_gains_file(gains_path)
     except ValueError as error:
         raise _refuse("gains_file", gains_path, str(error)) from None
     try:
-        load_checked_trajectory(
+        path = load_checked_trajectory(
             trajectory,
             machine.control_period_s,
             geometry=machine.geometry,
@@ -228,3 +228,15 @@ def check_launch_arguments(
         )
     except ValueError as error:
         raise _refuse("trajectory", trajectory, str(error)) from None
+    # The controller refuses gains without a stability certificate; so does the runner, first,
+    # and on this path's tangents too (docs/stability.md).
+    from hybrid_mt_control.stability import LoopModel, certify
+
+    level = variables.get("control_level", "CCPM")
+    certificate = certify(
+        gains_file.applied(level), LoopModel.from_config(machine), path, with_margins=False
+    )
+    if not certificate.proven:
+        raise _refuse(
+            "gains_file", gains_path, f"no stability certificate at {level}: {certificate.refusal}"
+        )

@@ -95,6 +95,7 @@ from hybrid_mt_control.kinematics import (
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import CCPM_CONTROLLER
 from hybrid_mt_control.node_parameters import declare_parameters
+from hybrid_mt_control.stability import LoopModel, certify
 from hybrid_mt_control.trajectories import frenet_frame
 from hybrid_mt_control.validation import (
     frame_refusal,
@@ -198,6 +199,7 @@ class CcpmController(Node):
         self.clock_mode = values["clock_mode"]
         self.curvature_term = values["curvature_term"]
         self.resolution_mm = values["scale_resolution_mm"]
+        self.loop_model = LoopModel.from_config(machine)
         error = self.validate_gain_parameters(
             {n: self.get_parameter(n).value for n in GAIN_NAMES + ("control_level",)}
         )
@@ -296,6 +298,14 @@ class CcpmController(Node):
         level = values.get("control_level")
         if level is not None and level not in LEVELS:
             return f"parameter control_level must be one of {sorted(LEVELS)}, got {level!r}"
+        # The gains as they would run, the unchanged parameters as they are: proven stable, or
+        # refused (docs/stability.md).
+        merged = {n: values.get(n, self.get_parameter(n).value) for n in GAIN_NAMES}
+        level = level if level is not None else self.get_parameter("control_level").value
+        gains = Gains(**{n: np.array(v, dtype=float) for n, v in merged.items()})
+        certificate = certify(gains.at_level(LEVELS[level]), self.loop_model, with_margins=False)
+        if not certificate.proven:
+            return f"gains have no stability certificate at {level}: {certificate.refusal}"
         return ""
 
     def on_set_parameters(self, params) -> SetParametersResult:

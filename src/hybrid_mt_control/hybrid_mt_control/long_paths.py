@@ -163,8 +163,9 @@ def multi_axis_tour(duration_s: float = TOUR_DURATION_S, period_s: float = 0.02)
 
     Legs 271.3..298.8 mm at 150 s (mu = 1: the base takes x-y): inside the 258..308 mm stroke by
     9 mm or more; at any length within 268.6..301.9 mm (every combination of z 262..272 mm and
-    the tilts' extremes). Rates and accelerations by central differences (:func:`parametric_trajectory`);
-    where the tool stands still or moves along one axis, the other rates are exactly zero.
+    the tilts' extremes). Rates and accelerations by central differences
+    (:func:`parametric_trajectory`); where the tool stands still or moves along one axis, the
+    other rates are exactly zero.
     """
     if not duration_s > 0.0:
         raise ValueError(f"duration_s must be > 0, got {duration_s}")

@@ -52,6 +52,13 @@ from hybrid_mt_control.control_law import (
     LEVEL_US,
     Gains,
 )
+from hybrid_mt_control.stability import (
+    CertificateLimits,
+    LoopModel,
+    certify,
+    configurations,
+    proven,
+)
 from hybrid_mt_control.trajectories import Trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, SimulationResult, fixed_allocator, simulate
 from hybrid_mt_ga.engine import GAResult, GenerationRecord, run_ga
@@ -102,7 +109,7 @@ ON_BOUND_FRACTION = 0.01
 
 
 #: The default search range of Kp (law profile tracking_p), lower and upper per axis.
-DEFAULT_KP_RANGE = ((0.0,) * 6, (30.0, 30.0, 60.0, 60.0, 60.0, 60.0))
+DEFAULT_KP_RANGE = ((0.0,) * 6, (30.0, 20.0, 30.0, 30.0, 30.0, 30.0))
 
 
 @dataclass(frozen=True)
@@ -120,13 +127,14 @@ class GainRanges:
         return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
 
 
-#: Default search ranges (x, y, z, alpha, beta, gamma), chosen from sweeps of this model so that
-#: tuned gains are interior (docs/tuning.md): the x-y loops tolerate Kc far beyond the z and
-#: orientation loops (whose legs see the 50 ms card hold); Ke beyond about 300 destabilises every
-#: loop. The paper's ranges (Kc, Ke 0..5, Kv 0..2000) are in its own, unstated command units.
+#: Default search ranges (x, y, z, alpha, beta, gamma), where the stability certificate accepts
+#: (docs/stability.md, docs/tuning.md; measured with the others at Kc 0.1, Kp 10): Kc above
+#: about 1 and Ke above about 40 (y: 10) leave no certified loop, nor Kp above 30 (y: 20). The
+#: 10 s runs that judged stability before accepted Kc up to 20, most of it unstable on a longer
+#: path. The paper's ranges (Kc, Ke 0..5, Kv 0..2000) are in its own, unstated command units.
 DEFAULT_RANGES = GainRanges(
-    kc=((0.0,) * 6, (20.0, 20.0, 5.0, 5.0, 5.0, 5.0)),
-    ke=((0.0,) * 6, (300.0,) * 6),
+    kc=((0.0,) * 6, (1.0,) * 6),
+    ke=((0.0,) * 6, (40.0, 10.0, 40.0, 40.0, 40.0, 40.0)),
     kv=((0.0,) * 6, (1000.0,) * 6),
     kp=DEFAULT_KP_RANGE,
 )
@@ -181,11 +189,23 @@ class LevelOutcome:
     late_command_check: bool = False
     #: The law profile tuned (LAW_PROFILES): tracking_p (Kc and Kp at US) or paper (Kp = 0).
     law: str = DEFAULT_LAW
+    #: Why the level's gains have no stability certificate ('' when they have one): then
+    #: nothing the GA tried was certified and the incumbent, kept, was not either.
+    certificate_refusal: str = ""
+    #: The worst spectral radius per control period over the certificate's configurations.
+    spectral_radius: float = float("nan")
+
+    @property
+    def certified(self) -> bool:
+        return not self.certificate_refusal
 
     def summary(self) -> dict:
         return {
             "level": LEVEL_NAMES[self.level],
             "law": self.law,
+            "certified": self.certified,
+            "certificate_refusal": self.certificate_refusal,
+            "spectral_radius": self.spectral_radius,
             "gains": self.gains.as_dict(),
             "iae_position_mm": self.iae_position_mm,
             "iae_orientation_rad": self.iae_orientation_rad,
@@ -244,6 +264,31 @@ def late_command_machine(machine: MachineModel) -> MachineModel | None:
     if machine.card_timing.steps_per_control_period < 2:
         return None
     return replace(machine, command_delay_s=machine.card_timing.step_s)
+
+
+#: What each law profile's candidates must prove (docs/stability.md). tracking_p: the machine's
+#: certificate, the one the controller asks. paper: the paper's law cannot settle along the path
+#: (integral action alone on near-integrators), so its tuning, the report's Tables 3, 5, 7, is
+#: held to stability alone (radius below 1, gain margin, one step late): gains the controller
+#: refuses.
+CERTIFICATE_LIMITS = {
+    "tracking_p": CertificateLimits(),
+    "paper": CertificateLimits(settling_time_constant_s=float("inf")),
+}
+
+
+def certificate_model(machine: MachineModel) -> LoopModel:
+    """The linearised loop of ``machine`` the stability certificate judges (its plants, card
+    timing and split)."""
+    timing = machine.card_timing
+    assert machine.plant_bank is not None  # set by MachineModel.__post_init__
+    return LoopModel(
+        plants=machine.plant_bank,
+        control_period_s=timing.control_period_s,
+        card_cycle_s=timing.card_cycle_s,
+        split=machine.split,
+        card_phase_s=timing.card_phase_s,
+    )
 
 
 def stability_check_machine(machine: MachineModel) -> MachineModel:
@@ -352,14 +397,25 @@ def tune_level(
     def population_gains(values: np.ndarray) -> Gains:
         return genome_gains(base, values, trajectory, level, law)
 
+    loop = certificate_model(machine)
+    limits = CERTIFICATE_LIMITS[law]
+    configs = configurations(loop, trajectory, gain_margin=limits.gain_margin)
+
     def robust_cost(gains: Gains) -> np.ndarray:
-        cost = tuning_cost(simulate(trajectory, gains, machine), trajectory, weight)
+        # No certificate, no simulation: out (docs/stability.md).
+        cost = np.full(gains.batch_shape[0], np.inf)
+        certified = np.flatnonzero(proven(gains, loop, configs, limits))
+        if certified.size == 0:
+            return cost
+        gains = gains.member(certified)
+        sub = tuning_cost(simulate(trajectory, gains, machine), trajectory, weight)
         for model, allocator in checks:
-            alive = np.flatnonzero(np.isfinite(cost))  # the diverged are out already
+            alive = np.flatnonzero(np.isfinite(sub))  # the diverged are out already
             if alive.size == 0:
                 break
             run = simulate(trajectory, gains.member(alive), model, allocator)
-            cost[alive[run.diverged_at >= 0]] = np.inf
+            sub[alive[run.diverged_at >= 0]] = np.inf
+        cost[certified] = sub
         return cost
 
     def cost(values: np.ndarray) -> np.ndarray:
@@ -376,6 +432,7 @@ def tune_level(
         best = population_gains(ga.best_values[None]).member(0)
         best_cost = float(ga.best_cost)
     final = simulate(trajectory, best, machine)  # the figures are those of mu = 1, the paper's
+    certificate = certify(best, loop, trajectory, limits, with_margins=False)
     wall = time.perf_counter() - started
     # The GA cannot tell a bound from a point a hair inside it: within 1 % of the span counts.
     on_bound = (
@@ -410,6 +467,8 @@ def tune_level(
         allocation_check=tuple(allocation_check),
         late_command_check=late_machine is not None,
         law=law,
+        certificate_refusal=certificate.refusal,
+        spectral_radius=certificate.worst_radius,
     )
 
 
@@ -573,7 +632,7 @@ def gain_margin(
     for i, axis in enumerate(GAIN_AXES):
         arrays = {
             name: np.repeat(getattr(gains, name)[None], factors.size, axis=0)
-            for name in ("kc", "ke", "kv")
+            for name in ("kc", "ke", "kv", "kp")
         }
         for name in arrays:
             arrays[name][:, i] *= factors
