@@ -19,6 +19,7 @@ pytestmark = pytest.mark.graph
 
 RUNNER = [sys.executable, "-m", "hybrid_mt_bringup.runner"]
 CSV_HEADER = "t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad\n"
+UNCERTIFIED = Path(__file__).parent / "fixtures" / "gains_three_2884bd6.yaml"
 #: A generous bound for the fault paths (they once took 61 s); the figures are printed.
 CONSOLE_BOUND_S = 10.0
 
@@ -63,6 +64,8 @@ def test_bad_settings_are_refused_in_one_line_before_any_node_starts(ros_env, ob
             "traj",
         ),
         ([f"trajectory:={write_csv(tmp_path / 'ok.csv')}"], "gains_file"),
+        # Gains without a stability certificate (issue 25): the fixture of commit 2884bd6.
+        ([f"gains_file:={UNCERTIFIED}"], "gains_file"),
         (["allocation_strategy:=best"], "allocation_strategy"),
         (["allocation_seed:=abc"], "allocation_seed"),
         (["record:=true", f"bag_path:={bag}"], "bag_path"),
@@ -87,6 +90,8 @@ def test_bad_settings_are_refused_in_one_line_before_any_node_starts(ros_env, ob
             assert len(lines) == 1 and lines[0].startswith("runner: error: " + named), lines
             assert "Traceback" not in run.stderr + run.stdout
             assert "started" not in run.stdout and not logs.exists(), arguments
+            if str(UNCERTIFIED) in arguments[0]:
+                assert "no stability certificate" in lines[0] and "axis alpha" in lines[0], lines
     finally:
         counts = observer.counts()
     print(f"refusals took {min(took):.2f}-{max(took):.2f} s (median {np.median(took):.2f} s)")

@@ -178,6 +178,8 @@ def configurations(
         to, _no, _ko = trajectory.orientation_frame()
         for n in np.unique(np.linspace(0, trajectory.n_samples - 1, path_samples).astype(int)):
             points.append((f"path t={trajectory.time_s[n]:.2f} s", tp[n], to[n]))
+    # A card that latches every period has one simulation step a period: late is not a step.
+    late_steps = [d for d in late_steps if d < model.steps_per_period]
     configs = []
     for name, tp_n, to_n in points:
         for mu in MU_CASES:

@@ -48,8 +48,9 @@ KV_FACTOR = (0.7, 1.1)
 #: the whole set with probability ZERO_PROBABILITY (kp zero: the paper's law).
 BROAD = {"kc": (1e-3, 5.0), "kp": (0.3, 40.0), "ke": (0.1, 150.0)}
 ZERO_PROBABILITY = 0.3
-#: The second family, narrower about stable values: kc, kp log-uniform, ke uniform.
-NARROW = {"kc": (1e-3, 0.5), "kp": (1.0, 15.0), "ke": (0.0, 20.0)}
+#: The second family, about the region the certificate accepts and the tuner searches
+#: (tuning.DEFAULT_RANGES): kc, kp log-uniform, ke uniform.
+NARROW = {"kc": (1e-2, 1.0), "kp": (1.0, 25.0), "ke": (0.0, 15.0)}
 #: The second family is added (as many sets again) when the first has fewer accepted sets than
 #: this share of its sets (60 of 300).
 MIN_ACCEPTED_SHARE = 0.2

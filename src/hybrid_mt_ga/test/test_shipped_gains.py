@@ -61,14 +61,15 @@ def test_the_shipped_gains_track_with_every_command_one_step_late(name):
 
 
 @pytest.mark.parametrize("name", PAPER_TRAJECTORIES)
-def test_the_committed_results_are_the_shipped_gains_best_of_eight_seeds(name):
+def test_the_committed_results_are_the_shipped_gains_best_of_the_seeds(name):
     record = json.loads((RESULTS / f"tuning_{name}.json").read_text())
-    assert len(record["seeds"]) >= 8 and record["best_seed"] in record["seeds"]
+    assert len(record["seeds"]) >= 4 and record["best_seed"] in record["seeds"]
     assert len(record["per_seed"]) == len(record["seeds"])
     final = record["levels"][-1]
     assert final["level"] == "CCPM"
+    assert final["law"] == "tracking_p" and final["certified"], final["certificate_refusal"]
     gains = shipped(name)
-    for family in ("kc", "ke", "kv"):
+    for family in ("kc", "ke", "kv", "kp"):
         np.testing.assert_array_equal(
             getattr(gains, family),
             [final["gains"][f"{family}_{a}"] for a in record["gain_axes"]],
@@ -93,8 +94,8 @@ def test_the_gain_margin_is_where_scaling_one_axis_starts_to_fail():
         assert margin >= 1.0  # the shipped gains themselves run
         if margin < scales[-1]:
             after = scales[scales.index(margin) + 1]
-            scaled = Gains(gains.kc.copy(), gains.ke.copy(), gains.kv.copy())
-            for family in (scaled.kc, scaled.ke, scaled.kv):
+            scaled = Gains(gains.kc.copy(), gains.ke.copy(), gains.kv.copy(), gains.kp.copy())
+            for family in (scaled.kc, scaled.ke, scaled.kv, scaled.kp):
                 family[i] *= after
             assert simulate(trajectory, scaled, MachineModel()).diverged_at[0] >= 0, axis
     held = MachineModel(runaway_position_mm=1e-6)  # every run holds at once

@@ -58,7 +58,8 @@ def test_the_draw_is_fixed_by_the_seed_and_in_its_ranges():
         zero = np.all(family == 0.0, axis=1)
         assert 0 < zero.sum() < 50 and np.all(family[~zero] > 0.0)
     narrow = draw_gains(np.random.default_rng(1), 50, "narrow")
-    assert narrow.kc.max() <= 0.5 and narrow.kp.min() >= 1.0 and narrow.ke.max() <= 20.0
+    assert narrow.kc.min() >= 1e-2 and narrow.kc.max() <= 1.0
+    assert narrow.kp.min() >= 1.0 and narrow.kp.max() <= 25.0 and narrow.ke.max() <= 15.0
 
 
 def test_floats_are_rounded_to_six_significant_digits():

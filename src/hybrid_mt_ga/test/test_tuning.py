@@ -64,6 +64,7 @@ def test_gains_that_end_on_a_bound_are_reported():
         ranges=tight,
         bits_per_gain=2,
         settings=GASettings(population=16, generations=6, seed=1),
+        law="paper",  # Kc alone: the stability-only certificate accepts all of this lattice
     )
     # More gain always helps below 0.05 here, so the best ends on the upper bound.
     assert {"kc_x", "kc_y", "kc_z"} <= set(outcome.levels[0].gains_on_bound)
@@ -239,14 +240,20 @@ LATE_FRAGILE_TWO = {
 def test_the_late_command_check_rules_out_gains_that_hold_when_commands_are_late(
     late_command_check,
 ):
+    """Gains that pass trajectory two's 10 s on time and hold with late commands: the
+    certificate shows them unstable on time too (a beta mode along the path that 10 s do not
+    show), so they are out before any run, with or without the late-command check."""
     from hybrid_mt_control.control_law import Gains
-    from hybrid_mt_ga.tuning import late_command_machine, tune_level
+    from hybrid_mt_control.stability import certify
+    from hybrid_mt_ga.tuning import certificate_model, late_command_machine, tune_level
 
     two = paper_trajectory("two")
     fragile = Gains(*(np.array(LATE_FRAGILE_TWO[f]) for f in ("kc", "ke", "kv")))
     machine = MachineModel()
     assert simulate(two, fragile, machine).diverged_at[0] < 0
     assert simulate(two, fragile, late_command_machine(machine)).diverged_at[0] >= 0
+    refusal = certify(fragile, certificate_model(machine), two, with_margins=False).refusal
+    assert refusal.startswith("axis beta: unstable"), refusal
     # Kv searched only within a hair of the fragile gains: every candidate is (nearly) them.
     kv = fragile.kv
     narrow = GainRanges(
@@ -256,12 +263,9 @@ def test_the_late_command_check_rules_out_gains_that_hold_when_commands_are_late
         two, LEVEL_CCPM, fragile, narrow, SMALL, late_command_check=late_command_check
     )
     assert level.late_command_check is late_command_check
-    if late_command_check:
-        assert level.diverged_generations == SMALL.generations and level.incumbent_kept
-        assert not level.gains.kv.any()  # the incumbent: the CCS gains, Kv = 0
-    else:
-        assert level.diverged_generations == 0 and not level.incumbent_kept
-        np.testing.assert_allclose(level.gains.kv, kv, atol=1e-3)
+    assert level.diverged_generations == SMALL.generations and level.incumbent_kept
+    assert not level.gains.kv.any()  # the incumbent: the CCS gains, Kv = 0
+    assert not level.certified and level.certificate_refusal.startswith("axis beta")
 
 
 def test_a_card_that_latches_every_period_is_tuned_without_the_late_command_check():
@@ -289,7 +293,7 @@ def test_the_us_genome_is_kc_then_kp_of_every_axis_under_tracking_p_and_kc_alone
     assert list(tracking.names) == [f"kc_{a}" for a in AXES] + [f"kp_{a}" for a in AXES]
     assert list(paper.names) == [f"kc_{a}" for a in AXES]
     kp = tracking.variables[6:]
-    assert [v.upper for v in kp] == [30.0, 30.0, 60.0, 60.0, 60.0, 60.0]
+    assert [v.upper for v in kp] == [30.0, 20.0, 30.0, 30.0, 30.0, 30.0]
     assert {v.lower for v in kp} == {0.0} and DEFAULT_RANGES.kp == GainRanges(
         kc=DEFAULT_RANGES.kc, ke=DEFAULT_RANGES.ke, kv=DEFAULT_RANGES.kv
     ).kp

@@ -48,6 +48,26 @@ def _json_safe(value):
     return value
 
 
+def certificate_row(gains, trajectory: str) -> dict:
+    """The stability certificate of a level's gains on its trajectory (docs/stability.md): proven
+    or why not, the worst spectral radius, and the smallest classical margins over the axes."""
+    from hybrid_mt_control.machine import load_machine
+    from hybrid_mt_control.stability import LoopModel, certify
+    from hybrid_mt_control.trajectories import paper_trajectory
+
+    certificate = certify(
+        gains, LoopModel.from_config(load_machine()), paper_trajectory(trajectory)
+    )
+    return {
+        "proven": certificate.proven,
+        "refusal": certificate.refusal,
+        "spectral_radius": certificate.worst_radius,
+        "gain_margin": min(m.gain_margin for m in certificate.margins),
+        "phase_margin_deg": min(m.phase_margin_deg for m in certificate.margins),
+        "delay_margin_s": min(m.delay_margin_s for m in certificate.margins),
+    }
+
+
 def build_report(args) -> dict:
     out_dir = Path(args.out)
     report_dir = out_dir / "report"
@@ -156,6 +176,8 @@ def build_report(args) -> dict:
             stats = (tuning.get(traj).stats.get(level) if traj in tuning else None) or {}
             row["tuning"] = {**stats, "source": tuning[traj].path if traj in tuning else None}
             row["paper"] = PAPER_LEVELS[traj][level]
+            if traj in tuning and level in tuning[traj].gains:
+                row["certificate"] = certificate_row(tuning[traj].gains[level], traj)
             rows[level] = row
         tables["levels"][traj] = rows
         alloc = {}

@@ -73,6 +73,30 @@ def levels_table(traj: str, tables: dict) -> list[str]:
             "GA tuning (offline, loop-wise, Tables 2/4/6 settings): " + "; ".join(stats) + ".",
             "",
         ]
+    certified = [lv for lv in LEVEL_ORDER if (tables.get(lv) or {}).get("certificate")]
+    if certified:
+        lines += [
+            "Stability certificate of these gains on this trajectory (docs/stability.md): the "
+            "worst spectral radius per period over its configurations (proven: below the 10 s "
+            "settling bound on time and one step late, below 1 with the gains x2), and the "
+            "smallest classical margins over the axes, mu and delay (python-control); Kp, the "
+            "departure from the paper's law, beside them.",
+            "",
+            "| level | certificate | spectral radius | gain margin | phase margin (deg) | "
+            "delay margin (ms) | Kp x, y, z, alpha, beta, gamma |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for lv in certified:
+            c = tables[lv]["certificate"]
+            kp = (tables[lv].get("gains") or {}).get("kp") or [0.0] * 6
+            verdict = "proven" if c["proven"] else f"refused: {c['refusal']}"
+            lines.append(
+                f"| {lv} | {verdict} | {c['spectral_radius']:.5f} | {c['gain_margin']:.2f} | "
+                f"{c['phase_margin_deg']:.1f} | {1e3 * c['delay_margin_s']:.1f} | "
+                + ", ".join(_g(v) for v in kp)
+                + " |"
+            )
+        lines.append("")
     return lines
 
 
