@@ -19,11 +19,9 @@
   <exec_depend>hybrid_mt_control</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <!-- python-control (plants.py, the plants' discretisation): rosdep's key installs it with pip. -->
-  <exec_depend>python-control-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-scipy</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 
   <export>

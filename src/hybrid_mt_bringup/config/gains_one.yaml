@@ -1,30 +1,38 @@
-# Shipped default: the best of seeds 1..8 (seed 8) of 'tune_offline --paper-tables --seeds 8'
-# (paper GA settings, Tables 2/4/6; every axis held; candidates also run under constant mu 0.5
-# and 0 and with every command one simulation step late; docs/tuning.md, docs/results/). Re-tune
-# with tune_offline or the tune_gains action; pass your file with gains_file:=... . No
-# control_level here: the level is the launch argument control_level (US, CCS or CCPM, default
-# CCPM).
+# Shipped default: the best of seeds 1..4 (seed 2) of
+# 'tune_offline --trajectory one --seeds 4' (law profile tracking_p: Kc and Kp at US;
+# every candidate certified stable, docs/stability.md; also run under constant mu 0.5 and 0 and
+# with every command one simulation step late; docs/tuning.md, docs/results/). Check any
+# gains file with check_gains; re-tune with tune_offline or the tune_gains action; pass your
+# file with gains_file:=... . No control_level here: the level is the launch argument
+# control_level (US, CCS or CCPM, default CCPM).
 # Arrays ordered x, y, z, alpha, beta, gamma.
 ccpm_controller:
   ros__parameters:
     kc:
-    - 3.276026989008893
-    - 4.8891686336218205
-    - 1.3249171494647498
-    - 0.39158381613141646
-    - 1.77212407314689
-    - 0.07226474024271035
+    - 0.1027537372147915
+    - 0.2582047063872398
+    - 0.2340681400948907
+    - 0.28176143814224064
+    - 0.7659633311875641
+    - 0.7841518250959636
     ke:
-    - 111.93963235820041
-    - 25.525784993920322
-    - 82.59609469994993
+    - 21.218892306225115
+    - 1.6847149703168587
+    - 23.22698900889302
     - 0.0
     - 0.0
     - 0.0
     kv:
-    - 206.06537443673557
-    - 331.46412989056574
-    - 207.68376129509096
+    - 33.792527954605056
+    - 122.72560379562739
+    - 40.54073385308633
     - 0.0
     - 0.0
     - 0.0
+    kp:
+    - 25.16455189185323
+    - 17.070347853038648
+    - 23.631414061941207
+    - 3.6630570059366283
+    - 3.2500107288462914
+    - 16.062427580287533

@@ -213,7 +213,7 @@ def _block_monodromy(
     n = ib.stop
     count = len(configs)
     mu = np.array([cfg.mu for cfg in configs], dtype=float)  # [B, 2]
-    a_d = np.zeros((count, n_plant, n_plant))
+    reach = np.zeros((count, len(channels)), dtype=bool)
     c_out = np.zeros((3, n_plant))  # the coordinates' tool displacement
     b_in = np.zeros((count, n_plant, 3))  # latched coordinate command -> plant inputs
     scale = xy_leg_scale(model.split)
@@ -228,9 +228,7 @@ def _block_monodromy(
         else:
             share = (1.0 - mu[:, q]) * float(scale[0, q])
         b_in[:, block, q] = plants.bd[axis, :k][None, :] * share[:, None]
-        # A channel no command reaches (the base at mu 0, the legs' x-y share at mu 1) is the
-        # open-loop plant, stable (LoopModel checks it) and outside the loop: left out.
-        a_d[:, block, block] = plants.ad[axis, :k, :k][None] * (share != 0.0)[:, None, None]
+        reach[:, c] = share != 0.0
     tangents = np.array(
         [cfg.orientation_tangent if orientation else cfg.position_tangent for cfg in configs],
         dtype=float,
@@ -248,7 +246,17 @@ def _block_monodromy(
     ) * gain_scale[None, :, None, None]
     prop = prop.reshape(-1, 3, 3)
     b_in = np.broadcast_to(b_in[None], (members,) + b_in.shape).reshape(-1, n_plant, 3)
-    a_d = np.broadcast_to(a_d[None], (members,) + a_d.shape).reshape(-1, n_plant, n_plant)
+    # A channel no command reaches (the base at mu 0, the legs' x-y share at mu 1, a coordinate
+    # without any feedback gain) is the open-loop plant, stable (LoopModel checks it) and
+    # outside the loop: left out.
+    fed = (kc_p != 0.0) | (kp_p != 0.0) | (ke_p != 0.0)  # [P, 3]
+    driven = reach[None] & fed[:, None, [q for _a, q, _b in channels]]  # [P, B, channels]
+    blocks = np.zeros((members, count, n_plant, n_plant))
+    for c, (axis, _q, _b) in enumerate(channels):
+        block = slice(int(starts[c]), int(starts[c + 1]))
+        k = orders[c]
+        blocks[:, :, block, block] = plants.ad[axis, :k, :k] * driven[:, :, c, None, None]
+    a_d = blocks.reshape(-1, n_plant, n_plant)
     delays = np.array([cfg.delay_steps for cfg in configs])
     if np.any(delays < 0) or np.any(delays >= model.steps_per_period):
         raise ValueError(

@@ -124,11 +124,13 @@ def test_the_papers_law_cannot_settle_along_the_path(model):
     assert with_kp.max() < np.exp(-0.02 / 5.0)
 
 
-def test_an_axis_without_feedback_is_refused_as_too_slow(model):
-    # x open loop: the base's own pole (-0.017 1/s, a time constant of 58 s) is what is left.
-    certificate = certify(single_axis(0, kc=0.0, others=1), model, with_margins=False)
-    assert certificate.refusal.startswith("axis x: settles too slowly"), certificate.refusal
-    assert "time constant 58" in certificate.refusal
+def test_an_axis_without_any_feedback_is_its_open_loop_plant_and_a_whisper_is_too_slow(model):
+    """No gain at all on x: the controller closes no loop there, what is left is the base's own
+    stable pole (58 s), outside the certificate (a controller with its zero defaults starts).
+    A hair of integral action closes a loop that settles in minutes: refused."""
+    assert certify(single_axis(0, kc=0.0, others=1), model, with_margins=False).proven
+    refusal = certify(single_axis(0, kc=1e-4, others=1), model, with_margins=False).refusal
+    assert refusal.startswith("axis x: settles too slowly"), refusal
 
 
 def test_a_stable_set_is_certified_with_its_table(model):

@@ -103,6 +103,8 @@ def level_to_msg(level: LevelOutcome) -> LevelResult:
         er_max_orientation_ab_rad=float(level.er_max_orientation_ab_rad),
         allocation_check=[float(mu) for mu in level.allocation_check],
         late_command_check=bool(level.late_command_check),
+        certificate_refusal=level.certificate_refusal,
+        spectral_radius=float(level.spectral_radius),
     )
 
 

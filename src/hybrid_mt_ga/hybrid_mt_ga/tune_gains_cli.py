@@ -217,6 +217,8 @@ def outcome_from_result(
                 allocation_check=tuple(lv.allocation_check),
                 late_command_check=lv.late_command_check,
                 law=job.law,
+                certificate_refusal=lv.certificate_refusal,
+                spectral_radius=lv.spectral_radius,
             )
         )
     return TuningOutcome(job.trajectory.name, job.settings.seed, levels)

@@ -16,3 +16,5 @@ float64 er_max_orientation_ab_rad  # max of the same
 float64[] allocation_check         # constant mu every candidate also had to run under
 float64 incumbent_cost             # the cost of those gains (inf: they diverge)
 bool late_command_check            # every candidate also had to run with each command one sim step late
+string certificate_refusal         # why these gains have no stability certificate ('' when proven)
+float64 spectral_radius            # the worst spectral radius per period over the certificate's configurations
