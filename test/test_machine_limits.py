@@ -10,14 +10,17 @@ from pathlib import Path
 
 import pytest
 import rclpy
+import yaml
 from ament_index_python.packages import get_package_prefix
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 
 from hybrid_mt_control.machine import MachineConfig
+
+UNCERTIFIED = Path(__file__).parent / "fixtures" / "gains_three_2884bd6.yaml"
 
 pytestmark = pytest.mark.graph
 MACHINE = MachineConfig.load()
@@ -136,6 +139,14 @@ class ParameterProbe(Node):
     def set(self, node: str, name: str, value) -> bool:
         return self.set_result(node, name, value).successful
 
+    def set_atomically(self, node: str, values: dict):
+        request = SetParametersAtomically.Request(
+            parameters=[ParameterMsg(name=n, value=_value(v)) for n, v in values.items()]
+        )
+        return self.call(
+            node, "set_parameters_atomically", SetParametersAtomically, request
+        ).result
+
     def set_result(self, node: str, name: str, value):
         request = SetParameters.Request(parameters=[ParameterMsg(name=name, value=_value(value))])
         return self.call(node, "set_parameters", SetParameters, request).results[0]
@@ -189,15 +200,16 @@ def test_the_controllers_gains_kp_included_change_at_run_time_within_their_range
     process = ros_run("ccpm_controller", isolated_domain)
     try:
         assert list(probe.get("ccpm_controller", ["kp"])["kp"]) == [0.0] * 6
-        # Values the stability certificate accepts one family at a time from the zero defaults
-        # (kv is feed-forward: any value).
+        # Values the stability certificate accepts one family at a time from the zero defaults,
+        # in this order: Kp first (Kc alone, the paper's integral action, does not settle along
+        # the path); kv is feed-forward: any value.
         certified = {
-            "kc": [0.01, 0.02, 0.03, 0.04, 0.05, 0.06],
+            "kp": [5.0] * 6,
+            "kc": [0.05, 0.06, 0.07, 0.08, 0.09, 0.1],
             "ke": [0.5, 1.0, 1.5, 2.0, 2.5, 3.0],
             "kv": [0.5, 1.0, 1.5, 2.0, 2.5, 3.0],
-            "kp": [0.5, 1.0, 1.5, 2.0, 2.5, 3.0],
         }
-        for name in ("kc", "ke", "kv", "kp"):
+        for name in ("kp", "kc", "ke", "kv"):
             gains = certified[name]
             assert probe.set("ccpm_controller", name, gains), name
             assert list(probe.get("ccpm_controller", [name])[name]) == gains, name
@@ -217,6 +229,8 @@ def test_the_controller_refuses_a_gains_change_without_a_stability_certificate(
     process = ros_run("ccpm_controller", isolated_domain)
     try:
         stable = [0.05] * 6
+        assert not probe.set("ccpm_controller", "kc", stable)  # integral alone: too slow
+        assert probe.set("ccpm_controller", "kp", [5.0] * 6)
         assert probe.set("ccpm_controller", "kc", stable)
         result = probe.set_result("ccpm_controller", "kc", [4.0] * 6)  # integral alone, too high
         assert not result.successful
@@ -225,6 +239,18 @@ def test_the_controller_refuses_a_gains_change_without_a_stability_certificate(
         assert list(probe.get("ccpm_controller", ["kc"])["kc"]) == stable
         # The level is part of the gains the controller runs: US alone is judged too.
         assert probe.set("ccpm_controller", "ke", [100.0] * 6) is False
+        # The shipped gains_three.yaml of 2884bd6 (it diverges at 25.6 s on the bench circle),
+        # all of it in one atomic change: refused, naming the axis; nothing of it is taken.
+        fixture = yaml.safe_load(UNCERTIFIED.read_text())["ccpm_controller"]["ros__parameters"]
+        result = probe.set_atomically(
+            "ccpm_controller", {k: [float(v) for v in fixture[k]] for k in ("kc", "ke", "kv")}
+        )
+        assert not result.successful
+        assert result.reason.startswith("gains have no stability certificate at CCPM: axis "), (
+            result.reason
+        )
+        values = probe.get("ccpm_controller", ["kc", "ke", "kv"])
+        assert list(values["kc"]) == stable and list(values["ke"]) == [0.0] * 6
         assert process.poll() is None, process.communicate()[1][-2000:]
     finally:
         _stop([process])

@@ -17,7 +17,9 @@ Parameters: gains ``kc``, ``ke``, ``kv`` (6 each: x, y, z, alpha, beta, gamma), 
 proportional gains on the tracking error, a departure from the paper; zero is the paper's law),
 ``control_level`` (US, CCS, CCPM: Table 1 zeroes the gains the level does not use; Kp is kept at
 every level), settable at run time and validated (6 finite values in [0, max_gain]); load the
-tuner's YAML with --params-file.
+tuner's YAML with --params-file. Gains without a stability certificate at their level
+(hybrid_mt_control.stability, docs/stability.md) are refused: at start-up, and on a change,
+which fails with the reason while the old gains stay.
 
 Lockstep: sample n is processed once both the reference n and the readings of instant n are in.
 A duplicate of an instant already processed (the driver re-sends while it waits) makes the node
