@@ -365,14 +365,21 @@ _RESPONSES: dict[tuple, np.ndarray] = {}
 
 
 def _plant_response(model: LoopModel, axis: int, mu: float, omega: np.ndarray) -> np.ndarray:
-    """The axis plant at the control period with its hold (ZOH), at ``omega``; kept per model,
-    since the tuner asks for it once per candidate."""
+    """The axis plant at the control period with its hold (ZOH), at ``omega``; kept by what it
+    depends on (the models' coefficients, period, split, mu, the grid), since every gains set
+    asks for the same few."""
+    models = model.plants.axis_models
     key = (
-        id(model.plants),
+        models[0].num,
+        models[0].den,
+        (models[6 + axis].num, models[6 + axis].den) if axis < 2 else None,
         model.control_period_s,
         model.split,
         axis if axis < 2 else 2,
         mu if axis < 2 else 1.0,
+        omega.size,
+        float(omega[0]),
+        float(omega[-1]),
     )
     if key not in _RESPONSES:
         plant = control.c2d(_axis_plant(model, axis, mu), model.control_period_s, method="zoh")
