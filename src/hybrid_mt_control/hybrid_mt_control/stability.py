@@ -196,12 +196,17 @@ _POSITION_CHANNELS = ((6, 0, True), (0, 0, False), (7, 1, True), (0, 1, False), 
 _ORIENTATION_CHANNELS = ((0, 0, False), (0, 1, False), (0, 2, False))
 
 
-def _block_monodromy(
+def _block_loops(
     gains: Gains, model: LoopModel, configs: Sequence[Configuration], orientation: bool
-) -> np.ndarray:
-    """[P, B, n, n]: one block's closed loop over one schedule period, per gains set of a batch
-    [P] (or one, P = 1) and configuration. State: the channels' plant states, E [3], the card's
-    latched, pending and late command [3 each]."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """One block's distinct closed loops over one schedule period, [U, n, n], and for each
+    (gains set, configuration) pair of a batch [P] (or one set, P = 1) and ``configs`` [B] the
+    index [P, B] of its loop. State: the channels' plant states, E [3], the card's latched,
+    pending and late command [3 each].
+
+    Pairs with the same loop parameters share one loop: at US (no Ke) the tangent does not
+    enter, at CCPM (Kv is feedforward) no member differs, and the orientation block never
+    depends on mu."""
     plants = model.plants
     channels = _ORIENTATION_CHANNELS if orientation else _POSITION_CHANNELS
     part = slice(3, 6) if orientation else slice(0, 3)
@@ -213,22 +218,18 @@ def _block_monodromy(
     n = ib.stop
     count = len(configs)
     mu = np.array([cfg.mu for cfg in configs], dtype=float)  # [B, 2]
-    reach = np.zeros((count, len(channels)), dtype=bool)
+    shares = np.zeros((count, len(channels)))  # how much of its coordinate's command a channel
     c_out = np.zeros((3, n_plant))  # the coordinates' tool displacement
-    b_in = np.zeros((count, n_plant, 3))  # latched coordinate command -> plant inputs
     scale = xy_leg_scale(model.split)
     for c, (axis, q, through_base) in enumerate(channels):
         block = slice(int(starts[c]), int(starts[c + 1]))
-        k = orders[c]
-        c_out[q, block] = plants.cd[axis, :k]
+        c_out[q, block] = plants.cd[axis, : orders[c]]
         if orientation or q == 2:
-            share = np.ones(count)
+            shares[:, c] = 1.0
         elif through_base:
-            share = mu[:, q]
+            shares[:, c] = mu[:, q]
         else:
-            share = (1.0 - mu[:, q]) * float(scale[0, q])
-        b_in[:, block, q] = plants.bd[axis, :k][None, :] * share[:, None]
-        reach[:, c] = share != 0.0
+            shares[:, c] = (1.0 - mu[:, q]) * float(scale[0, q])
     tangents = np.array(
         [cfg.orientation_tangent if orientation else cfg.position_tangent for cfg in configs],
         dtype=float,
@@ -240,32 +241,42 @@ def _block_monodromy(
     kp_all = getattr(gains, "kp", None)
     kp_p = np.zeros_like(kc_p) if kp_all is None else np.atleast_2d(kp_all)[:, part]
     members = kc_p.shape[0]
-    kc = (kc_p[:, None, :] * gain_scale[None, :, None]).reshape(-1, 3)  # [P B, 3]
+    kc = kc_p[:, None, :] * gain_scale[None, :, None]  # [P, B, 3]
     prop = (
         kp_p[:, None, :, None] * np.eye(3)[None, None] + ke_p[:, None, :, None] * projector[None]
-    ) * gain_scale[None, :, None, None]
-    prop = prop.reshape(-1, 3, 3)
-    b_in = np.broadcast_to(b_in[None], (members,) + b_in.shape).reshape(-1, n_plant, 3)
-    # A channel no command reaches (the base at mu 0, the legs' x-y share at mu 1, a coordinate
-    # without any feedback gain) is the open-loop plant, stable (LoopModel checks it) and
-    # outside the loop: left out.
-    fed = (kc_p != 0.0) | (kp_p != 0.0) | (ke_p != 0.0)  # [P, 3]
-    driven = reach[None] & fed[:, None, [q for _a, q, _b in channels]]  # [P, B, channels]
-    blocks = np.zeros((members, count, n_plant, n_plant))
-    for c, (axis, _q, _b) in enumerate(channels):
-        block = slice(int(starts[c]), int(starts[c + 1]))
-        k = orders[c]
-        blocks[:, :, block, block] = plants.ad[axis, :k, :k] * driven[:, :, c, None, None]
-    a_d = blocks.reshape(-1, n_plant, n_plant)
+    ) * gain_scale[None, :, None, None]  # [P, B, 3, 3]
     delays = np.array([cfg.delay_steps for cfg in configs])
     if np.any(delays < 0) or np.any(delays >= model.steps_per_period):
         raise ValueError(
             f"delay_steps must be in [0, {model.steps_per_period}), got {sorted(set(delays))}"
         )
-    delays = np.tile(delays, members)
+    # A channel no command reaches (the base at mu 0, the legs' x-y share at mu 1, a coordinate
+    # without any feedback gain) is the open-loop plant, stable (LoopModel checks it) and
+    # outside the loop: left out.
+    fed = (kc_p != 0.0) | (kp_p != 0.0) | (ke_p != 0.0)  # [P, 3]
+    share = shares[None] * fed[:, None, [q for _a, q, _b in channels]]  # [P, B, channels]
+    keys = np.concatenate(
+        [
+            kc.reshape(members * count, 3),
+            prop.reshape(members * count, 9),
+            share.reshape(members * count, len(channels)),
+            np.broadcast_to(delays[None], (members, count)).reshape(-1, 1).astype(float),
+        ],
+        axis=1,
+    )
+    _keys, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    kc, prop = kc.reshape(-1, 3)[first], prop.reshape(-1, 3, 3)[first]
+    share, delays = share.reshape(-1, len(channels))[first], np.tile(delays, members)[first]
+    total = first.size
+    b_in = np.zeros((total, n_plant, 3))  # latched coordinate command -> plant inputs
+    a_d = np.zeros((total, n_plant, n_plant))
+    for c, (axis, q, _b) in enumerate(channels):
+        block = slice(int(starts[c]), int(starts[c + 1]))
+        k = orders[c]
+        b_in[:, block, q] = plants.bd[axis, :k][None, :] * share[:, c, None]
+        a_d[:, block, block] = plants.ad[axis, :k, :k] * (share[:, c] != 0.0)[:, None, None]
     integrating = (kc != 0.0)[:, :, None]  # without Kc, E acts on nothing: keep it at 0
     on_time = delays == 0
-    total = members * count
     phi = np.broadcast_to(np.eye(n), (total, n, n)).copy()
     spc, cycle = model.steps_per_period, model.steps_per_card_cycle
     for k in range(model.steps_per_lift):
@@ -282,7 +293,16 @@ def _block_monodromy(
         if (k - model.card_phase_steps) % cycle == 0:  # the card latches the newest command
             phi[:, il] = phi[:, ip]
         phi[:, :n_plant] = a_d @ phi[:, :n_plant] + b_in @ phi[:, il]
-    return phi.reshape(members, count, n, n)
+    return phi, inverse.reshape(members, count)
+
+
+def _block_monodromy(
+    gains: Gains, model: LoopModel, configs: Sequence[Configuration], orientation: bool
+) -> np.ndarray:
+    """[P, B, n, n]: one block's closed loop over one schedule period, per gains set of a batch
+    [P] (or one, P = 1) and configuration (:func:`_block_loops`)."""
+    loops, index = _block_loops(gains, model, configs, orientation)
+    return loops[index]
 
 
 def spectral_radii(gains: Gains, model: LoopModel, configs: Sequence[Configuration]) -> np.ndarray:
@@ -295,21 +315,9 @@ def spectral_radii(gains: Gains, model: LoopModel, configs: Sequence[Configurati
     members = gains.batch_shape[0] if gains.batch_shape else 1
     out = np.empty((members, len(configs), 2))
     for column, orientation in enumerate((False, True)):
-        # mu does not reach the orientation block: each distinct loop once
-        keys = [
-            (tuple(c.orientation_tangent if orientation else c.position_tangent),)
-            + (() if orientation else c.mu)
-            + (c.delay_steps, c.gain_scale)
-            for c in configs
-        ]
-        index = {key: i for i, key in reversed(list(enumerate(keys)))}
-        unique = sorted(set(index.values()))
-        eig = np.linalg.eigvals(
-            _block_monodromy(gains, model, [configs[i] for i in unique], orientation)
-        )
-        radius = np.max(np.abs(eig), axis=-1) ** (1.0 / periods)
-        where = {i: j for j, i in enumerate(unique)}
-        out[..., column] = radius[:, [where[index[key]] for key in keys]]
+        loops, index = _block_loops(gains, model, configs, orientation)
+        radius = np.max(np.abs(np.linalg.eigvals(loops)), axis=-1) ** (1.0 / periods)
+        out[..., column] = radius[index]
     return out if gains.batch_shape else out[0]
 
 
@@ -555,8 +563,22 @@ def proven(
     radius checks over ``configs`` (``configurations(model, trajectory, gain_margin=...)``), the
     whole certificate unless ``limits`` asks a phase margin. The tuner's batched form of
     :func:`certify`."""
-    radii = spectral_radii(gains, model, configs)
-    return np.all(radii < _bounds(model, configs, limits)[:, None], axis=(-2, -1))
+    bounds = _bounds(model, configs, limits)
+    if not gains.batch_shape:
+        return bool(np.all(spectral_radii(gains, model, configs) < bounds[:, None]))
+    # The gain-margin configurations first, as they fail most; the rest for those that pass.
+    stages = [
+        [i for i, c in enumerate(configs) if (c.gain_scale != 1.0) == margin]
+        for margin in (True, False)
+    ]
+    passed = np.ones(gains.batch_shape[0], dtype=bool)
+    for stage in (s for s in stages if s):
+        alive = np.flatnonzero(passed)
+        if alive.size == 0:
+            break
+        radii = spectral_radii(gains.member(alive), model, [configs[i] for i in stage])
+        passed[alive] = np.all(radii < bounds[stage][:, None], axis=(-2, -1))
+    return passed
 
 
 def _radius_refusal(gains, model, cfg: Configuration, orientation: bool, radius: float) -> str:

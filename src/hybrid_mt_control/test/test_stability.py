@@ -141,3 +141,25 @@ def test_a_stable_set_is_certified_with_its_table(model):
     table = certificate.table()
     assert table.count("\n") == 1 + 6 * 3 * 2  # header + axis x mu x delay
     assert "still" in certificate.summary()
+
+
+def test_a_batch_with_repeated_loops_gives_each_member_its_own_radii(model):
+    """The batch shares one loop between pairs with the same parameters (duplicate members, Kv
+    that does not enter, tangents Ke does not see): every member's radii are still its own,
+    and the staged check (margin configurations first) decides as all at once."""
+    from hybrid_mt_control.stability import CertificateLimits, proven
+
+    rng = np.random.default_rng(7)
+    kc, kp = rng.uniform(0.0, 1.0, (5, 6)), rng.uniform(0.0, 30.0, (5, 6))
+    ke = rng.uniform(0.0, 40.0, (5, 6)) * (rng.uniform(size=(5, 1)) < 0.5)  # some without Ke
+    kc[1], kp[1], ke[1] = kc[0], kp[0], ke[0]  # a duplicate
+    kc[2, 3:] = kp[2, 3:] = ke[2, 3:] = 0.0  # a block without feedback
+    batch = Gains(kc, ke, rng.uniform(0.0, 1000.0, (5, 6)), kp)
+    configs = configurations(model, gain_margin=2.0)
+    radii = spectral_radii(batch, model, configs)
+    limits = CertificateLimits()
+    for m in range(5):
+        np.testing.assert_allclose(
+            radii[m], spectral_radii(batch.member(m), model, configs), rtol=1e-12, atol=1e-14
+        )
+        assert proven(batch, model, configs, limits)[m] == certify(batch.member(m), model).proven
