@@ -28,7 +28,7 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_REFERENCE,
 )
 from hybrid_mt_control.trajectories import load_trajectory, paper_trajectory
-from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS, GAOptions, make_allocator
+from hybrid_mt_ga.allocation import PAPER_GA_OPTIONS, ga_options_for_profile, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
 from hybrid_mt_msgs.msg import ControllerState
@@ -88,22 +88,22 @@ def graph_topics() -> dict:
         rclpy.try_shutdown()
 
 
-#: The online GA's departures from the paper, as launch arguments (the recommended ones).
-RECOMMENDED = {
-    "allocation_warm_start": str(RECOMMENDED_GA_OPTIONS.warm_start).lower(),
-    "allocation_change_weight": repr(RECOMMENDED_GA_OPTIONS.change_weight),
-}
+#: The paper's GA (Table 8) as a launch argument; without it the graph runs its default,
+#: allocation_profile recommended.
+PAPER = {"allocation_profile": "paper"}
 
 
 @pytest.mark.parametrize(
     "trajectory, strategy, options",
     [
-        ("one", "ga", {}),
-        ("two", "ga", {}),
-        ("three", "ga", {}),
+        ("one", "ga", PAPER),
+        ("two", "ga", PAPER),
+        ("three", "ga", PAPER),
         ("three", "fixed", {}),
-        ("three", "ga", RECOMMENDED),
+        ("three", "ga", {}),
+        ("three", "ga", {"allocation_profile": "custom", "allocation_change_weight": "30.0"}),
     ],
+    ids=["one-paper", "two-paper", "three-paper", "three-fixed", "three-default", "three-custom"],
 )
 def test_lockstep_graph_reproduces_the_in_process_simulator(
     trajectory, strategy, options, isolated_domain, tmp_path
@@ -114,7 +114,9 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(
     gains_file = ROOT / "src/hybrid_mt_bringup/config" / f"gains_{trajectory}.yaml"
     gains = read_gains_file(gains_file).applied()
     seed = 1  # the launch file's allocation_seed default, checked below
-    ga_options = GAOptions(
+    profile = options.get("allocation_profile", "recommended")  # the default, checked below
+    ga_options = ga_options_for_profile(
+        profile,
         options.get("allocation_warm_start", "false") == "true",
         float(options.get("allocation_change_weight", "0.0")),
     )
@@ -135,6 +137,7 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(
         **options,
     )
     assert int(variables["allocation_seed"]) == seed
+    assert variables["allocation_profile"] == profile
     n = paper_trajectory(trajectory).n_samples
     if held_at >= 0:
         assert expected.reason[0].startswith("following error"), expected.reason
@@ -182,12 +185,13 @@ def test_lockstep_graph_equals_the_simulator_where_the_splitters_limit_binds_and
         allocation_strategy="ga",
         gains_file=gains_file,
         machine_file=machine_file,
+        **PAPER,
     )
     expected = simulate(
         paper_trajectory("three"),
         read_gains_file(gains_file).applied(),
         MachineModel.from_config(machine),
-        make_allocator("ga", seed=int(variables["allocation_seed"])),
+        make_allocator("ga", seed=int(variables["allocation_seed"]), ga_options=PAPER_GA_OPTIONS),
     )
     held_at = int(expected.diverged_at[0])
     assert expected.reason[0].startswith("following error") and held_at > 0, expected.reason
@@ -278,12 +282,13 @@ def test_lockstep_graph_equals_the_simulator_with_the_other_reading(
         allocation_strategy="ga",
         gains_file=gains_file,
         machine_file=machine_file,
+        **PAPER,
     )
     expected = simulate(
         paper_trajectory("three"),
         read_gains_file(gains_file).applied(),
         MachineModel.from_config(machine),
-        make_allocator("ga", seed=int(variables["allocation_seed"])),
+        make_allocator("ga", seed=int(variables["allocation_seed"]), ga_options=PAPER_GA_OPTIONS),
     )
     assert expected.diverged_at[0] < 0
     n = paper_trajectory("three").n_samples
@@ -433,7 +438,7 @@ def test_an_example_part_program_through_the_lockstep_graph_equals_the_simulator
         trajectory,
         read_gains_file(gains_file).applied(),
         MachineModel(),
-        make_allocator("ga", seed=1),
+        make_allocator("ga", seed=1, ga_options=PAPER_GA_OPTIONS),
     )
     assert int(expected.diverged_at[0]) < 0, expected.reason  # the simulator finishes
     variables, record, _ = run_graph(
@@ -442,6 +447,7 @@ def test_an_example_part_program_through_the_lockstep_graph_equals_the_simulator
         trajectory=program,
         allocation_strategy="ga",
         gains_file=gains_file,
+        **PAPER,
     )
     assert int(variables["allocation_seed"]) == 1
     n = trajectory.n_samples

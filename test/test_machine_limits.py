@@ -191,6 +191,24 @@ def test_every_node_started_with_no_parameters_enforces_the_machine_limits(isola
         _stop(processes)
 
 
+def test_the_allocator_started_with_no_parameters_runs_the_recommended_ga(isolated_domain, probe):
+    """Issue 26: machine.yaml's mu_allocator.profile, recommended, is the node's default; the
+    options it runs are allocation.RECOMMENDED_GA_OPTIONS (its start-up line names them)."""
+    process = ros_run("mu_allocator", isolated_domain)
+    try:
+        values = probe.get("mu_allocator", ["profile", "warm_start", "change_weight"])
+    finally:
+        _stop([process])
+    assert values == {
+        "profile": MACHINE.allocation_profile,
+        "warm_start": False,
+        "change_weight": 0.0,
+    }
+    assert MACHINE.allocation_profile == "recommended"
+    log = process.communicate()[1]
+    assert "profile recommended (warm start, mu-change penalty w = 1000)" in log, log[-2000:]
+
+
 def test_the_controllers_gains_kp_included_change_at_run_time_within_their_range(
     isolated_domain, probe
 ):

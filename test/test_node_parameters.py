@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from hybrid_mt_bringup.node_cli import RECORDER, recorder_refusal
 from hybrid_mt_control.node_cli import (
     ALLOCATION_INPUTS,
+    ALLOCATION_PROFILES,
     ALLOCATION_STRATEGIES,
     CCPM_CONTROLLER,
     CONTROL_LEVELS,
@@ -61,6 +62,7 @@ def test_the_repeated_choices_are_the_codes_own():
     assert SPLITS == allocation_split.SPLITS
     assert ALLOCATION_INPUTS == allocation_split.ALLOCATION_INPUTS
     assert ALLOCATION_STRATEGIES == allocation.STRATEGIES
+    assert ALLOCATION_PROFILES == allocation.PROFILES
 
 
 @pytest.mark.parametrize("module", NODE_MODULES)
@@ -107,6 +109,14 @@ def test_the_help_shows_the_machine_files_value_and_the_limits_range():
     assert "one of 'command', 'reference'" in text
 
 
+def test_the_allocators_profile_defaults_to_the_machine_files_recommended():
+    assert MU_ALLOCATOR.param("profile").machine == "mu_allocator.profile"
+    assert machine_document_value(DOCUMENT, "mu_allocator.profile") == "recommended"
+    assert "profile (string, default 'recommended' (machine.yaml mu_allocator.profile))" in (
+        help_text(MU_ALLOCATOR, DOCUMENT)
+    )
+
+
 def test_help_is_asked_before_the_ros_arguments_only():
     assert wants_help(["exe", "--help"])
     assert wants_help(["exe", "-h", "--ros-args", "-p", "a:=1"])
@@ -130,6 +140,7 @@ SEED = MU_ALLOCATOR.param("seed")
         (MU_ALLOCATOR.param("fixed_mu"), [1.0], ["fixed_mu = [1.0]", "2 values, got 1"]),
         (MU_ALLOCATOR.param("fixed_mu"), [1.0, 1.5], ["[0, 1]"]),
         (MU_ALLOCATOR.param("fixed_mu"), [1, 1], ["a double array"]),
+        (MU_ALLOCATOR.param("profile"), "best", ["'best'", "'recommended', 'paper', 'custom'"]),
         (IK_SPLITTER.param("allocation_strategy"), "best", ["'best'", "one of '', 'ga'"]),
         (CCPM_CONTROLLER.param("control_level"), "XYZ", ["'XYZ'", "'US', 'CCS', 'CCPM'"]),
         (RECORDER.param("topics"), ["/a", 3], ["a string array"]),

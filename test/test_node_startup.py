@@ -58,7 +58,14 @@ LAUNCHED = {
         "hybrid_mt_ga",
         "mu_allocator",
         ["{machine}"],
-        {**_common(), "strategy": "ga", "seed": 1, "warm_start": False, "change_weight": 0.0},
+        {
+            **_common(),
+            "strategy": "ga",
+            "seed": 1,
+            "profile": "recommended",
+            "warm_start": False,
+            "change_weight": 0.0,
+        },
     ),
     "pci8134_sim": (
         "hybrid_mt_sim",
@@ -115,6 +122,8 @@ FILES = {
     "not_yaml.yaml": "ccpm_controller:\n  ros__parameters:\n    kc: [1.0, 2.0\n",
     "loose_limit.yaml": "ik_splitter:\n  ros__parameters:\n    max_leg_command: 400.0\n",
     "half_split.yaml": "ik_splitter:\n  ros__parameters:\n    split: half\n",
+    # The machine file without its node sections: a -p of profile is then not outranked.
+    "period_only.yaml": "/**:\n  ros__parameters:\n    control_period_s: 0.02\n",
 }
 
 #: (executable, -p overrides, replaced parameter files {index: file}, words the line must hold)
@@ -158,6 +167,19 @@ CASES = {
         ["change_weight:=5"],
         {},
         ["change_weight", "5", "double"],
+    ),
+    "allocator_unknown_profile": (
+        "mu_allocator",
+        ["profile:=best"],
+        {0: "{tmp}/period_only.yaml"},
+        ["profile", "'best'", "'recommended', 'paper', 'custom'"],
+    ),
+    # The custom profile's options with the default profile: refused, not ignored.
+    "allocator_warm_start_without_custom": (
+        "mu_allocator",
+        ["warm_start:=true"],
+        {},
+        ["warm_start = true", "used only with profile 'custom'", "'recommended'"],
     ),
     "generator_unknown_trajectory": (
         "trajectory_generator",

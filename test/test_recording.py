@@ -539,6 +539,30 @@ def test_report_from_bags_alone_equals_report_from_simulator_alone(isolated_doma
     assert max(both["agreement"].values()) <= 1e-9, both["agreement"]
 
 
+@pytest.mark.parametrize(
+    "custom, refused",
+    [
+        ({"hmt.allocation_profile": "paper"}, ""),
+        ({}, ""),  # a bag from before allocation_profile: the paper's GA unless it says otherwise
+        ({"hmt.allocation_warm_start": "True"}, "allocation_profile custom (warm start)"),
+        ({"hmt.allocation_profile": "recommended"}, "allocation_profile recommended (warm"),
+        ({"hmt.allocation_profile": "best"}, "custom_data: profile = 'best'"),
+    ],
+)
+def test_the_reports_ga_bags_ran_the_papers_ga(custom, refused):
+    """Tables 9-11 are the paper's GA: a GA bag that ran other options, the graph's default
+    among them, is refused naming them (the report skips it with the reason)."""
+    from hybrid_mt_bringup.report.bags import _check_papers_ga
+    from hybrid_mt_bringup.report.runs import ReportError
+
+    if not refused:
+        _check_papers_ga(Path("bag"), custom)
+        return
+    with pytest.raises(ReportError) as caught:
+        _check_papers_ga(Path("bag"), custom)
+    assert str(caught.value).startswith("bag: ") and refused in str(caught.value), caught.value
+
+
 def test_report_figures_are_real_pngs(tmp_path):
     import matplotlib.image as mpimg
     from PIL import Image

@@ -315,7 +315,8 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
             ">= 10x",
             speed >= 10,
             note=f"median of {LOCKSTEP_RUNS} runs: trajectory three (10 s), CCPM, GA "
-            "allocation, five processes over DDS, states-only observer",
+            "allocation (allocation_profile recommended, the graph's default), five processes "
+            "over DDS, states-only observer",
             runs=[round(v, 2) for v in speeds],
             finished=finished,
         )
@@ -373,8 +374,15 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
                 rtts.append(time.perf_counter() - started)
             rtts_ms = np.array(rtts[20:]) * 1e3  # the first calls warm up discovery and caches
             p99 = float(np.percentile(rtts_ms, 99))
+            # The GA's options are the service's default: profile recommended (machine.yaml).
+            labels = {"note": "GA with profile recommended"} if strategy == "ga" else {}
             figures.append(
-                figure(f"graph.allocation_service_rtt_{strategy}_median", np.median(rtts_ms), "ms")
+                figure(
+                    f"graph.allocation_service_rtt_{strategy}_median",
+                    np.median(rtts_ms),
+                    "ms",
+                    **labels,
+                )
             )
             figures.append(
                 figure(

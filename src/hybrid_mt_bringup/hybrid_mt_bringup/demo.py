@@ -3,8 +3,9 @@
 1. Gains: out/tuning/gains_three.yaml, tuned offline by the GA (Sec. 3.2, loop-wise US -> CCS ->
    CCPM; one seed) if it does not exist yet (about 80 s on two cores).
 2. The whole node graph in lockstep on trajectory three at the CCPM level, four times: without
-   motion allocation (mu = (1, 1)), with the paper's online GA allocation, with the allocation
-   this project recommends (the GA with a warm start and a penalty on |dmu|; docs/allocation.md)
+   motion allocation (mu = (1, 1)), with the paper's online GA allocation (allocation_profile
+   paper), with the allocation this project recommends and the graph runs by default (the GA
+   with a warm start and a penalty on |dmu|, allocation_profile recommended; docs/allocation.md)
    and with the exact optimum, each as separate processes talking over Fast DDS.
 3. The results in the form of the paper's Tables 7, 10 and 11, printed and written to
    out/demo/results.md and out/demo/results.json.
@@ -26,14 +27,14 @@ def strategies() -> tuple:
     """(strategy, label, extra launch arguments) of the graph runs."""
     from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS
 
-    recommended = {
-        "allocation_warm_start": str(RECOMMENDED_GA_OPTIONS.warm_start).lower(),
-        "allocation_change_weight": repr(RECOMMENDED_GA_OPTIONS.change_weight),
-    }
     return (
         ("fixed", "CCPM (mu = 1, 1)", {}),
-        ("ga", "CCPM (paper's GA)", {}),
-        ("ga", f"CCPM (GA, {RECOMMENDED_GA_OPTIONS.describe()}: recommended)", recommended),
+        ("ga", "CCPM (paper's GA, allocation_profile paper)", {"allocation_profile": "paper"}),
+        (
+            "ga",
+            f"CCPM (GA, {RECOMMENDED_GA_OPTIONS.describe()}: allocation_profile recommended)",
+            {"allocation_profile": "recommended"},
+        ),
         ("exact", "CCPM (exact)", {}),
     )
 
@@ -122,7 +123,8 @@ def verdict(rows: list[dict]) -> str:
     machine = load_machine()
     setting = (
         f"machine.yaml: allocation_input {machine.allocation_input}, split {machine.split}; "
-        f"the GA with {RECOMMENDED_GA_OPTIONS.describe()}"
+        f"the GA with {RECOMMENDED_GA_OPTIONS.describe()}, allocation_profile recommended, the "
+        "graph's default"
     )
     return (
         f"The paper's GA allocation gives Er,max {er:.2f}x and IAE {iae:.2f}x the run without "

@@ -145,8 +145,28 @@ def _node_parameters(nodes, machine_path: Path) -> None:
         # As runner.NodeSpec.command writes them into the node's parameter file.
         values = {key: yaml.safe_load(value) if value != "" else "" for key, value in spec.params}
         why = node_parameters_refusal(table, values, document)
+        if not why and table.executable == "mu_allocator":
+            why = _allocation_profile_refusal(table, values, document)
         if why:
             raise PreflightError(f"{spec.name}: {why}")
+
+
+def _allocation_profile_refusal(table, values: dict, document: dict) -> str:
+    """mu_allocator's profile with its warm_start and change_weight, through the node's own
+    mapping (allocation.ga_options_for_profile): custom's options with another profile are
+    refused, as the node refuses them."""
+    from hybrid_mt_control.node_parameters import machine_document_value
+    from hybrid_mt_ga.allocation import ga_options_for_profile
+
+    def value(name: str):
+        row = table.param(name)
+        return values.get(name, machine_document_value(document, row.machine) or row.default)
+
+    try:
+        ga_options_for_profile(value("profile"), value("warm_start"), value("change_weight"))
+    except ValueError as error:
+        return f"parameter {error} (launch argument allocation_profile:=custom)"
+    return ""
 
 
 # The node parameters these arguments become declare the same ranges (mu_allocator.seed,

@@ -22,11 +22,15 @@ launch:
         description: "the machine description (periods, limits, scales, geometry): passed to every
           node as parameters and as its machine_file, whose limits no parameter may exceed"}
 - arg: {name: allocation_seed, default: "1", description: "seed of the online GA's random streams"}
+- arg: {name: allocation_profile, default: "recommended",
+        description: "online GA's options: recommended (warm start, mu-change penalty w = 1000),
+          paper (Table 8 as published) or custom (allocation_warm_start, allocation_change_weight)",
+        choice: [{value: recommended}, {value: paper}, {value: custom}]}
 - arg: {name: allocation_warm_start, default: "false",
-        description: "online GA: the previous mu and (1, 1) in its initial population (not the paper's)",
+        description: "with allocation_profile custom: the previous mu and (1, 1) in the online GA's initial population (not the paper's)",
         choice: [{value: "true"}, {value: "false"}]}
 - arg: {name: allocation_change_weight, default: "0.0",
-        description: "online GA: weight of its penalty on |mu(n) - mu(n-1)| (0: the paper's)"}
+        description: "with allocation_profile custom: weight of the online GA's penalty on |mu(n) - mu(n-1)| (0: the paper's)"}
 - arg: {name: process_niceness, default: "0",
         description: "nice value of the loop nodes' processes (-20..19; below 0 needs CAP_SYS_NICE): a negative value keeps the control loop ahead of other work on the cores"}
 - arg: {name: lockstep_autostart, default: "true",
@@ -54,6 +58,7 @@ launch:
     - {name: metadata.control_level, value: "$(var control_level)"}
     - {name: metadata.allocation_strategy, value: "$(var allocation_strategy)"}
     - {name: metadata.allocation_seed, value: "$(var allocation_seed)"}
+    - {name: metadata.allocation_profile, value: "$(var allocation_profile)"}
     - {name: metadata.allocation_warm_start, value: "$(var allocation_warm_start)"}
     - {name: metadata.allocation_change_weight, value: "$(var allocation_change_weight)"}
     - {name: metadata.clock_mode, value: "$(var clock_mode)"}
@@ -116,5 +121,6 @@ launch:
     - {name: machine_file, value: "$(var machine_file)"}
     - {name: strategy, value: "$(var allocation_strategy)"}
     - {name: seed, value: "$(var allocation_seed)"}
+    - {name: profile, value: "$(var allocation_profile)"}
     - {name: warm_start, value: "$(var allocation_warm_start)"}
     - {name: change_weight, value: "$(var allocation_change_weight)"}

@@ -22,8 +22,9 @@ ARGUMENTS=(
   "gains_file|\$(find-pkg-share hybrid_mt_bringup)/config/gains_\$(var trajectory).yaml|ccpm_controller gains (ROS parameter YAML, tune_offline writes it); give one for a CSV trajectory or a part program"
   "machine_file|\$(find-pkg-share hybrid_mt_control)/config/machine.yaml|the machine description, given to every node"
   "allocation_seed|1|seed of the online GA's random streams"
-  "allocation_warm_start|false|online GA: the previous mu and (1, 1) in its initial population"
-  "allocation_change_weight|0.0|online GA: weight of its penalty on |mu(n) - mu(n-1)|"
+  "allocation_profile|recommended|online GA's options: recommended (warm start, w = 1000), paper (Table 8) or custom"
+  "allocation_warm_start|false|with allocation_profile custom: the previous mu and (1, 1) in the GA's initial population"
+  "allocation_change_weight|0.0|with allocation_profile custom: weight of the GA's penalty on |mu(n) - mu(n-1)|"
   "process_niceness|0|nice value of the loop nodes' processes (-20..19)"
   "lockstep_autostart|true|lockstep: start at once; false: the driver waits for a /hmt/start call"
   "record|false|true: start the recorder (rosbag2 bag, MCAP storage)"
@@ -34,6 +35,7 @@ declare -A CHOICES=(
   [control_level]="US CCS CCPM"
   [allocation_strategy]="ga exact fixed"
   [clock_mode]="lockstep realtime"
+  [allocation_profile]="recommended paper custom"
   [allocation_warm_start]="true false"
   [lockstep_autostart]="true false"
 )
@@ -195,6 +197,7 @@ if [ "${arg[record]}" = true ]; then
     metadata.control_level "${arg[control_level]}" \
     metadata.allocation_strategy "${arg[allocation_strategy]}" \
     metadata.allocation_seed "${arg[allocation_seed]}" \
+    metadata.allocation_profile "${arg[allocation_profile]}" \
     metadata.allocation_warm_start "${arg[allocation_warm_start]}" \
     metadata.allocation_change_weight "${arg[allocation_change_weight]}" \
     metadata.clock_mode "${arg[clock_mode]}" \
@@ -238,6 +241,7 @@ start hybrid_mt_ga mu_allocator mu_allocator "${machine[@]}" \
     machine_file "${arg[machine_file]}" \
     strategy "${arg[allocation_strategy]}" \
     seed "${arg[allocation_seed]}" \
+    profile "${arg[allocation_profile]}" \
     warm_start "${arg[allocation_warm_start]}" \
     change_weight "${arg[allocation_change_weight]}")"
 

@@ -44,6 +44,17 @@ def test_the_defaults_pass():
     preflight(trajectory="one", clock_mode="realtime", allocation_strategy="exact")
 
 
+def test_the_allocation_profile_reaches_the_allocator_and_the_recorder():
+    variables, nodes = parse_launch(default_launch_file(), {"record": "true"})
+    assert variables["allocation_profile"] == "recommended"  # the default (issue 26)
+    params = {spec.name: dict(spec.params) for spec in nodes}
+    assert params["mu_allocator"]["profile"] == "recommended"
+    assert params["recorder"]["metadata.allocation_profile"] == "recommended"
+    preflight(allocation_profile="paper")
+    preflight(allocation_profile="custom", allocation_warm_start="true")
+    preflight(allocation_profile="custom", allocation_change_weight="30.0")
+
+
 def test_a_good_csv_trajectory_with_gains_passes(tmp_path):
     preflight(trajectory=write_csv(tmp_path / "ok.csv", csv_rows()), gains_file=gains())
 
@@ -68,6 +79,22 @@ def bad_settings(tmp_path: Path) -> list[tuple[dict[str, str], str, str]]:
         ({"allocation_seed": "-1"}, "allocation_seed", "integer in 0..2147483647"),
         ({"process_niceness": "-30"}, "process_niceness", "integer in -20..19"),
         ({"allocation_change_weight": "nan"}, "allocation_change_weight", "number in 0..1e+06"),
+        (
+            {"allocation_profile": "Paper"},
+            "allocation_profile",
+            "must be one of recommended, paper, custom",
+        ),
+        # The custom profile's options with another profile: refused, not ignored.
+        (
+            {"allocation_warm_start": "true"},
+            "mu_allocator",
+            "warm_start = true: used only with profile 'custom', not 'recommended'",
+        ),
+        (
+            {"allocation_profile": "paper", "allocation_change_weight": "30.0"},
+            "mu_allocator",
+            "allocation_profile:=custom",
+        ),
         ({"gains_file": str(tmp_path / "missing.yaml")}, "gains_file", "no such gains file"),
         ({"gains_file": str(not_yaml)}, "gains_file", "not valid YAML"),
         ({"machine_file": str(tmp_path / "none.yaml")}, "machine_file", "no such machine file"),

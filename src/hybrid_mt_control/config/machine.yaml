@@ -34,6 +34,9 @@ ik_splitter:
     allocation_input: command     # what mu is computed for: command (Sec. 4.3 step 5) or reference
     split: plant_normalised       # platform's x-y share: plant_normalised or literal (Eq. 24-26)
     platform_xy_band_mm: 10.0     # the allocation keeps the platform's x-y offset within this, mm
+mu_allocator:
+  ros__parameters:
+    profile: recommended          # online GA: recommended (warm start, w 1000), paper (Table 8) or custom
 # Not parameters of any node (no node has this name): what the machine is, read by
 # MachineConfig for the kinematics and the simulator.
 hybrid_mt_machine:

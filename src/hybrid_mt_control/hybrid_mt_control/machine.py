@@ -16,6 +16,7 @@ import yaml
 
 from hybrid_mt_control.allocation_split import ALLOCATION_INPUTS, SPLITS
 from hybrid_mt_control.kinematics import PAIRINGS, PlatformGeometry
+from hybrid_mt_control.node_cli import ALLOCATION_PROFILES
 
 __all__ = ["MachineConfig", "MachineConfigError", "default_machine_file", "load_machine"]
 
@@ -66,6 +67,7 @@ _FIELDS = (
     ("ik_splitter", "allocation_input", "allocation_input", str, None, False),
     ("ik_splitter", "split", "split", str, None, False),
     ("ik_splitter", "platform_xy_band_mm", "platform_xy_band_mm", float, 0.0, True),
+    ("mu_allocator", "profile", "allocation_profile", str, None, False),
     ("hybrid_mt_machine", "base_radius_mm", "base_radius_mm", float, 0.0, True),
     ("hybrid_mt_machine", "platform_radius_mm", "platform_radius_mm", float, 0.0, True),
     ("hybrid_mt_machine", "joint_separation_deg", "joint_separation_deg", float, 0.0, True),
@@ -130,6 +132,7 @@ class MachineConfig:
     allocation_input: str
     split: str
     platform_xy_band_mm: float
+    allocation_profile: str
     base_radius_mm: float
     platform_radius_mm: float
     joint_separation_deg: float
@@ -190,14 +193,15 @@ class MachineConfig:
                 f"{source}: hybrid_mt_machine.ros__parameters.pairing must be one "
                 f"of {sorted(PAIRINGS)}, got {values['pairing']!r}"
             )
-        for section, key, choices in (
-            ("ik_splitter", "allocation_input", ALLOCATION_INPUTS),
-            ("ik_splitter", "split", SPLITS),
+        for section, key, attribute, choices in (
+            ("ik_splitter", "allocation_input", "allocation_input", ALLOCATION_INPUTS),
+            ("ik_splitter", "split", "split", SPLITS),
+            ("mu_allocator", "profile", "allocation_profile", ALLOCATION_PROFILES),
         ):
-            if values[key] not in choices:
+            if values[attribute] not in choices:
                 raise MachineConfigError(
                     f"{source}: {section}.ros__parameters.{key} must be one of "
-                    f"{list(choices)}, got {values[key]!r}"
+                    f"{list(choices)}, got {values[attribute]!r}"
                 )
         if values["plants"] not in PLANT_SETS:
             raise MachineConfigError(

@@ -29,6 +29,11 @@ def test_the_shipped_machine_is_the_papers():
     assert machine.plants == "paper"
 
 
+def test_the_shipped_machine_runs_the_recommended_allocation_ga():
+    # Not the paper's Table 8 GA: the options measured to do less harm (docs/allocation.md).
+    assert MachineConfig.load().allocation_profile == "recommended"
+
+
 @pytest.mark.parametrize(
     "section, key, value, words",
     [
@@ -47,6 +52,8 @@ def test_the_shipped_machine_is_the_papers():
         ("hybrid_mt_machine", "plants", "mine", "plants must be one of"),
         ("ik_splitter", "split", "normalised", "ik_splitter.ros__parameters.split must be one of"),
         ("ik_splitter", "allocation_input", "plan", "allocation_input must be one of"),
+        ("mu_allocator", "profile", "best", "mu_allocator.ros__parameters.profile must be one of"),
+        ("mu_allocator", "profile", None, "mu_allocator.ros__parameters.profile is missing"),
         (
             "hybrid_mt_machine",
             "stroke_min_mm",

@@ -87,6 +87,7 @@ from hybrid_mt_ga.objective import (
 __all__ = [
     "GAOptions",
     "PAPER_GA_OPTIONS",
+    "PROFILES",
     "RECOMMENDED_GA_OPTIONS",
     "STRATEGIES",
     "XY_STEP_THRESHOLD_MM",
@@ -96,6 +97,7 @@ __all__ = [
     "base_step",
     "compile_kernels",
     "exact_mu",
+    "ga_options_for_profile",
     "ga_rng",
     "make_allocator",
     "platform_step",
@@ -161,9 +163,38 @@ class GAOptions(NamedTuple):
 
 
 PAPER_GA_OPTIONS = GAOptions()
-#: What the demo runs and docs/allocation.md recommends: of the weights tried (0, 30, 100, 300,
-#: 1000, 3000) the one least harmful over the paper's three trajectories and two of our own.
+#: The graph's default (mu_allocator profile recommended) and what docs/allocation.md
+#: recommends: of the weights tried (0, 30, 100, 300, 1000, 3000) the one least harmful over the
+#: paper's three trajectories and two of our own.
 RECOMMENDED_GA_OPTIONS = GAOptions(warm_start=True, change_weight=1000.0)
+
+#: mu_allocator's ``profile`` (launch argument allocation_profile), the default first.
+PROFILES = ("recommended", "paper", "custom")
+
+
+def ga_options_for_profile(
+    profile: str, warm_start: bool = False, change_weight: float = 0.0
+) -> GAOptions:
+    """The GA options of ``profile``: recommended -> RECOMMENDED_GA_OPTIONS, paper ->
+    PAPER_GA_OPTIONS, custom -> GAOptions(warm_start, change_weight).
+
+    ``warm_start`` and ``change_weight`` are custom's alone: another profile with either of them
+    set off its default is refused rather than run as a GA nobody asked for. ValueError names
+    the field and the rule."""
+    if profile not in PROFILES:
+        choices = ", ".join(repr(p) for p in PROFILES)
+        raise ValueError(f"profile = {profile!r}: must be one of {choices}")
+    options = GAOptions(warm_start, change_weight).check()
+    if profile == "custom":
+        return options
+    if options.warm_start:
+        raise ValueError(f"warm_start = true: used only with profile 'custom', not {profile!r}")
+    if options.change_weight != 0.0:
+        raise ValueError(
+            f"change_weight = {change_weight!r}: used only with profile 'custom', not {profile!r}"
+        )
+    return RECOMMENDED_GA_OPTIONS if profile == "recommended" else PAPER_GA_OPTIONS
+
 
 # --------------------------------------------------------------------------------------------
 # Validation

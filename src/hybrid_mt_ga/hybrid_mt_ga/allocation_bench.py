@@ -471,7 +471,8 @@ def figures(quick: bool = False) -> list[dict]:
             "ms",
             "<= 0.3 ms",
             ga["median_s"] <= 3e-4,
-            note="Table 8 GA (engine.run_ga), 200 evaluations, allocate() call",
+            note="Table 8 GA (engine.run_ga, allocation_profile paper), 200 evaluations, "
+            "allocate() call",
         ),
         _figure(
             "allocation.ga_per_call_p99",
@@ -486,7 +487,8 @@ def figures(quick: bool = False) -> list[dict]:
             "ms",
             "<= 0.3 ms",
             options["median_s"] <= 3e-4,
-            note=f"the GA with {RECOMMENDED_GA_OPTIONS.describe()} (the recommended options)",
+            note=f"the GA with {RECOMMENDED_GA_OPTIONS.describe()} (allocation_profile "
+            "recommended, the graph's default)",
         ),
         _figure(
             "allocation.ga_options_per_call_p99",

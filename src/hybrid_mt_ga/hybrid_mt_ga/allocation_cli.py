@@ -2,8 +2,9 @@
 
 For trajectories one and three (two has no x-y motion: the allocation is irrelevant there) it
 runs the in-process closed loop at the CCPM level with the tuned gains, without allocation
-(mu = (1, 1)), with the paper's online GA (Table 8) and with the exact optimum, and writes to
---output-dir (default out/allocation):
+(mu = (1, 1)), with the paper's online GA (Table 8; mu_allocator's profile paper, not the graph's
+default recommended) and with the exact optimum, and writes to --output-dir (default
+out/allocation):
 
     allocation_tables.md   IAE and Er,max (position, orientation) per strategy, the form of
                            Tables 9-11, with the paper's values beside them
@@ -88,7 +89,7 @@ def main(argv=None) -> int:
     import numpy as np
 
     from hybrid_mt_control.trajectories import paper_trajectory
-    from hybrid_mt_ga.allocation import make_allocator
+    from hybrid_mt_ga.allocation import PAPER_GA_OPTIONS, make_allocator
     from hybrid_mt_ga.closed_loop import MachineModel, simulate
     from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
 
@@ -100,7 +101,8 @@ def main(argv=None) -> int:
     lines = [
         "# Motion allocation (form of Tables 9, 10, 11)",
         "",
-        f"In-process closed loop, CCPM gains from {gains_dir}, GA seed {args.seed}.",
+        f"In-process closed loop, CCPM gains from {gains_dir}, GA seed {args.seed}. GA = the "
+        "paper's GA (Table 8; allocation_profile paper, not the graph's default recommended).",
         "",
     ]
     for name in ("one", "three"):
@@ -112,7 +114,8 @@ def main(argv=None) -> int:
         trajectory = paper_trajectory(name)
         runs = {}
         for strategy, _label in STRATEGIES:
-            res = simulate(trajectory, gains, machine, make_allocator(strategy, seed=args.seed))
+            allocator = make_allocator(strategy, seed=args.seed, ga_options=PAPER_GA_OPTIONS)
+            res = simulate(trajectory, gains, machine, allocator)
             runs[strategy] = res
             np.savetxt(
                 out / f"mu_{name}_{strategy}.csv",

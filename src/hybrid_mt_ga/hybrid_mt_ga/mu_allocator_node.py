@@ -6,8 +6,9 @@ platform pose it returns (mu_x, mu_y) minimising the platform's leg motion, comp
 
 Parameters: ``strategy`` (ga, exact, fixed; a request may name another), ``seed`` (with the
 request's step index it fixes the GA's random stream, so answers do not depend on call order),
-``fixed_mu`` (the constant of "fixed"), and the GA's departures from the paper, off by default
-(``warm_start``, ``change_weight``: ``allocation.GAOptions``; they use the request's previous
+``fixed_mu`` (the constant of "fixed"), and the GA's options: ``profile`` recommended (the
+default, machine.yaml), paper or custom, whose ``warm_start`` and ``change_weight`` are read
+only then (``allocation.ga_options_for_profile``; the departures use the request's previous
 mu). A malformed request (non-finite numbers, unknown
 strategy) is answered with success = false and the reason; the node keeps serving.
 """
@@ -31,7 +32,12 @@ from hybrid_mt_control.graph_interface import (
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_control.validation import validate_allocation_request
-from hybrid_mt_ga.allocation import STRATEGIES, GAOptions, allocate, compile_kernels
+from hybrid_mt_ga.allocation import (
+    STRATEGIES,
+    allocate,
+    compile_kernels,
+    ga_options_for_profile,
+)
 from hybrid_mt_ga.node_cli import MU_ALLOCATOR
 from hybrid_mt_msgs.srv import AllocateMotion
 
@@ -44,9 +50,11 @@ class MuAllocator(Node):
         self.strategy = values["strategy"]
         self.seed = values["seed"]
         self.fixed_mu = list(values["fixed_mu"])
-        self.ga_options = GAOptions(values["warm_start"], values["change_weight"])
+        self.profile = values["profile"]
         try:
-            self.ga_options.check()
+            self.ga_options = ga_options_for_profile(
+                self.profile, values["warm_start"], values["change_weight"]
+            )
         except ValueError as exc:
             raise ValueError(f"parameter {exc}") from None
         machine = load_machine(values["machine_file"])
@@ -65,7 +73,8 @@ class MuAllocator(Node):
         )
         departures = self.ga_options.describe() or "the paper's GA"
         self.get_logger().info(
-            f"mu_allocator ready: strategy {self.strategy}, seed {self.seed}, {departures}"
+            f"mu_allocator ready: strategy {self.strategy}, seed {self.seed}, "
+            f"profile {self.profile} ({departures})"
         )
 
     def on_request(self, request: AllocateMotion.Request, response: AllocateMotion.Response):
@@ -136,6 +145,7 @@ class MuAllocator(Node):
                 status,
                 {
                     "strategy": self.strategy,
+                    "ga_profile": self.profile,
                     "ga_departures": self.ga_options.describe() or "none (the paper's GA)",
                     "requests_served": str(self.served),
                     "requests_rejected": str(self.rejected),

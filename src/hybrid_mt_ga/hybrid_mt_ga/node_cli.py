@@ -7,15 +7,20 @@ module runs. The nodes declare their parameters from these tables.
 
 from __future__ import annotations
 
-from hybrid_mt_control.node_cli import ALLOCATION_STRATEGIES, MACHINE_FILE, PROCESS_NICENESS
+from hybrid_mt_control.node_cli import (
+    ALLOCATION_PROFILES,
+    ALLOCATION_STRATEGIES,
+    MACHINE_FILE,
+    PROCESS_NICENESS,
+)
 from hybrid_mt_control.node_parameters import NodeSpec, Param, launch
 
 MU_ALLOCATOR = NodeSpec(
     executable="mu_allocator",
     package="hybrid_mt_ga",
     summary="The allocation service: for each period's motion, the mu = (mu_x, mu_y) that "
-    "shares the x-y motion between the hexapod and the XY base (Eq. 14, the paper's GA, the "
-    "exact optimum or a fixed value).",
+    "shares the x-y motion between the hexapod and the XY base (Eq. 14: the GA, by default "
+    "with the recommended options, the exact optimum or a fixed value).",
     topics=(
         "serves /hmt/allocate_motion (hybrid_mt_msgs/AllocateMotion)",
         "publishes /diagnostics",
@@ -46,16 +51,26 @@ MU_ALLOCATOR = NodeSpec(
             high=1.0,
         ),
         Param(
+            "profile",
+            "string",
+            "the GA's options: recommended (warm start, mu-change penalty w = 1000: "
+            "allocation.RECOMMENDED_GA_OPTIONS), paper (Table 8 as published) or custom "
+            "(warm_start and change_weight below)",
+            machine="mu_allocator.profile",
+            choices=ALLOCATION_PROFILES,
+        ),
+        Param(
             "warm_start",
             "bool",
-            "GA: the previous mu and (1, 1) in the initial population (not the paper's)",
+            "GA, profile custom only: the previous mu and (1, 1) in the initial population "
+            "(not the paper's)",
             default=False,
         ),
         Param(
             "change_weight",
             "double",
-            "GA: weight of the penalty on |mu(n) - mu(n-1)| times the step, added to Eq. 14 "
-            "(0: the paper's)",
+            "GA, profile custom only: weight of the penalty on |mu(n) - mu(n-1)| times the "
+            "step, added to Eq. 14 (0: the paper's)",
             default=0.0,
             low=0.0,
             high=1e6,

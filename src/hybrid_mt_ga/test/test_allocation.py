@@ -14,6 +14,8 @@ from hybrid_mt_control.kinematics import PlatformGeometry, check_pose, inverse_k
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga import allocation
 from hybrid_mt_ga.allocation import (
+    PAPER_GA_OPTIONS,
+    RECOMMENDED_GA_OPTIONS,
     XY_STEP_THRESHOLD_MM,
     AllocationResult,
     GAOptions,
@@ -21,6 +23,7 @@ from hybrid_mt_ga.allocation import (
     allocation_objective,
     base_step,
     exact_mu,
+    ga_options_for_profile,
     ga_rng,
     make_allocator,
     platform_step,
@@ -666,6 +669,42 @@ def test_bad_ga_options_are_refused(options, words):
         make_allocator("ga", ga_options=options)
     with pytest.raises(ValueError, match="previous_mu"):
         allocate("ga", STEP, POSE, previous_mu=(1.5, 1.0))
+
+
+@pytest.mark.parametrize(
+    "profile, warm_start, change_weight, expected",
+    [
+        ("recommended", False, 0.0, RECOMMENDED_GA_OPTIONS),
+        ("paper", False, 0.0, PAPER_GA_OPTIONS),
+        ("custom", False, 0.0, PAPER_GA_OPTIONS),
+        ("custom", True, 30.0, GAOptions(True, 30.0)),
+        ("custom", False, 1000.0, GAOptions(False, 1000.0)),
+    ],
+)
+def test_a_profile_gives_its_ga_options(profile, warm_start, change_weight, expected):
+    assert ga_options_for_profile(profile, warm_start, change_weight) == expected
+
+
+def test_the_first_profile_is_the_recommended_one():
+    assert allocation.PROFILES[0] == "recommended"
+    assert ga_options_for_profile(allocation.PROFILES[0]) == RECOMMENDED_GA_OPTIONS
+
+
+@pytest.mark.parametrize(
+    "arguments, words",
+    [
+        (("best",), "profile = 'best': must be one of 'recommended', 'paper', 'custom'"),
+        (("Paper",), "profile = 'Paper'"),
+        (("recommended", True), "warm_start = true: used only with profile 'custom'"),
+        (("paper", False, 30.0), "change_weight = 30.0: used only with profile 'custom', not"),
+        (("custom", False, -1.0), "change_weight must be a finite number >= 0"),
+        (("custom", "yes"), "warm_start must be true or false"),
+    ],
+)
+def test_a_bad_profile_or_a_custom_option_with_another_profile_is_refused(arguments, words):
+    with pytest.raises(ValueError) as refused:
+        ga_options_for_profile(*arguments)
+    assert words in str(refused.value) and "\n" not in str(refused.value)
 
 
 def test_a_stateful_allocator_gives_each_member_what_allocate_gives_with_its_previous_mu():

@@ -138,6 +138,8 @@ def read_bag(path: Path) -> RunData:
     strategy = custom.get("hmt.allocation_strategy") or (
         "fixed" if np.all(mu == 1.0) else "unknown"
     )
+    if strategy == "ga":
+        _check_papers_ga(path, custom)
     if "hmt.gains" in custom:
         # The recorder's copy of the run's gains file (recorder_node.gains_from_file).
         gains = gains_from_parameters(
@@ -192,6 +194,28 @@ def read_bag(path: Path) -> RunData:
             f"controller's running IAE {final.iae_position_mm} differs from the series mean"
         )
     return run
+
+
+def _check_papers_ga(path: Path, custom: dict) -> None:
+    """The report's GA runs are the paper's (Tables 9-11): a bag whose GA ran other options
+    (the graph's default, allocation_profile recommended, among them) is refused. A bag from
+    before allocation_profile ran the warm_start / change_weight it records (off by default)."""
+    from hybrid_mt_ga.allocation import PAPER_GA_OPTIONS, ga_options_for_profile
+
+    profile = custom.get("hmt.allocation_profile", "custom")
+    try:
+        options = ga_options_for_profile(
+            profile,
+            custom.get("hmt.allocation_warm_start", "false").lower() == "true",
+            float(custom.get("hmt.allocation_change_weight", "0.0")),
+        )
+    except ValueError as error:
+        raise ReportError(f"{path}: custom_data: {error}") from None
+    if options != PAPER_GA_OPTIONS:
+        raise ReportError(
+            f"{path}: its GA ran allocation_profile {profile} ({options.describe()}); the "
+            "report's Tables 9-11 are the paper's GA (allocation_profile paper)"
+        )
 
 
 # -- recording graph runs for the report ----------------------------------------------------
@@ -346,6 +370,7 @@ def record_graph_runs(
                     "trajectory": spec.trajectory,
                     "control_level": spec.level,
                     "allocation_strategy": spec.strategy,
+                    "allocation_profile": "paper",  # Tables 9-11: the paper's GA
                     "clock_mode": "lockstep",
                     "gains_file": str(gains_file.resolve()),
                     "allocation_seed": str(seed),

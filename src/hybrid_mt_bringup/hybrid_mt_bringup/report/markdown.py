@@ -180,8 +180,8 @@ def markdown(report: dict, runs: dict) -> str:
         "## Motion allocation (Tables 9, 10, 11)",
         "",
         "Without allocation mu = (1, 1); GA = the paper's online GA (Table 8: 2 x 10 bits, "
-        "population 20, "
-        "10 generations); exact = the true minimiser of the leg motion (Eq. 14) at the same "
+        "population 20, 10 generations; allocation_profile paper, not the graph's default "
+        "recommended); exact = the true minimiser of the leg motion (Eq. 14) at the same "
         "state. "
         "'mu != 1': share of the steps with an x-y part where mu differs from (1, 1); 'leg "
         "motion': "
@@ -219,10 +219,11 @@ def markdown(report: dict, runs: dict) -> str:
         "plants' velocity gains and leaves it alone. The gains are tuned at mu = (1, 1), "
         "the paper's procedure, with one rule added (docs/tuning.md): every candidate must also "
         "run under constant mu = 0.5 and 0 without diverging or holding. Eq. 14 minimises leg "
-        "motion step by step, not the contour error: this report runs the paper's GA, which "
-        "raises Er,max here. The GA with a warm start and a penalty on mu changes "
-        "(allocation.RECOMMENDED_GA_OPTIONS, what make demo runs) does no harm on the paper's "
-        "trajectories over 8 seeds; the study over readings, options, GA seeds and tuning "
+        "motion step by step, not the contour error: this report runs the paper's GA "
+        "(allocation_profile paper), which raises Er,max here. The GA with a warm start and a "
+        "penalty on mu changes (allocation_profile recommended, the graph's default and what "
+        "make demo runs beside the paper's) does no harm on the paper's trajectories over 8 "
+        "seeds; the study over readings, options, GA seeds and tuning "
         "seeds is docs/allocation.md (python -m hybrid_mt_ga.allocation_study).",
     ]
     if diag:

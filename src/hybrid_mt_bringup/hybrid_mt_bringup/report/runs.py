@@ -235,7 +235,8 @@ def gains_lists(gains) -> dict:
 
 def simulate_run(spec: RunSpec, gains, duration_s: float, seed: int) -> RunData:
     """One run of the in-process simulator (closed_loop.simulate) with the allocator the graph's
-    mu_allocator uses (allocation.allocate, per step, seed and step index)."""
+    mu_allocator uses (allocation.allocate, per step, seed and step index), the GA being the
+    paper's (the defaults of allocate: mu_allocator's profile paper), as Tables 9-11 are."""
     from hybrid_mt_control.trajectories import paper_trajectory
     from hybrid_mt_ga.allocation import allocate
     from hybrid_mt_ga.closed_loop import MachineModel, simulate
@@ -401,7 +402,7 @@ def workspace_band_diagnostic(tuning: dict) -> list[dict]:
     allocators = (
         ("exact", lambda: make_allocator("exact")),
         (
-            "GA, recommended",
+            "GA, allocation_profile recommended",
             lambda: make_allocator("ga", seed=1, ga_options=RECOMMENDED_GA_OPTIONS),
         ),
     )
