@@ -256,14 +256,32 @@ def test_a_bad_argument_is_refused_in_one_line(items, names, tmp_path):
     assert len(done.stderr.splitlines()) == 1 and names in done.stderr, done.stderr
 
 
-def test_a_csv_trajectory_needs_its_gains_file(tmp_path):
+def test_a_csv_trajectory_without_gains_file_takes_the_general_set(tmp_path):
     csv = tmp_path / "path.csv"
     csv.write_text("t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad\n0,0,0,0,0,0,0\n")
+    # Not refused for its gains: the next check (the machine file, here missing) is the one.
     done = subprocess.run(
-        ["bash", str(SCRIPT), f"trajectory:={csv}"], capture_output=True, text=True
+        ["bash", str(SCRIPT), f"trajectory:={csv}", "machine_file:=/nonexistent/machine.yaml"],
+        capture_output=True,
+        text=True,
     )
     assert done.returncode == 2, done
-    assert "gains_file:=" in done.stderr and len(done.stderr.splitlines()) == 1, done.stderr
+    assert len(done.stderr.splitlines()) == 1 and "machine_file:=" in done.stderr, done.stderr
+    # Where the general set is missing, its path is what the refusal names.
+    share = tmp_path / "prefix" / "share"
+    (share / "ament_index/resource_index/packages").mkdir(parents=True)
+    (share / "ament_index/resource_index/packages/hybrid_mt_bringup").write_text("")
+    env = dict(os.environ, AMENT_PREFIX_PATH=f"{tmp_path / 'prefix'}")
+    machine = Path(get_package_share_directory("hybrid_mt_control")) / "config/machine.yaml"
+    done = subprocess.run(
+        ["bash", str(SCRIPT), f"trajectory:={csv}", f"machine_file:={machine}"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert done.returncode == 2, done
+    general = share / "hybrid_mt_bringup/config/gains_general.yaml"
+    assert f"gains_file:='{general}': no such gains file" in done.stderr, done.stderr
 
 
 def test_a_value_outside_the_launch_files_choices_is_refused():

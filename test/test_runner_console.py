@@ -63,7 +63,6 @@ def test_bad_settings_are_refused_in_one_line_before_any_node_starts(ros_env, ob
             ],
             "traj",
         ),
-        ([f"trajectory:={write_csv(tmp_path / 'ok.csv')}"], "gains_file"),
         # Gains without a stability certificate (issue 25): the fixture of commit 2884bd6.
         ([f"gains_file:={UNCERTIFIED}"], "gains_file"),
         (["allocation_strategy:=best"], "allocation_strategy"),

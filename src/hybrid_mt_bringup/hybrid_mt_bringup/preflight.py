@@ -179,13 +179,11 @@ def check_launch_arguments(
     variables: dict[str, str],
     declared: dict[str, LaunchArgument],
     nodes=(),
-    given=frozenset(),
 ) -> None:
     """Raise :class:`PreflightError` for the first launch argument the graph cannot run with.
 
     ``variables``: the resolved arguments (runner.parse_launch); ``declared``: the launch file's
-    argument entries; ``nodes``: the runner's NodeSpecs, whose executables must be installed;
-    ``given``: the names of the arguments the user gave (the others are defaults).
+    argument entries; ``nodes``: the runner's NodeSpecs, whose executables must be installed.
     """
     for name, argument in declared.items():
         if name in variables:
@@ -216,12 +214,9 @@ def check_launch_arguments(
             f"not one of {', '.join(PAPER_TRAJECTORIES)} and no such CSV file or part program",
         )
     machine_path = _existing_file(variables, "machine_file", "machine")
+    # Given or the launch file's default (a paper trajectory's shipped file, else the general
+    # set): certified on this run's path below either way.
     gains_path = variables.get("gains_file", "")
-    if trajectory not in PAPER_TRAJECTORIES and "gains_file" not in given:
-        raise PreflightError(
-            "gains_file: not given; a CSV trajectory or part program has no shipped gains: "
-            "give gains_file:=<file> (tune_offline --trajectory <file> writes one)"
-        )
     if not Path(gains_path).is_file():
         raise _refuse("gains_file", gains_path, "no such gains file")
     _node_parameters(nodes, machine_path)

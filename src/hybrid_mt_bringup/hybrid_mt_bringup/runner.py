@@ -60,6 +60,10 @@ def _safe_eval(expression: str):
         ast.UnaryOp,
         ast.IfExp,
         ast.Constant,
+        ast.List,  # membership in a list of literals (the gains_file default)
+        ast.Load,
+        ast.In,
+        ast.NotIn,
         ast.Eq,
         ast.NotEq,
         ast.And,
@@ -432,9 +436,7 @@ def main(argv=None) -> int:
         variables, nodes = parse_launch(launch_file, overrides)
         from hybrid_mt_bringup.preflight import check_launch_arguments
 
-        check_launch_arguments(
-            variables, declared_arguments(launch_file), nodes, given=frozenset(overrides)
-        )
+        check_launch_arguments(variables, declared_arguments(launch_file), nodes)
     except (LaunchError, PreflightError, OSError, KeyError) as exc:
         print(f"runner: error: {exc}", file=sys.stderr)
         return 2

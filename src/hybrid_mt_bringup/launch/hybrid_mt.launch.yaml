@@ -15,9 +15,11 @@ launch:
         choice: [{value: lockstep}, {value: realtime}]}
 - arg: {name: driver_package, default: "hybrid_mt_sim", description: "package of the card driver"}
 - arg: {name: driver_executable, default: "pci8134_sim", description: "card driver executable"}
-- arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_$(var trajectory).yaml",
+# The gains default: the shipped file of a paper trajectory (gains_one.yaml ...), else the shipped
+# general set (gains_general.yaml) for a CSV trajectory or a part program.
+- arg: {name: gains_file, default: "$(find-pkg-share hybrid_mt_bringup)/config/gains_$(eval '\"$(var trajectory)\" if \"$(var trajectory)\" in [\"one\", \"two\", \"three\"] else \"general\"').yaml",
         description: "ROS parameter YAML with the ccpm_controller gains (tune_offline writes it); the
-          default is the shipped file of a paper trajectory: give one for a CSV trajectory or a part program"}
+          default is the shipped file of a paper trajectory, gains_general.yaml for a CSV trajectory or a part program"}
 - arg: {name: machine_file, default: "$(find-pkg-share hybrid_mt_control)/config/machine.yaml",
         description: "the machine description (periods, limits, scales, geometry): passed to every
           node as parameters and as its machine_file, whose limits no parameter may exceed"}

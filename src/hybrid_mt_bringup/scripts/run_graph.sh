@@ -19,7 +19,7 @@ ARGUMENTS=(
   "clock_mode|lockstep|lockstep (sim driver owns /clock) or realtime"
   "driver_package|hybrid_mt_sim|package of the card driver"
   "driver_executable|pci8134_sim|card driver executable"
-  "gains_file|\$(find-pkg-share hybrid_mt_bringup)/config/gains_\$(var trajectory).yaml|ccpm_controller gains (ROS parameter YAML, tune_offline writes it); give one for a CSV trajectory or a part program"
+  "gains_file|\$(find-pkg-share hybrid_mt_bringup)/config/gains_\$(eval '\"\$(var trajectory)\" if \"\$(var trajectory)\" in [\"one\", \"two\", \"three\"] else \"general\"').yaml|ccpm_controller gains (ROS parameter YAML, tune_offline writes it); default: a paper trajectory's shipped file, gains_general.yaml for a CSV trajectory or a part program"
   "machine_file|\$(find-pkg-share hybrid_mt_control)/config/machine.yaml|the machine description, given to every node"
   "allocation_seed|1|seed of the online GA's random streams"
   "allocation_profile|recommended|online GA's options: recommended (warm start, w = 1000), paper (Table 8) or custom"
@@ -91,17 +91,17 @@ package_prefix() {
 }
 
 trajectory=${arg[trajectory]}
+# The default gains: a paper trajectory's shipped file, else the shipped general set.
 case "$trajectory" in
-  one | two | three) ;;
+  one | two | three) gains_name=$trajectory ;;
   *)
     [ -f "$trajectory" ] || fail "trajectory:='$trajectory': not one of one, two, three and no such CSV file"
-    # The shipped gains are tuned for the paper trajectories only.
-    [ -v "given[gains_file]" ] || fail "trajectory:='$trajectory' is a CSV trajectory or part program: give its gains with gains_file:=... (e.g. tune_offline's output)"
+    gains_name=general
     ;;
 esac
 if [ ! -v "given[gains_file]" ]; then
   prefix=$(package_prefix hybrid_mt_bringup)
-  arg[gains_file]="$prefix/share/hybrid_mt_bringup/config/gains_$trajectory.yaml"
+  arg[gains_file]="$prefix/share/hybrid_mt_bringup/config/gains_$gains_name.yaml"
 fi
 if [ ! -v "given[machine_file]" ]; then
   prefix=$(package_prefix hybrid_mt_control)

@@ -32,7 +32,7 @@ def write_csv(path: Path, rows: list[str]) -> str:
 def preflight(**overrides: str) -> None:
     launch = default_launch_file()
     variables, nodes = parse_launch(launch, overrides)
-    check_launch_arguments(variables, declared_arguments(launch), nodes, frozenset(overrides))
+    check_launch_arguments(variables, declared_arguments(launch), nodes)
 
 
 def gains() -> str:
@@ -57,6 +57,25 @@ def test_the_allocation_profile_reaches_the_allocator_and_the_recorder():
 
 def test_a_good_csv_trajectory_with_gains_passes(tmp_path):
     preflight(trajectory=write_csv(tmp_path / "ok.csv", csv_rows()), gains_file=gains())
+
+
+def test_without_gains_file_a_paper_trajectory_runs_its_gains_and_others_the_general_set(
+    tmp_path,
+):
+    config = Path(default_launch_file()).parents[1] / "config"
+    program = Path(__file__).resolve().parents[3] / "examples/programs/pocket.ngc"
+    for trajectory, name in [
+        ("one", "gains_one.yaml"),
+        ("three", "gains_three.yaml"),
+        (write_csv(tmp_path / "ok.csv", csv_rows()), "gains_general.yaml"),
+        (str(program), "gains_general.yaml"),
+    ]:
+        variables, nodes = parse_launch(default_launch_file(), {"trajectory": trajectory})
+        assert variables["gains_file"] == str(config / name), trajectory
+        (controller,) = [spec for spec in nodes if spec.name == "ccpm_controller"]
+        assert str(config / name) in controller.params_files
+    # The general set is certified on the run's path like any gains file.
+    preflight(trajectory=write_csv(tmp_path / "ok.csv", csv_rows()))
 
 
 def bad_settings(tmp_path: Path) -> list[tuple[dict[str, str], str, str]]:
@@ -120,7 +139,6 @@ def bad_settings(tmp_path: Path) -> list[tuple[dict[str, str], str, str]]:
             "trajectory",
             "exceeds stroke max 308.0 mm",
         ),
-        ({"trajectory": write_csv(tmp_path / "ok.csv", csv_rows())}, "gains_file", "not given"),
     ]
 
 
