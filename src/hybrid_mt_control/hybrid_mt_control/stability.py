@@ -565,7 +565,7 @@ def proven(
     :func:`certify`."""
     bounds = _bounds(model, configs, limits)
     if not gains.batch_shape:
-        return bool(np.all(spectral_radii(gains, model, configs) < bounds[:, None]))
+        return np.all(spectral_radii(gains, model, configs) < bounds[:, None], axis=(-2, -1))
     # The gain-margin configurations first, as they fail most; the rest for those that pass.
     stages = [
         [i for i, c in enumerate(configs) if (c.gain_scale != 1.0) == margin]

@@ -6,18 +6,24 @@ Examples:
     tune_offline --paper-tables            # all three paper trajectories, Tables 3/5/7 form
                                            # (the paper's law: --paper-tables implies --law paper)
     tune_offline --trajectory three --law paper   # Kc alone at US, Kp = 0
+    tune_offline --trajectory my_part.ngc --seeds 4    # your own part program
+    tune_offline --trajectory one two three my_part.ngc --name shop   # one set over them all
 
 Writes, under --output-dir (default out/tuning; a new or empty folder, or --force to write
 into an earlier run's, overwriting its files of the same name):
-    gains_<trajectory>.yaml   ROS parameter file for ccpm_controller (``ros__parameters``): the
-                              gains of the best seed
-    tuning_<trajectory>.json  gains, IAE and Er,max per level, evaluations, wall time, seed; with
-                              several seeds every seed's levels and the spread over them
-    tables.md                 (with --paper-tables or several trajectories) the tables in the form
-                              of Tables 3, 5, 7, the spread over seeds, the robustness runs
+    gains_<name>.yaml   ROS parameter file for ccpm_controller (``ros__parameters``): the gains
+                        of the best seed (<name>: the trajectory's, or --name of a family)
+    tuning_<name>.json  gains, IAE and Er,max per level (of a family: each path's and the
+                        worst), evaluations, wall time, seed; with several seeds every seed's
+                        levels and the spread over them
+    tables.md           (with --paper-tables or several trajectories) the tables in the form of
+                        Tables 3, 5, 7, the spread over seeds, the robustness runs
 
 Every argument (numbers, trajectories, the output folder) is checked before the first
-generation; a refusal is one line and exit status 2. Progress goes to stderr: on a terminal a
+generation; a refusal is one line and exit status 2. Gains are written only when usable
+(certified, and no path diverges or holds); otherwise one line says which level found nothing
+and why, nothing is written and the exit status is 1 (--force writes the levels before it, a
+partial result, with a warning). Progress goes to stderr: on a terminal a
 bar per level rewritten in place, otherwise one line per generation (best cost and mean over
 the finite costs, how many members diverged).
 """
@@ -27,10 +33,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -56,6 +63,8 @@ DEFAULT_BITS_PER_GAIN, MAX_BITS_PER_GAIN = 20, 40
 #: genome.GASettings' defaults (Tables 2, 4, 6 of the paper).
 DEFAULT_POPULATION, DEFAULT_GENERATIONS, DEFAULT_PC, DEFAULT_PM = 40, 60, 0.85, 0.006
 PROG = "tune_offline"
+#: What --name may be: it names files.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_+-]+")
 
 
 def summary(outcome: TuningOutcome, settings: GASettings) -> dict:
@@ -86,23 +95,37 @@ def campaign_record(
     """The JSON summary of a tuning (tune_offline's and tune_gains' alike): the best seed's
     levels, the seeds, with several seeds the spread and every seed's levels, the robustness
     runs of the best gains."""
-    from hybrid_mt_ga.tuning import gain_margin, late_command_machine
+    from hybrid_mt_ga.tuning import family, gain_margin, late_command_machine
 
+    paths = family(trajectory)
     best = campaign.best
     record = summary(best, settings)
+    record["family"] = [path.name for path in paths]
+    record["usable"] = best.usable
     record["seeds"] = campaign.seeds
     record["best_seed"] = best.seed
+    record["usable_seeds"] = [o.seed for o in campaign.outcomes if o.usable]
     if len(campaign.outcomes) > 1:
         record["spread"] = campaign.spread()
         record["per_seed"] = [summary(o, settings) for o in campaign.outcomes]
-    record["robustness"] = robustness(best, trajectory, machine) if best.levels else []
+
+    # A family's runs and margins per path, labelled with it.
+    def label(path, run: str) -> str:
+        return run if len(paths) == 1 else f"{path.name}: {run}"
+
+    record["robustness"] = []
     margins = {}
     if best.levels:
-        for mu in MARGIN_MU:
-            margins[f"mu = {mu:g}"] = gain_margin(trajectory, best.gains, machine, mu)
         late = late_command_machine(machine)
-        if late is not None:  # None: a card that latches every period (no late step to model)
-            margins["mu = 1, commands late"] = gain_margin(trajectory, best.gains, late, 1.0)
+        for path in paths:
+            for row in robustness(best, path, machine):
+                record["robustness"].append({**row, "run": label(path, row["run"])})
+            for mu in MARGIN_MU:
+                margins[label(path, f"mu = {mu:g}")] = gain_margin(path, best.gains, machine, mu)
+            if late is not None:  # None: a card that latches every period (no late step)
+                margins[label(path, "mu = 1, commands late")] = gain_margin(
+                    path, best.gains, late, 1.0
+                )
     record["gain_margin"] = margins
     return record
 
@@ -144,6 +167,19 @@ def table_markdown(outcome: TuningOutcome) -> str:
                 f"| {name} | {GAIN_AXES[i]} | {lv.gains.kv[i]:.4g} | {lv.gains.ke[i]:.4g} | "
                 f"{lv.gains.kc[i]:.4g} | {idx} |"
             )
+    if outcome.levels and outcome.levels[-1].per_path:  # a family: each path's figures
+        lines += [
+            "",
+            "| path (CCPM gains above) | IAE pos (mm) | Er,max pos (mm) | IAE ori (rad) | Er,max "
+            "ori (rad) | mean speed (mm/s) |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {row['trajectory']} | {row['iae_position_mm']:.4f} | "
+            f"{row['er_max_position_mm']:.4f} | {row['iae_orientation_rad']:.5f} | "
+            f"{row['er_max_orientation_rad']:.5f} | {row['speed_mm_per_s']:.3g} |"
+            for row in outcome.levels[-1].per_path
+        ]
     bound = sorted({g for lv in outcome.levels for g in lv.gains_on_bound})
     if kp_axes:  # law tracking_p: Kp is not in the paper's tables, so it is listed beside them
         lines += [
@@ -480,7 +516,28 @@ def tuned_law(args: argparse.Namespace) -> str:
     return PAPER_TABLES_LAW if args.paper_tables else args.law
 
 
-def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[SeedCampaign, dict]:
+def refusal_of(outcome: TuningOutcome) -> str:
+    """Why a tuning's gains are not usable, in one line (its first level that is not)."""
+    from hybrid_mt_control.gains import LEVEL_NAMES
+
+    if not outcome.levels:
+        return "no level was tuned"
+    level = next(lv for lv in outcome.levels if not lv.usable)
+    if level.distinct_genomes and not level.certified_genomes:
+        what = f"none of its {level.distinct_genomes} candidates has a stability certificate"
+    elif level.certificate_refusal:
+        what = f"no certificate ({level.certificate_refusal})"
+    else:
+        what = (
+            f"each of its {level.certified_genomes} certified candidates diverged or held on a "
+            "path or a check"
+        )
+    return f"{LEVEL_NAMES[level.level]} found no usable gains: {what}"
+
+
+def run_one(paths, args, machine: MachineModel, out_dir: Path, name: str):
+    """Tune one gains set over ``paths`` (one trajectory or a family) and write its files.
+    Returns (campaign, record), or (campaign, None) when nothing usable was written."""
     from hybrid_mt_control.gains import LEVEL_NAMES, LEVELS
     from hybrid_mt_ga.gains_file import write_gains_file
     from hybrid_mt_ga.genome import GASettings
@@ -498,8 +555,14 @@ def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[See
     seeds = list(range(args.seed, args.seed + args.seeds))
     check = tuple(args.allocation_check)
     law = tuned_law(args)
+    what = (
+        f"trajectory {paths[0].name} ({paths[0].description})"
+        if len(paths) == 1
+        else f"family {name} ({len(paths)} paths: {', '.join(p.name for p in paths)}; the worst "
+        "path's lag counts)"
+    )
     print(
-        f"tuning trajectory {trajectory.name} ({trajectory.description}) up to {args.level}, "
+        f"tuning {what} up to {args.level}, "
         f"law {law}"
         + (" (Kc and Kp at US)" if law == "tracking_p" else " (the paper's: Kp = 0)")
         + ", "
@@ -531,8 +594,11 @@ def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[See
                 notes.append(f"{lv.diverged_generations} generations all diverged")
             if lv.gains_on_bound:
                 notes.append(f"on bound: {', '.join(lv.gains_on_bound)}")
+            if not lv.usable:
+                notes.append("NOT USABLE")
+            worst = "worst path: " if lv.per_path else ""
             figures = (
-                f"IAE {lv.iae_position_mm:.4f} mm / {lv.iae_orientation_rad:.5f} rad "
+                f"{worst}IAE {lv.iae_position_mm:.4f} mm / {lv.iae_orientation_rad:.5f} rad "
                 f"({lv.iae_orientation_ab_rad:.5f} without gamma), Er,max "
                 f"{lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad"
                 if all(
@@ -548,7 +614,7 @@ def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[See
             )
 
     campaign = tune_seeds(
-        trajectory,
+        paths,
         seeds,
         settings,
         on_seed=report_seed,
@@ -566,23 +632,52 @@ def run_one(trajectory, args, machine: MachineModel, out_dir: Path) -> tuple[See
     best = campaign.best
     if len(seeds) > 1:
         print(spread_markdown(campaign))
-    final_level = best.levels[-1].level
-    yaml_path = out_dir / f"gains_{trajectory.name}.yaml"
+        failed = [o.seed for o in campaign.outcomes if not o.usable]
+        if failed and best.usable:
+            print(f"  seeds without usable gains: {', '.join(map(str, failed))}")
+    written = best
+    if not best.usable:
+        partial = best.usable_levels
+        if not (args.force and partial):
+            print(
+                f"{PROG}: nothing usable for {name}: {refusal_of(best)}; nothing written"
+                + (" (--force writes the levels before it)" if partial else ""),
+                file=sys.stderr,
+            )
+            return campaign, None
+        written = replace(best, levels=partial)
+        print(
+            f"{PROG}: warning: partial result for {name} (--force): {refusal_of(best)}; "
+            f"writing the gains of {LEVEL_NAMES[partial[-1].level]}",
+            file=sys.stderr,
+        )
+    final_level = written.levels[-1].level
+    yaml_path = out_dir / f"gains_{name}.yaml"
     write_gains_file(
         yaml_path,
-        best.gains,
+        written.gains,
         final_level,
-        f"CCPM gains tuned by tune_offline on trajectory {trajectory.name}, seed {best.seed}"
+        f"CCPM gains tuned by tune_offline on {what}, seed {best.seed}"
         + (f" (the best of seeds {seeds[0]}..{seeds[-1]})" if len(seeds) > 1 else "")
-        + f", law profile {law}.\nArrays ordered x, y, z, alpha, beta, gamma.",
+        + f", law profile {law}"
+        + ("" if written is best else f", a partial result: {refusal_of(best)}")
+        + ".\nArrays ordered x, y, z, alpha, beta, gamma.",
     )
-    record = campaign_record(campaign, settings, trajectory, machine)
+    record = campaign_record(with_written(campaign, best, written), settings, paths, machine)
     print(robustness_markdown(record["robustness"]))
     print(margin_markdown(record["gain_margin"]))
-    json_path = out_dir / f"tuning_{trajectory.name}.json"
+    json_path = out_dir / f"tuning_{name}.json"
     json_path.write_text(json.dumps(record, indent=2))
     print(f"  wrote {yaml_path} and {json_path} ({time.perf_counter() - started:.1f} s)")
     return campaign, record
+
+
+def with_written(campaign: SeedCampaign, best: TuningOutcome, written: TuningOutcome):
+    """``campaign`` with its best seed's tuning replaced by what is written (a partial)."""
+    if written is best:
+        return campaign
+    outcomes = [written if o is best else o for o in campaign.outcomes]
+    return replace(campaign, outcomes=outcomes)
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -603,8 +698,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=["three"],
         help="one, two, three, CSV paths (t_s,x_mm,...,gamma_rad) or part programs (.ngc); "
-        "several: each is tuned "
-        "and tables.md lists them all",
+        "several: one gains set tuned over them all (a family; its cost is the worst path's, "
+        "each path's cost divided by its mean speed: a lag in s), tables.md lists each path",
     )
     parser.add_argument(
         "--paper-tables",
@@ -664,6 +759,12 @@ def build_parser() -> argparse.ArgumentParser:
         "candidate that diverges or holds so is out",
     )
     parser.add_argument(
+        "--name",
+        default=None,
+        help="name of the files of a tuning over several trajectories (gains_<name>.yaml); "
+        "default: their names joined by '+'",
+    )
+    parser.add_argument(
         "--output-dir",
         type=Path,
         default=Path("out/tuning"),
@@ -672,7 +773,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--force",
         action="store_true",
-        help="write into a non-empty --output-dir, overwriting files of the same name",
+        help="write even so: into a non-empty --output-dir, overwriting files of the same "
+        "name; and when a level finds nothing usable, the levels before it (a partial result; "
+        "without --force nothing is written and the exit status is 1)",
     )
     parser.add_argument(
         "--quiet", action="store_true", help="no per-generation progress on stderr"
@@ -705,13 +808,33 @@ def main(argv=None) -> int:
         trajectories = load_trajectories(specs, machine)
     except (TrajectoryError, ValueError, OSError) as exc:
         return _refuse(f"--trajectory: {exc}")
+    from hybrid_mt_ga.tuning import family_name, path_speed_mm_per_s
+
+    # --paper-tables: each paper trajectory its own gains; otherwise one set over every path.
+    jobs = (
+        [((t,), t.name) for t in trajectories]
+        if args.paper_tables
+        else [(tuple(trajectories), args.name or family_name(trajectories))]
+    )
+    if args.name is not None and args.paper_tables:
+        return _refuse("--name: --paper-tables names each trajectory's files by itself")
+    if args.name is not None and not NAME_PATTERN.fullmatch(args.name):
+        return _refuse(f"--name {args.name!r}: letters, digits, '_', '-' and '+' only")
+    if len(trajectories) > 1 and not args.paper_tables:
+        try:
+            for t in trajectories:
+                path_speed_mm_per_s(t, machine.geometry.platform_radius_mm)
+        except ValueError as exc:
+            return _refuse(f"--trajectory: {exc}")
     problem = output_dir_refusal(args.output_dir, args.force)
     if problem:
         return _refuse(problem)
     try:
-        campaigns = [run_one(t, args, machine, args.output_dir) for t in trajectories]
+        campaigns = [run_one(paths, args, machine, args.output_dir, name) for paths, name in jobs]
     except (TrajectoryError, ValueError, OSError) as exc:
         return _refuse(str(exc))
+    if any(record is None for _c, record in campaigns):
+        return 1  # run_one said why, in one line
     if args.paper_tables or len(specs) > 1:
         path = args.output_dir / "tables.md"
         path.write_text(

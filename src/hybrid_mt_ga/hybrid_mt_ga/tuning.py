@@ -19,16 +19,18 @@ it, the others to hold it (the paper lists zero gains for them, and through the 
 the moved loops then drag them: docs/tuning.md). Ke and Kv are tuned on the moved axes only
 (one: x, y, z; two: alpha, beta; three: x, y, z, alpha, beta), as in Tables 3, 5 and 7.
 
-Stable under any allocation: each candidate is also simulated with the x-y motion routed through
+Stable under any allocation: each candidate that would become the level's best (a cost below the
+lowest so far) is also simulated with the x-y motion routed through
 the legs, constant mu in ``ALLOCATION_CHECK`` (0.5 and 0: half and all of it), with the literal
 split and no platform band whatever the machine's (``stability_check_machine``); one that
 diverges (or holds) under any of them is out (cost inf). The cost itself stays that of mu = 1,
 the allocation the paper tunes with: taking the worst run's cost instead doubled trajectory
 three's IAE at mu = 1 (docs/tuning.md). ``allocation_check=()`` is the paper's cost.
 
-Stable with late commands: each candidate is also run (mu = 1) with every command one simulation
-step late (``late_command_machine``), the command that misses the sim driver's window on a loaded
-host in realtime; one that diverges or holds so is out too (``late_command_check=False``: not).
+Stable with late commands: each such candidate is also run (mu = 1) with every command one
+simulation step late (``late_command_machine``), the command that misses the sim driver's window
+on a loaded host in realtime; one that diverges or holds so is out too
+(``late_command_check=False``: not).
 Without it the GA found gains a loaded host tipped into the following-error HOLD.
 
 A level never ends worse than the one before: its incumbent (the gains so far, the level's own
@@ -37,9 +39,10 @@ family at zero) is evaluated too and kept when the GA found nothing better.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Callable, Optional
+from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
@@ -77,6 +80,9 @@ __all__ = [
     "stability_check_machine",
     "TuningOutcome",
     "check_law",
+    "family",
+    "family_name",
+    "path_speed_mm_per_s",
     "genome_gains",
     "genome_layout",
     "level_seed",
@@ -89,6 +95,9 @@ __all__ = [
     "tuned_families",
     "tuning_cost",
 ]
+
+#: What a tuning runs on: one trajectory, or a family of them tuned to one gains set.
+Paths = Union[Trajectory, Sequence[Trajectory]]
 
 #: The family each level adds (Table 1).
 LEVEL_GAIN = {LEVEL_US: "kc", LEVEL_CCS: "ke", LEVEL_CCPM: "kv"}
@@ -194,6 +203,17 @@ class LevelOutcome:
     certificate_refusal: str = ""
     #: The worst spectral radius per control period over the certificate's configurations.
     spectral_radius: float = float("nan")
+    #: A family's tuning: each path's figures (the fields above are the worst of them).
+    per_path: list[dict[str, Any]] = field(default_factory=list)
+    #: Distinct genomes the GA's cost ran (the rest of ``evaluations`` came from its cache).
+    distinct_genomes: int = 0
+    #: Of those, how many the stability certificate accepted (the others cost inf unrun).
+    certified_genomes: int = 0
+
+    @property
+    def usable(self) -> bool:
+        """Certified, and it runs every path without diverging or holding (a finite cost)."""
+        return self.certified and math.isfinite(self.best_cost)
 
     @property
     def certified(self) -> bool:
@@ -223,6 +243,10 @@ class LevelOutcome:
             "er_max_orientation_ab_rad": self.er_max_orientation_ab_rad,
             "allocation_check": list(self.allocation_check),
             "late_command_check": self.late_command_check,
+            "usable": self.usable,
+            "per_path": self.per_path,
+            "distinct_genomes": self.distinct_genomes,
+            "certified_genomes": self.certified_genomes,
             "history_best_cost": [r.best_cost for r in self.history],
             "history_mean_cost": [r.mean_cost for r in self.history],
         }
@@ -250,10 +274,56 @@ class TuningOutcome:
     def cancelled(self) -> bool:
         return any(level.stop_reason == "cancelled" for level in self.levels)
 
+    @property
+    def usable(self) -> bool:
+        """Its gains are usable (``LevelOutcome.usable`` of the last level tuned)."""
+        return bool(self.levels) and self.levels[-1].usable
 
-def moved_axes(trajectory: Trajectory) -> list[int]:
-    """Indices into GAIN_AXES of the coordinates ``trajectory`` moves."""
-    return [i for i, axis in enumerate(GAIN_AXES) if axis in trajectory.active_axes]
+    @property
+    def usable_levels(self) -> list[LevelOutcome]:
+        """The levels up to the first that is not usable (an honest partial result)."""
+        out = []
+        for level in self.levels:
+            if not level.usable:
+                break
+            out.append(level)
+        return out
+
+
+def family(paths: Paths) -> tuple[Trajectory, ...]:
+    """``paths`` (one trajectory or several) as a tuple of trajectories; ValueError when empty."""
+    out = (paths,) if isinstance(paths, Trajectory) else tuple(paths)
+    if not out:
+        raise ValueError("a tuning needs at least one trajectory")
+    return out
+
+
+def family_name(paths: Paths) -> str:
+    """The name of a tuning over ``paths``: the trajectory's own, or the names joined by '+'."""
+    return "+".join(p.name for p in family(paths))
+
+
+def moved_axes(trajectory: Paths) -> list[int]:
+    """Indices into GAIN_AXES of the coordinates ``trajectory`` moves (any path of a family)."""
+    moved = {axis for path in family(trajectory) for axis in path.active_axes}
+    return [i for i, axis in enumerate(GAIN_AXES) if axis in moved]
+
+
+def path_speed_mm_per_s(trajectory: Trajectory, orientation_weight_mm_per_rad: float) -> float:
+    """The mean speed of ``trajectory``'s reference, position plus ``orientation_weight`` times
+    angular (mm/s): the scale that turns its cost (IAE, mm) into a lag (s), comparable between
+    paths (a tracking error grows with the speed it lags). ValueError for a path that never
+    moves."""
+    rates = trajectory.increments / trajectory.period_s
+    speed = float(
+        np.mean(
+            np.linalg.norm(rates[:, :3], axis=1)
+            + orientation_weight_mm_per_rad * np.linalg.norm(rates[:, 3:], axis=1)
+        )
+    )
+    if not speed > 0.0:
+        raise ValueError(f"trajectory {trajectory.name}: never moves, so it has no cost scale")
+    return speed
 
 
 def late_command_machine(machine: MachineModel) -> MachineModel | None:
@@ -302,7 +372,7 @@ def stability_check_machine(machine: MachineModel) -> MachineModel:
     return replace(machine, split="literal")
 
 
-def tuned_axes(trajectory: Trajectory, level: int) -> list[int]:
+def tuned_axes(trajectory: Paths, level: int) -> list[int]:
     """Indices into GAIN_AXES of the gains tuned at ``level``: every axis at US (track or hold),
     the moved axes at CCS and CCPM."""
     if level == LEVEL_US:
@@ -323,7 +393,7 @@ def tuned_families(level: int, law: str = DEFAULT_LAW) -> tuple[str, ...]:
 
 
 def genome_layout(
-    trajectory: Trajectory,
+    trajectory: Paths,
     level: int,
     ranges: GainRanges = DEFAULT_RANGES,
     bits_per_gain: int = BITS_PER_GAIN,
@@ -342,7 +412,7 @@ def genome_layout(
 
 
 def genome_gains(
-    base: Gains, values: np.ndarray, trajectory: Trajectory, level: int, law: str = DEFAULT_LAW
+    base: Gains, values: np.ndarray, trajectory: Paths, level: int, law: str = DEFAULT_LAW
 ) -> Gains:
     """The population [P] of gain sets whose tuned gains are ``values`` [P, genome variables]
     (``genome_layout``'s order) and whose other gains are those of ``base`` (one gain set)."""
@@ -357,8 +427,41 @@ def genome_gains(
     return Gains(**arrays)
 
 
+#: Grid points per gain of the search-range narrowing (certified_layout).
+NARROWING_POINTS = 33
+
+
+def certified_layout(
+    layout: GenomeLayout,
+    population_gains: Callable[[np.ndarray], Gains],
+    loop: LoopModel,
+    configs: list,
+    limits: CertificateLimits,
+) -> GenomeLayout:
+    """``layout`` with each gain's upper bound cut to where the certificate still accepts that
+    gain alone raised from the incumbent (genome zero, the other gains as they are): the first
+    grid point past the last certified one of a contiguous run from the lower bound; unchanged
+    when the incumbent is not certified. For CCS and CCPM, whose incumbent is the certified US
+    (at US no single gain says where the pair Kc, Kp can go: Kc alone cannot settle). Outside
+    the cut every candidate costs inf: on trajectory three 4 of 2141 CCS candidates of the
+    default Ke range were certified."""
+    incumbent = population_gains(np.zeros((1, len(layout.variables))))
+    if not proven(incumbent, loop, configs, limits)[0]:
+        return layout
+    variables = []
+    for j, spec in enumerate(layout.variables):
+        grid = np.linspace(spec.lower, spec.upper, NARROWING_POINTS)
+        values = np.zeros((grid.size, len(layout.variables)))
+        values[:, j] = grid
+        ok = proven(population_gains(values), loop, configs, limits)
+        run = int(np.argmin(ok)) if not ok.all() else grid.size  # certified points from lower
+        upper = float(grid[min(max(run, 1), grid.size - 1)])
+        variables.append(replace(spec, upper=upper))
+    return GenomeLayout(variables)
+
+
 def tune_level(
-    trajectory: Trajectory,
+    trajectory: Paths,
     level: int,
     fixed: Gains,
     ranges: GainRanges = DEFAULT_RANGES,
@@ -373,19 +476,27 @@ def tune_level(
 ) -> LevelOutcome:
     """Tune the gain families of ``level`` (Kc, and Kp under ``law`` tracking_p, for US; Ke for
     CCS; Kv for CCPM) with the others held at ``fixed`` (a single gain set); returns the best
-    gains found (the best ever seen). ``law`` paper refuses fixed gains with a Kp."""
+    gains found (the best ever seen). ``law`` paper refuses fixed gains with a Kp.
+
+    ``trajectory`` is one path or a family (several): then one gains set is tuned over them
+    all, its cost the worst over the paths of each one's cost divided by its speed
+    (``path_speed_mm_per_s``: a lag, s), so no path is traded for the others; the certificate
+    covers every path's tangents and the checks run on each."""
     check_law(law)
     if law == "paper" and fixed.kp.any():
         raise ValueError(
             f"law profile 'paper' has no Kp, but the fixed gains have kp {fixed.kp.tolist()}"
         )
+    paths = family(trajectory)
     machine = machine or MachineModel()
     weight = (
         machine.geometry.platform_radius_mm
         if orientation_weight_mm_per_rad is None
         else float(orientation_weight_mm_per_rad)
     )
-    layout = genome_layout(trajectory, level, ranges, bits_per_gain, law)
+    # One path: its cost as it is (mm); a family: each path's as a lag (s), the worst counts.
+    scales = [1.0] if len(paths) == 1 else [path_speed_mm_per_s(path, weight) for path in paths]
+    layout = genome_layout(paths, level, ranges, bits_per_gain, law)
     base = fixed.at_level(level)
     late_machine = late_command_machine(machine) if late_command_check else None
     # The runs every candidate must also survive: each constant allocation, then late commands.
@@ -395,44 +506,91 @@ def tune_level(
         checks.append((late_machine, fixed_allocator()))  # mu = 1, the default
 
     def population_gains(values: np.ndarray) -> Gains:
-        return genome_gains(base, values, trajectory, level, law)
+        return genome_gains(base, values, paths, level, law)
 
     loop = certificate_model(machine)
     limits = CERTIFICATE_LIMITS[law]
-    configs = configurations(loop, trajectory, gain_margin=limits.gain_margin)
+    configs = [
+        c for path in paths for c in configurations(loop, path, gain_margin=limits.gain_margin)
+    ]
+    if level != LEVEL_US:
+        layout = certified_layout(layout, population_gains, loop, configs, limits)
 
-    def robust_cost(gains: Gains) -> np.ndarray:
+    # The lowest cost returned so far, checks passed: only a candidate below it can become the
+    # level's best, so only such a one runs the checks (the rest keep their cost for selection):
+    # the best returned has passed them, at a fraction of the runs. Run on every candidate they
+    # rejected almost none of the certified (docs/tuning.md).
+    lowest = [np.inf]
+    certified_count = [0]
+
+    def robust_cost(gains: Gains, check_all: bool = False) -> np.ndarray:
         # No certificate, no simulation: out (docs/stability.md).
         cost = np.full(gains.batch_shape[0], np.inf)
-        certified = np.flatnonzero(proven(gains, loop, configs, limits))
-        if certified.size == 0:
-            return cost
-        gains = gains.member(certified)
-        sub = tuning_cost(simulate(trajectory, gains, machine), trajectory, weight)
-        for model, allocator in checks:
-            alive = np.flatnonzero(np.isfinite(sub))  # the diverged are out already
+        alive = np.flatnonzero(proven(gains, loop, configs, limits))
+        certified_count[0] += alive.size
+        worst = np.zeros(alive.size)
+        for path, scale in zip(paths, scales):
             if alive.size == 0:
-                break
-            run = simulate(trajectory, gains.member(alive), model, allocator)
-            sub[alive[run.diverged_at >= 0]] = np.inf
-        cost[certified] = sub
+                return cost
+            sub = tuning_cost(simulate(path, gains.member(alive), machine), path, weight)
+            worst = np.maximum(worst, sub / scale)
+            keep = np.isfinite(worst)
+            alive, worst = alive[keep], worst[keep]
+        cost[alive] = worst
+        contenders = np.flatnonzero(np.isfinite(cost) & (check_all | (cost < lowest[0])))
+        for path in paths:
+            for model, allocator in checks:
+                if contenders.size == 0:
+                    break
+                run = simulate(path, gains.member(contenders), model, allocator)
+                cost[contenders[run.diverged_at >= 0]] = np.inf
+                contenders = contenders[run.diverged_at < 0]
+        if contenders.size:
+            lowest[0] = min(lowest[0], float(cost[contenders].min()))
         return cost
 
+    # The simulator and the certificate are deterministic: a genome seen before (roulette
+    # selection copies members whole) costs what it cost then.
+    seen: dict[bytes, float] = {}
+
     def cost(values: np.ndarray) -> np.ndarray:
-        return robust_cost(population_gains(values))
+        keys = [row.tobytes() for row in values]
+        fresh = {key: i for i, key in reversed(list(enumerate(keys))) if key not in seen}
+        if fresh:
+            rows = np.array(sorted(fresh.values()))
+            seen.update(zip((keys[i] for i in rows), robust_cost(population_gains(values[rows]))))
+        return np.array([seen[key] for key in keys])
 
     started = time.perf_counter()
     ga: GAResult = run_ga(cost, layout, settings, callback=callback)
+    certified_genomes = certified_count[0]  # of the GA's distinct genomes
     incumbent = population_gains(np.zeros((1, len(layout.variables))))
-    incumbent_cost = float(robust_cost(incumbent)[0])
+    incumbent_cost = float(robust_cost(incumbent, check_all=True)[0])
     kept = not ga.best_cost < incumbent_cost  # also when every member of every generation diverged
     if kept:
         best, best_cost = incumbent.member(0), incumbent_cost
     else:
         best = population_gains(ga.best_values[None]).member(0)
         best_cost = float(ga.best_cost)
-    final = simulate(trajectory, best, machine)  # the figures are those of mu = 1, the paper's
-    certificate = certify(best, loop, trajectory, limits, with_margins=False)
+    # The figures are those of mu = 1, the paper's; of a family, each path's and the worst.
+    per_path: list[dict[str, Any]] = []
+    for path, scale in zip(paths, scales):
+        final = simulate(path, best, machine)
+        iae_ab, peak_ab = orientation_without_gamma(final)
+        per_path.append(
+            {
+                "trajectory": path.name,
+                "iae_position_mm": float(final.iae_position[0]),
+                "iae_orientation_rad": float(final.iae_orientation[0]),
+                "er_max_position_mm": float(final.er_max_position[0]),
+                "er_max_orientation_rad": float(final.er_max_orientation[0]),
+                "iae_orientation_ab_rad": float(iae_ab[0]),
+                "er_max_orientation_ab_rad": float(peak_ab[0]),
+                "speed_mm_per_s": scale if len(paths) > 1 else float("nan"),
+            }
+        )
+    certificates = [certify(best, loop, path, limits, with_margins=False) for path in paths]
+    refused = [c for c in certificates if not c.proven]
     wall = time.perf_counter() - started
     # The GA cannot tell a bound from a point a hair inside it: within 1 % of the span counts.
     on_bound = (
@@ -445,14 +603,17 @@ def tune_level(
             <= ON_BOUND_FRACTION * (spec.upper - spec.lower)
         ]
     )
-    iae_ab, peak_ab = orientation_without_gamma(final)
+
+    def worst(name: str) -> float:
+        return max(row[name] for row in per_path)
+
     return LevelOutcome(
         level=level,
         gains=best,
-        iae_position_mm=float(final.iae_position[0]),
-        iae_orientation_rad=float(final.iae_orientation[0]),
-        er_max_position_mm=float(final.er_max_position[0]),
-        er_max_orientation_rad=float(final.er_max_orientation[0]),
+        iae_position_mm=worst("iae_position_mm"),
+        iae_orientation_rad=worst("iae_orientation_rad"),
+        er_max_position_mm=worst("er_max_position_mm"),
+        er_max_orientation_rad=worst("er_max_orientation_rad"),
         best_cost=best_cost,
         evaluations=int(ga.evaluations) + 2,
         wall_time_s=wall,
@@ -462,13 +623,16 @@ def tune_level(
         incumbent_kept=kept,
         incumbent_cost=incumbent_cost,
         diverged_generations=sum(1 for r in ga.history if r.n_finite == 0),
-        iae_orientation_ab_rad=float(iae_ab[0]),
-        er_max_orientation_ab_rad=float(peak_ab[0]),
+        iae_orientation_ab_rad=worst("iae_orientation_ab_rad"),
+        er_max_orientation_ab_rad=worst("er_max_orientation_ab_rad"),
         allocation_check=tuple(allocation_check),
         late_command_check=late_machine is not None,
         law=law,
-        certificate_refusal=certificate.refusal,
-        spectral_radius=certificate.worst_radius,
+        certificate_refusal=refused[0].refusal if refused else "",
+        spectral_radius=max(c.worst_radius for c in certificates),
+        per_path=per_path if len(paths) > 1 else [],
+        distinct_genomes=len(seen),
+        certified_genomes=certified_genomes,
     )
 
 
@@ -478,7 +642,7 @@ def level_seed(seed: int | None, level: int) -> int | None:
 
 
 def tune_loopwise(
-    trajectory: Trajectory,
+    trajectory: Paths,
     up_to_level: int = LEVEL_CCPM,
     ranges: GainRanges = DEFAULT_RANGES,
     settings: GASettings = GASettings(),
@@ -532,7 +696,7 @@ def tune_loopwise(
         gains = outcome.gains
         if outcome.stop_reason == "cancelled":
             break
-    return TuningOutcome(trajectory.name, settings.seed, levels)
+    return TuningOutcome(family_name(trajectory), settings.seed, levels)
 
 
 #: The figures a seed campaign spreads, per level.
@@ -585,7 +749,7 @@ class SeedCampaign:
 
 
 def tune_seeds(
-    trajectory: Trajectory,
+    trajectory: Paths,
     seeds: list[int],
     settings: GASettings = GASettings(),
     on_seed: Optional[Callable[[int, TuningOutcome], None]] = None,
@@ -608,7 +772,7 @@ def tune_seeds(
             on_seed(seed, outcome)
         if outcome.cancelled:
             break
-    return SeedCampaign(trajectory.name, outcomes)
+    return SeedCampaign(family_name(trajectory), outcomes)
 
 
 #: Scale factors gain_margin tries (geometric, 1 to 8).
