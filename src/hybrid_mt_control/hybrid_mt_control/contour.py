@@ -30,7 +30,14 @@ import numpy as np
 
 from hybrid_mt_control.kinematics import flat_batch
 
-__all__ = ["contour_error_3", "contour_error_estimate", "er_max", "iae", "path_distance"]
+__all__ = [
+    "contour_error_3",
+    "contour_error_estimate",
+    "er_max",
+    "iae",
+    "path_distance",
+    "windowed_path_distance",
+]
 
 
 @numba.njit(cache=True)
@@ -90,29 +97,72 @@ def contour_error_estimate(
 
 
 @numba.njit(cache=True)
+def _segment_distance2(point, path, j):
+    """Squared distance from ``point`` [3] to the segment path[j] -> path[j + 1]."""
+    seg_len2 = 0.0
+    for i in range(3):
+        d = path[j + 1, i] - path[j, i]
+        seg_len2 += d * d
+    s = 0.0
+    if seg_len2 > 0.0:
+        for i in range(3):
+            s += (point[i] - path[j, i]) * (path[j + 1, i] - path[j, i])
+        s = min(max(s / seg_len2, 0.0), 1.0)
+    dist2 = 0.0
+    for i in range(3):
+        r = point[i] - path[j, i] - s * (path[j + 1, i] - path[j, i])
+        dist2 += r * r
+    return dist2
+
+
+@numba.njit(cache=True)
+def _nearest(point, path, first, last):
+    """Distance from ``point`` to the polyline's segments first .. last - 1 (a single-point
+    path: to that point)."""
+    if path.shape[0] == 1:
+        best = 0.0
+        for i in range(3):
+            best += (point[i] - path[0, i]) ** 2
+        return np.sqrt(best)
+    best = np.inf
+    for j in range(first, last):
+        best = min(best, _segment_distance2(point, path, j))
+    return np.sqrt(best)
+
+
+@numba.njit(cache=True)
 def _path_distance_batch(points, path, out):
     for k in range(points.shape[0]):
-        best = np.inf
-        for j in range(path.shape[0] - 1):
-            seg_len2 = 0.0
-            for i in range(3):
-                d = path[j + 1, i] - path[j, i]
-                seg_len2 += d * d
-            s = 0.0
-            if seg_len2 > 0.0:
-                for i in range(3):
-                    s += (points[k, i] - path[j, i]) * (path[j + 1, i] - path[j, i])
-                s = min(max(s / seg_len2, 0.0), 1.0)
-            dist2 = 0.0
-            for i in range(3):
-                r = points[k, i] - path[j, i] - s * (path[j + 1, i] - path[j, i])
-                dist2 += r * r
-            best = min(best, dist2)
-        if path.shape[0] == 1:
-            best = 0.0
-            for i in range(3):
-                best += (points[k, i] - path[0, i]) ** 2
-        out[k] = np.sqrt(best)
+        out[k] = _nearest(points[k], path, 0, path.shape[0] - 1)
+
+
+@numba.njit(cache=True)
+def _windowed_distance_batch(points, path, window, out):
+    n_seg = path.shape[0] - 1
+    for m in range(points.shape[0]):
+        for n in range(points.shape[1]):
+            first = max(0, n - window)
+            out[m, n] = _nearest(points[m, n], path, first, max(first + 1, min(n_seg, n + window)))
+
+
+def windowed_path_distance(points, path, window: int) -> np.ndarray:
+    """[P, N]: the distance of each point [P, N, 3] (sample n of a run) to the polyline through
+    ``path`` [N, 3] near sample n (its segments n - window .. n + window - 1). Not below the
+    nearest distance to the whole path; it sees a tool that overshoots where the path stops
+    (an exact-stop corner, the end of a rapid move), which a contour-error estimate across the
+    path does not, in time linear in N."""
+    points = np.ascontiguousarray(points, dtype=float)
+    path = np.ascontiguousarray(path, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 3 or points.shape[1:] != path.shape:
+        raise ValueError(
+            f"path must have shape [N, 3] and points [P, N, 3], got {path.shape} and "
+            f"{points.shape}"
+        )
+    if int(window) < 1:
+        raise ValueError(f"window must be >= 1 sample, got {window}")
+    out = np.empty(points.shape[:2])
+    _windowed_distance_batch(points, path, int(window), out)
+    return out
 
 
 def path_distance(points, path) -> np.ndarray:

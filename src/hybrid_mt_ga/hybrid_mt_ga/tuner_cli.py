@@ -58,6 +58,8 @@ LAW_CHOICES, DEFAULT_LAW = ("tracking_p", "paper"), "tracking_p"
 PAPER_TABLES_LAW = "paper"
 #: tuning.ALLOCATION_CHECK: the constant allocations every candidate must also survive.
 DEFAULT_ALLOCATION_CHECK = (0.5, 0.0)
+#: tuning.PEAK_WEIGHT: the peak term's weight off the paper's three paths.
+DEFAULT_PEAK_WEIGHT = 1.0
 #: tuning.BITS_PER_GAIN and genome.MAX_BITS_PER_VARIABLE.
 DEFAULT_BITS_PER_GAIN, MAX_BITS_PER_GAIN = 20, 40
 #: genome.GASettings' defaults (Tables 2, 4, 6 of the paper).
@@ -459,6 +461,10 @@ def argument_refusal(args: argparse.Namespace) -> str | None:
             return f"--{name} {value:g}: a probability, must be within [0, 1]"
     if not 0 <= args.elitism < args.population:
         return f"--elitism {args.elitism}: must be within [0, --population {args.population})"
+    if args.peak_weight is not None and not (
+        math.isfinite(args.peak_weight) and args.peak_weight >= 0.0
+    ):
+        return f"--peak-weight {args.peak_weight:g}: must be a finite number >= 0"
     for mu in args.allocation_check:
         if not 0.0 <= mu <= 1.0:
             return f"--allocation-check {mu:g}: mu must be within [0, 1]"
@@ -626,6 +632,7 @@ def run_one(paths, args, machine: MachineModel, out_dir: Path, name: str):
         allocation_check=check,
         late_command_check=args.late_command_check,
         law=law,
+        peak_weight=args.peak_weight,
     )
     if progress is not None:
         progress.close()
@@ -757,6 +764,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="do not also run every candidate with each command one simulation step late (a "
         "command that misses the sim driver's window in realtime); by default it is run, and a "
         "candidate that diverges or holds so is out",
+    )
+    parser.add_argument(
+        "--peak-weight",
+        type=float,
+        default=None,
+        metavar="W",
+        help="weight of the tool's largest distance to the path (mm) in the cost; default: 0 "
+        "(the paper's cost, IAE alone) for one, two or three tuned alone, "
+        f"{DEFAULT_PEAK_WEIGHT:g} for anything else (a part program's exact stops let the tool "
+        "overshoot unseen by the IAE)",
     )
     parser.add_argument(
         "--name",

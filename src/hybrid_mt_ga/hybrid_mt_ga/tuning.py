@@ -12,7 +12,10 @@ at CCS and CCPM; under ``paper`` it tunes Kc alone and Kp stays zero: the paper'
 The cost is IAE_position + w IAE_orientation with w = ``orientation_weight_mm_per_rad``
 (default: the platform radius, 120 mm/rad, i.e. the orientation error measured as the arc it
 sweeps at the platform joints), on every trajectory: one that moves only position must still hold
-its orientation, and the reverse (the paper's cost is the moved coordinates' IAE alone).
+its orientation, and the reverse (the paper's cost is the moved coordinates' IAE alone). On any
+path but the paper's three tuned alone it also counts the tool's largest distance to the path
+(``PEAK_WEIGHT`` x ``path_distance_peak``, mm): a part program's exact stops let the tool overshoot
+unseen by the IAE (``default_peak_weight``).
 
 No axis is left open-loop: at US every coordinate gets a Kc, the ones a trajectory moves to track
 it, the others to hold it (the paper lists zero gains for them, and through the legs' leaky poles
@@ -46,6 +49,7 @@ from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 
+from hybrid_mt_control.contour import windowed_path_distance
 from hybrid_mt_control.control_law import (
     GAIN_AXES,
     GAIN_FAMILIES,
@@ -62,7 +66,7 @@ from hybrid_mt_control.stability import (
     configurations,
     proven,
 )
-from hybrid_mt_control.trajectories import Trajectory
+from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, Trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, SimulationResult, fixed_allocator, simulate
 from hybrid_mt_ga.engine import GAResult, GenerationRecord, run_ga
 from hybrid_mt_ga.genome import GASettings, GenomeLayout, VariableSpec
@@ -149,13 +153,51 @@ DEFAULT_RANGES = GainRanges(
 )
 
 
+#: The path-distance window of the peak term (s either side of the sample): a tool that
+#: overshoots a stop does so within a few tenths of a second of it.
+PEAK_WINDOW_S = 1.0
+
+
+def path_distance_peak(result: SimulationResult, trajectory: Trajectory) -> np.ndarray:
+    """[P] the largest distance (mm) of each member's tool point to the reference path near
+    where it is (``contour.windowed_path_distance``, +-``PEAK_WINDOW_S``); inf if it diverged."""
+    peak = np.full(result.iae_position.shape, np.inf)
+    ok = np.flatnonzero(result.diverged_at < 0)
+    if ok.size:
+        window = max(1, int(round(PEAK_WINDOW_S / trajectory.period_s)))
+        distance = windowed_path_distance(
+            result.tool_pose[ok, :, :3], trajectory.pose[:, :3], window
+        )
+        peak[ok] = distance.max(axis=1)
+    return peak
+
+
 def tuning_cost(
-    result: SimulationResult, trajectory: Trajectory, orientation_weight_mm_per_rad: float
+    result: SimulationResult,
+    trajectory: Trajectory,
+    orientation_weight_mm_per_rad: float,
+    peak_weight: float = 0.0,
 ) -> np.ndarray:
-    """The GA's cost [P] for a simulated population (see module docstring); ``trajectory`` is
-    kept for callers that weigh by what it moves."""
-    del trajectory
-    return result.iae_position + orientation_weight_mm_per_rad * result.iae_orientation
+    """The GA's cost [P] for a simulated population (see module docstring): IAE_position + w
+    IAE_orientation, plus ``peak_weight`` times ``path_distance_peak`` when it is not 0."""
+    cost = result.iae_position + orientation_weight_mm_per_rad * result.iae_orientation
+    if peak_weight:
+        cost = cost + peak_weight * path_distance_peak(result, trajectory)
+    return cost
+
+
+#: The weight of the peak term on a path that is not one of the paper's (PAPER_TRAJECTORIES):
+#: a part program's exact stops let the tool overshoot a corner or the end of a rapid move by
+#: millimetres with a small IAE (the first general set: 2.70 mm on pocket at IAE 0.147 mm),
+#: which the IAE, a mean, and the contour estimate, across the path, do not see.
+PEAK_WEIGHT = 1.0
+
+
+def default_peak_weight(trajectory: Paths) -> float:
+    """0 (the paper's cost, IAE alone) for one of the paper's trajectories tuned alone, the
+    reproduction of Tables 3, 5, 7; PEAK_WEIGHT for anything else."""
+    paths = family(trajectory)
+    return 0.0 if len(paths) == 1 and paths[0].name in PAPER_TRAJECTORIES else PEAK_WEIGHT
 
 
 def orientation_without_gamma(result: SimulationResult) -> tuple[np.ndarray, np.ndarray]:
@@ -209,6 +251,10 @@ class LevelOutcome:
     distinct_genomes: int = 0
     #: Of those, how many the stability certificate accepted (the others cost inf unrun).
     certified_genomes: int = 0
+    #: The tool's largest distance to the reference path (path_distance_peak), mm.
+    path_distance_max_mm: float = float("nan")
+    #: The weight of that peak in the cost (0: the paper's cost, IAE alone).
+    peak_weight: float = 0.0
 
     @property
     def usable(self) -> bool:
@@ -247,6 +293,8 @@ class LevelOutcome:
             "per_path": self.per_path,
             "distinct_genomes": self.distinct_genomes,
             "certified_genomes": self.certified_genomes,
+            "path_distance_max_mm": self.path_distance_max_mm,
+            "peak_weight": self.peak_weight,
             "history_best_cost": [r.best_cost for r in self.history],
             "history_mean_cost": [r.mean_cost for r in self.history],
         }
@@ -473,6 +521,7 @@ def tune_level(
     allocation_check: tuple[float, ...] = ALLOCATION_CHECK,
     late_command_check: bool = True,
     law: str = DEFAULT_LAW,
+    peak_weight: float | None = None,
 ) -> LevelOutcome:
     """Tune the gain families of ``level`` (Kc, and Kp under ``law`` tracking_p, for US; Ke for
     CCS; Kv for CCPM) with the others held at ``fixed`` (a single gain set); returns the best
@@ -481,13 +530,17 @@ def tune_level(
     ``trajectory`` is one path or a family (several): then one gains set is tuned over them
     all, its cost the worst over the paths of each one's cost divided by its speed
     (``path_speed_mm_per_s``: a lag, s), so no path is traded for the others; the certificate
-    covers every path's tangents and the checks run on each."""
+    covers every path's tangents and the checks run on each. ``peak_weight`` (None:
+    ``default_peak_weight``) adds the tool's largest distance to each path to its cost."""
     check_law(law)
     if law == "paper" and fixed.kp.any():
         raise ValueError(
             f"law profile 'paper' has no Kp, but the fixed gains have kp {fixed.kp.tolist()}"
         )
     paths = family(trajectory)
+    peak = default_peak_weight(paths) if peak_weight is None else float(peak_weight)
+    if not (math.isfinite(peak) and peak >= 0.0):
+        raise ValueError(f"peak_weight must be a finite number >= 0, got {peak_weight!r}")
     machine = machine or MachineModel()
     weight = (
         machine.geometry.platform_radius_mm
@@ -532,7 +585,8 @@ def tune_level(
         for path, scale in zip(paths, scales):
             if alive.size == 0:
                 return cost
-            sub = tuning_cost(simulate(path, gains.member(alive), machine), path, weight)
+            run = simulate(path, gains.member(alive), machine)
+            sub = tuning_cost(run, path, weight, peak)
             worst = np.maximum(worst, sub / scale)
             keep = np.isfinite(worst)
             alive, worst = alive[keep], worst[keep]
@@ -586,6 +640,7 @@ def tune_level(
                 "er_max_orientation_rad": float(final.er_max_orientation[0]),
                 "iae_orientation_ab_rad": float(iae_ab[0]),
                 "er_max_orientation_ab_rad": float(peak_ab[0]),
+                "path_distance_max_mm": float(path_distance_peak(final, path)[0]),
                 "speed_mm_per_s": scale if len(paths) > 1 else float("nan"),
             }
         )
@@ -633,6 +688,8 @@ def tune_level(
         per_path=per_path if len(paths) > 1 else [],
         distinct_genomes=len(seen),
         certified_genomes=certified_genomes,
+        path_distance_max_mm=worst("path_distance_max_mm"),
+        peak_weight=peak,
     )
 
 
@@ -656,6 +713,7 @@ def tune_loopwise(
     on_level: Optional[Callable[[LevelOutcome], None]] = None,
     late_command_check: bool = True,
     law: str = DEFAULT_LAW,
+    peak_weight: float | None = None,
 ) -> TuningOutcome:
     """US, then CCS with Kc fixed, then CCPM with Kc and Ke fixed (Sec. 3.2); under ``law``
     tracking_p (LAW_PROFILES) Kp is tuned with Kc at US and fixed with it after.
@@ -689,6 +747,7 @@ def tune_loopwise(
             allocation_check,
             late_command_check,
             law,
+            peak_weight,
         )
         levels.append(outcome)
         if on_level is not None:

@@ -270,6 +270,7 @@ def test_the_defaults_help_shows_are_those_of_their_sources():
 
     assert tuner_cli.LEVEL_CHOICES == tuple(LEVELS)
     assert tuner_cli.DEFAULT_ALLOCATION_CHECK == tuning.ALLOCATION_CHECK
+    assert tuner_cli.DEFAULT_PEAK_WEIGHT == tuning.PEAK_WEIGHT
     assert tuner_cli.DEFAULT_BITS_PER_GAIN == tuning.BITS_PER_GAIN
     assert tuner_cli.MAX_BITS_PER_GAIN == genome.MAX_BITS_PER_VARIABLE
     settings = genome.GASettings()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hybrid_mt_control.control_law import LEVEL_CCS, LEVEL_US, Gains
-from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_control.trajectories import load_trajectory, paper_trajectory
 from hybrid_mt_ga import tuner_cli, tuning
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.genome import GASettings
@@ -35,6 +35,7 @@ def test_a_family_is_one_gains_set_whose_cost_is_the_worst_paths_lag():
     paths = (SHORT_ONE, SHORT_TWO)
     level = tune_level(paths, LEVEL_US, Gains.zeros(), settings=SMALL)
     assert family_name(paths) == "one+two" and level.usable
+    assert level.peak_weight == tuning.PEAK_WEIGHT  # a family is never the paper's cost
     lags = []
     for path, row in zip(paths, level.per_path):
         run = simulate(path, level.gains, MachineModel())
@@ -43,7 +44,8 @@ def test_a_family_is_one_gains_set_whose_cost_is_the_worst_paths_lag():
         assert row["er_max_position_mm"] == run.er_max_position[0]
         speed = path_speed_mm_per_s(path, WEIGHT)
         assert row["speed_mm_per_s"] == speed
-        lags.append(tuning_cost(run, path, WEIGHT)[0] / speed)
+        lags.append(tuning_cost(run, path, WEIGHT, tuning.PEAK_WEIGHT)[0] / speed)
+        assert row["path_distance_max_mm"] == tuning.path_distance_peak(run, path)[0]
     assert level.best_cost == pytest.approx(max(lags), rel=1e-12)
     # The level's own figures are the worst path's.
     assert level.er_max_position_mm == max(r["er_max_position_mm"] for r in level.per_path)
@@ -165,3 +167,70 @@ def test_a_bad_name_is_refused_in_one_line(tmp_path, capsys, argv, message):
 
 def test_the_default_ranges_are_what_the_narrowing_starts_from():
     assert genome_layout(SHORT_ONE, LEVEL_CCS).variables[0].upper == DEFAULT_RANGES.ke[1][0]
+
+
+def random_program(rng: np.random.Generator) -> str:
+    """A part program of straight moves and arcs with exact stops, inside the machine's reach."""
+    lines = ["G21 G90 G17", f"F{rng.uniform(120.0, 900.0):.1f}"]
+    x = y = 0.0
+    for _ in range(int(rng.integers(3, 7))):
+        nx, ny = np.clip([x, y] + rng.uniform(-6.0, 6.0, 2), -20.0, 20.0)
+        chord = float(np.hypot(nx - x, ny - y))
+        if rng.uniform() < 0.5 and chord > 0.5:
+            radius = chord / 2 + rng.uniform(0.5, 4.0)
+            lines.append(f"G{rng.choice([2, 3])} X{nx:.3f} Y{ny:.3f} R{radius:.3f}")
+        else:
+            lines.append(f"G1 X{nx:.3f} Y{ny:.3f} Z{rng.uniform(-2.0, 2.0):.3f}")
+        x, y = nx, ny
+    return "\n".join(lines + ["M30"]) + "\n"
+
+
+@pytest.mark.parametrize("program_seed", [1, 2, 3])
+def test_a_random_part_program_tunes_to_usable_certified_gains_for_every_seed(program_seed):
+    from hybrid_mt_control.feed_planning import AxisLimits, plan_program
+    from hybrid_mt_control.machine import load_machine
+    from hybrid_mt_control.part_program import parse_program
+
+    machine = load_machine()
+    text = random_program(np.random.default_rng(program_seed))
+    program = parse_program(text, f"random_{program_seed}.ngc", machine.program_datum_mm)
+    planned = plan_program(
+        program,
+        machine.control_period_s,
+        AxisLimits.from_machine(machine),
+        machine.geometry,
+        machine.base_travel_mm,
+        rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
+    )
+    campaign = tuning.tune_seeds(planned.trajectory, [1, 2], SMALL)
+    for outcome in campaign.outcomes:
+        assert outcome.usable, (text, tuner_cli.refusal_of(outcome))
+        assert all(np.isfinite(lv.best_cost) and lv.certified for lv in outcome.levels)
+
+
+def test_the_peak_term_is_off_for_a_paper_path_alone_and_on_for_anything_else():
+    helix = load_trajectory(Path(__file__).resolve().parents[3] / "examples/programs/helix.ngc")
+    assert tuning.default_peak_weight(SHORT_ONE) == 0.0
+    assert tuning.default_peak_weight(helix) == tuning.PEAK_WEIGHT
+    assert tuning.default_peak_weight((SHORT_ONE, SHORT_TWO)) == tuning.PEAK_WEIGHT
+    with pytest.raises(ValueError, match="peak_weight"):
+        tune_level(SHORT_ONE, LEVEL_US, Gains.zeros(), settings=SMALL, peak_weight=-1.0)
+
+
+def test_the_windowed_distance_sees_an_overshoot_past_a_stop_and_never_undercuts_the_path():
+    from hybrid_mt_control.contour import path_distance, windowed_path_distance
+
+    # The path runs 0 -> 10 mm in x, then stands still; the tool overshoots to 12 mm.
+    x = np.concatenate([np.linspace(0.0, 10.0, 51), np.full(50, 10.0)])
+    path = np.stack([x, np.zeros_like(x), np.zeros_like(x)], axis=1)
+    tool = path.copy()
+    tool[55:60, 0] = 12.0
+    distance = windowed_path_distance(tool[None], path, 5)[0]
+    assert distance[57] == pytest.approx(2.0) and distance[:55].max() == 0.0
+    rng = np.random.default_rng(4)
+    points = path[None] + rng.normal(0.0, 1.0, (3,) + path.shape)
+    windowed = windowed_path_distance(points, path, 3)
+    assert np.all(windowed >= path_distance(points, path) - 1e-12)
+    np.testing.assert_allclose(
+        windowed_path_distance(points, path, len(path)), path_distance(points, path), atol=1e-12
+    )
