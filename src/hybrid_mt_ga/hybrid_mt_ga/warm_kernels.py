@@ -12,7 +12,11 @@ import time
 
 import numpy as np
 
-from hybrid_mt_control.contour import contour_error_estimate, path_distance
+from hybrid_mt_control.contour import (
+    contour_error_estimate,
+    path_distance,
+    windowed_path_distance,
+)
 from hybrid_mt_control.control_law import Gains, compile_kernels
 from hybrid_mt_control.kinematics import (
     PARALLEL_FK_BATCH,
@@ -37,6 +41,7 @@ def warm() -> float:
     leg_jacobian(geometry.home_pose(), geometry)
     forward_kinematics(np.full((PARALLEL_FK_BATCH, 6), 283.0), geometry)  # the multi-core batch
     path_distance(np.zeros(3), np.zeros((2, 3)))
+    windowed_path_distance(np.zeros((1, 2, 3)), np.zeros((2, 3)), 1)  # the tuner's peak term
     contour_error_estimate(np.zeros(3), np.ones((2, 3)), np.array([1.0, 0.0, 0.0]))
     bank = DiscretePlantBank.from_paper()
     bank.output(*bank.step(bank.initial_state(2), np.ones((2, bank.n_axes))))
