@@ -541,6 +541,14 @@ def refusal_of(outcome: TuningOutcome) -> str:
     return f"{LEVEL_NAMES[level.level]} found no usable gains: {what}"
 
 
+def peak_text(paths, peak_weight: float | None) -> str:
+    """What the cost adds to the IAE: '' or ' + W x the peak distance to the path'."""
+    from hybrid_mt_ga.tuning import default_peak_weight
+
+    weight = default_peak_weight(paths) if peak_weight is None else peak_weight
+    return f" + {weight:g} x the tool's peak distance to the path" if weight else " (the paper's)"
+
+
 def run_one(paths, args, machine: MachineModel, out_dir: Path, name: str):
     """Tune one gains set over ``paths`` (one trajectory or a family) and write its files.
     Returns (campaign, record), or (campaign, None) when nothing usable was written."""
@@ -576,11 +584,13 @@ def run_one(paths, args, machine: MachineModel, out_dir: Path, name: str):
         f"{settings.population}, {settings.generations} generations"
         + (f", elitism {settings.elitism}" if settings.elitism else ", no elitism (the paper's)")
         + (
-            f", every candidate must also run with mu = {', '.join(f'{m:g}' for m in check)}"
+            ", a candidate for the best must also run with mu = "
+            + ", ".join(f"{m:g}" for m in check)
             if check
             else ", the paper's cost (mu = 1 only)"
         )
-        + (", and with every command one sim step late" if args.late_command_check else ""),
+        + (", and with every command one sim step late" if args.late_command_check else "")
+        + f"; cost IAE{peak_text(paths, args.peak_weight)}",
         flush=True,
     )
     started = time.perf_counter()
