@@ -27,6 +27,7 @@ setup(
             "tune_campaign = hybrid_mt_ga.campaign:main",
             "check_gains = hybrid_mt_ga.check_gains_cli:main",
             "stability_study = hybrid_mt_ga.stability_study:main",
+            "part_study = hybrid_mt_ga.part_study:main",
         ]
     },
 )

@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING, Callable
 if TYPE_CHECKING:
     import numpy as np
 
-    from hybrid_mt_control.gains import Gains
 
 # The stack's modules compile numba kernels on import (about 4 s) and numpy takes a few tenths:
 # each bench imports what it uses, so --help answers at once.
@@ -125,97 +124,10 @@ def bench_kinematics() -> list[Figure]:
     ]
 
 
-def _random_population(pop: int, seed: int) -> Gains:
-    import numpy as np
-
-    from hybrid_mt_control.gains import Gains
-
-    rng = np.random.default_rng(seed)
-    kc, ke, kv = (
-        rng.uniform(0.2, 1.5, (pop, 6)),
-        rng.uniform(0, 40, (pop, 6)),
-        rng.uniform(100, 300, (pop, 6)),
-    )
-    for k in (kc, ke, kv):
-        k[:, 5] = 0.0
-    return Gains(kc, ke, kv)
-
-
-def ga_bookkeeping_per_generation(repeats: int = 2000, seed: int = 0) -> float:
-    """Median wall time (s) of one operators.bookkeeping_step (scale, select, crossover, mutate)
-    in the shape of Tables 2/4/6: population 40 x 3 variables x 20 bits. The steps are chained
-    (each output is the next input) with a fixed random fitness vector, after a short warm-up."""
-    import numpy as np
-
-    from hybrid_mt_ga.genome import PAPER_GAIN_BITS, GASettings, GenomeLayout
-    from hybrid_mt_ga.operators import bookkeeping_step
-
-    settings = GASettings()
-    layout = GenomeLayout.uniform(("k1", "k2", "k3"), PAPER_GAIN_BITS, 0.0, 1.0)
-    rng = np.random.default_rng(seed)
-    genes = layout.random_genes(settings.population, rng)
-    fitness = rng.random(settings.population) + 0.1
-    for _ in range(min(100, repeats)):
-        genes = bookkeeping_step(genes, fitness, rng, settings)
-    times = np.empty(int(repeats))
-    for k in range(times.size):
-        t0 = time.perf_counter()
-        genes = bookkeeping_step(genes, fitness, rng, settings)
-        times[k] = time.perf_counter() - t0
-    return float(np.median(times))
-
-
 def bench_tuning() -> list[Figure]:
-    from hybrid_mt_control.gains import Gains
-    from hybrid_mt_control.trajectories import paper_trajectory
-    from hybrid_mt_ga.closed_loop import MachineModel, simulate
-    from hybrid_mt_ga.genome import GASettings
-    from hybrid_mt_ga.tuning import tune_level
+    from hybrid_mt_ga import tuning_bench
 
-    machine = MachineModel()
-    traj = paper_trajectory("three")
-    population = _random_population(40, 1)
-    batch = best_time(lambda: simulate(traj, population, machine), 2)
-    one_at_a_time = (
-        best_time(lambda: [simulate(traj, population.member(k), machine) for k in range(8)], 1) * 5
-    )
-    ratio = one_at_a_time / batch
-    bookkeeping = ga_bookkeeping_per_generation(repeats=3000)
-    started = time.perf_counter()
-    outcome = tune_level(traj, 0, Gains.zeros(), settings=GASettings(seed=1), machine=machine)
-    level_wall = time.perf_counter() - started
-    return [
-        figure(
-            "tuning.population_simulation_wall",
-            batch,
-            "s",
-            note="40 gain sets, 501 steps, trajectory three",
-        ),
-        figure(
-            "tuning.population_simulator_speedup",
-            ratio,
-            "x",
-            ">= 30x one gain set at a time",
-            ratio >= 30,
-        ),
-        figure(
-            "tuning.ga_bookkeeping_per_generation",
-            bookkeeping * 1e3,
-            "ms",
-            "<= 0.2 ms",
-            bookkeeping * 1e3 <= 0.2,
-            note="pop 40, 3 x 20 bits",
-        ),
-        figure(
-            "tuning.one_level_wall",
-            level_wall,
-            "s",
-            "<= 3 s",
-            level_wall <= 3.0,
-            note="US on trajectory three, pop 40, 60 generations, 20 bits, 501 steps",
-            evaluations=outcome.evaluations,
-        ),
-    ]
+    return tuning_bench.figures()
 
 
 def bench_allocation() -> list[Figure]:
