@@ -1,26 +1,31 @@
 """The TuneGains action (/hmt/tune_gains): the gain_tuner server and the tune_gains CLI, run as
 their installed executables in real processes over Fast DDS (docs/tuning-action.md).
 
-Every tuning here runs on trajectory one cut to 2 s (a CSV written in tmp_path) with a tiny GA
-(population 6, 3 generations unless a test needs a longer run), so a whole run takes well
-under a second; most of each test's time is process start-up.
+Every tuning here runs on trajectory one cut to 2 s (a CSV written in tmp_path), a family on it
+and trajectory two cut so too, with a tiny GA (population 6, 3 generations unless a test needs
+a longer run), so a whole run takes about a second; most of each test's time is process
+start-up. Gains that cannot be usable: Kc held at 50 on every axis (fixed_gains), which no
+certificate accepts whatever the GA tunes above it.
 """
 
 import json
 import math
 import signal
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from action_msgs.msg import GoalStatus
 from ament_index_python.packages import get_package_prefix
 
-from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_US
+from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_CCS, LEVEL_US, Gains
 from hybrid_mt_control.trajectories import CSV_COLUMNS, paper_trajectory, trajectory_from_csv
 from hybrid_mt_ga import tuner_cli
 from hybrid_mt_ga.closed_loop import MachineModel
+from hybrid_mt_ga.gains_file import write_gains_file
 from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.tuning import DEFAULT_RANGES, tune_loopwise
 from hybrid_mt_ga.tuning_goal import GainArrays, GoalError, GoalFields, resolve_goal
@@ -48,6 +53,21 @@ LONG_RUN = 100000
 @pytest.fixture
 def short_csv(tmp_path) -> Path:
     return write_csv(tmp_path / "one_2s.csv", paper_trajectory("one", duration_s=2.0))
+
+
+@pytest.fixture
+def short_two_csv(tmp_path) -> Path:
+    return write_csv(tmp_path / "two_2s.csv", paper_trajectory("two", duration_s=2.0))
+
+
+#: Kc that no certificate accepts (axis z's loop is unstable at rest): held, nothing is usable.
+UNSTABLE_KC = [50.0] * 6
+
+
+def us_gains(kc, kp=0.0) -> Gains:
+    """Gains of US alone: Kc (and Kp) on every axis, Ke = Kv = 0."""
+    zero = np.zeros(6)
+    return Gains(kc=np.broadcast_to(kc, 6).copy(), ke=zero, kv=zero, kp=np.full(6, kp))
 
 
 class Server:
@@ -103,6 +123,17 @@ def small_cli_args(csv: Path, out: Path):
         "--output-dir",
         out,
     ]
+
+
+def summaries_without_wall_times(tmp_path: Path, name: str) -> tuple[dict, dict]:
+    """The JSON summaries ``name`` tune_gains wrote under action/ and tune_offline under
+    offline/, without their wall times (the only figures two runs of one tuning differ in)."""
+    docs = [json.loads((tmp_path / d / name).read_text()) for d in ("action", "offline")]
+    for doc in docs:
+        for level in doc["levels"]:
+            level.pop("wall_time_s")
+        doc.pop("wall_time_s")
+    return docs[0], docs[1]
 
 
 def by_kind(records, kind):
@@ -167,6 +198,67 @@ def test_goal_feedback_and_result_equal_the_in_process_tuner(gain_tuner, start_p
     assert result["evaluations"] == expected.evaluations == 60
     assert result["gains_on_bound"] == [g for lv in expected.levels for g in lv.gains_on_bound]
     assert result["wall_time_s"] > 0.0
+
+
+@pytest.mark.graph
+def test_a_family_goal_tunes_one_gains_set_with_each_paths_figures(
+    gain_tuner, start_peer, short_csv, short_two_csv
+):
+    goal = {"trajectories": [str(short_csv), str(short_two_csv)], "control_level": 255, **SMALL}
+    rc, records, err = start_peer("tuning_client.py", json.dumps(goal)).finish()
+    assert rc == 0, err + gain_tuner.log()
+    expected = tune_loopwise(
+        (trajectory_from_csv(short_csv), trajectory_from_csv(short_two_csv)),
+        LEVEL_CCPM,
+        settings=GASettings(population=6, generations=3, seed=SEED),
+    )
+    assert expected.usable
+    (result,) = by_kind(records, "result")
+    assert result["status"] == GoalStatus.STATUS_SUCCEEDED
+    assert result["success"] and result["usable"] and result["refusal"] == ""
+    assert result["message"] == "tuned family one_2s+two_2s: US, CCS, CCPM"
+    assert result["gains"] == as_lists(expected.gains)  # one set for both paths
+    for got, want in zip(result["levels"], expected.levels, strict=True):
+        assert got["per_path"] == want.per_path  # each path's figures, exactly
+        assert [row["trajectory"] for row in got["per_path"]] == ["one_2s", "two_2s"]
+        assert got["iae_position_mm"] == max(r["iae_position_mm"] for r in want.per_path)
+        assert got["distinct_genomes"] == want.distinct_genomes > 0
+        assert got["usable"] and got["best_cost"] == want.best_cost
+    assert "accepted goal: family one_2s+two_2s" in gain_tuner.log()
+
+
+@pytest.mark.graph
+def test_a_goal_whose_gains_are_not_usable_ends_without_success_and_says_why(
+    gain_tuner, start_peer, short_csv
+):
+    goal = {
+        "trajectory": str(short_csv),
+        "control_level": 255,
+        "fixed_gains": {"kc": UNSTABLE_KC},
+        "population": 6,
+        "generations": 1,
+        "seed": SEED,
+    }
+    rc, records, err = start_peer("tuning_client.py", json.dumps(goal)).finish()
+    assert rc == 0, err + gain_tuner.log()
+    expected = tune_loopwise(
+        trajectory_from_csv(short_csv),
+        LEVEL_CCPM,
+        settings=GASettings(population=6, generations=1, seed=SEED),
+        start_level=LEVEL_CCS,
+        fixed=us_gains(UNSTABLE_KC),
+    )
+    reason = tuner_cli.refusal_of(expected)
+    assert not expected.usable and reason.startswith("CCS found no usable gains: ")
+    (result,) = by_kind(records, "result")
+    assert result["status"] == GoalStatus.STATUS_ABORTED
+    assert not result["success"] and not result["usable"]
+    assert result["message"] == f"nothing usable: {reason}" and result["refusal"] == reason
+    assert [lv["control_level"] for lv in result["levels"]] == [1, 2]  # still there, to judge
+    assert not any(lv["usable"] for lv in result["levels"])
+    assert all(lv["certificate_refusal"] for lv in result["levels"])
+    assert result["gains"] == as_lists(expected.gains)
+    assert f"nothing usable: {reason}" in gain_tuner.log()
 
 
 # -- cancel ------------------------------------------------------------------------------------
@@ -284,6 +376,83 @@ def test_invalid_goals_are_refused_with_a_reason(short_csv, changes, reason):
     assert reason in str(error.value)
 
 
+def test_a_family_goal_is_read_and_checked_path_by_path(short_csv, short_two_csv, tmp_path):
+    job = resolve_goal(fields("", trajectories=[str(short_csv), str(short_two_csv)]))
+    assert [p.name for p in job.paths] == ["one_2s", "two_2s"]
+    assert job.specs == (str(short_csv), str(short_two_csv)) and job.name == "one_2s+two_2s"
+    assert job.describe().startswith(f"family one_2s+two_2s ({short_csv}, {short_two_csv})")
+    one = resolve_goal(fields(short_csv))
+    assert one.label == "trajectory one_2s" and len(one.paths) == 1
+    still = paper_trajectory("one", duration_s=2.0)
+    still = replace(still, pose=np.repeat(still.pose[:1], still.n_samples, axis=0))
+    still_csv = write_csv(tmp_path / "still.csv", still)
+    with pytest.raises(GoalError, match=r"trajectories\[1\] '.*still.csv' never moves"):
+        resolve_goal(fields("", trajectories=[str(short_csv), str(still_csv)]))
+
+
+@pytest.mark.parametrize(
+    "changes, reason",
+    [
+        (
+            {"trajectories": ["two"]},
+            "give trajectory (one path) or trajectories (a family), not both: got trajectory",
+        ),
+        ({"trajectory": "", "trajectories": ["one", "one"]}, "trajectories[1] 'one' is already"),
+        (
+            {"trajectory": "", "trajectories": ["one", "four"]},
+            "trajectories[1]: unknown trajectory",
+        ),
+        ({"trajectory": "", "trajectories": ["one", " "]}, "trajectories[1] must be one of"),
+        ({"trajectory": "", "trajectories": "one"}, "trajectories must be a list of strings"),
+        (
+            {"trajectory": "", "trajectories": ["/no/such.csv"]},
+            "trajectories[0]: unknown trajectory '/no/such.csv'",
+        ),
+    ],
+)
+def test_invalid_family_goals_are_refused_naming_the_field(short_csv, changes, reason):
+    with pytest.raises(GoalError) as error:
+        resolve_goal(fields(short_csv, **changes))
+    assert reason in str(error.value)
+
+
+def test_the_cli_sends_several_trajectories_as_a_family_and_holds_a_gains_file(
+    short_csv, tmp_path
+):
+    from hybrid_mt_ga import tune_gains_cli
+
+    args = tune_gains_cli.parse_args(["--trajectory", "one", str(short_csv), "--name", "pair"])
+    goal = tune_gains_cli.goal_fields(args)
+    assert goal.trajectory == "" and goal.trajectories == ["one", str(short_csv)]
+    assert list(tune_gains_cli.goal_message(goal).trajectories) == ["one", str(short_csv)]
+    assert tune_gains_cli.goal_fields(tune_gains_cli.parse_args([])).trajectory == "three"
+    held = tmp_path / "us.yaml"
+    write_gains_file(held, us_gains(0.5, kp=2.0), LEVEL_US, "US")
+    args = tune_gains_cli.parse_args(["--trajectory", str(short_csv), "--fixed-gains", str(held)])
+    job = resolve_goal(tune_gains_cli.goal_fields(args))
+    assert job.levels == [1, 2] and list(job.fixed.kp) == [2.0] * 6
+    write_gains_file(held, us_gains(0.5), LEVEL_CCPM, "CCPM")
+    args = tune_gains_cli.parse_args(["--trajectory", str(short_csv), "--fixed-gains", str(held)])
+    with pytest.raises(GoalError, match="holds CCPM already: nothing left to tune"):
+        tune_gains_cli.goal_fields(args)
+
+
+def test_the_cli_writes_usable_gains_or_with_force_the_levels_before_the_unusable(short_csv):
+    from hybrid_mt_ga.tune_gains_cli import written_outcome
+
+    tuned = tune_loopwise(
+        trajectory_from_csv(short_csv), LEVEL_US, settings=GASettings(population=6, generations=1)
+    )
+    assert tuned.usable and written_outcome(tuned, force=False) == (tuned, "")
+    refused = replace(tuned.levels[0], level=LEVEL_CCS, certificate_refusal="axis z: unstable")
+    partial = replace(tuned, levels=[tuned.levels[0], refused])
+    reason = "CCS found no usable gains: no certificate (axis z: unstable)"
+    assert written_outcome(partial, force=False) == (None, reason)
+    written, why = written_outcome(partial, force=True)
+    assert why == reason and written.levels == [tuned.levels[0]]
+    assert written_outcome(replace(partial, levels=[refused]), force=True) == (None, reason)
+
+
 def test_the_cli_goal_carries_the_law_and_every_gain_family(short_csv):
     from hybrid_mt_ga import tune_gains_cli
 
@@ -366,6 +535,50 @@ def test_cli_without_a_server_exits_2_after_the_timeout(ros_env, short_csv, tmp_
 
 
 @pytest.mark.graph
+def test_cli_writes_nothing_and_exits_1_when_nothing_is_usable(
+    gain_tuner, ros_env, short_csv, tmp_path
+):
+    held = tmp_path / "unstable_us.yaml"
+    write_gains_file(held, us_gains(UNSTABLE_KC), LEVEL_US, "Kc no certificate takes")
+    out = tmp_path / "out"
+    cli = run_cli(
+        ros_env, *small_cli_args(short_csv, out), "--fixed-gains", held, "--generations", 1
+    )
+    assert cli.returncode == 1, cli.stderr + gain_tuner.log()
+    lines = [line for line in cli.stderr.splitlines() if "nothing usable" in line]
+    assert len(lines) == 1 and lines[0].startswith(
+        "tune_gains: nothing usable for one_2s: CCS found no usable gains: "
+    )
+    assert lines[0].endswith("; nothing written")  # no level before it: --force has none either
+    assert "NOT USABLE" in cli.stdout
+    assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.graph
+def test_cli_tunes_a_family_and_writes_what_tune_offline_writes(
+    gain_tuner, ros_env, short_csv, short_two_csv, tmp_path
+):
+    common = ["--population", 6, "--generations", 3, "--seed", SEED, "--name", "pair"]
+    paths = ["--trajectory", short_csv, short_two_csv]
+    cli = run_cli(ros_env, *paths, *common, "--output-dir", tmp_path / "action")
+    assert cli.returncode == 0, cli.stderr + gain_tuner.log()
+    assert "tuned family one_2s+two_2s: US, CCS, CCPM" in cli.stdout
+    assert "one_2s: IAE" in cli.stdout and "two_2s: IAE" in cli.stdout  # each path's figures
+    offline = [*map(str, paths + common), "--output-dir", str(tmp_path / "offline"), "--quiet"]
+    assert tuner_cli.main(offline) == 0
+    gains = [
+        yaml.safe_load((tmp_path / d / "gains_pair.yaml").read_text())
+        for d in ("action", "offline")
+    ]
+    assert gains[0] == gains[1]
+    mine, theirs = summaries_without_wall_times(tmp_path, "tuning_pair.json")
+    assert mine["family"] == ["one_2s", "two_2s"] and mine["usable"]
+    assert [row["trajectory"] for row in mine["levels"][-1]["per_path"]] == ["one_2s", "two_2s"]
+    assert {r["run"].split(":")[0] for r in mine["robustness"]} == {"one_2s", "two_2s"}
+    assert {k: v for k, v in mine.items() if k in theirs} == theirs
+
+
+@pytest.mark.graph
 def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(
     gain_tuner, ros_env, short_csv, tmp_path
 ):
@@ -405,12 +618,7 @@ def test_cli_writes_the_same_yaml_and_summary_as_tune_offline(
     offline = yaml.safe_load((tmp_path / "offline" / "gains_one_2s.yaml").read_text())
     assert document == offline
 
-    mine = json.loads((tmp_path / "action" / "tuning_one_2s.json").read_text())
-    theirs = json.loads((tmp_path / "offline" / "tuning_one_2s.json").read_text())
-    for doc in (mine, theirs):
-        for level in doc["levels"]:
-            level.pop("wall_time_s")
-        doc.pop("wall_time_s")
+    mine, theirs = summaries_without_wall_times(tmp_path, "tuning_one_2s.json")
     assert mine["status"] == "succeeded" and mine["success"] and not mine["cancelled"]
     assert {k: v for k, v in mine.items() if k in theirs} == theirs
 

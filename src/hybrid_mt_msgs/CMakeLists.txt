@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AxisCommand.msg"
   "msg/GainSet.msg"
   "msg/ControllerState.msg"
+  "msg/PathResult.msg"
   "msg/LevelResult.msg"
   "srv/AllocateMotion.srv"
   "action/TuneGains.action"

@@ -37,6 +37,8 @@ def goal_from_json(fields: dict) -> TuneGains.Goal:
             target = getattr(goal, key)
             for family, values in value.items():
                 setattr(target, family, [float(v) for v in values])
+        elif isinstance(value, list):  # trajectories
+            setattr(goal, key, [str(v) for v in value])
         else:
             setattr(goal, key, value)
     return goal
@@ -140,6 +142,8 @@ def main():
             evaluations=r.evaluations,
             wall_time_s=r.wall_time_s,
             gains_on_bound=list(r.gains_on_bound),
+            usable=r.usable,
+            refusal=r.refusal,
             cancel_sent_after_feedbacks=cancel_sent_at,
             levels=[
                 {
@@ -155,6 +159,14 @@ def main():
                     "gains_on_bound": list(lv.gains_on_bound),
                     "allocation_check": list(lv.allocation_check),
                     "late_command_check": lv.late_command_check,
+                    "certificate_refusal": lv.certificate_refusal,
+                    "distinct_genomes": lv.distinct_genomes,
+                    "certified_genomes": lv.certified_genomes,
+                    "usable": lv.usable,
+                    "per_path": [
+                        {name: getattr(p, name) for name in p.get_fields_and_field_types()}
+                        for p in lv.per_path
+                    ],
                 }
                 for lv in r.levels
             ],

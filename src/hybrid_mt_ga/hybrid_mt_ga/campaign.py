@@ -1,24 +1,31 @@
-"""`ros2 run hybrid_mt_ga tune_campaign`: seeds x trajectories x machine variants, each an
-independent loop-wise tuning, run as tasks on dask.distributed.
+"""`ros2 run hybrid_mt_ga tune_campaign`: seeds x machine variants, each an independent
+loop-wise tuning of one gains set over the trajectories given, run as tasks on dask.distributed.
 
 Examples:
-    tune_campaign --trajectory one two three --seeds 8                    # a LocalCluster here
+    tune_campaign --trajectory three --seeds 8                            # a LocalCluster here
+    tune_campaign --trajectory one two three --seeds 8 --name paper   # one set over all three
     tune_campaign --trajectory three --variant nominal plant_gain_-10 card_20ms
     tune_campaign --trajectory three --seeds 8 --scheduler tcp://10.0.0.5:8786   # a cluster
     tune_campaign --trajectory three --law paper          # the paper's law (Kp = 0)
 
+Several --trajectory are one family, as for tune_offline: each task tunes one gains set over
+them all (its cost the worst path's lag); run the campaign once per trajectory for a set each.
 Every finished task is appended to <output-dir>/results.jsonl at once, so an interrupted
 campaign resumes where it stopped: tasks already in the file are not run again (a task is its
-trajectory, variant, law profile and seed). results.md is the table over everything in the
-file: per trajectory, variant, law and level, the best seed and the
-median [min, max] over seeds of IAE and Er,max. Inside a worker the simulator runs on one thread
-(numba), so a LocalCluster of one worker per core does not oversubscribe the cores.
+trajectories, variant, law profile and seed). results.md is the table over the campaign's
+tasks in the file: per family, variant, law and level, the best usable seed and the median
+[min, max] over seeds of IAE and Er,max (of a family: the worst path's), and how many seeds
+found usable gains. A seed whose gains are not usable (tune_offline's rule) is said so with the
+reason; the exit status is 1 when a variant has no usable seed. Inside a worker the simulator
+runs on one thread (numba), so a LocalCluster of one worker per core does not oversubscribe the
+cores.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -40,14 +47,22 @@ FIGURES = (
 
 @dataclass(frozen=True)
 class Task:
-    trajectory: str
+    trajectories: tuple[str, ...]  # the specs of the family's paths (one: a single path)
     seed: int
     variant: str
     law: str = "tracking_p"  # tuning.LAW_PROFILES
+    name: str = ""  # the family's, for the table (default: tuning.family_name)
+
+    @property
+    def spec(self) -> str:
+        """The trajectories as one string ('+'-joined): one path's spec as it is."""
+        return "+".join(self.trajectories)
 
     @property
     def key(self) -> str:
-        return f"{self.trajectory}|{self.variant}|{self.law}|{self.seed}"
+        # The paths, not the name: a renamed family is the same tuning (and an older campaign's
+        # single-path keys stay valid).
+        return f"{self.spec}|{self.variant}|{self.law}|{self.seed}"
 
 
 IDEAL_CARD_CYCLE_S = 0.020  # a card that latches every control period
@@ -89,7 +104,7 @@ def run_task(task: Task, settings: dict, level: int) -> dict:
 
     from hybrid_mt_control.trajectories import load_trajectory
     from hybrid_mt_ga.genome import GASettings
-    from hybrid_mt_ga.tuner_cli import summary
+    from hybrid_mt_ga.tuner_cli import refusal_of, summary
     from hybrid_mt_ga.tuning import tune_loopwise
 
     if _in_dask_worker():
@@ -97,7 +112,7 @@ def run_task(task: Task, settings: dict, level: int) -> dict:
     ga = GASettings(**{**settings, "seed": task.seed})
     started = time.perf_counter()
     outcome = tune_loopwise(
-        load_trajectory(task.trajectory),
+        tuple(load_trajectory(spec) for spec in task.trajectories),
         level,
         settings=ga,
         machine=machine_variant(task.variant),
@@ -106,12 +121,25 @@ def run_task(task: Task, settings: dict, level: int) -> dict:
     record = summary(outcome, ga)
     record.update(
         key=task.key,
-        trajectory_spec=task.trajectory,
+        trajectory_spec=task.spec,
+        family=list(task.trajectories),
+        name=task.name or outcome.trajectory,
         variant=task.variant,
         law=task.law,
+        usable=outcome.usable,
+        refusal="" if outcome.usable else refusal_of(outcome),
         task_wall_time_s=time.perf_counter() - started,
     )
     return record
+
+
+def record_usable(record: dict) -> bool:
+    """Whether a results line's gains are usable; a line from before the flag: its last level
+    certified (when recorded) with a finite cost."""
+    if "usable" in record:
+        return bool(record["usable"])
+    final = record["levels"][-1]
+    return not final.get("certificate_refusal") and math.isfinite(final["best_cost"])
 
 
 def read_results(path: Path) -> dict[str, dict]:
@@ -147,10 +175,12 @@ def run_campaign(tasks: list[Task], results: Path, settings: dict, level: int, c
             out.flush()
             done[record["key"]] = record
             final = record["levels"][-1]
+            worst = "worst path " if final.get("per_path") else ""
             print(
-                f"campaign: {len(done)}/{len(tasks)} {record['key']}: {final['level']} IAE "
+                f"campaign: {len(done)}/{len(tasks)} {record['key']}: {final['level']} {worst}IAE "
                 f"{final['iae_position_mm']:.4f} mm, Er,max {final['er_max_position_mm']:.4f} "
-                f"mm ({record['task_wall_time_s']:.0f} s)",
+                f"mm ({record['task_wall_time_s']:.0f} s)"
+                + ("" if record_usable(record) else f"; NOT USABLE: {record['refusal']}"),
                 flush=True,
             )
 
@@ -167,8 +197,8 @@ def run_campaign(tasks: list[Task], results: Path, settings: dict, level: int, c
 
 
 def spread_rows(records: dict[str, dict]) -> list[dict]:
-    """Per trajectory, variant, law and level: best seed (lowest final cost) and
-    median/min/max."""
+    """Per family, variant, law and level: best seed (the usable one of lowest final cost; of
+    all when none is usable), median/min/max, and the seeds whose gains are usable."""
     import numpy as np
 
     groups: dict[tuple[str, str, str], list[dict]] = {}
@@ -177,15 +207,18 @@ def spread_rows(records: dict[str, dict]) -> list[dict]:
         key = (record["trajectory_spec"], record["variant"], record.get("law", "paper"))
         groups.setdefault(key, []).append(record)
     rows = []
-    for (trajectory, variant, law), group in sorted(groups.items()):
-        best = min(group, key=lambda r: r["levels"][-1]["best_cost"])
+    for (spec, variant, law), group in sorted(groups.items()):
+        usable = [r for r in group if record_usable(r)]
+        best = min(usable or group, key=lambda r: r["levels"][-1]["best_cost"])
         for i in range(min(len(r["levels"]) for r in group)):
             row = {
-                "trajectory": trajectory,
+                "trajectory": best.get("name", spec),
                 "variant": variant,
                 "law": law,
                 "seeds": sorted(r["seed"] for r in group),
+                "usable_seeds": sorted(r["seed"] for r in usable),
                 "best_seed": best["seed"],
+                "refusal": "" if usable else best.get("refusal", "not usable"),
                 "level": group[0]["levels"][i]["level"],
             }
             for name in FIGURES:
@@ -202,11 +235,13 @@ def spread_rows(records: dict[str, dict]) -> list[dict]:
 
 def rows_markdown(rows: list[dict]) -> str:
     lines = [
-        "Each cell: the best seed's value (lowest final cost), then median [min, max] over seeds.",
+        "Each cell: the best seed's value (the usable seed of lowest final cost), then median "
+        "[min, max] over seeds; of a family (names joined by '+'), the worst path's. Usable: "
+        "the seeds whose gains are certified and run every path.",
         "",
         "| trajectory | variant | seeds | level | law | IAE pos (mm) | Er,max pos (mm) | IAE ori "
-        "(rad) | Er,max ori (rad) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "(rad) | Er,max ori (rad) | usable |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         cells = [
@@ -214,9 +249,10 @@ def rows_markdown(rows: list[dict]) -> str:
             f"{row[f]['max']:.4g}]"
             for f in FIGURES
         ]
+        usable = f"{len(row['usable_seeds'])} of {len(row['seeds'])}"
         lines.append(
             f"| {row['trajectory']} | {row['variant']} | {len(row['seeds'])} | {row['level']} | "
-            f"{row['law']} | " + " | ".join(cells) + " |"
+            f"{row['law']} | " + " | ".join(cells) + f" | {usable} |"
         )
     return "\n".join(lines + [""])
 
@@ -228,6 +264,7 @@ def main(argv=None) -> int:
         DEFAULT_POPULATION,
         LAW_CHOICES,
         LEVEL_CHOICES,
+        NAME_PATTERN,
     )
 
     parser = argparse.ArgumentParser(
@@ -239,7 +276,13 @@ def main(argv=None) -> int:
         "--trajectory",
         nargs="+",
         default=["three"],
-        help="one, two, three, CSV paths or part programs (.ngc)",
+        help="one, two, three, CSV paths or part programs (.ngc); several: one gains set tuned "
+        "over them all (a family: the worst path's lag counts), as tune_offline",
+    )
+    parser.add_argument(
+        "--name",
+        default=None,
+        help="the family's name in the results; default: the trajectories' names joined by '+'",
     )
     parser.add_argument("--seeds", type=int, default=8, help="seeds --seed .. --seed + N - 1")
     parser.add_argument("--seed", type=int, default=1, help="first seed")
@@ -282,18 +325,26 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error(f"--seeds {args.seeds}: at least 1")
+    if args.name is not None and not NAME_PATTERN.fullmatch(args.name):
+        parser.error(f"--name {args.name!r}: letters, digits, '_', '-' and '+' only")
     from hybrid_mt_control.gains import LEVELS
-    from hybrid_mt_control.trajectories import TrajectoryError, load_trajectory
+    from hybrid_mt_control.trajectories import TrajectoryError
+    from hybrid_mt_ga.closed_loop import MachineModel
+    from hybrid_mt_ga.tuner_cli import load_trajectories
+    from hybrid_mt_ga.tuning import family_name, path_speed_mm_per_s
 
+    machine = MachineModel()
     try:
-        for spec in args.trajectory:
-            load_trajectory(spec)
-    except (TrajectoryError, OSError) as exc:
-        print(f"tune_campaign: error: {exc}", file=sys.stderr)
+        paths = load_trajectories(list(args.trajectory), machine)
+        if len(paths) > 1:  # a family weighs each path's cost by its speed
+            for path in paths:
+                path_speed_mm_per_s(path, machine.geometry.platform_radius_mm)
+    except (TrajectoryError, ValueError, OSError) as exc:
+        print(f"tune_campaign: error: --trajectory: {exc}", file=sys.stderr)
         return 2
+    name = args.name or family_name(paths)
     tasks = [
-        Task(spec, seed, variant, args.law)
-        for spec in args.trajectory
+        Task(tuple(args.trajectory), seed, variant, args.law, name)
         for variant in args.variant
         for seed in range(args.seed, args.seed + args.seeds)
     ]
@@ -324,11 +375,21 @@ def main(argv=None) -> int:
             if cluster is not None:
                 cluster.close()
     keys = {t.key for t in tasks}
-    table = rows_markdown(spread_rows({k: r for k, r in records.items() if k in keys}))
+    rows = spread_rows({k: r for k, r in records.items() if k in keys})
+    table = rows_markdown(rows)
     (args.output_dir / "results.md").write_text("# Tuning campaign\n\n" + table)
     print(table)
     print(f"campaign: wrote {results} and {args.output_dir / 'results.md'}")
-    return 0
+    # One line per variant whose every seed came out unusable (its rows share the verdict).
+    failed = {(r["trajectory"], r["variant"], r["law"]): r for r in rows if not r["usable_seeds"]}
+    for (family, variant, law), row in failed.items():
+        print(
+            f"tune_campaign: nothing usable for {family}, variant {variant}, law {law}: no seed "
+            f"of {len(row['seeds'])} found usable gains (best seed {row['best_seed']}: "
+            f"{row['refusal']})",
+            file=sys.stderr,
+        )
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":

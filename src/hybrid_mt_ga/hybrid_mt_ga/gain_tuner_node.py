@@ -1,9 +1,9 @@
 """`ros2 run hybrid_mt_ga gain_tuner`: the offline loop-wise gain tuner as a ROS 2 action server.
 
 Serves /hmt/tune_gains (hybrid_mt_msgs/TuneGains): a goal names a trajectory (one, two, three
-or a CSV path on this machine), the GA settings and the law profile (tracking_p or paper); the
-server runs ``tune_loopwise`` (the batch
-closed-loop simulator, the same call as ``tune_offline``) and publishes one feedback per
+or a CSV path on this machine) or several (a family: one gains set over them all), the GA
+settings and the law profile (tracking_p or paper); the server runs ``tune_loopwise`` (the
+batch closed-loop simulator, the same call as ``tune_offline``) and publishes one feedback per
 evaluated generation. docs/tuning-action.md is the contract.
 
 * Goals are validated in the goal callback by ``tuning_goal.resolve_goal`` (the client runs the
@@ -13,6 +13,9 @@ evaluated generation. docs/tuning-action.md is the contract.
 * Cancel: the GA's callback returns False at the next generation, the tuner returns the best so
   far, and the goal ends CANCELED with success = false, message "cancelled", the best-so-far
   gains and the levels tuned so far.
+* Gains that are not usable (tuning.LevelOutcome.usable: no certificate, or no finite cost):
+  the goal ends ABORTED with success = false and message "nothing usable: <reason>" (the words
+  of tune_offline's refusal), the gains and levels still in the result for a client to judge.
 * SIGINT / SIGTERM: a running goal stops at its next generation and ends ABORTED with the best
   so far (sent to the client), then the node exits.
 * Parameter ``orientation_weight_mm_per_rad`` (0 = the platform radius, tune_loopwise's
@@ -50,10 +53,10 @@ from hybrid_mt_control.node_parameters import declare_parameters
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.node_cli import GAIN_TUNER
-from hybrid_mt_ga.tuning import LevelOutcome, TuningOutcome, genome_gains
-from hybrid_mt_ga.tuning_goal import GoalError, TuningJob, resolve_goal
+from hybrid_mt_ga.tuning import LevelOutcome, genome_gains
+from hybrid_mt_ga.tuning_goal import GoalError, TuningJob, goal_label, resolve_goal
+from hybrid_mt_ga.tuning_messages import gains_to_msg, outcome_to_result, unusable_message
 from hybrid_mt_msgs.action import TuneGains
-from hybrid_mt_msgs.msg import GainSet, LevelResult
 
 #: Feedback comes once per generation, possibly fast (small populations, short trajectories);
 #: a deep reliable history keeps a briefly slow client from losing any (clients use the same).
@@ -61,62 +64,6 @@ FEEDBACK_QOS = QoSProfile(depth=1000)
 MESSAGE_CANCELLED = "cancelled"
 #: At shutdown, how long to wait for a running goal to stop at its next generation.
 SHUTDOWN_GRACE_S = 10.0
-
-
-# -- conversions (also used by tune_gains) -----------------------------------------------------
-
-
-def gains_to_msg(gains: Gains) -> GainSet:
-    return GainSet(
-        kc=[float(v) for v in gains.kc],
-        ke=[float(v) for v in gains.ke],
-        kv=[float(v) for v in gains.kv],
-        kp=[float(v) for v in gains.kp],
-    )
-
-
-def msg_to_gains(msg: GainSet) -> Gains:
-    return Gains(
-        kc=np.array(msg.kc, dtype=float),
-        ke=np.array(msg.ke, dtype=float),
-        kv=np.array(msg.kv, dtype=float),
-        kp=np.array(msg.kp, dtype=float),
-    )
-
-
-def level_to_msg(level: LevelOutcome) -> LevelResult:
-    return LevelResult(
-        control_level=level.level,
-        gains=gains_to_msg(level.gains),
-        iae_position_mm=float(level.iae_position_mm),
-        iae_orientation_rad=float(level.iae_orientation_rad),
-        er_max_position_mm=float(level.er_max_position_mm),
-        er_max_orientation_rad=float(level.er_max_orientation_rad),
-        best_cost=float(level.best_cost),
-        evaluations=int(level.evaluations),
-        wall_time_s=float(level.wall_time_s),
-        gains_on_bound=list(level.gains_on_bound),
-        incumbent_kept=bool(level.incumbent_kept),
-        incumbent_cost=float(level.incumbent_cost),
-        diverged_generations=int(level.diverged_generations),
-        iae_orientation_ab_rad=float(level.iae_orientation_ab_rad),
-        er_max_orientation_ab_rad=float(level.er_max_orientation_ab_rad),
-        allocation_check=[float(mu) for mu in level.allocation_check],
-        late_command_check=bool(level.late_command_check),
-        certificate_refusal=level.certificate_refusal,
-        spectral_radius=float(level.spectral_radius),
-    )
-
-
-def outcome_to_result(outcome: TuningOutcome, wall_time_s: float) -> TuneGains.Result:
-    result = TuneGains.Result()
-    if outcome.levels:
-        result.gains = gains_to_msg(outcome.gains)
-    result.levels = [level_to_msg(level) for level in outcome.levels]
-    result.evaluations = int(outcome.evaluations)
-    result.wall_time_s = float(wall_time_s)
-    result.gains_on_bound = [name for level in outcome.levels for name in level.gains_on_bound]
-    return result
 
 
 class BestSoFar:
@@ -127,7 +74,7 @@ class BestSoFar:
     incumbent (its result says so), not with this."""
 
     def __init__(self, job: TuningJob):
-        self.trajectory, self.law = job.trajectory, job.law
+        self.paths, self.law = job.paths, job.law
         self.previous = job.fixed if job.fixed is not None else Gains.zeros()
         self.level: Optional[int] = None
         self.cost = np.inf
@@ -143,7 +90,7 @@ class BestSoFar:
         if self.gains is None or record.best_cost < self.cost:  # run_ga's rule for the best
             base = self.previous.at_level(level)
             values = np.asarray(record.best_values, dtype=float)[None]
-            best = genome_gains(base, values, self.trajectory, level, self.law).member(0)
+            best = genome_gains(base, values, self.paths, level, self.law).member(0)
             self.cost, self.gains = record.best_cost, best
         return self.gains
 
@@ -163,7 +110,7 @@ class GainTuner(Node):
         self._job: Optional[TuningJob] = None  # the accepted goal, until its execution ends
         self._progress = ""
         self.counts = dict.fromkeys(
-            ("accepted", "rejected", "succeeded", "cancelled", "aborted"), 0
+            ("accepted", "rejected", "succeeded", "unusable", "cancelled", "aborted"), 0
         )
         self.last_rejection = ""
         self._last_event_rejected = False
@@ -219,7 +166,7 @@ class GainTuner(Node):
                 self._last_event_rejected = False
                 reason = None
         if reason is not None:
-            self.get_logger().warning(f"rejected goal (trajectory {goal.trajectory!r}): {reason}")
+            self.get_logger().warning(f"rejected goal ({goal_label(goal)}): {reason}")
             self.publish_diagnostics()
             return GoalResponse.REJECT
         self.get_logger().info(f"accepted goal: {job.describe()}")
@@ -262,7 +209,7 @@ class GainTuner(Node):
                 failure.append(f"feedback could not be published: {exc}")
                 return False
             self._progress = (
-                f"trajectory {job.trajectory.name}, {LEVEL_NAMES[level]} generation "
+                f"{job.label}, {LEVEL_NAMES[level]} generation "
                 f"{generation + 1}/{generations}, best cost so far "
                 f"{record.best_cost_so_far:.6g}"
             )
@@ -299,9 +246,14 @@ class GainTuner(Node):
             self.get_logger().warning(
                 f"goal aborted ({reason}); returned the best so far ({levels})"
             )
+        elif not outcome.usable:  # ran to its end, but the controller cannot use these gains
+            result.success, result.message = False, unusable_message(outcome)
+            self.counts["unusable"] += 1
+            goal_handle.abort()
+            self.get_logger().warning(f"{job.label}: {result.message} ({levels})")
         else:
             result.success = True
-            result.message = f"tuned trajectory {job.trajectory.name}: {levels}"
+            result.message = f"tuned {job.label}: {levels}"
             self.counts["succeeded"] += 1
             goal_handle.succeed()
             self.get_logger().info(

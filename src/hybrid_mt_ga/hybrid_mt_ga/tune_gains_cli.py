@@ -4,17 +4,24 @@ Examples:
     tune_gains --trajectory three --seed 1
     tune_gains --trajectory my_path.csv --level CCS --population 20 --generations 30
     tune_gains --trajectory three --law paper   # the paper's law: Kc alone at US, Kp = 0
+    tune_gains --trajectory one two my_part.ngc --name shop   # one gains set over them all
+    tune_gains --trajectory three --fixed-gains gains_three.yaml   # its US held, from CCS on
 
 The goal is validated here first, with the function the server uses (a rejected action goal
 carries no reason): an invalid goal prints the reason and exits 2 without contacting the server.
 A zero option (the default of the GA options) means the paper's default. Progress is shown from
 the feedback, one line per generation (a rewritten line on a terminal). Ctrl-C cancels the
-goal; the server then returns the best gains so far, which are still written (a second Ctrl-C
-stops waiting). Writes, under --output-dir (default out/tuning), the same files as tune_offline:
-    gains_<trajectory>.yaml   ROS parameter file for ccpm_controller (``ros__parameters``)
-    tuning_<trajectory>.json  gains, IAE and Er,max per level, evaluations, wall time, seed
-Exit status: 0 tuned, 1 cancelled or aborted, 2 invalid goal, no server within --timeout, or
-goal rejected by the server.
+goal; the server then returns the best gains so far, which are still written if usable (a
+second Ctrl-C stops waiting). Writes, under --output-dir (default out/tuning), the same files
+as tune_offline:
+    gains_<name>.yaml   ROS parameter file for ccpm_controller (``ros__parameters``)
+    tuning_<name>.json  gains, IAE and Er,max per level (of a family: each path's and the
+                        worst), evaluations, wall time, seed
+(<name>: the trajectory's, or --name; a family's default: the names joined by '+'.) Gains are
+written only when usable, as by tune_offline: otherwise one line says which level found nothing
+and why, nothing is written and the exit status is 1 (--force writes the levels before it).
+Exit status: 0 tuned (or --force wrote a partial result), 1 cancelled, aborted or nothing
+usable, 2 invalid goal, no server within --timeout, or goal rejected by the server.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import os
 import signal
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -32,7 +40,7 @@ if TYPE_CHECKING:
     from diagnostic_msgs.msg import DiagnosticArray
 
     from hybrid_mt_ga.tuning import TuningOutcome
-    from hybrid_mt_ga.tuning_goal import GoalFields, TuningJob
+    from hybrid_mt_ga.tuning_goal import GainArrays, GoalFields, TuningJob
     from hybrid_mt_msgs.action import TuneGains
 
 # rclpy, the messages and the model (numba kernels) are imported where they are used, after
@@ -82,9 +90,25 @@ def parse_args(argv=None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--trajectory",
-        default="three",
-        help="one, two, three, a CSV path (t_s,x_mm,...,gamma_rad) or a part program (.ngc), "
-        "readable by the server (sent as an absolute path)",
+        nargs="+",
+        default=["three"],
+        help="one, two, three, CSV paths (t_s,x_mm,...,gamma_rad) or part programs (.ngc), "
+        "readable by the server (sent as absolute paths); several: one gains set tuned over them "
+        "all (a family: the worst path's lag counts)",
+    )
+    parser.add_argument(
+        "--name",
+        default=None,
+        help="name of the files (gains_<name>.yaml); default: the trajectory's, or the names "
+        "joined by '+'",
+    )
+    parser.add_argument(
+        "--fixed-gains",
+        type=Path,
+        default=None,
+        metavar="GAINS_YAML",
+        help="hold the gains of this file's control_level and below (its Kc and Kp, and Ke if "
+        "CCS) and tune from the next level on (e.g. a partial result written with --force)",
     )
     parser.add_argument(
         "--level",
@@ -116,6 +140,12 @@ def parse_args(argv=None) -> argparse.Namespace:
         "--output-dir", type=Path, default=Path("out/tuning"), help="folder for the results"
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="when a level finds nothing usable, write the levels before it (a partial result; "
+        "without --force nothing is written and the exit status is 1)",
+    )
+    parser.add_argument(
         "--timeout",
         type=float,
         default=10.0,
@@ -124,15 +154,35 @@ def parse_args(argv=None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def fixed_gains(path: Path | None) -> GainArrays:
+    """The goal's fixed_gains from --fixed-gains: the file's gains of its control_level and
+    below (GoalError naming the file when it cannot say which levels it holds)."""
+    from hybrid_mt_ga.gains_file import read_gains_file
+    from hybrid_mt_ga.tuning_goal import GainArrays, GoalError
+
+    if path is None:
+        return GainArrays()
+    held = read_gains_file(path)  # GainsFileError names the file and the field
+    if held.level is None:
+        raise GoalError(f"--fixed-gains {path}: has no control_level, so no level to hold")
+    if held.level == "CCPM":
+        raise GoalError(f"--fixed-gains {path}: holds CCPM already: nothing left to tune")
+    gains = held.applied()
+    return GainArrays(kc=list(gains.kc), ke=list(gains.ke), kv=[0.0] * 6, kp=list(gains.kp))
+
+
 def goal_fields(args: argparse.Namespace) -> GoalFields:
     from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES
     from hybrid_mt_ga.tuning_goal import GoalFields
 
-    spec = args.trajectory
-    if spec not in PAPER_TRAJECTORIES and spec.strip():
-        spec = os.path.abspath(os.path.expanduser(spec))  # the server's cwd is not ours
+    # The server's cwd is not ours: a path goes as an absolute one.
+    specs = [
+        os.path.abspath(os.path.expanduser(s)) if s not in PAPER_TRAJECTORIES and s.strip() else s
+        for s in args.trajectory
+    ]
     return GoalFields(
-        trajectory=spec,
+        trajectory=specs[0] if len(specs) == 1 else "",
+        trajectories=specs if len(specs) > 1 else [],
         control_level=args.level,
         population=args.population,
         generations=args.generations,
@@ -141,6 +191,7 @@ def goal_fields(args: argparse.Namespace) -> GoalFields:
         mutation_rate=args.pm,
         elitism=args.elitism,
         seed=args.seed,
+        fixed_gains=fixed_gains(args.fixed_gains),
         law=args.law,
     )
 
@@ -150,6 +201,7 @@ def goal_message(fields: GoalFields) -> TuneGains.Goal:
 
     goal = TuneGains.Goal(
         trajectory=fields.trajectory,
+        trajectories=list(fields.trajectories),
         control_level=fields.control_level,
         population=fields.population,
         generations=fields.generations,
@@ -167,63 +219,6 @@ def goal_message(fields: GoalFields) -> TuneGains.Goal:
     return goal
 
 
-def outcome_from_result(
-    result: TuneGains.Result, job: TuningJob, cancelled: bool, history: dict[int, list]
-) -> TuningOutcome:
-    """The server's result as a TuningOutcome (what tune_offline's summary() reads), with the
-    per-generation history rebuilt from the feedback."""
-    import numpy as np
-
-    from hybrid_mt_ga.engine import GenerationRecord
-    from hybrid_mt_ga.gain_tuner_node import msg_to_gains
-    from hybrid_mt_ga.tuning import LevelOutcome, TuningOutcome
-
-    empty = np.zeros(0)
-    levels = []
-    for i, lv in enumerate(result.levels):
-        last = i == len(result.levels) - 1
-        records = [
-            GenerationRecord(
-                generation=f.generation - 1,
-                best_cost=f.best_cost,
-                mean_cost=f.mean_cost,
-                n_finite=-1,
-                best_values=empty,
-                best_genes=empty,
-                best_cost_so_far=f.best_cost_so_far,
-                evaluations=f.evaluations,
-            )
-            for f in sorted(history.get(lv.control_level, []), key=lambda f: f.generation)
-        ]
-        levels.append(
-            LevelOutcome(
-                level=lv.control_level,
-                gains=msg_to_gains(lv.gains),
-                iae_position_mm=lv.iae_position_mm,
-                iae_orientation_rad=lv.iae_orientation_rad,
-                er_max_position_mm=lv.er_max_position_mm,
-                er_max_orientation_rad=lv.er_max_orientation_rad,
-                best_cost=lv.best_cost,
-                evaluations=lv.evaluations,
-                wall_time_s=lv.wall_time_s,
-                gains_on_bound=list(lv.gains_on_bound),
-                stop_reason="cancelled" if cancelled and last else "max_generations",
-                history=records,
-                incumbent_kept=lv.incumbent_kept,
-                incumbent_cost=lv.incumbent_cost,
-                diverged_generations=lv.diverged_generations,
-                iae_orientation_ab_rad=lv.iae_orientation_ab_rad,
-                er_max_orientation_ab_rad=lv.er_max_orientation_ab_rad,
-                allocation_check=tuple(lv.allocation_check),
-                late_command_check=lv.late_command_check,
-                law=job.law,
-                certificate_refusal=lv.certificate_refusal,
-                spectral_radius=lv.spectral_radius,
-            )
-        )
-    return TuningOutcome(job.trajectory.name, job.settings.seed, levels)
-
-
 class TuneGainsClient:
     def __init__(self, node, args: argparse.Namespace, job: TuningJob, fields: GoalFields):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -236,6 +231,7 @@ class TuneGainsClient:
 
         self.level_names = LEVEL_NAMES
         self.node, self.args, self.job, self.fields = node, args, job, fields
+        self.name = args.name or job.name  # of the files written
         self.client = ActionClient(
             node, TuneGains, ACTION_TUNE, feedback_sub_qos_profile=FEEDBACK_QOS
         )
@@ -355,11 +351,14 @@ class TuneGainsClient:
         from hybrid_mt_ga.gains_file import write_gains_file
         from hybrid_mt_ga.tuner_cli import campaign_record
         from hybrid_mt_ga.tuning import SeedCampaign
+        from hybrid_mt_ga.tuning_messages import NOTHING_USABLE, outcome_from_result
 
         level_names = self.level_names
-        job, out_dir = self.job, self.args.output_dir
+        job, out_dir, name = self.job, self.args.output_dir, self.name
         named = status_name(status)
         cancelled = status == GoalStatus.STATUS_CANCELED or result.message == MESSAGE_CANCELLED
+        # The server ran to the end but its gains are not usable: not a stop of the goal.
+        unusable = not cancelled and result.message.startswith(NOTHING_USABLE)
         if not result.levels:
             print(
                 f"tune_gains: goal {named}: {result.message}; no gains to write",
@@ -367,34 +366,41 @@ class TuneGainsClient:
             )
             return EXIT_STOPPED
         outcome = outcome_from_result(result, job, cancelled, self.history)
-        for lv in outcome.levels:
+        print_levels(outcome, level_names)
+        written, refusal = written_outcome(outcome, self.args.force)
+        if written is None:
+            hint = " (--force writes the levels before it)" if outcome.usable_levels else ""
+            stopped = "" if unusable else f" (goal {named}: {result.message})"
             print(
-                f"  {level_names[lv.level]:>4}: IAE {lv.iae_position_mm:.4f} mm / "
-                f"{lv.iae_orientation_rad:.5f} rad, "
-                f"Er,max {lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad, "
-                f"{lv.evaluations} evaluations, {lv.wall_time_s:.1f} s"
-                + (f", on bound: {', '.join(lv.gains_on_bound)}" if lv.gains_on_bound else "")
+                f"tune_gains: nothing usable for {name}: {refusal}; nothing written"
+                + hint
+                + stopped,
+                file=sys.stderr,
             )
-        final_level = outcome.levels[-1].level
+            return EXIT_STOPPED
+        final_level = written.levels[-1].level
+        if refusal:
+            print(
+                f"tune_gains: warning: partial result for {name} (--force): {refusal}; "
+                f"writing the gains of {level_names[final_level]}",
+                file=sys.stderr,
+            )
         note = (
             f"\nCANCELLED in {level_names[final_level]}: the best gains found before the cancel."
             if cancelled
             else ""
         )
-        yaml_path = out_dir / f"gains_{job.trajectory.name}.yaml"
+        yaml_path = out_dir / f"gains_{name}.yaml"
         write_gains_file(
             yaml_path,
-            outcome.gains,
+            written.gains,
             final_level,
-            f"CCPM gains tuned by gain_tuner ({ACTION_TUNE}) on trajectory "
-            f"{job.trajectory.name}, seed {job.settings.seed}.{note}\n"
-            "Arrays ordered x, y, z, alpha, beta, gamma.",
+            f"CCPM gains tuned by gain_tuner ({ACTION_TUNE}) on {job.label}, seed "
+            f"{job.settings.seed}" + (f", a partial result: {refusal}" if refusal else "") + "."
+            f"{note}\nArrays ordered x, y, z, alpha, beta, gamma.",
         )
         document = campaign_record(
-            SeedCampaign(job.trajectory.name, [outcome]),
-            job.settings,
-            job.trajectory,
-            MachineModel(),
+            SeedCampaign(written.trajectory, [written]), job.settings, job.paths, MachineModel()
         )
         document.update(
             status=named,
@@ -404,7 +410,7 @@ class TuneGainsClient:
             server_wall_time_s=result.wall_time_s,
             action=ACTION_TUNE,
         )
-        json_path = out_dir / f"tuning_{job.trajectory.name}.json"
+        json_path = out_dir / f"tuning_{name}.json"
         json_path.write_text(json.dumps(document, indent=2))
         print(f"  wrote {yaml_path} and {json_path}")
         if status == GoalStatus.STATUS_SUCCEEDED and result.success:
@@ -412,6 +418,8 @@ class TuneGainsClient:
                 f"tune_gains: {result.message} ({result.evaluations} evaluations, "
                 f"{result.wall_time_s:.1f} s)"
             )
+            return EXIT_OK
+        if unusable:  # --force wrote the partial result: done, as tune_offline
             return EXIT_OK
         print(
             f"tune_gains: goal {named}: {result.message} (best gains so far written, "
@@ -421,18 +429,57 @@ class TuneGainsClient:
         return EXIT_STOPPED
 
 
+def print_levels(outcome: TuningOutcome, level_names) -> None:
+    """One line per level (of a family: the worst path's figures), then each path's."""
+    for lv in outcome.levels:
+        print(
+            f"  {level_names[lv.level]:>4}: {'worst path: ' if lv.per_path else ''}IAE "
+            f"{lv.iae_position_mm:.4f} mm / {lv.iae_orientation_rad:.5f} rad, "
+            f"Er,max {lv.er_max_position_mm:.4f} mm / {lv.er_max_orientation_rad:.5f} rad, "
+            f"{lv.evaluations} evaluations, {lv.wall_time_s:.1f} s"
+            + (f", on bound: {', '.join(lv.gains_on_bound)}" if lv.gains_on_bound else "")
+            + ("" if lv.usable else "; NOT USABLE")
+        )
+    for row in outcome.levels[-1].per_path:
+        print(
+            f"        {row['trajectory']}: IAE {row['iae_position_mm']:.4f} mm, Er,max "
+            f"{row['er_max_position_mm']:.4f} mm"
+        )
+
+
+def written_outcome(outcome: TuningOutcome, force: bool) -> tuple[TuningOutcome | None, str]:
+    """What tune_gains writes of ``outcome``, by tune_offline's rule, and why not all of it
+    ('' when usable): all of it when usable; otherwise nothing (None), or with ``force`` the
+    levels before the first that is not usable (a partial result), if any."""
+    from hybrid_mt_ga.tuner_cli import refusal_of
+
+    if outcome.usable:
+        return outcome, ""
+    partial = outcome.usable_levels
+    return (replace(outcome, levels=partial) if force and partial else None), refusal_of(outcome)
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     from hybrid_mt_control.graph_interface import end_process_middleware
+    from hybrid_mt_ga.gains_file import GainsFileError
+    from hybrid_mt_ga.tuner_cli import NAME_PATTERN
     from hybrid_mt_ga.tuning_goal import GoalError, resolve_goal
 
-    fields = goal_fields(args)
+    if args.name is not None and not NAME_PATTERN.fullmatch(args.name):
+        print(
+            f"tune_gains: invalid goal: --name {args.name!r}: letters, digits, '_', '-' and '+' "
+            "only",
+            file=sys.stderr,
+        )
+        return EXIT_INVALID
     try:
+        fields = goal_fields(args)
         job = resolve_goal(fields)
-    except GoalError as exc:
+    except (GoalError, GainsFileError) as exc:
         print(f"tune_gains: invalid goal: {exc}", file=sys.stderr)
         return EXIT_INVALID
     # Our own SIGINT handler: Ctrl-C cancels the goal instead of shutting rclpy down.

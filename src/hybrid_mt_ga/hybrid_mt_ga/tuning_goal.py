@@ -8,7 +8,8 @@ and exiting 2). docs/tuning-action.md is the contract in prose.
 :func:`resolve_goal` takes anything with the fields of ``TuneGains.Goal`` (the message itself,
 or a :class:`GoalFields`), applies the "zero or empty means the paper default" rule and returns
 a :class:`TuningJob`, whose :meth:`TuningJob.run` is the exact ``tune_loopwise`` call the server
-makes. An invalid goal raises :class:`GoalError`; its text is the reason.
+makes. An invalid goal raises :class:`GoalError`; its text is the reason. A goal names one path
+(``trajectory``) or a family (``trajectories``: one gains set tuned over them all).
 """
 
 from __future__ import annotations
@@ -46,7 +47,9 @@ from hybrid_mt_ga.tuning import (
     GainRanges,
     LevelOutcome,
     TuningOutcome,
+    family_name,
     moved_axes,
+    path_speed_mm_per_s,
     tune_loopwise,
     tuned_axes,
     tuned_families,
@@ -62,6 +65,7 @@ __all__ = [
     "GoalError",
     "GoalFields",
     "TuningJob",
+    "goal_label",
     "resolve_goal",
 ]
 
@@ -114,6 +118,7 @@ class GoalFields:
     client can validate a goal before building the message (whose setters assert on ranges)."""
 
     trajectory: str = ""
+    trajectories: Sequence[str] = ()
     control_level: int = LEVEL_ALL
     population: int = 0
     generations: int = 0
@@ -132,8 +137,8 @@ class GoalFields:
 class TuningJob:
     """A validated goal with every default filled in."""
 
-    trajectory_spec: str
-    trajectory: Trajectory
+    specs: tuple[str, ...]  # the goal's trajectory, or its trajectories (a family)
+    paths: tuple[Trajectory, ...]
     start_level: int
     up_to_level: int
     fixed: Optional[Gains]  # gains of the levels below start_level (None from US)
@@ -147,13 +152,23 @@ class TuningJob:
     def levels(self) -> list[int]:
         return list(range(self.start_level, self.up_to_level + 1))
 
+    @property
+    def name(self) -> str:
+        """The tuning's name (tuning.family_name): the path's, or the paths' joined by '+'."""
+        return family_name(self.paths)
+
+    @property
+    def label(self) -> str:
+        """'trajectory <name>' or 'family <name>', for messages."""
+        return f"{'trajectory' if len(self.paths) == 1 else 'family'} {self.name}"
+
     def describe(self) -> str:
         s = self.settings
         levels = "..".join(
             dict.fromkeys((LEVEL_NAMES[self.start_level], LEVEL_NAMES[self.up_to_level]))
         )
         return (
-            f"trajectory {self.trajectory.name} ({self.trajectory_spec}), levels {levels}, "
+            f"{self.label} ({', '.join(self.specs)}), levels {levels}, "
             f"population {s.population}, {s.generations} generations, {self.bits_per_gain} bits, "
             f"Pc {s.pc:g}, Pm {s.pm:g}, elitism {s.elitism}, seed {s.seed}, law {self.law}"
         )
@@ -167,7 +182,7 @@ class TuningJob:
     ) -> TuningOutcome:
         """The tune_loopwise call this goal stands for (what gain_tuner runs)."""
         return tune_loopwise(
-            self.trajectory,
+            self.paths,
             self.up_to_level,
             self.ranges,
             self.settings,
@@ -226,38 +241,82 @@ def _gain_arrays(goal, name: str) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _trajectory(spec: str, machine: MachineModel) -> Trajectory:
+def _goal_specs(goal) -> list[tuple[str, str]]:
+    """(field, spec) of each path the goal names: its trajectory, or each of its trajectories."""
+    one = getattr(goal, "trajectory")
+    several = getattr(goal, "trajectories", ())
+    if isinstance(several, str) or not all(isinstance(s, str) for s in several):
+        raise GoalError(f"trajectories must be a list of strings, got {several!r}")
+    several = list(several)
+    if isinstance(one, str) and one.strip() and several:
+        raise GoalError(
+            "give trajectory (one path) or trajectories (a family), not both: got trajectory "
+            f"{one!r} and trajectories {several!r}"
+        )
+    named = [(f"trajectories[{i}]", s) for i, s in enumerate(several)] or [("trajectory", one)]
+    for name, spec in named:
+        if not isinstance(spec, str) or not spec.strip():
+            raise GoalError(
+                f"{name} must be one of {', '.join(PAPER_TRAJECTORIES)} or a CSV or "
+                f"part-program path (several: trajectories), got {spec!r}"
+            )
+    for i, spec in enumerate(several):
+        if spec in several[:i]:
+            raise GoalError(f"trajectories[{i}] {spec!r} is already in the family")
+    return named
+
+
+def _trajectory(spec: str, machine: MachineModel, name: str = "trajectory") -> Trajectory:
+    """The path ``spec``, read and checked (``name``: the goal's field, for the reason)."""
     try:
         trajectory = load_trajectory(spec)
     except UnknownTrajectoryError as exc:
-        raise GoalError(str(exc)) from None
+        raise GoalError(str(exc) if name == "trajectory" else f"{name}: {exc}") from None
     except (OSError, ValueError, csv.Error) as exc:  # TrajectoryError is a ValueError
-        raise GoalError(f"trajectory {spec!r} cannot be read: {exc}") from None
+        raise GoalError(f"{name} {spec!r} cannot be read: {exc}") from None
     if abs(trajectory.period_s - machine.period_s) > 1e-12:
         raise GoalError(
-            f"trajectory {spec!r} is sampled every {trajectory.period_s:g} s, the "
+            f"{name} {spec!r} is sampled every {trajectory.period_s:g} s, the "
             f"control period is {machine.period_s:g} s"
         )
     try:
         check_feasibility(trajectory, machine.geometry, machine.base_travel_mm)
     except TrajectoryError as exc:
-        raise GoalError(f"trajectory {spec!r} is not reachable: {exc}") from None
+        raise GoalError(f"{name} {spec!r} is not reachable: {exc}") from None
     return trajectory
+
+
+def _paths(named: list[tuple[str, str]], machine: MachineModel) -> tuple[Trajectory, ...]:
+    """The goal's paths, each read and checked; a family's each moving (its cost scale)."""
+    paths = tuple(_trajectory(spec, machine, name) for name, spec in named)
+    if not moved_axes(paths):
+        what = " and ".join(f"{name} {spec!r}" for name, spec in named)
+        raise GoalError(f"{what} moves no axis: nothing to tune")
+    if len(paths) > 1:
+        for (name, spec), path in zip(named, paths):
+            try:
+                path_speed_mm_per_s(path, machine.geometry.platform_radius_mm)
+            except ValueError:
+                raise GoalError(
+                    f"{name} {spec!r} never moves (a family weighs each path's cost by its speed)"
+                ) from None
+    return paths
+
+
+def goal_label(goal) -> str:
+    """What a goal (valid or not) asks to tune, for a log line: its trajectory or trajectories."""
+    several = list(getattr(goal, "trajectories", ()) or ())
+    return f"trajectories {several!r}" if several else f"trajectory {goal.trajectory!r}"
 
 
 def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
     """Validate a TuneGains goal (or :class:`GoalFields`) and fill in the defaults.
 
     Raises :class:`GoalError` with the reason if the goal cannot be run. Cheap checks come
-    first; the trajectory is loaded (a CSV read) and checked for reachability last.
+    first; the trajectories are loaded (a CSV read) and checked for reachability last.
     """
     machine = machine or MachineModel()
-    spec = getattr(goal, "trajectory")
-    if not isinstance(spec, str) or not spec.strip():
-        raise GoalError(
-            f"trajectory must be one of {', '.join(PAPER_TRAJECTORIES)} or a CSV or "
-            f"part-program path, got {spec!r}"
-        )
+    named = _goal_specs(goal)
     level = getattr(goal, "control_level")
     if (
         isinstance(level, bool)
@@ -348,11 +407,9 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
         )
     fixed = Gains(**fixed_arrays) if start > LEVEL_US else None
 
-    trajectory = _trajectory(spec, machine)
-    if not moved_axes(trajectory):
-        raise GoalError(f"trajectory {spec!r} moves no axis: nothing to tune")
+    paths = _paths(named, machine)
     for lv in range(start, up_to + 1):  # the layouts tune_level will build, family by family
-        axes = tuned_axes(trajectory, lv)
+        axes = tuned_axes(paths, lv)
         for family in tuned_families(lv, law):
             f_lo, f_hi = ranges.bounds(family)
             try:
@@ -365,8 +422,8 @@ def resolve_goal(goal, machine: MachineModel | None = None) -> TuningJob:
             except ValueError as exc:
                 raise GoalError(f"search range of {family}: {exc}") from None
     return TuningJob(
-        trajectory_spec=spec,
-        trajectory=trajectory,
+        specs=tuple(spec for _name, spec in named),
+        paths=paths,
         start_level=start,
         up_to_level=up_to,
         fixed=fixed,
