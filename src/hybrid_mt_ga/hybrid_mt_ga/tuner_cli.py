@@ -523,16 +523,21 @@ def tuned_law(args: argparse.Namespace) -> str:
 
 
 def refusal_of(outcome: TuningOutcome) -> str:
-    """Why a tuning's gains are not usable, in one line (its first level that is not)."""
+    """Why a tuning's gains are not usable, in one line (its first level that is not; '' when
+    they are)."""
     from hybrid_mt_control.gains import LEVEL_NAMES
 
     if not outcome.levels:
         return "no level was tuned"
-    level = next(lv for lv in outcome.levels if not lv.usable)
+    level = next((lv for lv in outcome.levels if not lv.usable), None)
+    if level is None:
+        return ""
     if level.distinct_genomes and not level.certified_genomes:
         what = f"none of its {level.distinct_genomes} candidates has a stability certificate"
     elif level.certificate_refusal:
         what = f"no certificate ({level.certificate_refusal})"
+    elif level.open_axes and math.isfinite(level.best_cost):
+        what = f"no feedback on {', '.join(level.open_axes)} (open loop)"
     else:
         what = (
             f"each of its {level.certified_genomes} certified candidates diverged or held on a "

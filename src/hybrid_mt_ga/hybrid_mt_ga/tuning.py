@@ -257,9 +257,17 @@ class LevelOutcome:
     peak_weight: float = 0.0
 
     @property
+    def open_axes(self) -> list[str]:
+        """The axes without any feedback gain (no Kc, Kp or Ke): open loop, which the
+        certificate leaves out, and a short path may not show."""
+        fed = (self.gains.kc != 0.0) | (self.gains.kp != 0.0) | (self.gains.ke != 0.0)
+        return [axis for axis, on in zip(GAIN_AXES, fed) if not on]
+
+    @property
     def usable(self) -> bool:
-        """Certified, and it runs every path without diverging or holding (a finite cost)."""
-        return self.certified and math.isfinite(self.best_cost)
+        """Certified, every axis closed loop, and it runs every path without diverging or
+        holding (a finite cost)."""
+        return self.certified and not self.open_axes and math.isfinite(self.best_cost)
 
     @property
     def certified(self) -> bool:

@@ -234,3 +234,18 @@ def test_the_windowed_distance_sees_an_overshoot_past_a_stop_and_never_undercuts
     np.testing.assert_allclose(
         windowed_path_distance(points, path, len(path)), path_distance(points, path), atol=1e-12
     )
+
+
+def test_gains_with_an_open_loop_axis_are_not_usable_and_the_refusal_says_which():
+    """A zero incumbent kept at US costs a finite amount on a short path (the plants are stable
+    open loop) but tracks nothing: it must not be written as gains."""
+    level = tune_level(SHORT_ONE, LEVEL_US, Gains.zeros(), settings=SMALL)
+    assert level.usable and tuner_cli.refusal_of(tuning.TuningOutcome("one", 3, [level])) == ""
+    kc = level.gains.kc.copy()
+    kp = level.gains.kp.copy()
+    kc[5] = kp[5] = 0.0
+    opened = replace(level, gains=Gains(kc, level.gains.ke, level.gains.kv, kp))
+    assert opened.open_axes == ["gamma"] and not opened.usable
+    outcome = tuning.TuningOutcome("one", 3, [opened])
+    assert not outcome.usable and outcome.usable_levels == []
+    assert "no feedback on gamma" in tuner_cli.refusal_of(outcome)
