@@ -12,6 +12,7 @@ from hybrid_mt_control.long_paths import (
     HOME_Z_MM,
     bench_circle,
     multi_axis_tour,
+    repeat_closed_path,
     tour_schedule,
 )
 from hybrid_mt_control.trajectories import AXIS_NAMES, check_feasibility, trajectory_from_csv
@@ -150,3 +151,42 @@ def test_the_machine_runs_the_tour_without_meeting_a_limit(delay_s):
     error = result.tool_pose[0] - tour.pose
     assert np.linalg.norm(error[:, :3], axis=1).max() < 2.0
     assert np.linalg.norm(error[:, 3:], axis=1).max() < 0.03
+
+
+@pytest.mark.parametrize("program", ["pocket", "helix", "five_axis"])
+def test_a_closed_part_program_repeats_whole_without_a_seam(program, tmp_path):
+    from hybrid_mt_control.trajectories import load_trajectory, write_trajectory_csv
+
+    plan = load_trajectory(f"examples/programs/{program}.ngc", T)
+    one_run_s = plan.time_s[-1]
+    repeated = repeat_closed_path(plan, 2.5 * one_run_s)
+    steps = plan.n_samples - 1
+    # Three whole runs (the fewest that last 2.5 runs), each sample once: no stop at a seam.
+    assert repeated.n_samples == 3 * steps + 1
+    np.testing.assert_allclose(repeated.time_s, np.arange(3 * steps + 1) * T, atol=1e-9)
+    for run in range(3):
+        np.testing.assert_allclose(  # a seam's sample is the end of a run: its start to 1e-9
+            repeated.pose[run * steps : (run + 1) * steps + 1], plan.pose, atol=1e-9, rtol=0
+        )
+    increments = np.abs(np.diff(repeated.pose, axis=0)).max(axis=0)
+    assert np.all(increments <= np.abs(np.diff(plan.pose, axis=0)).max(axis=0) + 1e-12)
+    assert repeat_closed_path(plan, one_run_s) is plan
+    # The CSV the soak writes reads back as the same path.
+    back = trajectory_from_csv(write_trajectory_csv(repeated, tmp_path / "loop.csv"))
+    np.testing.assert_allclose(back.pose, repeated.pose, atol=1e-9)
+    np.testing.assert_allclose(back.rate, repeated.rate, atol=1e-5)
+
+
+def test_an_open_path_is_refused_naming_the_axis_gap_and_limit():
+    from hybrid_mt_control.trajectories import TrajectoryError
+
+    circle = bench_circle(10.0)  # one whole lap: closed
+    assert repeat_closed_path(circle, 60.0).n_samples == 6 * (circle.n_samples - 1) + 1
+    with pytest.raises(
+        TrajectoryError,
+        match=r"'bench_circle' does not end where it starts: beta ends -0\.0388\d* rad from its "
+        r"start, limit 1e-06 rad, so it cannot be repeated",
+    ):
+        repeat_closed_path(bench_circle(7.31), 60.0)  # 7.31 s of a 10 s lap
+    with pytest.raises(TrajectoryError, match="duration_s must be finite"):
+        repeat_closed_path(circle, math.nan)

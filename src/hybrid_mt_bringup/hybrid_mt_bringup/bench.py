@@ -141,16 +141,10 @@ def bench_allocation() -> list[Figure]:
 def _circle_csv(path: Path, duration_s: float, period_s: float = 0.02) -> Path:
     """A closed 10 s circle (x-y 8 mm radius, small z and tilt waves) repeated for duration_s:
     the samples of ``long_paths.bench_circle``, written as a trajectory CSV."""
-    import numpy as np
-
     from hybrid_mt_control.long_paths import bench_circle
-    from hybrid_mt_control.trajectories import CSV_COLUMNS
+    from hybrid_mt_control.trajectories import write_trajectory_csv
 
-    circle = bench_circle(duration_s, period_s)
-    rows = np.column_stack([circle.time_s, circle.pose])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(path, rows, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.9f")
-    return path
+    return write_trajectory_csv(bench_circle(duration_s, period_s), path)
 
 
 #: Nice value of the loop nodes in the realtime bench (launch argument process_niceness).

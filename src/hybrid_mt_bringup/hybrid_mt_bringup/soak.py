@@ -1,21 +1,26 @@
 """Soak test (not part of `make test`): the realtime graph for minutes on a looping path.
 
-    python -m hybrid_mt_bringup.soak --minutes 10 [--output out/soak/soak.json]
+    python -m hybrid_mt_bringup.soak --minutes 10 [--program FILE] [--output out/soak/soak.json]
 
 The path is a closed 10 s loop (an 8 mm circle in x-y with small z and tilt waves, the shape of
 trajectory three's motion but periodic, so it can repeat without a jump), repeated for the
-whole run, with the GA allocation by default. Reported every 30 s and at the end: control
-periods, late commands (missed their instant's 8 ms window) and overruns (not in by the next
-instant), the driver's counts, HOLDs, IAE and Er,max so far, the allocation breaker and the
-inputs the nodes rejected, and the resident memory of every node (growth = leaks or unbounded
-caches). At the end, as `make bench` does: the p99 of the reading interval, and which late
-commands and overruns a host stall explains (hybrid_mt_bringup.stall_monitor beside the graph).
+whole run, with the GA allocation by default and the bench's circle gains. With ``--program``, a
+part program or CSV that ends where it starts (``long_paths.repeat_closed_path``) is repeated
+instead, on the graph's default gains for it (config/gains_general.yaml) unless ``--gains-file``.
+
+Reported every 30 s and at the end: control periods, late commands (missed their instant's
+8 ms window) and overruns (not in by the next instant), the driver's counts, HOLDs, IAE and
+Er,max so far, the allocation breaker and the inputs the nodes rejected, and the resident
+memory of every node (growth = leaks or unbounded caches). At the end, as `make bench` does:
+the p99 of the reading interval, and which late commands and overruns a host stall explains
+(hybrid_mt_bringup.stall_monitor beside the graph).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import subprocess
@@ -40,28 +45,62 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_JOINT_STATES,
     make_executor,
 )
+from hybrid_mt_control.long_paths import repeat_closed_path
 from hybrid_mt_control.machine import load_machine
+from hybrid_mt_control.trajectories import load_checked_trajectory, write_trajectory_csv
 from hybrid_mt_msgs.msg import ControllerState
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="soak", description=__doc__.splitlines()[0])
-    parser.add_argument("--minutes", type=float, default=10.0)
+    parser = argparse.ArgumentParser(
+        prog="soak",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="\n".join(__doc__.splitlines()[2:]),
+    )
+    parser.add_argument("--minutes", type=float, default=10.0, help="run length, min (> 0)")
     parser.add_argument("--output", type=Path, default=Path("out/soak/soak.json"))
     parser.add_argument("--allocation", default="ga", choices=["exact", "ga", "fixed"])
+    parser.add_argument(
+        "--program",
+        metavar="FILE",
+        help="a closed part program (.ngc ...) or CSV to repeat instead of the circle",
+    )
+    parser.add_argument(
+        "--gains-file",
+        type=Path,
+        help="gains YAML (default: the circle's tuned gains; with --program the graph's default)",
+    )
     args = parser.parse_args(argv)
+    if not (math.isfinite(args.minutes) and args.minutes > 0.0):
+        parser.error(f"--minutes must be finite and > 0, got {args.minutes:g}")
+    if args.gains_file is not None and not args.gains_file.is_file():
+        parser.error(f"--gains-file {args.gains_file}: no such file")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     duration_s = args.minutes * 60.0
-    csv = _circle_csv(args.output.parent / "loop.csv", duration_s + 30.0)
-    _, nodes = parse_launch(
-        default_launch_file(),
-        {
-            "trajectory": str(csv.resolve()),
-            "clock_mode": "realtime",
-            "allocation_strategy": args.allocation,
-            "gains_file": str(circle_gains(args.output.parent).resolve()),
-        },
-    )
+    loop_csv = args.output.parent / "loop.csv"
+    launch_args = {"clock_mode": "realtime", "allocation_strategy": args.allocation}
+    if args.program:
+        machine = load_machine("")
+        try:
+            path = load_checked_trajectory(
+                args.program,
+                machine.control_period_s,
+                geometry=machine.geometry,
+                base_travel_mm=machine.base_travel_mm,
+                machine=machine,
+            )
+            write_trajectory_csv(repeat_closed_path(path, duration_s + 30.0), loop_csv)
+        except ValueError as error:  # TrajectoryError: unreadable, infeasible or not closed
+            parser.error(f"--program {args.program}: {error}")
+    else:
+        _circle_csv(loop_csv, duration_s + 30.0)
+        if args.gains_file is None:
+            args.gains_file = circle_gains(args.output.parent)
+    if args.gains_file is not None:
+        launch_args["gains_file"] = str(args.gains_file.resolve())
+    launch_args["trajectory"] = str(loop_csv.resolve())
+    _, nodes = parse_launch(default_launch_file(), launch_args)
     stalls_file = args.output.parent / "stall_monitor.json"
     stalls_file.unlink(missing_ok=True)
     monitor = subprocess.Popen(
@@ -187,6 +226,8 @@ def main(argv=None) -> int:
     result = {
         "minutes": args.minutes,
         "allocation": args.allocation,
+        "path": args.program or "bench circle",
+        "gains_file": launch_args.get("gains_file", "the graph's default"),
         "samples": samples,
         "rss_growth_mb_after_first_30s": growth,
         "final": samples[-1] if samples else None,

@@ -1,4 +1,5 @@
-"""Long test paths of the tool, ROS-free: the bench's circle and a multi-axis tour.
+"""Long test paths of the tool, ROS-free: the bench's circle, a multi-axis tour, and any closed
+path repeated for as long as a soak runs.
 
 Both start at the home datum (x = y = 0, z = 265 mm, level: the mid-stroke height of the
 centred, level platform, machine.yaml ``hybrid_mt_part_program``) and keep every leg inside its
@@ -9,6 +10,8 @@ stroke with margin (tested with ``trajectories.check_feasibility``).
 * :func:`multi_axis_tour`: every axis moving, tilted, with two exact stops and straight
   stretches along x, y and z (the still and straight-axis configurations of the stability
   certificate, met on a long path; docs/stability.md).
+* :func:`repeat_closed_path`: a path that ends where it starts (a part program's plan, say)
+  run back to back (the soak's ``--program``).
 """
 
 from __future__ import annotations
@@ -18,9 +21,22 @@ import math
 
 import numpy as np
 
-from hybrid_mt_control.trajectories import AXIS_NAMES, Trajectory, parametric_trajectory
+from hybrid_mt_control.trajectories import (
+    AXIS_NAMES,
+    Trajectory,
+    TrajectoryError,
+    parametric_trajectory,
+)
 
-__all__ = ["HOME_Z_MM", "TOUR_DURATION_S", "bench_circle", "multi_axis_tour", "tour_schedule"]
+__all__ = [
+    "CLOSURE_TOLERANCE",
+    "HOME_Z_MM",
+    "TOUR_DURATION_S",
+    "bench_circle",
+    "multi_axis_tour",
+    "repeat_closed_path",
+    "tour_schedule",
+]
 
 #: z of the home datum, mm (machine.yaml hybrid_mt_part_program datum_z_mm).
 HOME_Z_MM = 265.0
@@ -33,6 +49,9 @@ _CIRCLE_PERIOD_S = 10.0
 _CIRCLE_RADIUS_MM = 8.0
 _CIRCLE_Z_WAVE_MM = 2.0
 _CIRCLE_TILT_RAD = 2.0 * _DEG
+#: A path repeats only if its last pose is its first within these, per axis: 1 um on x, y, z
+#: (mm), 1 urad on the angles (rad). A larger gap would be a jump at every seam.
+CLOSURE_TOLERANCE = (1e-3, 1e-3, 1e-3, 1e-6, 1e-6, 1e-6)
 
 
 def bench_circle(duration_s: float, period_s: float = 0.02) -> Trajectory:
@@ -177,4 +196,45 @@ def multi_axis_tour(duration_s: float = TOUR_DURATION_S, period_s: float = 0.02)
         trajectory,
         description=f"multi-axis tour over {duration_s:g} s: Lissajous x-y-z and tilts, two "
         "exact stops, straight moves along x, y, z",
+    )
+
+
+def repeat_closed_path(trajectory: Trajectory, duration_s: float) -> Trajectory:
+    """``trajectory`` run back to back the fewest whole times that last at least ``duration_s``
+    (so it ends as the path ends: at rest, for a part program), sampled at its period from t = 0.
+    A ``duration_s`` within one run of the path gives the path itself.
+
+    Only a closed path repeats: its last pose must be its first within ``CLOSURE_TOLERANCE``
+    (1 um, 1 urad), else :class:`TrajectoryError` names the path, the axis, the gap and the
+    limit. Each run after the first leaves out its first sample (the previous run's last): a
+    repeated sample would stop the tool for one period at every seam; without it the pose and
+    its increments go on across a seam as from the path's end into its start. Rates and
+    accelerations are numpy.gradient of the repeated samples, as ``trajectory_from_csv``
+    computes them from the CSV of it that the soak writes.
+    """
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise TrajectoryError(f"duration_s must be finite and > 0, got {duration_s}")
+    gap = trajectory.pose[-1] - trajectory.pose[0]
+    excess = np.abs(gap) / np.array(CLOSURE_TOLERANCE)
+    axis = int(np.argmax(excess))
+    if excess[axis] > 1.0:
+        unit = "mm" if axis < 3 else "rad"
+        raise TrajectoryError(
+            f"{trajectory.name!r} does not end where it starts: {AXIS_NAMES[axis]} ends "
+            f"{gap[axis]:+.6g} {unit} from its start, limit {CLOSURE_TOLERANCE[axis]:g} {unit}, "
+            "so it cannot be repeated"
+        )
+    steps = trajectory.n_samples - 1
+    runs = math.ceil(duration_s / (steps * trajectory.period_s) - 1e-9)
+    if runs <= 1:
+        return trajectory
+    pose = np.vstack([trajectory.pose, np.tile(trajectory.pose[1:], (runs - 1, 1))])
+    rate = np.gradient(pose, trajectory.period_s, axis=0, edge_order=2)
+    return dataclasses.replace(
+        trajectory,
+        time_s=np.arange(pose.shape[0]) * trajectory.period_s,
+        pose=pose,
+        rate=rate,
+        accel=np.gradient(rate, trajectory.period_s, axis=0, edge_order=2),
+        description=f"{trajectory.description}, repeated {runs}x",
     )

@@ -61,6 +61,7 @@ __all__ = [
     "start_pose_refusal",
     "trajectory_from_csv",
     "trajectory_refusal",
+    "write_trajectory_csv",
 ]
 
 AXIS_NAMES = ("x", "y", "z", "alpha", "beta", "gamma")
@@ -333,6 +334,16 @@ def trajectory_from_csv(path: str | Path, name: str | None = None) -> Trajectory
         description=f"samples of {path.name}",
         active_axes=_moving_axes(pose),
     )
+
+
+def write_trajectory_csv(trajectory: Trajectory, path: str | Path) -> Path:
+    """``trajectory``'s samples as a CSV that :func:`trajectory_from_csv` reads back (9 decimals:
+    1e-9 mm, far below the scales' 1 um); the folder is made if needed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = np.column_stack([trajectory.time_s, trajectory.pose])
+    np.savetxt(path, rows, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.9f")
+    return path
 
 
 def load_trajectory(
