@@ -162,16 +162,17 @@ def default_allocation(ga_seeds: int, machine) -> list[dict]:
 
 
 def markdown(record: dict) -> str:
-    lines = [
-        "# Part programs and the general gains set (issue 26)",
-        "",
-        f"`{record['command']}`, {record['date']}.",
-        "",
-    ]
+    lines = ["# Part programs and the general gains set (issue 26)", ""]
+
+    def measured_by(question: str) -> list[str]:
+        command, date = record["commands"][question]
+        return [f"`{command}`, {date}.", ""]
+
     if record.get("tuning"):
         lines += [
             "## Each example program tuned alone (tune_offline defaults)",
             "",
+            *measured_by("tuning"),
             "| program | seeds usable | best seed | best IAE (mm) | best true max (mm) | "
             "median IAE (mm) | median true max (mm) | wall (s) |",
             "|---|---|---|---|---|---|---|---|",
@@ -189,6 +190,7 @@ def markdown(record: dict) -> str:
         lines += [
             "## gains_general.yaml against gains_one.yaml (mu = 1)",
             "",
+            *measured_by("general"),
             "| path | set | certified | stopped | IAE (mm) | Er,max (mm) | true max (mm) |",
             "|---|---|---|---|---|---|---|",
         ]
@@ -208,6 +210,7 @@ def markdown(record: dict) -> str:
         lines += [
             "## The default allocation (GA, recommended profile) with gains_general.yaml",
             "",
+            *measured_by("allocation"),
             "Er,max with the allocation over GA seeds, as a ratio to mu = (1, 1).",
             "",
             "| path | Er,max without (mm) | ratio median [min, max] | runs stopped |",
@@ -258,8 +261,11 @@ def main(argv=None) -> int:
     # --only answers some questions: the others keep what an earlier run wrote.
     previous = args.output_dir / "part_study.json"
     record: dict = json.loads(previous.read_text()) if previous.is_file() else {}
-    record["command"] = "part_study " + " ".join(argv if argv is not None else sys.argv[1:])
-    record["date"] = time.strftime("%Y-%m-%d")
+    command = "part_study " + " ".join(argv if argv is not None else sys.argv[1:])
+    # Each answer keeps the command and date that measured it.
+    record.setdefault("commands", {}).update(
+        {q: (command, time.strftime("%Y-%m-%d")) for q in args.only}
+    )
     if "tuning" in args.only:
         record["tuning"] = per_program_tuning(list(range(1, args.seeds + 1)), machine)
     if "general" in args.only:
