@@ -196,6 +196,19 @@ _POSITION_CHANNELS = ((6, 0, True), (0, 0, False), (7, 1, True), (0, 1, False), 
 _ORIENTATION_CHANNELS = ((0, 0, False), (0, 1, False), (0, 2, False))
 
 
+def _distinct_rows(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, inverse) of the distinct rows of ``keys`` [N, K]: ``keys[first][inverse]`` is
+    ``keys``, ``first`` each row's first occurrence. np.unique(axis=0) sorts the rows as bytes,
+    ten times slower on the tuner's few thousand rows; a stable lexsort of the columns is not."""
+    order = np.lexsort(keys.T[::-1])
+    ordered = keys[order]
+    starts = np.ones(order.size, dtype=bool)
+    starts[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
+    inverse = np.empty(order.size, dtype=np.intp)
+    inverse[order] = np.cumsum(starts) - 1
+    return order[starts], inverse
+
+
 def _block_loops(
     gains: Gains, model: LoopModel, configs: Sequence[Configuration], orientation: bool
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -264,7 +277,7 @@ def _block_loops(
         ],
         axis=1,
     )
-    _keys, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    first, inverse = _distinct_rows(keys)
     kc, prop = kc.reshape(-1, 3)[first], prop.reshape(-1, 3, 3)[first]
     share, delays = share.reshape(-1, len(channels))[first], np.tile(delays, members)[first]
     total = first.size

@@ -7,12 +7,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from hybrid_mt_control.gains import Gains
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.stability import (
     Configuration,
     LoopModel,
+    _distinct_rows,
     axis_margins,
     certify,
     configurations,
@@ -163,3 +167,19 @@ def test_a_batch_with_repeated_loops_gives_each_member_its_own_radii(model):
             radii[m], spectral_radii(batch.member(m), model, configs), rtol=1e-12, atol=1e-14
         )
         assert proven(batch, model, configs, limits)[m] == certify(batch.member(m), model).proven
+
+
+@given(
+    hnp.arrays(
+        float,
+        hnp.array_shapes(min_dims=2, max_dims=2, min_side=1, max_side=40),
+        elements=st.sampled_from([0.0, -0.0, 0.5, 1.0, 2.5]),
+    )
+)
+def test_the_certificates_distinct_rows_are_numpys(keys):
+    """Loops are shared by their key rows: the grouping is np.unique(axis=0)'s, up to order,
+    and -0.0 is 0.0."""
+    first, inverse = _distinct_rows(keys)
+    np.testing.assert_array_equal(keys[first][inverse], keys)
+    assert np.all(first == np.array([np.flatnonzero(inverse == g).min() for g in inverse[first]]))
+    assert first.size == np.unique(keys + 0.0, axis=0).shape[0]
