@@ -305,6 +305,77 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     return figures
 
 
+def chain_budget_figures(diag: dict[str, dict[str, str]]) -> list[Figure]:
+    """The realtime chain's budget from the nodes' own /diagnostics at the window's end
+    (their last 6000 periods): the driver's readings -> axis command latency, and the
+    controller's period by stage (hybrid_mt_control.period_timing)."""
+    driver = diag.get(DRIVER_STATUS, {})
+    controller = diag.get("hmt: ccpm_controller", {})
+    splitter = diag.get("hmt: ik_splitter", {})
+
+    def value(source: dict, key: str) -> float | None:
+        return float(source[key]) if key in source else None  # None: the node did not say
+
+    def within(v: float | None, limit: float) -> bool:
+        return v is not None and v <= limit
+
+    latency_p99 = value(driver, "command_latency_ms_p99")
+    period_median = value(controller, "period_ms_median")
+    period_p99 = value(controller, "period_ms_p99")
+    stages = {
+        f"{stage}_ms_{q}": value(controller, f"{stage}_ms_{q}")
+        for stage in ("decode", "law", "command", "state")
+        for q in ("median", "p99")
+    }
+    splitter_stages = {
+        f"{stage}_ms_{q}": value(splitter, f"{stage}_ms_{q}")
+        for stage in ("decode", "allocation", "split")
+        for q in ("median", "p99")
+    }
+    return [
+        figure(
+            "graph.realtime_splitter_period_median",
+            value(splitter, "period_ms_median"),
+            "ms",
+            note="the splitter's motion command in -> axis command out, the allocation "
+            "service's round trip included",
+            p99_ms=value(splitter, "period_ms_p99"),
+            **splitter_stages,
+        ),
+        figure(
+            "graph.realtime_command_latency_median",
+            value(driver, "command_latency_ms_median"),
+            "ms",
+            note="readings out -> axis command in, as the driver measures it",
+            answers=value(driver, "command_latencies_kept"),
+        ),
+        figure(
+            "graph.realtime_command_latency_p99",
+            latency_p99,
+            "ms",
+            "<= 4 ms",
+            within(latency_p99, 4.0),
+            max_ms=value(driver, "command_latency_ms_max"),
+        ),
+        figure(
+            "graph.realtime_controller_period_median",
+            period_median,
+            "ms",
+            "<= 0.5 ms",
+            within(period_median, 0.5),
+            note="the controller's work per period, readings in to its state out",
+            **stages,
+        ),
+        figure(
+            "graph.realtime_controller_period_p99",
+            period_p99,
+            "ms",
+            "<= 1 ms",
+            within(period_p99, 1.0),
+        ),
+    ]
+
+
 def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
     """The graph in realtime for ``realtime_s`` with the other core busy: period jitter, the
     driver's late commands and overruns, and which of those a host stall explains (a gap seen by
@@ -339,10 +410,10 @@ def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
     _, nodes = parse_launch(
         default_launch_file(),
         {
+            # The graph's defaults otherwise: the GA allocation in the chain, the general gains
+            # (config/gains_general.yaml; it tracks this circle within 0.17 mm, simulated).
             "trajectory": str(csv.resolve()),
             "clock_mode": "realtime",
-            "allocation_strategy": "exact",
-            "gains_file": str(circle_gains(Path("out/bench")).resolve()),
             # Ahead of the busy core's loop, as a controller is run on a shared machine.
             "process_niceness": str(REALTIME_NICENESS),
         },
@@ -454,6 +525,7 @@ def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
             startup_overruns=overrun_before,
         ),
         figure("graph.realtime_holds", holds, "holds", "0", holds == 0),
+        *chain_budget_figures(diag),
         figure(
             "graph.realtime_cpu_steal",
             steal,

@@ -97,6 +97,7 @@ from hybrid_mt_control.kinematics import (
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import CCPM_CONTROLLER
 from hybrid_mt_control.node_parameters import declare_parameters
+from hybrid_mt_control.period_timing import StageTimer
 from hybrid_mt_control.stability import LoopModel, certify
 from hybrid_mt_control.trajectories import frenet_frame
 from hybrid_mt_control.validation import (
@@ -247,6 +248,9 @@ class CcpmController(Node):
         self.last_platform_pose: np.ndarray | None = None
         self.sent: dict[int, MotionCommand] = {}
         self.inputs = RejectionLog([TOPIC_REFERENCE, TOPIC_JOINT_STATES, TOPIC_PLANNED_PATH])
+        # Where each period's time goes (docs/graph.md, the realtime budget).
+        self.timing = StageTimer(("decode", "law", "command", "state"))
+        self.timing_open = False
         # No spacing bound: a driver catching up after a stall of its own publishes two instants
         # well under a millisecond apart (0.67 ms seen in the bench).
         self.reading_order = StampOrder()
@@ -452,6 +456,8 @@ class CcpmController(Node):
         self.command_pub.publish(cmd)
 
     def on_readings(self, raw: bytes) -> None:
+        self.timing.begin()
+        self.timing_open = True
         head = cdr_header(raw, with_step=False)
         if head is None:
             self.reject(TOPIC_JOINT_STATES, f"{TOPIC_JOINT_STATES}: truncated message")
@@ -479,6 +485,7 @@ class CcpmController(Node):
             self.reject(TOPIC_JOINT_STATES, why)
             return
         self.reading_order.taken(key)
+        self.timing.mark("decode")
         self.supervisor.reading_arrived(time.monotonic())
         if not self.driver_accepting:
             self.idle_command(msg)
@@ -588,6 +595,9 @@ class CcpmController(Node):
         if sup.mode == sv.FINISHED:
             return
         self.last_stamp = reading.header.stamp
+        if not self.timing_open:  # processed when its reference came: no decode in this call
+            self.timing.begin()
+        self.timing_open = False
         legs, base_xy = self.readings_mm(reading)
         if sup.mode == sv.HOLD:
             self.hold_period(n, legs, base_xy, reading.header.stamp)
@@ -623,6 +633,7 @@ class CcpmController(Node):
         if sup.mode != mode:  # IDLE -> RUNNING, RUNNING -> FINISHED
             self.report_if_changed()
 
+        self.timing.mark("law")
         cmd = MotionCommand()
         cmd.header.stamp = stamp
         cmd.header.frame_id = FRAME_BASE
@@ -645,8 +656,11 @@ class CcpmController(Node):
             self.command_pub.publish(cmd)
             self.sent[cmd.step_index] = cmd
             self.sent.pop(cmd.step_index - 5, None)
+        self.timing.mark("command")
         self.pose_pub.publish(pose_stamped(out.platform_pose, stamp))
         self.publish_state(n, ref, out)
+        self.timing.mark("state")
+        self.timing.end()
 
     def hold_period(self, n: int, legs, base_xy, stamp) -> None:
         """A period in HOLD (realtime): track the actual pose, command zero motion."""
@@ -747,6 +761,7 @@ class CcpmController(Node):
                     "reference_shift_steps": str(sup.shift),
                     "reference_samples_kept": str(len(self.ref_cache)),
                     **self.inputs.values(),
+                    **self.timing.summary(),
                 },
                 # The stamp of the last reading processed: machine time in lockstep too.
                 machine_stamp(self.last_stamp, self.clock_mode == "lockstep"),

@@ -74,6 +74,7 @@ from hybrid_mt_control.kinematics import inverse_kinematics
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import IK_SPLITTER
 from hybrid_mt_control.node_parameters import declare_parameters
+from hybrid_mt_control.period_timing import StageTimer
 from hybrid_mt_control.splitter_policy import (
     AllocationBreaker,
     axis_command_refusal,
@@ -150,8 +151,12 @@ class IkSplitter(Node):
         self.deadline_timer = self.create_timer(check_period_s, self.check_deadline, clock=wall)
         self.deadline_timer.cancel()
         self.create_timer(1.0, self.publish_diagnostics, clock=wall)
+        # A command started as it came (none queued before it) is timed (docs/graph.md).
+        self.timing = StageTimer(("decode", "allocation", "split"))
+        self.timed_step: int | None = None
 
     def on_command(self, raw: bytes) -> None:
+        self.timing.begin()
         # Cheapest first: a repeat or a replay is dropped on its header, before it is decoded.
         head = cdr_header(raw)
         if head is None:
@@ -193,6 +198,8 @@ class IkSplitter(Node):
             self.report_if_changed()
             return
         self.command_order.taken(key)
+        self.timing.mark("decode")
+        self.timed_step = step if not self.queue and self.in_flight is None else None
         self.queue.append(msg)
         if len(self.queue) > QUEUE_LIMIT:
             dropped = self.queue.pop(0)
@@ -348,6 +355,9 @@ class IkSplitter(Node):
         )
 
     def finish(self, msg: MotionCommand, mu, source: int) -> None:
+        timed = msg.step_index == self.timed_step
+        if timed:
+            self.timing.mark("allocation")  # the service's round trip, or none
         platform = vector_to_array(msg.platform_pose)
         command = vector_to_array(msg.delta_pose)
         applied = np.empty(2)
@@ -386,6 +396,10 @@ class IkSplitter(Node):
         self.previous_mu = (float(mu[0]), float(mu[1]))  # the allocation's answer, as asked
         out.allocation_source = source
         self.axis_pub.publish(out)
+        if timed:
+            self.timing.mark("split")
+            self.timing.end()
+            self.timed_step = None
         self.sent[out.step_index] = out
         self.sent.pop(out.step_index - 5, None)
         self.report_if_changed()
@@ -427,6 +441,7 @@ class IkSplitter(Node):
                     "breaker_trips": str(self.breaker.trips),
                     "breaker_probes": str(self.breaker.probes),
                     **self.inputs.values(),
+                    **self.timing.summary(),
                 },
                 # The stamp of the last motion command taken (machine time in lockstep), 0 first.
                 machine_stamp(self.command_order.last),

@@ -180,10 +180,12 @@ class CommandWindow:
     ``late``: windows closed by their deadline or by the next tick, not by their command.
     ``overruns``: instants whose command had not come by the next instant's readings (also
     late). ``events``: the latest EVENTS_KEPT of both, (kind, time the instant opened), for a
-    bench to match each against host stalls. A method returning True tells the caller to run
-    the held tick now (and stop the window's timer)."""
+    bench to match each against host stalls. ``latency``: the time from readings out to their
+    command in, of the latest LATENCIES_KEPT instants answered (late ones too). A method
+    returning True tells the caller to run the held tick now (and stop the window's timer)."""
 
     EVENTS_KEPT = 256
+    LATENCIES_KEPT = 6000  # 120 s of a 20 ms loop (the bench's realtime window)
 
     def __init__(self) -> None:
         from collections import deque
@@ -195,6 +197,8 @@ class CommandWindow:
         self.late = 0
         self.overruns = 0
         self.events: deque = deque(maxlen=self.EVENTS_KEPT)
+        self._latency_s = np.zeros(self.LATENCIES_KEPT)
+        self.answers = 0
 
     def close_overdue(self) -> bool:
         """At a tick: the last instant's window is still open a whole tick later."""
@@ -220,15 +224,32 @@ class CommandWindow:
         """``kind:opened_at_s`` of the kept events, space-separated (/diagnostics)."""
         return " ".join(f"{kind}:{t:.6f}" for kind, t in self.events)
 
-    def command(self, stamp: object) -> bool:
-        """An accepted command stamped ``stamp`` arrived; True if it closes the open window."""
+    def command(self, stamp: object, now_s: float | None = None) -> bool:
+        """An accepted command stamped ``stamp`` arrived (at ``now_s``, monotonic: timed if
+        given); True if it closes the open window."""
         if stamp != self.readings_stamp:
             return False
+        if not self.answered and now_s is not None:
+            self._latency_s[self.answers % self.LATENCIES_KEPT] = now_s - self.opened_at_s
+            self.answers += 1
         self.answered = True
         if not self.waiting:
             return False
         self.waiting = False
         return True
+
+    def latency_summary(self) -> dict[str, str]:
+        """Readings out -> command in, ms: median, p99 and max of the kept answers
+        (/diagnostics; empty before the first)."""
+        if self.answers == 0:
+            return {}
+        kept = self._latency_s[: min(self.answers, self.LATENCIES_KEPT)] * 1e3
+        return {
+            "command_latency_ms_median": f"{np.median(kept):.4f}",
+            "command_latency_ms_p99": f"{np.percentile(kept, 99):.4f}",
+            "command_latency_ms_max": f"{kept.max():.4f}",
+            "command_latencies_kept": str(kept.size),
+        }
 
     def expired(self) -> bool:
         """The window's deadline (``command_wait_s`` after it opened) passed."""

@@ -268,7 +268,8 @@ class Pci8134Sim(Node):
             self.watchdog.accepted(time.monotonic())
             if timed_out:
                 self.report_if_changed()
-            if self.window.command((msg.header.stamp.sec, msg.header.stamp.nanosec)):
+            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            if self.window.command(stamp, time.monotonic()):
                 self.finish_wait()
             return
         self.card = card_submit(self.card, command)
@@ -430,6 +431,7 @@ class Pci8134Sim(Node):
                     "last_soft_limit_stop": self.last_limit_stop,
                     "last_rejection": self.last_reject,
                     "miss_events": self.window.events_text(),
+                    **self.window.latency_summary(),
                 },
                 stamp,
             )

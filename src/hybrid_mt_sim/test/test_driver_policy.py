@@ -212,6 +212,25 @@ def test_an_instant_without_its_command_by_the_next_instant_is_an_overrun():
     assert (window.late, window.overruns) == (1, 1)
 
 
+def test_the_window_times_readings_to_command_once_per_instant_late_ones_too():
+    window = CommandWindow()
+    assert window.latency_summary() == {}
+    for k, (delay_s, resent) in enumerate(((0.002, False), (0.004, True), (0.012, False))):
+        opened = 10.0 + 0.02 * k
+        window.open((1, k), opened)
+        if delay_s > 0.008:
+            assert window.expired()  # late: still timed when it comes
+        window.command((1, k), opened + delay_s)
+        if resent:  # a re-send of the same instant is not a second answer
+            window.command((1, k), opened + 0.019)
+    window.open((1, 9), 11.0)
+    window.command((0, 0), 11.001)  # another instant's: not this one's answer
+    summary = window.latency_summary()
+    assert summary["command_latencies_kept"] == "3"
+    assert float(summary["command_latency_ms_median"]) == pytest.approx(4.0, abs=1e-6)
+    assert float(summary["command_latency_ms_max"]) == pytest.approx(12.0, abs=1e-6)
+
+
 def test_the_watchdog_writes_zero_once_and_rearms_on_the_next_accepted_command():
     dog = CommandWatchdog(0.2)
     card = card_submit(initial_card_state(1, 8), np.full((1, 8), 5.0))
