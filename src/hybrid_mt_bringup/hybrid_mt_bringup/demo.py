@@ -19,6 +19,8 @@ import os
 import sys
 from pathlib import Path
 
+from hybrid_mt_bringup.graph_run import outcome, run_graph
+
 # The graph runner, the machine and the GA are imported after the arguments are parsed (the GA
 # compiles numba kernels on import), so --help answers at once.
 
@@ -64,39 +66,6 @@ def ensure_gains(path: Path, trajectory: str, seed: int) -> dict | None:
     else:
         print(f"demo: using gains {path} (delete it to tune again)")
     return json.loads(summary.read_text()) if summary.exists() else None
-
-
-def outcome(record) -> str:
-    """A run's outcome in the demo's tables: finished, or where and why it held."""
-    if record.finished:
-        return "finished"
-    return f"HOLD at step {record.last.step_index}: {record.hold_reason}"
-
-
-def run_graph(
-    trajectory: str, strategy: str, gains: Path, log_dir: Path, timeout_s: float, extra: dict
-):
-    from hybrid_mt_bringup.monitor import wait_until_finished
-    from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
-
-    _, nodes = parse_launch(
-        default_launch_file(),
-        {
-            "trajectory": trajectory,
-            "allocation_strategy": strategy,
-            "clock_mode": "lockstep",
-            "control_level": "CCPM",
-            "gains_file": str(gains.resolve()),
-            "lockstep_autostart": "false",
-            **extra,
-        },
-    )
-    graph = Graph(nodes, log_dir=log_dir)
-    try:
-        record = wait_until_finished(graph, timeout_s, start=graph.start, start_lockstep=True)
-    finally:
-        graph.stop()
-    return record
 
 
 def verdict(rows: list[dict]) -> str:

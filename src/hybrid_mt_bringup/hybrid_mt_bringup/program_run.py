@@ -66,7 +66,7 @@ def run_program(
     Returns the exit status."""
     import sys
 
-    from hybrid_mt_bringup.demo import outcome, run_graph
+    from hybrid_mt_bringup.graph_run import outcome, run_graph
     from hybrid_mt_bringup.report.figures import figure_program_contour
     from hybrid_mt_control.feed_planning import programmed_path
 
