@@ -27,7 +27,8 @@ from hybrid_mt_control.graph_interface import (
     TOPIC_PLATFORM_POSE,
     TOPIC_REFERENCE,
 )
-from hybrid_mt_control.trajectories import load_trajectory, paper_trajectory
+from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_control.trajectory_loading import load_trajectory
 from hybrid_mt_ga.allocation import PAPER_GA_OPTIONS, ga_options_for_profile, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file

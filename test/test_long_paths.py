@@ -155,7 +155,8 @@ def test_the_machine_runs_the_tour_without_meeting_a_limit(delay_s):
 
 @pytest.mark.parametrize("program", ["pocket", "helix", "five_axis"])
 def test_a_closed_part_program_repeats_whole_without_a_seam(program, tmp_path):
-    from hybrid_mt_control.trajectories import load_trajectory, write_trajectory_csv
+    from hybrid_mt_control.trajectories import write_trajectory_csv
+    from hybrid_mt_control.trajectory_loading import load_trajectory
 
     plan = load_trajectory(f"examples/programs/{program}.ngc", T)
     one_run_s = plan.time_s[-1]

@@ -14,7 +14,7 @@ CORE=(
   src/hybrid_mt_sim/hybrid_mt_sim/check_card_driver.py
   src/hybrid_mt_control/hybrid_mt_control/node_parameters.py
   src/hybrid_mt_control/hybrid_mt_control/{kinematics,contour,control_law,trajectories}.py
-  src/hybrid_mt_control/hybrid_mt_control/{part_program,feed_planning}.py
+  src/hybrid_mt_control/hybrid_mt_control/{part_program,feed_planning,trajectory_loading}.py
   src/hybrid_mt_control/hybrid_mt_control/{stability,plant_models,long_paths}.py
   src/hybrid_mt_sim/hybrid_mt_sim/{card,plants,scales,driver_policy}.py
   src/hybrid_mt_ga/hybrid_mt_ga/{objective,allocation,closed_loop,gains_file,tuning}.py

@@ -3,7 +3,7 @@
 A bad setting is refused with one line naming the argument, its value and the rule
 (:class:`PreflightError`), so that nothing moves and nobody waits for a graph that cannot run.
 The checks are the ones the nodes make at their own start-up, called here through the same
-functions (trajectories.load_checked_trajectory, machine.load_machine,
+functions (trajectory_loading.load_checked_trajectory, machine.load_machine,
 gains_file.read_gains_file), so the runner and the nodes cannot disagree. Cheap checks (choices,
 numbers, files that exist) come first, so most mistakes are refused before numpy and numba load.
 ROS-free apart from the ament index, which finds the driver executable as `ros2 run` does.
@@ -222,7 +222,7 @@ def check_launch_arguments(
     _node_parameters(nodes, machine_path)
     # The files' contents: the loaders the nodes use.
     from hybrid_mt_control.machine import load_machine
-    from hybrid_mt_control.trajectories import load_checked_trajectory
+    from hybrid_mt_control.trajectory_loading import load_checked_trajectory
     from hybrid_mt_ga.gains_file import read_gains_file
 
     try:

@@ -47,7 +47,8 @@ from hybrid_mt_control.graph_interface import (
 )
 from hybrid_mt_control.long_paths import repeat_closed_path
 from hybrid_mt_control.machine import load_machine
-from hybrid_mt_control.trajectories import load_checked_trajectory, write_trajectory_csv
+from hybrid_mt_control.trajectories import write_trajectory_csv
+from hybrid_mt_control.trajectory_loading import load_checked_trajectory
 from hybrid_mt_msgs.msg import ControllerState
 
 

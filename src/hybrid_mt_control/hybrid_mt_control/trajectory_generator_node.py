@@ -41,7 +41,8 @@ from hybrid_mt_control.graph_interface import (
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import TRAJECTORY_GENERATOR
 from hybrid_mt_control.node_parameters import declare_parameters
-from hybrid_mt_control.trajectories import Trajectory, TrajectoryError, load_checked_trajectory
+from hybrid_mt_control.trajectories import Trajectory, TrajectoryError
+from hybrid_mt_control.trajectory_loading import load_checked_trajectory
 from hybrid_mt_msgs.msg import TaskSpaceReference
 
 

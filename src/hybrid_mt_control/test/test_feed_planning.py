@@ -23,7 +23,7 @@ from hybrid_mt_control.feed_planning import (
 )
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.part_program import ProgramError, parse_program
-from hybrid_mt_control.trajectories import load_checked_trajectory, load_trajectory
+from hybrid_mt_control.trajectory_loading import load_checked_trajectory, load_trajectory
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLES = sorted((ROOT / "examples" / "programs").glob("*.ngc"))

@@ -24,11 +24,11 @@ from hybrid_mt_control.trajectories import (
     TrajectoryError,
     UnknownTrajectoryError,
     check_feasibility,
-    load_trajectory,
     paper_trajectory,
     parametric_trajectory,
     trajectory_from_csv,
 )
+from hybrid_mt_control.trajectory_loading import load_trajectory
 
 GEOMETRY = PlatformGeometry()
 H = 0.02  # the paper's sampling time, s

@@ -1,15 +1,12 @@
-"""A run's trajectory refused as a node's start-up refuses it (trajectories.trajectory_refusal,
-load_checked_trajectory: the generator and the launch preflight call them; #17)."""
+"""A run's trajectory refused as a node's start-up refuses it
+(trajectory_loading.trajectory_refusal, load_checked_trajectory: the generator and the launch
+preflight call them; #17)."""
 
 import pytest
 
 from hybrid_mt_control.kinematics import PlatformGeometry
-from hybrid_mt_control.trajectories import (
-    TrajectoryError,
-    load_checked_trajectory,
-    start_pose_refusal,
-    trajectory_refusal,
-)
+from hybrid_mt_control.trajectories import TrajectoryError, start_pose_refusal
+from hybrid_mt_control.trajectory_loading import load_checked_trajectory, trajectory_refusal
 
 HEADER = "t_s,x_mm,y_mm,z_mm,alpha_rad,beta_rad,gamma_rad"
 

@@ -112,7 +112,7 @@ def study(
     """The configurations' rows; ``profiles`` None: every profile of ga_profiles()."""
     import numpy as np
 
-    from hybrid_mt_control.trajectories import load_trajectory
+    from hybrid_mt_control.trajectory_loading import load_trajectory
     from hybrid_mt_ga.allocation import make_allocator
     from hybrid_mt_ga.closed_loop import MachineModel, simulate
 
@@ -182,7 +182,7 @@ def over_tuning_seeds(
     the paper's GA and the recommended one."""
     import numpy as np
 
-    from hybrid_mt_control.trajectories import load_trajectory
+    from hybrid_mt_control.trajectory_loading import load_trajectory
     from hybrid_mt_ga.closed_loop import MachineModel, simulate
 
     profiles = ga_profiles()[::2] if profiles is None else profiles

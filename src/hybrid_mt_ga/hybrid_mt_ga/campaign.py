@@ -102,7 +102,7 @@ def run_task(task: Task, settings: dict, level: int) -> dict:
     """One tuning (what a worker runs): the task's key and the tuner's JSON summary."""
     import numba
 
-    from hybrid_mt_control.trajectories import load_trajectory
+    from hybrid_mt_control.trajectory_loading import load_trajectory
     from hybrid_mt_ga.genome import GASettings
     from hybrid_mt_ga.tuner_cli import refusal_of, summary
     from hybrid_mt_ga.tuning import tune_loopwise

@@ -48,7 +48,8 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     from hybrid_mt_control.machine import MachineConfigError, load_machine
     from hybrid_mt_control.stability import LoopModel, certify
-    from hybrid_mt_control.trajectories import TrajectoryError, load_trajectory
+    from hybrid_mt_control.trajectories import TrajectoryError
+    from hybrid_mt_control.trajectory_loading import load_trajectory
     from hybrid_mt_ga.gains_file import GainsFileError, read_gains_file
 
     try:

@@ -494,7 +494,8 @@ def output_dir_refusal(path: Path, force: bool) -> str | None:
 def load_trajectories(specs: list[str], machine: MachineModel) -> list:
     """Every trajectory loaded and checked reachable, or TrajectoryError/OSError/ValueError
     naming the first that is not."""
-    from hybrid_mt_control.trajectories import check_feasibility, load_trajectory
+    from hybrid_mt_control.trajectories import check_feasibility
+    from hybrid_mt_control.trajectory_loading import load_trajectory
 
     trajectories = []
     for spec in specs:

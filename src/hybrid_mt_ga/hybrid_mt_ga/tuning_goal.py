@@ -34,8 +34,8 @@ from hybrid_mt_control.trajectories import (
     TrajectoryError,
     UnknownTrajectoryError,
     check_feasibility,
-    load_trajectory,
 )
+from hybrid_mt_control.trajectory_loading import load_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.engine import GenerationRecord
 from hybrid_mt_ga.genome import MAX_BITS_PER_VARIABLE, GASettings, GenomeLayout, VariableSpec

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from hybrid_mt_control.trajectories import load_trajectory
+from hybrid_mt_control.trajectory_loading import load_trajectory
 from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS, make_allocator
 from hybrid_mt_ga.allocation_study import ROOT, committed_gains, study
 from hybrid_mt_ga.closed_loop import MachineModel, simulate

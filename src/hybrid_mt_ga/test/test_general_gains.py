@@ -11,7 +11,7 @@ import pytest
 
 from hybrid_mt_control.feed_planning import distance_to_program, plan_program_file
 from hybrid_mt_control.stability import certify
-from hybrid_mt_control.trajectories import load_trajectory
+from hybrid_mt_control.trajectory_loading import load_trajectory
 from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from hybrid_mt_control.control_law import LEVEL_CCS, LEVEL_US, Gains
-from hybrid_mt_control.trajectories import load_trajectory, paper_trajectory
+from hybrid_mt_control.trajectories import paper_trajectory
+from hybrid_mt_control.trajectory_loading import load_trajectory
 from hybrid_mt_ga import tuner_cli, tuning
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.genome import GASettings

@@ -69,11 +69,8 @@ from hybrid_mt_control.input_gate import StampOrder, cdr_header
 from hybrid_mt_control.kinematics import PlatformGeometry, inverse_kinematics
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_parameters import declare_parameters, declared_machine_file
-from hybrid_mt_control.trajectories import (
-    TrajectoryError,
-    load_trajectory,
-    start_pose_refusal,
-)
+from hybrid_mt_control.trajectories import TrajectoryError, start_pose_refusal
+from hybrid_mt_control.trajectory_loading import load_trajectory
 from hybrid_mt_control.validation import frame_refusal, validate_axis_command
 from hybrid_mt_msgs.msg import AxisCommand
 from hybrid_mt_sim.card import CardTiming, card_submit, card_tick, initial_card_state
