@@ -8,16 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hybrid_mt_bringup.node_cli import RECORDER, recorder_refusal
-from hybrid_mt_control.node_cli import (
-    ALLOCATION_INPUTS,
-    ALLOCATION_PROFILES,
-    ALLOCATION_STRATEGIES,
-    CCPM_CONTROLLER,
-    CONTROL_LEVELS,
-    IK_SPLITTER,
-    SPLITS,
-    TRAJECTORY_GENERATOR,
-)
+from hybrid_mt_control.node_cli import CCPM_CONTROLLER, IK_SPLITTER, TRAJECTORY_GENERATOR
 from hybrid_mt_control.node_parameters import (
     MACHINE,
     Param,
@@ -27,6 +18,13 @@ from hybrid_mt_control.node_parameters import (
     parameter_refusal,
     read_machine_document,
     wants_help,
+)
+from hybrid_mt_control.parameter_choices import (
+    ALLOCATION_INPUTS,
+    ALLOCATION_PROFILES,
+    ALLOCATION_STRATEGIES,
+    CONTROL_LEVELS,
+    SPLITS,
 )
 from hybrid_mt_ga.node_cli import GAIN_TUNER, MU_ALLOCATOR
 from hybrid_mt_sim.node_cli import PCI8134_SIM, PCI8134_SIM_IDEAL

@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 RUFF=.venv/bin/ruff
 MYPY=.venv/bin/mypy
 CORE=(
-  src/hybrid_mt_control/hybrid_mt_control/{machine,splitter_policy,supervisor,validation}.py
+  src/hybrid_mt_control/hybrid_mt_control/{machine,parameter_choices,splitter_policy,supervisor,validation}.py
   src/hybrid_mt_control/hybrid_mt_control/input_gate.py
   src/hybrid_mt_control/hybrid_mt_control/gains.py
   src/hybrid_mt_bringup/hybrid_mt_bringup/stall_monitor.py

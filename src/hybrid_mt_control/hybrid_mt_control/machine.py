@@ -16,7 +16,7 @@ import yaml
 
 from hybrid_mt_control.allocation_split import ALLOCATION_INPUTS, SPLITS
 from hybrid_mt_control.kinematics import PAIRINGS, PlatformGeometry
-from hybrid_mt_control.node_cli import ALLOCATION_PROFILES
+from hybrid_mt_control.parameter_choices import ALLOCATION_PROFILES
 
 __all__ = ["MachineConfig", "MachineConfigError", "default_machine_file", "load_machine"]
 

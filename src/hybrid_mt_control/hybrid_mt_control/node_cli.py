@@ -8,16 +8,13 @@ module runs. The nodes declare their parameters from these tables (declare_param
 from __future__ import annotations
 
 from hybrid_mt_control.node_parameters import MACHINE, NodeSpec, Param, launch
-
-#: Choices owned by the code that uses them (control_law.LEVELS, allocation_split.SPLITS and
-#: ALLOCATION_INPUTS, hybrid_mt_ga.allocation.STRATEGIES and PROFILES), repeated here so the help
-#: need not import them; test_node_parameters checks they are the same.
-CONTROL_LEVELS = ("US", "CCS", "CCPM")
-SPLITS = ("plant_normalised", "literal")
-ALLOCATION_INPUTS = ("command", "reference")
-ALLOCATION_STRATEGIES = ("ga", "exact", "fixed")
-ALLOCATION_PROFILES = ("recommended", "paper", "custom")
-CLOCK_MODES = ("lockstep", "realtime")
+from hybrid_mt_control.parameter_choices import (
+    ALLOCATION_INPUTS,
+    ALLOCATION_STRATEGIES,
+    CLOCK_MODES,
+    CONTROL_LEVELS,
+    SPLITS,
+)
 
 MACHINE_FILE = Param(
     "machine_file",

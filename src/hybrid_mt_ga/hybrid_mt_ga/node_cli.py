@@ -7,13 +7,9 @@ module runs. The nodes declare their parameters from these tables.
 
 from __future__ import annotations
 
-from hybrid_mt_control.node_cli import (
-    ALLOCATION_PROFILES,
-    ALLOCATION_STRATEGIES,
-    MACHINE_FILE,
-    PROCESS_NICENESS,
-)
+from hybrid_mt_control.node_cli import MACHINE_FILE, PROCESS_NICENESS
 from hybrid_mt_control.node_parameters import NodeSpec, Param, launch
+from hybrid_mt_control.parameter_choices import ALLOCATION_PROFILES, ALLOCATION_STRATEGIES
 
 MU_ALLOCATOR = NodeSpec(
     executable="mu_allocator",
