@@ -29,14 +29,15 @@ from ament_index_python.packages import get_package_prefix
 
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.kinematics import PlatformGeometry
-from hybrid_mt_sim.check_card_driver import (
+from hybrid_mt_sim.check_card_driver import build_parser
+from hybrid_mt_sim.conformance import lock_domain, open_isolated_probe
+from hybrid_mt_sim.conformance_checks import CHECKS
+from hybrid_mt_sim.conformance_common import (
     VALID_DOMAIN_RANGES,
-    build_parser,
     candidate_domains,
     user_domain,
     valid_domain,
 )
-from hybrid_mt_sim.conformance import CHECKS, lock_domain, open_isolated_probe
 from hybrid_mt_sim.pci8134_sim_node import start_axes
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,7 +1,7 @@
 """`ros2 run hybrid_mt_sim check_card_driver`: the card-driver conformance kit's command line.
 
-Runs every check of :mod:`hybrid_mt_sim.conformance` (docs/card-driver-contract.md, section 9)
-against a driver executable of any package, resolved as ``ros2 run`` resolves it::
+Runs every check of :mod:`hybrid_mt_sim.conformance_checks` (docs/card-driver-contract.md,
+section 9) against a driver executable of any package, resolved as ``ros2 run`` resolves it::
 
     ros2 run hybrid_mt_sim check_card_driver --package my_pkg --executable my_driver \\
         --clock-mode realtime --machine-file my_machine.yaml
@@ -21,53 +21,16 @@ import os
 import sys
 from pathlib import Path
 
-EXIT_PASSED = 0
-EXIT_FAILED = 1
-EXIT_USAGE = 2
-
-#: ROS domain ids usable on Linux. Fast DDS (RTPS) maps domain d to UDP ports 7400 + 250 d + ...:
-#: above 232 they pass 65535, and 102..214 fall into Linux's ephemeral port range (32768..60999),
-#: where they may collide with ports the kernel hands out.
-VALID_DOMAIN_RANGES = ((0, 101), (215, 232))
-DEFAULT_NODE_NAME = "pci8134_sim"  # the launch file's name for the driver node, whatever its exe
-DEFAULT_STARTUP_TIMEOUT_S = 30.0
-CLOCK_MODES = {
-    "both": ("lockstep", "realtime"),
-    "lockstep": ("lockstep",),
-    "realtime": ("realtime",),
-}
-
-
-class UsageError(Exception):
-    """A bad argument: reported as one line, exit status 2."""
-
-
-def valid_domain(domain_id: int) -> bool:
-    return any(lo <= domain_id <= hi for lo, hi in VALID_DOMAIN_RANGES)
-
-
-def user_domain(environ=os.environ) -> int:
-    """The domain of the user's own ROS programs: ROS_DOMAIN_ID, 0 when unset or unreadable."""
-    try:
-        return int(environ.get("ROS_DOMAIN_ID", "") or 0)
-    except ValueError:
-        return 0
-
-
-def candidate_domains(pid: int, avoid_domain: int, attempt: int = 0) -> list[int]:
-    """Every valid domain except ``avoid_domain`` (the user's) and 0 (the default domain, where
-    any unconfigured ROS program is), in the order a check tries them: from a place derived from
-    the pid and the attempt, so that parallel checks and successive sessions of one check spread
-    over the range instead of all asking for the same domain first."""
-    domains = [
-        d
-        for lo, hi in VALID_DOMAIN_RANGES
-        for d in range(lo, hi + 1)
-        if d not in (0, avoid_domain)
-    ]
-    # 7919 is a prime above any count of domains: consecutive pids never start at one place.
-    first = (pid * 7919 + attempt) % len(domains)
-    return domains[first:] + domains[:first]
+from hybrid_mt_sim.conformance_common import (
+    CLOCK_MODES,
+    DEFAULT_NODE_NAME,
+    DEFAULT_STARTUP_TIMEOUT_S,
+    EXIT_PASSED,
+    EXIT_USAGE,
+    VALID_DOMAIN_RANGES,
+    UsageError,
+    valid_domain,
+)
 
 
 def parse_param(text: str) -> tuple[str, str]:
@@ -240,9 +203,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.list_checks:
-        from hybrid_mt_sim import conformance
+        from hybrid_mt_sim import conformance_checks
 
-        conformance.list_checks()
+        conformance_checks.list_checks()
         return EXIT_PASSED
     for option in ("package", "executable"):
         if not getattr(args, option):
@@ -253,10 +216,10 @@ def main(argv=None) -> int:
         print(f"check_card_driver: {error}", file=sys.stderr)
         return EXIT_USAGE
     # Only now the heavy part (rclpy, numpy, the messages): see the module docstring.
-    from hybrid_mt_sim import conformance
+    from hybrid_mt_sim import conformance_runner
 
     try:
-        return conformance.run_from_arguments(args, path)
+        return conformance_runner.run_from_arguments(args, path)
     except UsageError as error:
         print(f"check_card_driver: {error}", file=sys.stderr)
         return EXIT_USAGE
