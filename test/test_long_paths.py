@@ -66,7 +66,7 @@ def test_the_circle_is_the_bench_formula_with_exact_derivatives():
 
 
 def test_the_bench_csv_is_bench_circle_to_its_precision(tmp_path):
-    bench = pytest.importorskip("hybrid_mt_bringup.bench")
+    bench = pytest.importorskip("hybrid_mt_bringup.bench_circle")
     path = bench._circle_csv(tmp_path / "circle.csv", 30.0)
     read = trajectory_from_csv(path)
     circle = bench_circle(30.0)

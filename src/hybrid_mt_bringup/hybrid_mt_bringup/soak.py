@@ -36,7 +36,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from hybrid_mt_bringup import stall_monitor
-from hybrid_mt_bringup.bench import DRIVER_STATUS, _circle_csv, _stop, circle_gains, stall_figures
+from hybrid_mt_bringup.bench_circle import _circle_csv, circle_gains
+from hybrid_mt_bringup.bench_realtime import DRIVER_STATUS, _stop, stall_figures
 from hybrid_mt_bringup.runner import Graph, default_launch_file, parse_launch
 from hybrid_mt_control.graph_interface import (
     LOOP_QOS,

@@ -5,8 +5,8 @@ Both start at the home datum (x = y = 0, z = 265 mm, level: the mid-stroke heigh
 centred, level platform, machine.yaml ``hybrid_mt_part_program``) and keep every leg inside its
 stroke with margin (tested with ``trajectories.check_feasibility``).
 
-* :func:`bench_circle`: the bench's closed 10 s circle, repeated; ``bench._circle_csv`` writes
-  its CSV from this function (one formula).
+* :func:`bench_circle`: the bench's closed 10 s circle, repeated; ``bench_circle._circle_csv``
+  writes its CSV from this function (one formula).
 * :func:`multi_axis_tour`: every axis moving, tilted, with two exact stops and straight
   stretches along x, y and z (the still and straight-axis configurations of the stability
   certificate, met on a long path; docs/stability.md).
