@@ -15,7 +15,7 @@ from hybrid_mt_control.stability import LoopModel, certify
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
-from hybrid_mt_ga.stability_study import run_verdicts, study_paths
+from hybrid_mt_ga.stability_trials import run_verdicts, study_paths
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "src/hybrid_mt_bringup/config"

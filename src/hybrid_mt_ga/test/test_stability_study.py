@@ -10,7 +10,8 @@ import pytest
 from hybrid_mt_control.gains import Gains
 from hybrid_mt_control.long_paths import multi_axis_tour
 from hybrid_mt_ga import stability_study
-from hybrid_mt_ga.stability_study import IDEAL_KV, _sig, draw_gains, main, standstill_decay
+from hybrid_mt_ga.stability_study import main
+from hybrid_mt_ga.stability_trials import IDEAL_KV, _sig, draw_gains, standstill_decay
 
 
 def test_a_quick_study_writes_its_files_and_accepts_no_unbounded_set(tmp_path):
