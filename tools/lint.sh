@@ -18,6 +18,7 @@ CORE=(
   src/hybrid_mt_control/hybrid_mt_control/{stability,plant_models,long_paths}.py
   src/hybrid_mt_sim/hybrid_mt_sim/{card,plants,scales,driver_policy}.py
   src/hybrid_mt_ga/hybrid_mt_ga/{objective,allocation,closed_loop,gains_file,tuning}.py
+  src/hybrid_mt_ga/hybrid_mt_ga/{machine_variants,seed_campaign}.py
   src/hybrid_mt_ga/hybrid_mt_ga/{engine,genome,operators}.py
 )
 "$RUFF" check --quiet .

@@ -28,15 +28,14 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
+
+from hybrid_mt_ga.machine_variants import VARIANTS, machine_variant
 
 # numpy, dask and the model (numba kernels) are imported where they are used, so --help and a
 # refused argument answer at once.
 
-#: Machine variants a campaign can run: the machine.yaml machine, its plants' gains off by
-#: +/-10 % (an identification error), and an ideal card latching every 20 ms period.
-VARIANTS = ("nominal", "plant_gain_+10", "plant_gain_-10", "card_20ms")
 FIGURES = (
     "iae_position_mm",
     "er_max_position_mm",
@@ -63,29 +62,6 @@ class Task:
         # The paths, not the name: a renamed family is the same tuning (and an older campaign's
         # single-path keys stay valid).
         return f"{self.spec}|{self.variant}|{self.law}|{self.seed}"
-
-
-IDEAL_CARD_CYCLE_S = 0.020  # a card that latches every control period
-
-
-def machine_variant(variant: str, nominal=None):
-    """The MachineModel of ``variant`` (one of VARIANTS), derived from ``nominal`` (default: the
-    machine.yaml machine)."""
-    from hybrid_mt_ga.closed_loop import MachineModel
-    from hybrid_mt_sim.plants import DiscretePlantBank, paper_axis_models
-
-    nominal = nominal or MachineModel()
-    if variant == "nominal":
-        return nominal
-    if variant == "card_20ms":
-        timing = replace(nominal.card_timing, card_cycle_s=IDEAL_CARD_CYCLE_S, sim_step_s=None)
-        return replace(nominal, card_timing=timing, plant_bank=None)
-    if variant in ("plant_gain_+10", "plant_gain_-10"):
-        scale = 1.1 if variant.endswith("+10") else 0.9
-        models = [replace(m, num=tuple(c * scale for c in m.num)) for m in paper_axis_models()]
-        bank = DiscretePlantBank(models, nominal.card_timing.step_s)
-        return replace(nominal, plant_bank=bank)
-    raise ValueError(f"unknown machine variant {variant!r}; expected one of {VARIANTS}")
 
 
 def _in_dask_worker() -> bool:

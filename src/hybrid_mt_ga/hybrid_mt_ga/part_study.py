@@ -3,8 +3,9 @@
 Three questions, each answered with the in-process simulator and the graph's limits:
 
 1. Does a part program tune to gains that work on it? Each example program is tuned alone,
-   seeds 1..N (``tuning.tune_seeds``, the tune_offline defaults): per seed, certified or not,
-   IAE, Er,max and the true distance of the tool to the programmed geometry (mm); best, median.
+   seeds 1..N (``seed_campaign.tune_seeds``, the tune_offline defaults): per seed, certified or
+   not, IAE, Er,max and the true distance of the tool to the programmed geometry (mm); best,
+   median.
 2. Does the general set (``config/gains_general.yaml``) run every path, and how does it compare
    with gains_one.yaml there? On each program and paper path: certified, stopped or not, IAE,
    Er,max, and the true distance on the programs.
@@ -78,7 +79,7 @@ def certified(gains, trajectory, machine) -> str:
 def per_program_tuning(seeds: list[int], machine) -> list[dict]:
     import numpy as np
 
-    from hybrid_mt_ga.tuning import tune_seeds
+    from hybrid_mt_ga.seed_campaign import tune_seeds
 
     rows = []
     for name in PROGRAMS:

@@ -349,8 +349,8 @@ class TuneGainsClient:
         from hybrid_mt_ga.closed_loop import MachineModel
         from hybrid_mt_ga.gain_tuner_node import MESSAGE_CANCELLED
         from hybrid_mt_ga.gains_file import write_gains_file
+        from hybrid_mt_ga.seed_campaign import SeedCampaign
         from hybrid_mt_ga.tuner_cli import campaign_record
-        from hybrid_mt_ga.tuning import SeedCampaign
         from hybrid_mt_ga.tuning_messages import NOTHING_USABLE, outcome_from_result
 
         level_names = self.level_names

@@ -44,7 +44,8 @@ from typing import TYPE_CHECKING, Sequence
 if TYPE_CHECKING:
     from hybrid_mt_ga.closed_loop import MachineModel
     from hybrid_mt_ga.genome import GASettings
-    from hybrid_mt_ga.tuning import SeedCampaign, TuningOutcome
+    from hybrid_mt_ga.seed_campaign import SeedCampaign
+    from hybrid_mt_ga.tuning import TuningOutcome
 
 # The model's modules compile numba kernels on import (about 4 s), so they are imported only
 # after the arguments are parsed: --help and a refused argument answer at once. The defaults
@@ -97,7 +98,8 @@ def campaign_record(
     """The JSON summary of a tuning (tune_offline's and tune_gains' alike): the best seed's
     levels, the seeds, with several seeds the spread and every seed's levels, the robustness
     runs of the best gains."""
-    from hybrid_mt_ga.tuning import family, gain_margin, late_command_machine
+    from hybrid_mt_ga.machine_variants import late_command_machine
+    from hybrid_mt_ga.tuning import family, gain_margin
 
     paths = family(trajectory)
     best = campaign.best
@@ -223,9 +225,12 @@ ROBUSTNESS_MU = (1.0, 0.5, 0.0)
 def robustness(outcome: TuningOutcome, trajectory, machine: MachineModel) -> list[dict]:
     """The tuned gains run again: under constant mu (x-y through base and legs) and with the
     ideal 20 ms card instead of the PCI-8134's 50 ms latch, same gains (tuned with 50 ms)."""
-    from hybrid_mt_ga.campaign import machine_variant
     from hybrid_mt_ga.closed_loop import fixed_allocator, simulate
-    from hybrid_mt_ga.tuning import late_command_machine, stability_check_machine
+    from hybrid_mt_ga.machine_variants import (
+        late_command_machine,
+        machine_variant,
+        stability_check_machine,
+    )
 
     checked = stability_check_machine(machine)  # as the tuning's checks: literal split, no band
     runs = [(f"mu = {mu:g}", checked, fixed_allocator(mu, mu)) for mu in ROBUSTNESS_MU]
@@ -301,7 +306,7 @@ def robustness_markdown(rows: list[dict]) -> str:
 
 def spread_markdown(campaign: SeedCampaign) -> str:
     """The best seed's figures and their median [min, max] over the campaign's seeds."""
-    from hybrid_mt_ga.tuning import SPREAD_FIGURES
+    from hybrid_mt_ga.seed_campaign import SPREAD_FIGURES
 
     seeds = ", ".join(str(s) for s in campaign.seeds)
     heads = {
@@ -561,7 +566,8 @@ def run_one(paths, args, machine: MachineModel, out_dir: Path, name: str):
     from hybrid_mt_control.gains import LEVEL_NAMES, LEVELS
     from hybrid_mt_ga.gains_file import write_gains_file
     from hybrid_mt_ga.genome import GASettings
-    from hybrid_mt_ga.tuning import DEFAULT_RANGES, tune_seeds
+    from hybrid_mt_ga.seed_campaign import tune_seeds
+    from hybrid_mt_ga.tuning import DEFAULT_RANGES
 
     settings = GASettings(
         population=args.population,

@@ -70,6 +70,7 @@ from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, Trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, SimulationResult, fixed_allocator, simulate
 from hybrid_mt_ga.engine import GAResult, GenerationRecord, run_ga
 from hybrid_mt_ga.genome import GASettings, GenomeLayout, VariableSpec
+from hybrid_mt_ga.machine_variants import late_command_machine, stability_check_machine
 
 __all__ = [
     "ALLOCATION_CHECK",
@@ -78,10 +79,7 @@ __all__ = [
     "LAW_PROFILES",
     "GainRanges",
     "LevelOutcome",
-    "SeedCampaign",
     "gain_margin",
-    "late_command_machine",
-    "stability_check_machine",
     "TuningOutcome",
     "check_law",
     "family",
@@ -94,7 +92,6 @@ __all__ = [
     "orientation_without_gamma",
     "tune_level",
     "tune_loopwise",
-    "tune_seeds",
     "tuned_axes",
     "tuned_families",
     "tuning_cost",
@@ -382,16 +379,6 @@ def path_speed_mm_per_s(trajectory: Trajectory, orientation_weight_mm_per_rad: f
     return speed
 
 
-def late_command_machine(machine: MachineModel) -> MachineModel | None:
-    """``machine`` with every command one simulation step late: each misses the sim driver's
-    command window, as on a loaded host in realtime (commands_late). None where the simulation
-    step is the whole control period (a card that latches every period): late is then a whole
-    period, which the model does not represent."""
-    if machine.card_timing.steps_per_control_period < 2:
-        return None
-    return replace(machine, command_delay_s=machine.card_timing.step_s)
-
-
 #: What each law profile's candidates must prove (docs/stability.md). tracking_p: the machine's
 #: certificate, the one the controller asks. paper: the paper's law cannot settle along the path
 #: (integral action alone on near-integrators), so its tuning, the report's Tables 3, 5, 7, is
@@ -415,17 +402,6 @@ def certificate_model(machine: MachineModel) -> LoopModel:
         split=machine.split,
         card_phase_s=timing.card_phase_s,
     )
-
-
-def stability_check_machine(machine: MachineModel) -> MachineModel:
-    """``machine`` as the constant-mu checks run it: the literal split (Eq. 24-26 in card units:
-    through the legs the x-y loop gain is up to 1.43x the base's, the harsher of the two splits)
-    and the machine's platform band, the limit the graph's splitter enforces: the legs carry the
-    x-y motion up to the band's edge and the base the rest. Without the band a path whose x-y
-    span passes the legs' reach (a part program's pocket) held every candidate at mu = 0. The
-    paper's trajectories stay inside the band, so their checks do not change. Gains that pass
-    are stable under either split."""
-    return replace(machine, split="literal")
 
 
 def tuned_axes(trajectory: Paths, level: int) -> list[int]:
@@ -764,82 +740,6 @@ def tune_loopwise(
         if outcome.stop_reason == "cancelled":
             break
     return TuningOutcome(family_name(trajectory), settings.seed, levels)
-
-
-#: The figures a seed campaign spreads, per level.
-SPREAD_FIGURES = (
-    "iae_position_mm",
-    "er_max_position_mm",
-    "iae_orientation_rad",
-    "er_max_orientation_rad",
-    "iae_orientation_ab_rad",
-    "er_max_orientation_ab_rad",
-)
-
-
-@dataclass
-class SeedCampaign:
-    """Independent tunings of one trajectory, one per seed (in the order given)."""
-
-    trajectory: str
-    outcomes: list[TuningOutcome]
-
-    @property
-    def seeds(self) -> list[int | None]:
-        return [o.seed for o in self.outcomes]
-
-    @property
-    def best(self) -> TuningOutcome:
-        """The tuning whose last level has the lowest cost (the first of equals)."""
-        return min(self.outcomes, key=lambda o: o.levels[-1].best_cost)
-
-    def spread(self) -> list[dict]:
-        """Per level reached by every seed: each figure's value for the best seed and its
-        median, min and max over the seeds."""
-        depth = min(len(o.levels) for o in self.outcomes)
-        best = self.best
-        rows = []
-        for i in range(depth):
-            row: dict = {"level": LEVEL_NAMES[self.outcomes[0].levels[i].level]}
-            for name in SPREAD_FIGURES:
-                values = np.array([getattr(o.levels[i], name) for o in self.outcomes])
-                row[name] = {
-                    "best": float(getattr(best.levels[i], name)),
-                    "median": float(np.median(values)),
-                    "min": float(values.min()),
-                    "max": float(values.max()),
-                }
-            row["incumbent_kept"] = sum(o.levels[i].incumbent_kept for o in self.outcomes)
-            row["diverged_generations"] = [o.levels[i].diverged_generations for o in self.outcomes]
-            rows.append(row)
-        return rows
-
-
-def tune_seeds(
-    trajectory: Paths,
-    seeds: list[int],
-    settings: GASettings = GASettings(),
-    on_seed: Optional[Callable[[int, TuningOutcome], None]] = None,
-    law: str = DEFAULT_LAW,
-    **loopwise,
-) -> SeedCampaign:
-    """``tune_loopwise`` once per seed (each with ``settings`` but that seed, and ``law``);
-    ``on_seed(seed, outcome)`` after each. Cancelling one tuning (its callback) ends the campaign
-    there."""
-    check_law(law)
-    if not seeds:
-        raise ValueError("a seed campaign needs at least one seed")
-    outcomes = []
-    for seed in seeds:
-        outcome = tune_loopwise(
-            trajectory, settings=replace(settings, seed=seed), law=law, **loopwise
-        )
-        outcomes.append(outcome)
-        if on_seed is not None:
-            on_seed(seed, outcome)
-        if outcome.cancelled:
-            break
-    return SeedCampaign(family_name(trajectory), outcomes)
 
 
 #: Scale factors gain_margin tries (geometric, 1 to 8).

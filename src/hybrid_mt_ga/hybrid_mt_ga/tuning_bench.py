@@ -160,7 +160,7 @@ def campaign_figures() -> list[dict]:
     from hybrid_mt_control.machine import load_machine
     from hybrid_mt_control.part_program import parse_program
     from hybrid_mt_control.trajectories import paper_trajectory
-    from hybrid_mt_ga.tuning import tune_seeds
+    from hybrid_mt_ga.seed_campaign import tune_seeds
 
     started = time.perf_counter()
     campaign = tune_seeds(paper_trajectory("three"), list(range(1, 9)))

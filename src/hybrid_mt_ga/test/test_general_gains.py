@@ -15,7 +15,8 @@ from hybrid_mt_control.trajectory_loading import load_trajectory
 from hybrid_mt_ga.allocation import RECOMMENDED_GA_OPTIONS, make_allocator
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
-from hybrid_mt_ga.tuning import CERTIFICATE_LIMITS, certificate_model, late_command_machine
+from hybrid_mt_ga.machine_variants import late_command_machine
+from hybrid_mt_ga.tuning import CERTIFICATE_LIMITS, certificate_model
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "src/hybrid_mt_bringup/config"

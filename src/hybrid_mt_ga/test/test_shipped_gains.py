@@ -12,7 +12,8 @@ from hybrid_mt_control.control_law import Gains
 from hybrid_mt_control.trajectories import PAPER_TRAJECTORIES, paper_trajectory
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.gains_file import read_gains_file
-from hybrid_mt_ga.tuning import MARGIN_SCALES, gain_margin, late_command_machine
+from hybrid_mt_ga.machine_variants import late_command_machine
+from hybrid_mt_ga.tuning import MARGIN_SCALES, gain_margin
 
 ROOT = Path(__file__).resolve().parents[3]
 CONFIG = ROOT / "src/hybrid_mt_bringup/config"

@@ -19,18 +19,18 @@ INF, NAN = math.inf, math.nan
 
 
 class TuningStarted(Exception):
-    """Raised by the stand-in for tuning.tune_seeds: the CLI got as far as tuning."""
+    """Raised by the stand-in for seed_campaign.tune_seeds: the CLI got as far as tuning."""
 
 
 @pytest.fixture
 def no_tuning(monkeypatch):
     """tune_seeds replaced: a test that expects a refusal fails loudly if tuning starts."""
-    from hybrid_mt_ga import tuning
+    from hybrid_mt_ga import seed_campaign
 
     def refuse(*args, **kwargs):
         raise TuningStarted
 
-    monkeypatch.setattr(tuning, "tune_seeds", refuse)
+    monkeypatch.setattr(seed_campaign, "tune_seeds", refuse)
 
 
 def record(generation, costs, best_so_far):
@@ -191,7 +191,7 @@ def test_an_unknown_or_unreadable_trajectory_is_refused_before_tuning(tmp_path, 
 @pytest.fixture
 def tuned_laws(monkeypatch):
     """tune_seeds replaced: records the law of each tuning asked for, then stops the CLI."""
-    from hybrid_mt_ga import tuning
+    from hybrid_mt_ga import seed_campaign
 
     laws = []
 
@@ -199,7 +199,7 @@ def tuned_laws(monkeypatch):
         laws.append(law)
         raise TuningStarted
 
-    monkeypatch.setattr(tuning, "tune_seeds", record_law)
+    monkeypatch.setattr(seed_campaign, "tune_seeds", record_law)
     return laws
 
 

@@ -12,6 +12,7 @@ from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_ga import tuner_cli
 from hybrid_mt_ga.closed_loop import MachineModel, simulate
 from hybrid_mt_ga.genome import GASettings
+from hybrid_mt_ga.seed_campaign import tune_seeds
 from hybrid_mt_ga.tuning import (
     DEFAULT_RANGES,
     LAW_PROFILES,
@@ -21,7 +22,6 @@ from hybrid_mt_ga.tuning import (
     level_seed,
     tune_level,
     tune_loopwise,
-    tune_seeds,
 )
 
 SHORT_ONE = paper_trajectory("one", duration_s=2.0)
@@ -245,7 +245,8 @@ def test_the_late_command_check_rules_out_gains_that_hold_when_commands_are_late
     show), so they are out before any run, with or without the late-command check."""
     from hybrid_mt_control.control_law import Gains
     from hybrid_mt_control.stability import certify
-    from hybrid_mt_ga.tuning import certificate_model, late_command_machine, tune_level
+    from hybrid_mt_ga.machine_variants import late_command_machine
+    from hybrid_mt_ga.tuning import certificate_model, tune_level
 
     two = paper_trajectory("two")
     fragile = Gains(*(np.array(LATE_FRAGILE_TWO[f]) for f in ("kc", "ke", "kv")))
@@ -270,8 +271,7 @@ def test_the_late_command_check_rules_out_gains_that_hold_when_commands_are_late
 
 def test_a_card_that_latches_every_period_is_tuned_without_the_late_command_check():
     # Its simulation step is the whole period: a command one step late is not representable.
-    from hybrid_mt_ga.campaign import machine_variant
-    from hybrid_mt_ga.tuning import late_command_machine
+    from hybrid_mt_ga.machine_variants import late_command_machine, machine_variant
 
     card_20ms = machine_variant("card_20ms", MachineModel())
     assert late_command_machine(card_20ms) is None

@@ -11,16 +11,15 @@ import pytest
 from hybrid_mt_control.control_law import LEVEL_CCS, LEVEL_US, Gains
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_control.trajectory_loading import load_trajectory
-from hybrid_mt_ga import tuner_cli, tuning
+from hybrid_mt_ga import seed_campaign, tuner_cli, tuning
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.genome import GASettings
+from hybrid_mt_ga.machine_variants import late_command_machine, stability_check_machine
 from hybrid_mt_ga.tuning import (
     DEFAULT_RANGES,
     family_name,
     genome_layout,
-    late_command_machine,
     path_speed_mm_per_s,
-    stability_check_machine,
     tune_level,
     tune_loopwise,
     tuning_cost,
@@ -203,7 +202,7 @@ def test_a_random_part_program_tunes_to_usable_certified_gains_for_every_seed(pr
         machine.base_travel_mm,
         rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
     )
-    campaign = tuning.tune_seeds(planned.trajectory, [1, 2], SMALL)
+    campaign = seed_campaign.tune_seeds(planned.trajectory, [1, 2], SMALL)
     for outcome in campaign.outcomes:
         assert outcome.usable, (text, tuner_cli.refusal_of(outcome))
         assert all(np.isfinite(lv.best_cost) and lv.certified for lv in outcome.levels)

@@ -338,8 +338,8 @@ def card_timing_diagnostic(tuning: dict, trajectories, duration_s: float) -> lis
     """Every tuned level with the PCI-8134's 50 ms latch and with an ideal 20 ms card, same gains
     (tuned with the 50 ms card), mu = 1."""
     from hybrid_mt_control.trajectories import paper_trajectory
-    from hybrid_mt_ga.campaign import machine_variant
     from hybrid_mt_ga.closed_loop import MachineModel, simulate
+    from hybrid_mt_ga.machine_variants import machine_variant
 
     cards = (("50 ms (PCI-8134)", MachineModel()), ("20 ms (ideal)", None))
     rows = []
