@@ -23,7 +23,7 @@ from ament_index_python.packages import get_package_prefix
 
 from hybrid_mt_control.control_law import LEVEL_CCPM, LEVEL_CCS, LEVEL_US, Gains
 from hybrid_mt_control.trajectories import CSV_COLUMNS, paper_trajectory, trajectory_from_csv
-from hybrid_mt_ga import tuner_cli
+from hybrid_mt_ga import tuner_cli, tuning_report
 from hybrid_mt_ga.closed_loop import MachineModel
 from hybrid_mt_ga.gains_file import write_gains_file
 from hybrid_mt_ga.genome import GASettings
@@ -248,7 +248,7 @@ def test_a_goal_whose_gains_are_not_usable_ends_without_success_and_says_why(
         start_level=LEVEL_CCS,
         fixed=us_gains(UNSTABLE_KC),
     )
-    reason = tuner_cli.refusal_of(expected)
+    reason = tuning_report.refusal_of(expected)
     assert not expected.usable and reason.startswith("CCS found no usable gains: ")
     (result,) = by_kind(records, "result")
     assert result["status"] == GoalStatus.STATUS_ABORTED

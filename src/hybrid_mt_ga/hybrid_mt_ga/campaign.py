@@ -80,8 +80,8 @@ def run_task(task: Task, settings: dict, level: int) -> dict:
 
     from hybrid_mt_control.trajectory_loading import load_trajectory
     from hybrid_mt_ga.genome import GASettings
-    from hybrid_mt_ga.tuner_cli import refusal_of, summary
     from hybrid_mt_ga.tuning import tune_loopwise
+    from hybrid_mt_ga.tuning_report import refusal_of, summary
 
     if _in_dask_worker():
         numba.set_num_threads(1)  # one worker per core: the worker is the unit of parallelism

@@ -350,8 +350,8 @@ class TuneGainsClient:
         from hybrid_mt_ga.gain_tuner_node import MESSAGE_CANCELLED
         from hybrid_mt_ga.gains_file import write_gains_file
         from hybrid_mt_ga.seed_campaign import SeedCampaign
-        from hybrid_mt_ga.tuner_cli import campaign_record
         from hybrid_mt_ga.tuning_messages import NOTHING_USABLE, outcome_from_result
+        from hybrid_mt_ga.tuning_report import campaign_record
 
         level_names = self.level_names
         job, out_dir, name = self.job, self.args.output_dir, self.name
@@ -451,7 +451,7 @@ def written_outcome(outcome: TuningOutcome, force: bool) -> tuple[TuningOutcome 
     """What tune_gains writes of ``outcome``, by tune_offline's rule, and why not all of it
     ('' when usable): all of it when usable; otherwise nothing (None), or with ``force`` the
     levels before the first that is not usable (a partial result), if any."""
-    from hybrid_mt_ga.tuner_cli import refusal_of
+    from hybrid_mt_ga.tuning_report import refusal_of
 
     if outcome.usable:
         return outcome, ""

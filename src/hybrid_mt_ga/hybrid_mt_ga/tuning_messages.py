@@ -1,8 +1,8 @@
 """TuneGains messages and the tuner's outcomes, both ways: ``gain_tuner`` builds its result from
 a ``TuningOutcome``, ``tune_gains`` rebuilds the ``TuningOutcome`` from the result (what
-tune_offline's summary and campaign_record read), so the two write the same files.
+tuning_report's summary and campaign_record read), so the two write the same files.
 
-Why gains are not usable is worded by ``tuner_cli.refusal_of``, so the action's result and
+Why gains are not usable is worded by ``tuning_report.refusal_of``, so the action's result and
 tune_offline give the same reason.
 """
 
@@ -14,8 +14,8 @@ import numpy as np
 
 from hybrid_mt_control.gains import Gains
 from hybrid_mt_ga.engine import GenerationRecord
-from hybrid_mt_ga.tuner_cli import refusal_of
 from hybrid_mt_ga.tuning import LevelOutcome, TuningOutcome, family_name
+from hybrid_mt_ga.tuning_report import refusal_of
 from hybrid_mt_msgs.action import TuneGains
 from hybrid_mt_msgs.msg import GainSet, LevelResult, PathResult
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from hybrid_mt_ga import tuner_cli
-from hybrid_mt_ga.tuner_cli import GenerationStats, Progress, progress_line, progress_text
+from hybrid_mt_ga.tuning_progress import GenerationStats, Progress, progress_line, progress_text
 
 INF, NAN = math.inf, math.nan
 

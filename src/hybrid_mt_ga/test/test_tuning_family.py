@@ -11,7 +11,7 @@ import pytest
 from hybrid_mt_control.control_law import LEVEL_CCS, LEVEL_US, Gains
 from hybrid_mt_control.trajectories import paper_trajectory
 from hybrid_mt_control.trajectory_loading import load_trajectory
-from hybrid_mt_ga import seed_campaign, tuner_cli, tuning
+from hybrid_mt_ga import seed_campaign, tuner_cli, tuning, tuning_report
 from hybrid_mt_ga.closed_loop import MachineModel, fixed_allocator, simulate
 from hybrid_mt_ga.genome import GASettings
 from hybrid_mt_ga.machine_variants import late_command_machine, stability_check_machine
@@ -204,7 +204,7 @@ def test_a_random_part_program_tunes_to_usable_certified_gains_for_every_seed(pr
     )
     campaign = seed_campaign.tune_seeds(planned.trajectory, [1, 2], SMALL)
     for outcome in campaign.outcomes:
-        assert outcome.usable, (text, tuner_cli.refusal_of(outcome))
+        assert outcome.usable, (text, tuning_report.refusal_of(outcome))
         assert all(np.isfinite(lv.best_cost) and lv.certified for lv in outcome.levels)
 
 
@@ -240,7 +240,7 @@ def test_gains_with_an_open_loop_axis_are_not_usable_and_the_refusal_says_which(
     """A zero incumbent kept at US costs a finite amount on a short path (the plants are stable
     open loop) but tracks nothing: it must not be written as gains."""
     level = tune_level(SHORT_ONE, LEVEL_US, Gains.zeros(), settings=SMALL)
-    assert level.usable and tuner_cli.refusal_of(tuning.TuningOutcome("one", 3, [level])) == ""
+    assert level.usable and tuning_report.refusal_of(tuning.TuningOutcome("one", 3, [level])) == ""
     kc = level.gains.kc.copy()
     kp = level.gains.kp.copy()
     kc[5] = kp[5] = 0.0
@@ -248,4 +248,4 @@ def test_gains_with_an_open_loop_axis_are_not_usable_and_the_refusal_says_which(
     assert opened.open_axes == ["gamma"] and not opened.usable
     outcome = tuning.TuningOutcome("one", 3, [opened])
     assert not outcome.usable and outcome.usable_levels == []
-    assert "no feedback on gamma" in tuner_cli.refusal_of(outcome)
+    assert "no feedback on gamma" in tuning_report.refusal_of(outcome)

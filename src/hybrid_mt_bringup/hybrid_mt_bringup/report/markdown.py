@@ -17,7 +17,7 @@ from hybrid_mt_bringup.report.paper import (
     TABLE_AXES,
     TABLE_OF,
 )
-from hybrid_mt_ga.tuner_cli import splitter_stop_note
+from hybrid_mt_ga.tuning_report import splitter_stop_note
 
 
 def _g(value) -> str:

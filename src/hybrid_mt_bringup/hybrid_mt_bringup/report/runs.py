@@ -316,12 +316,12 @@ def series_difference(a: RunData, b: RunData) -> float:
 def constant_mu_diagnostic(tuning: dict, trajectories, duration_s: float) -> list[dict]:
     """CCPM gains of each tuned trajectory under constant mu = 1, 0.5, 0, with the ideal 20 ms
     card and with every command one step late (tune_offline's robustness runs,
-    tuner_cli.robustness)."""
+    tuning_report.robustness)."""
     from types import SimpleNamespace
 
     from hybrid_mt_control.trajectories import paper_trajectory
     from hybrid_mt_ga.closed_loop import MachineModel
-    from hybrid_mt_ga.tuner_cli import robustness
+    from hybrid_mt_ga.tuning_report import robustness
 
     rows = []
     for traj in trajectories:
