@@ -6,18 +6,19 @@ cd "$(dirname "$0")/.."
 RUFF=.venv/bin/ruff
 MYPY=.venv/bin/mypy
 CORE=(
-  src/hybrid_mt_control/hybrid_mt_control/{machine,splitter_policy,supervisor,validation}.py
+  src/hybrid_mt_control/hybrid_mt_control/{machine,parameter_choices,splitter_policy,supervisor,validation}.py
   src/hybrid_mt_control/hybrid_mt_control/input_gate.py
   src/hybrid_mt_control/hybrid_mt_control/gains.py
   src/hybrid_mt_bringup/hybrid_mt_bringup/stall_monitor.py
   src/hybrid_mt_bringup/hybrid_mt_bringup/{recording_policy,preflight}.py
-  src/hybrid_mt_sim/hybrid_mt_sim/check_card_driver.py
+  src/hybrid_mt_sim/hybrid_mt_sim/{check_card_driver,conformance_common}.py
   src/hybrid_mt_control/hybrid_mt_control/node_parameters.py
   src/hybrid_mt_control/hybrid_mt_control/{kinematics,contour,control_law,trajectories}.py
-  src/hybrid_mt_control/hybrid_mt_control/{part_program,feed_planning}.py
+  src/hybrid_mt_control/hybrid_mt_control/{part_program,feed_planning,trajectory_loading}.py
   src/hybrid_mt_control/hybrid_mt_control/{stability,plant_models,long_paths}.py
   src/hybrid_mt_sim/hybrid_mt_sim/{card,plants,scales,driver_policy}.py
   src/hybrid_mt_ga/hybrid_mt_ga/{objective,allocation,closed_loop,gains_file,tuning}.py
+  src/hybrid_mt_ga/hybrid_mt_ga/{machine_variants,seed_campaign}.py
   src/hybrid_mt_ga/hybrid_mt_ga/{engine,genome,operators}.py
 )
 "$RUFF" check --quiet .
