@@ -510,7 +510,9 @@ def test_the_server_refuses_an_unknown_law_and_tunes_the_papers_law_on_request(
     assert diag["last_rejection"].startswith("law must be tracking_p or paper")
     assert "'pid'" in diag["last_rejection"]
 
-    goal["law"] = "paper"
+    # Seed 1: with the paper's law (no Kp) 6 x 3 members of seed 3 include none with a
+    # certificate, and a tuning without usable gains ends ABORTED (tested above).
+    goal["law"], goal["seed"] = "paper", 1
     rc, records, err = start_peer("tuning_client.py", json.dumps(goal)).finish()
     assert rc == 0, err + gain_tuner.log()
     (result,) = by_kind(records, "result")
@@ -518,9 +520,10 @@ def test_the_server_refuses_an_unknown_law_and_tunes_the_papers_law_on_request(
     expected = tune_loopwise(
         trajectory_from_csv(short_csv),
         LEVEL_US,
-        settings=GASettings(population=6, generations=3, seed=SEED),
+        settings=GASettings(population=6, generations=3, seed=1),
         law="paper",
     )
+    assert expected.usable
     assert result["gains"] == as_lists(expected.gains) and result["gains"]["kp"] == [0.0] * 6
     assert all(f["best_gains"]["kp"] == [0.0] * 6 for f in by_kind(records, "feedback"))
 
