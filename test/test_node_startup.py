@@ -427,3 +427,34 @@ def test_the_observer_sees_a_node_that_starts(ros_env, observer, workdir):
         process.terminate()
         process.communicate(timeout=30)
     assert counts["/hmt/planned_path"] >= 1, counts
+
+
+def test_a_realtime_generator_waits_for_the_controller_not_for_any_subscriber(ros_env, workdir):
+    """An observer or a recorder that subscribes to /hmt/reference first does not start the path:
+    the samples wait for the controller (a publisher of /hmt/motion_command), and the first one
+    out is step 0, so a controller that comes up seconds later still gets it."""
+    import json
+    import sys
+
+    process = subprocess.Popen(
+        _command("trajectory_generator", ["clock_mode:=realtime"], {}, workdir),
+        env=ros_env,
+        cwd=workdir,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        probe = subprocess.run(
+            [sys.executable, str(PROGRAMS / "reference_start_probe.py"), "6.0"],
+            env=ros_env,
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
+    finally:
+        process.terminate()
+        process.communicate(timeout=30)
+    assert probe.returncode == 0, probe.stderr[-3000:]
+    result = json.loads(probe.stdout.strip().splitlines()[-1])
+    assert result == {"before": 0, "after": 10, "first_after": 0}, result

@@ -15,7 +15,8 @@ repeated /clock re-sends sample n: the graph is waiting for it). Publishing a fe
 keeps this node off the critical path of a lockstep step; the controller still uses sample n at
 instant n (it matches samples to readings by step index). Realtime: a control-period wall timer
 publishes the next sample, the same lookahead ahead; the first ones wait until the reference
-has a subscriber.
+has a subscriber and the controller is up (a publisher of /hmt/motion_command): an observer or a
+recorder subscribing first must not start the path before the controller can take its sample 0.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from hybrid_mt_control.graph_interface import (
     FRAME_BASE,
     LATCHED_QOS,
     STREAM_QOS,
+    TOPIC_MOTION_COMMAND,
     TOPIC_PLANNED_PATH,
     TOPIC_REFERENCE,
     array_to_vector,
@@ -125,7 +127,10 @@ class TrajectoryGenerator(Node):
             self.publish_sample(k)
 
     def realtime_tick(self) -> None:
-        if self.published < 0 and self.ref_pub.get_subscription_count() == 0:
+        if self.published < 0 and (
+            self.ref_pub.get_subscription_count() == 0
+            or self.count_publishers(TOPIC_MOTION_COMMAND) == 0
+        ):
             return
         # One new sample per period, ``lookahead_samples`` ahead of the controller's need.
         target = self.lookahead if self.published < 0 else self.published + 1

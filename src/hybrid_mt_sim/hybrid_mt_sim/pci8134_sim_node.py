@@ -200,6 +200,7 @@ class Pci8134Sim(Node):
             sys.setswitchinterval(0.0005)
             self.lock = threading.RLock()
             self.wait_deadline: float | None = None  # the open window's, monotonic s
+            self.command_in_s = 0.0  # monotonic s the latest axis command came
             self.stopping = threading.Event()
             self.clock_thread = threading.Thread(
                 target=self.run_card_clock, name="card_clock", daemon=True
@@ -224,6 +225,7 @@ class Pci8134Sim(Node):
 
     def on_command(self, raw: bytes) -> None:
         if self.clock_mode == "realtime":
+            self.command_in_s = time.monotonic()  # as it came: the chain's latency ends here
             with self.lock:
                 self.take_command(raw)
         else:
@@ -266,7 +268,7 @@ class Pci8134Sim(Node):
             if timed_out:
                 self.report_if_changed()
             stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-            if self.window.command(stamp, time.monotonic()):
+            if self.window.command(stamp, self.command_in_s):
                 self.finish_wait()
             return
         self.card = card_submit(self.card, command)
