@@ -37,7 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, Vector3
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
@@ -91,12 +91,8 @@ from hybrid_mt_control.input_gate import (
 )
 from hybrid_mt_control.kinematics import (
     forward_kinematics,
+    orientation_quaternion,
     tool_pose,
-)
-from hybrid_mt_control.loop_messages import (
-    controller_state_bytes,
-    motion_command_bytes,
-    pose_bytes,
 )
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import CCPM_CONTROLLER
@@ -176,6 +172,25 @@ def stored_reference(
     return StoredReference(data, frames, bool(msg.final), raw)
 
 
+def pose_stamped(pose: np.ndarray, stamp) -> PoseStamped:
+    """geometry_msgs/PoseStamped of a platform pose; orientation = Eq. 2's rotation as a
+    quaternion."""
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = FRAME_BASE
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (
+        float(v) * 1e-3 for v in pose[:3]
+    )
+    x, y, z, w = orientation_quaternion(*(float(v) for v in pose[3:]))
+    (
+        msg.pose.orientation.x,
+        msg.pose.orientation.y,
+        msg.pose.orientation.z,
+        msg.pose.orientation.w,
+    ) = x, y, z, w
+    return msg
+
+
 class CcpmController(Node):
     def __init__(self):
         super().__init__("ccpm_controller")
@@ -231,7 +246,7 @@ class CcpmController(Node):
         self.state: ControlLawState | None = None
         self.last_tool_pose: np.ndarray | None = None
         self.last_platform_pose: np.ndarray | None = None
-        self.sent: dict[int, bytes] = {}  # serialized, for a re-send
+        self.sent: dict[int, MotionCommand] = {}
         self.inputs = RejectionLog([TOPIC_REFERENCE, TOPIC_JOINT_STATES, TOPIC_PLANNED_PATH])
         # Where each period's time goes (docs/graph.md, the realtime budget).
         self.timing = StageTimer(("decode", "law", "command", "state"))
@@ -619,23 +634,30 @@ class CcpmController(Node):
             self.report_if_changed()
 
         self.timing.mark("law")
+        cmd = MotionCommand()
+        cmd.header.stamp = stamp
+        cmd.header.frame_id = FRAME_BASE
+        cmd.step_index = n
+        cmd.control_level = self.gains.level()
+        cmd.delta_pose = array_to_vector(out.command)
+        cmd.reference_increment = array_to_vector(ref.increment)
+        cmd.platform_pose = array_to_vector(out.platform_pose)
+        cmd.position_contour_error = Vector3(
+            x=float(out.position_contour_error[0]),
+            y=float(out.position_contour_error[1]),
+            z=float(out.position_contour_error[2]),
+        )
+        cmd.orientation_contour_error = Vector3(
+            x=float(out.orientation_contour_error[0]),
+            y=float(out.orientation_contour_error[1]),
+            z=float(out.orientation_contour_error[2]),
+        )
         if not ref_msg.final:
-            # Serialized in place (loop_messages): the message is not built field by field.
-            cmd = motion_command_bytes(
-                stamp,
-                n,
-                self.gains.level(),
-                out.command.tolist(),
-                ref.increment.tolist(),
-                out.platform_pose.tolist(),
-                out.position_contour_error.tolist(),
-                out.orientation_contour_error.tolist(),
-            )
             self.command_pub.publish(cmd)
-            self.sent[n] = cmd
-            self.sent.pop(n - 5, None)
+            self.sent[cmd.step_index] = cmd
+            self.sent.pop(cmd.step_index - 5, None)
         self.timing.mark("command")
-        self.pose_pub.publish(pose_bytes(out.platform_pose, stamp))
+        self.pose_pub.publish(pose_stamped(out.platform_pose, stamp))
         self.publish_state(n, ref, out)
         self.timing.mark("state")
         self.timing.end()
@@ -676,33 +698,6 @@ class CcpmController(Node):
         self.state_pub.publish(st)
 
     def publish_state(self, n: int, ref: ReferenceSample, out) -> None:
-        sup = self.supervisor
-        if not sup.hold_reason:
-            distance = (
-                float(path_distance(out.tool_pose[:3], self.path_xyz))
-                if self.path_xyz is not None
-                else 0.0
-            )
-            scalars = (
-                float(np.linalg.norm(out.position_contour_error)),
-                float(np.linalg.norm(out.orientation_contour_error)),
-                distance,
-                *sup.indices(),
-            )
-            self.state_pub.publish(
-                controller_state_bytes(
-                    self.last_stamp,
-                    n,
-                    sup.mode,
-                    self.gains.level(),
-                    ref.pose.tolist(),
-                    out.tool_pose.tolist(),
-                    out.platform_pose.tolist(),
-                    scalars,
-                    int(out.fk_iterations),
-                )
-            )
-            return
         st = ControllerState()
         st.header.stamp = self.last_stamp
         st.header.frame_id = FRAME_BASE

@@ -71,7 +71,6 @@ from hybrid_mt_control.input_gate import (
     stamp_key,
 )
 from hybrid_mt_control.kinematics import inverse_kinematics
-from hybrid_mt_control.loop_messages import axis_command_bytes
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import IK_SPLITTER
 from hybrid_mt_control.node_parameters import declare_parameters
@@ -135,7 +134,7 @@ class IkSplitter(Node):
         self.reported = None  # (level, breaker) last published on /diagnostics
         # [command, checks done, its allocation step]: the request out, not answered yet
         self.in_flight = None
-        self.sent: dict[int, tuple[tuple[int, int], bytes]] = {}  # step: (stamp, serialized)
+        self.sent: dict[int, AxisCommand] = {}
         self.fallbacks = self.served = self.irrelevant = self.refused = self.stops = (
             self.retries
         ) = 0
@@ -168,10 +167,10 @@ class IkSplitter(Node):
             return
         key, frame_id, step = head
         sent = self.sent.get(step)
-        if sent is not None and sent[0] == key:
+        if sent is not None and stamp_key(sent.header.stamp) == key:
             # Re-sent by the controller while the lockstep driver waits: send the answer again.
             if self.resend.allow(step, time.monotonic()):
-                self.axis_pub.publish(sent[1])
+                self.axis_pub.publish(sent)
             else:
                 self.inputs.duplicate()
             return
@@ -377,7 +376,9 @@ class IkSplitter(Node):
             if band < 0
             else self.refusal(msg.step_index, legs, base, platform)
         )
-        stop = bool(why)
+        out = AxisCommand()
+        out.header = msg.header
+        out.step_index = msg.step_index
         if why:
             # Not the command, and not silence either: the card would keep executing the last
             # accepted command until its watchdog. Every axis is commanded to stop instead, and
@@ -386,26 +387,21 @@ class IkSplitter(Node):
             self.stops += 1
             self.last_refusal = why
             self.log("error", "refused", lambda: f"not sent, all axes stopped: {why}")
-            legs, base = np.zeros(6), np.zeros(2)
+            out.leg_command, out.base_command = [0.0] * 6, [0.0] * 2
+            out.stop = True
+        else:
+            out.leg_command = [float(v) for v in legs]
+            out.base_command = [float(v) for v in base]
+        out.mu_x, out.mu_y = float(applied[0]), float(applied[1])
         self.previous_mu = (float(mu[0]), float(mu[1]))  # the allocation's answer, as asked
-        # Serialized in place (loop_messages), with the motion command's header.
-        out = axis_command_bytes(
-            msg.header.stamp,
-            msg.step_index,
-            legs.tolist(),
-            base.tolist(),
-            float(applied[0]),
-            float(applied[1]),
-            source,
-            stop,
-        )
+        out.allocation_source = source
         self.axis_pub.publish(out)
         if timed:
             self.timing.mark("split")
             self.timing.end()
             self.timed_step = None
-        self.sent[msg.step_index] = (stamp_key(msg.header.stamp), out)
-        self.sent.pop(msg.step_index - 5, None)
+        self.sent[out.step_index] = out
+        self.sent.pop(out.step_index - 5, None)
         self.report_if_changed()
 
     def health(self) -> tuple[int, str]:

@@ -26,6 +26,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from hybrid_mt_control.ccpm_controller_node import pose_stamped
 from hybrid_mt_control.graph_interface import (
     CLOCK_QOS,
     FRAME_BASE,
@@ -39,7 +40,6 @@ from hybrid_mt_control.graph_interface import (
     stamp_to_step,
     step_to_stamp,
 )
-from hybrid_mt_control.loop_messages import pose_stamped
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import TRAJECTORY_GENERATOR
 from hybrid_mt_control.node_parameters import declare_parameters
