@@ -377,22 +377,33 @@ def plan_program(
     return PlannedProgram(program, trajectory, lines, feed[segment], durations)
 
 
-def plan_program_file(path, period_s: float, machine=None) -> PlannedProgram:
-    """``plan_program`` of the program file at ``path``, placed at ``machine``'s datum and
-    planned within its limits (a MachineConfig; default machine.yaml)."""
+def plan_within_machine(
+    program: Program, period_s: float, machine=None, name: str | None = None
+) -> PlannedProgram:
+    """``plan_program`` within ``machine``'s limits, workspace and rapid feed (a MachineConfig;
+    default machine.yaml)."""
     from hybrid_mt_control.machine import load_machine
 
     machine = machine or load_machine()
-    program = load_program(path, machine.program_datum_mm)
     return plan_program(
         program,
         period_s,
         AxisLimits.from_machine(machine),
         machine.geometry,
         machine.base_travel_mm,
-        name=Path(path).stem,
+        name=name,
         rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
     )
+
+
+def plan_program_file(path, period_s: float, machine=None) -> PlannedProgram:
+    """:func:`plan_within_machine` of the program file at ``path``, placed at ``machine``'s
+    datum."""
+    from hybrid_mt_control.machine import load_machine
+
+    machine = machine or load_machine()
+    program = load_program(path, machine.program_datum_mm)
+    return plan_within_machine(program, period_s, machine, name=Path(path).stem)
 
 
 def programmed_path(program: Program, spacing_mm: float = 0.005) -> np.ndarray:

@@ -156,7 +156,7 @@ def thousand_line_program(lines: int = 1000, seed: int = 26) -> str:
 
 def campaign_figures() -> list[dict]:
     """Whole tunings: eight seeds of trajectory three, one seed of a 1000-line program."""
-    from hybrid_mt_control.feed_planning import AxisLimits, plan_program
+    from hybrid_mt_control.feed_planning import plan_within_machine
     from hybrid_mt_control.machine import load_machine
     from hybrid_mt_control.part_program import parse_program
     from hybrid_mt_control.trajectories import paper_trajectory
@@ -167,14 +167,7 @@ def campaign_figures() -> list[dict]:
     eight = time.perf_counter() - started
     machine = load_machine()
     program = parse_program(thousand_line_program(), "bench.ngc", machine.program_datum_mm)
-    planned = plan_program(
-        program,
-        machine.control_period_s,
-        AxisLimits.from_machine(machine),
-        machine.geometry,
-        machine.base_travel_mm,
-        rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
-    )
+    planned = plan_within_machine(program, machine.control_period_s, machine)
     started = time.perf_counter()
     long_one = tune_seeds(planned.trajectory, [1])
     program_wall = time.perf_counter() - started

@@ -5,7 +5,7 @@ from hybrid_mt_ga.tuning_bench import thousand_line_program
 
 
 def test_the_thousand_line_program_has_a_thousand_lines_and_plans_within_the_machine():
-    from hybrid_mt_control.feed_planning import AxisLimits, plan_program
+    from hybrid_mt_control.feed_planning import plan_within_machine
     from hybrid_mt_control.machine import load_machine
     from hybrid_mt_control.part_program import parse_program
     from hybrid_mt_control.trajectories import check_feasibility
@@ -15,13 +15,6 @@ def test_the_thousand_line_program_has_a_thousand_lines_and_plans_within_the_mac
     assert thousand_line_program() == text  # seeded: every bench times the same program
     machine = load_machine()
     program = parse_program(text, "bench.ngc", machine.program_datum_mm)
-    planned = plan_program(
-        program,
-        machine.control_period_s,
-        AxisLimits.from_machine(machine),
-        machine.geometry,
-        machine.base_travel_mm,
-        rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
-    )
+    planned = plan_within_machine(program, machine.control_period_s, machine)
     check_feasibility(planned.trajectory, machine.geometry, machine.base_travel_mm)
     assert len(program.moves) >= 990

@@ -187,21 +187,14 @@ def random_program(rng: np.random.Generator) -> str:
 
 @pytest.mark.parametrize("program_seed", [1, 2, 3])
 def test_a_random_part_program_tunes_to_usable_certified_gains_for_every_seed(program_seed):
-    from hybrid_mt_control.feed_planning import AxisLimits, plan_program
+    from hybrid_mt_control.feed_planning import plan_within_machine
     from hybrid_mt_control.machine import load_machine
     from hybrid_mt_control.part_program import parse_program
 
     machine = load_machine()
     text = random_program(np.random.default_rng(program_seed))
     program = parse_program(text, f"random_{program_seed}.ngc", machine.program_datum_mm)
-    planned = plan_program(
-        program,
-        machine.control_period_s,
-        AxisLimits.from_machine(machine),
-        machine.geometry,
-        machine.base_travel_mm,
-        rapid_feed_mm_s=machine.rapid_feed_mm_min / 60.0,
-    )
+    planned = plan_within_machine(program, machine.control_period_s, machine)
     campaign = seed_campaign.tune_seeds(planned.trajectory, [1, 2], SMALL)
     for outcome in campaign.outcomes:
         assert outcome.usable, (text, tuning_report.refusal_of(outcome))
