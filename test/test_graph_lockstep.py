@@ -92,6 +92,8 @@ def graph_topics() -> dict:
 #: The paper's GA (Table 8) as a launch argument; without it the graph runs its default,
 #: allocation_profile recommended.
 PAPER = {"allocation_profile": "paper"}
+#: The loop's nodes in one process (composed_graph) instead of five.
+COMPOSED = {"composed": "true"}
 
 
 @pytest.mark.parametrize(
@@ -103,8 +105,20 @@ PAPER = {"allocation_profile": "paper"}
         ("three", "fixed", {}),
         ("three", "ga", {}),
         ("three", "ga", {"allocation_profile": "custom", "allocation_change_weight": "30.0"}),
+        # The same graph composed: one process, one executor (composed:=true).
+        ("one", "ga", {**PAPER, **COMPOSED}),
+        ("three", "ga", COMPOSED),
     ],
-    ids=["one-paper", "two-paper", "three-paper", "three-fixed", "three-default", "three-custom"],
+    ids=[
+        "one-paper",
+        "two-paper",
+        "three-paper",
+        "three-fixed",
+        "three-default",
+        "three-custom",
+        "one-paper-composed",
+        "three-default-composed",
+    ],
 )
 def test_lockstep_graph_reproduces_the_in_process_simulator(
     trajectory, strategy, options, isolated_domain, tmp_path
@@ -424,9 +438,13 @@ def test_launch_arguments_override_values_of_the_gains_file(isolated_domain, tmp
         graph.stop()
 
 
-@pytest.mark.parametrize("name", ["pocket", "helix", "five_axis"])
+@pytest.mark.parametrize(
+    "name, mode",
+    [("pocket", COMPOSED), ("helix", {}), ("five_axis", {})],
+    ids=["pocket-composed", "helix", "five_axis"],
+)
 def test_an_example_part_program_through_the_lockstep_graph_equals_the_simulator(
-    name, isolated_domain, tmp_path
+    name, mode, isolated_domain, tmp_path
 ):
     """The example programs (a pocket with sharp and rounded corners, a helix of full circles,
     lines and arcs with A and B): the generator and the sim driver plan each from the file
@@ -449,6 +467,7 @@ def test_an_example_part_program_through_the_lockstep_graph_equals_the_simulator
         allocation_strategy="ga",
         gains_file=gains_file,
         **PAPER,
+        **mode,
     )
     assert int(variables["allocation_seed"]) == 1
     n = trajectory.n_samples

@@ -144,25 +144,37 @@ def leftover(session: int) -> list[str]:
 
 
 @pytest.mark.parametrize(
-    "arguments",
+    "arguments, script_only",
     [
-        {},
-        {
-            "trajectory": "one",
-            "allocation_strategy": "exact",
-            "clock_mode": "realtime",
-            "allocation_seed": "7",
-            "record": "true",
-        },
+        ({}, {}),
+        (
+            {
+                "trajectory": "one",
+                "allocation_strategy": "exact",
+                "clock_mode": "realtime",
+                "allocation_seed": "7",
+                "record": "true",
+            },
+            {},
+        ),
+        # The script composes the loop (the allocation service in its own process), the runner
+        # does not: every node has the same parameters either way.
+        (
+            {"control_level": "CCS", "allocation_seed": "5", "realtime_priority": "0"},
+            {"composed": "true", "composed_exclude": "mu_allocator"},
+        ),
     ],
-    ids=["defaults", "realtime-recorded"],
+    ids=["defaults", "realtime-recorded", "script-composed"],
 )
-def test_script_starts_the_launch_files_graph(arguments, ros_env, second_domain, tmp_path):
+def test_script_starts_the_launch_files_graph(
+    arguments, script_only, ros_env, second_domain, tmp_path
+):
     script_bag, runner_bag = tmp_path / "bag_script", tmp_path / "bag_runner"
     recorded = arguments.get("record") == "true"
 
-    def items(bag: Path) -> list[str]:
-        extra = {"bag_path": str(bag)} if recorded else {}
+    def items(bag: Path, extra: dict) -> list[str]:
+        if recorded:
+            extra = {**extra, "bag_path": str(bag)}
         both = {**arguments, **extra, "lockstep_autostart": "false"}
         return [f"{k}:={v}" for k, v in both.items()]
 
@@ -175,14 +187,14 @@ def test_script_starts_the_launch_files_graph(arguments, ros_env, second_domain,
     script_log = open(tmp_path / "script.log", "w")
     runner_log = open(tmp_path / "runner.log", "w")
     script = subprocess.Popen(
-        ["bash", str(SCRIPT), *items(script_bag)],
+        ["bash", str(SCRIPT), *items(script_bag, script_only)],
         env=script_env,
         stdout=script_log,
         stderr=subprocess.STDOUT,
         start_new_session=True,
     )
     runner = subprocess.Popen(
-        [sys.executable, "-m", "hybrid_mt_bringup.runner", *items(runner_bag)]
+        [sys.executable, "-m", "hybrid_mt_bringup.runner", *items(runner_bag, {})]
         + ["--log-dir", str(tmp_path / "runner_logs")],
         env=runner_env,
         stdout=runner_log,
@@ -208,6 +220,8 @@ def test_script_starts_the_launch_files_graph(arguments, ros_env, second_domain,
     assert codes == {"script": 0, "runner": 0}, f"{codes}\n{logs(tmp_path)}"
 
     assert script_nodes == runner_nodes == expected
+    if script_only.get("composed") == "true":  # the composed process and the excluded service
+        assert "run_graph: started 2 processes" in (tmp_path / "script.log").read_text()
     if recorded:  # each graph writes its own bag (a bag path must not exist)
         assert script_params["/recorder"].pop("output")[1] == str(script_bag)
         assert runner_params["/recorder"].pop("output")[1] == str(runner_bag)

@@ -28,6 +28,7 @@ setup(
             "demo = hybrid_mt_bringup.demo:main",
             "recorder = hybrid_mt_bringup.node_cli:recorder",
             "report = hybrid_mt_bringup.report.cli:main",
+            "composed_graph = hybrid_mt_bringup.composed:main",
         ]
     },
 )

@@ -37,22 +37,25 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
     # 1. Lockstep: machine time per wall second through the whole graph, trajectory three, and
     # the same graph with no laws; alternated, three of each, medians (single runs vary by
     # +-10 % on a shared machine).
-    speeds, floors, finished = [], [], True
+    speeds, floors, finished = {"false": [], "true": []}, [], True
     for run in range(LOCKSTEP_RUNS):
-        _, nodes = parse_launch(
-            default_launch_file(), {"trajectory": "three", "allocation_strategy": "ga"}
-        )
-        graph = Graph(nodes, log_dir=Path(f"out/logs/bench_lockstep_{run}"))
-        try:
-            # A states-only observer: the speed of the graph, not of the graph plus a recorder of
-            # every command (which costs about 0.3x; the tests record everything).
-            record = wait_until_finished(graph, 300, start=graph.start, record_commands=False)
-        finally:
-            graph.stop()
-        speeds.append(record.speed_vs_realtime())
-        finished = finished and record.finished
+        for composed, runs in speeds.items():
+            _, nodes = parse_launch(
+                default_launch_file(),
+                {"trajectory": "three", "allocation_strategy": "ga", "composed": composed},
+            )
+            graph = Graph(nodes, log_dir=Path(f"out/logs/bench_lockstep_{run}_{composed}"))
+            try:
+                # A states-only observer: the speed of the graph, not of the graph plus a
+                # recorder of every command (which costs about 0.3x; the tests record everything).
+                record = wait_until_finished(graph, 300, start=graph.start, record_commands=False)
+            finally:
+                graph.stop()
+            runs.append(record.speed_vs_realtime())
+            finished = finished and record.finished
         floors.append(messaging_floor.measure())
-    speed, floor = statistics.median(speeds), statistics.median(floors)
+    floor = statistics.median(floors)
+    speed, composed_speed = (statistics.median(speeds[k]) for k in ("false", "true"))
     figures.append(
         figure(
             "graph.lockstep_speed_vs_realtime",
@@ -63,8 +66,33 @@ def bench_graph(realtime_s: float = 120.0) -> list[Figure]:
             note=f"median of {LOCKSTEP_RUNS} runs: trajectory three (10 s), CCPM, GA "
             "allocation (allocation_profile recommended, the graph's default), five processes "
             "over DDS, states-only observer",
-            runs=[round(v, 2) for v in speeds],
+            runs=[round(v, 2) for v in speeds["false"]],
             finished=finished,
+        )
+    )
+    figures.append(
+        figure(
+            "graph.lockstep_composed_speed_vs_realtime",
+            composed_speed,
+            "x",
+            note=f"median of {LOCKSTEP_RUNS} runs, alternated with the above: the same graph "
+            "composed (composed:=true, one process, one executor)",
+            runs=[round(v, 2) for v in speeds["true"]],
+        )
+    )
+    best = max(speed, composed_speed)
+    figures.append(
+        figure(
+            "graph.lockstep_vs_messaging_floor",
+            best / floor,
+            "ratio",
+            ">= 1.0 (goal 2)",
+            best / floor >= 1.0,
+            note="the faster mode's lockstep speed over the multi-process messaging floor of "
+            "the same run",
+            faster_mode="composed" if composed_speed > speed else "processes",
+            processes_ratio=round(speed / floor, 3),
+            composed_ratio=round(composed_speed / floor, 3),
         )
     )
     figures.append(

@@ -91,11 +91,31 @@ def chain_budget_figures(diag: dict[str, dict[str, str]]) -> list[Figure]:
     ]
 
 
+#: The composed window's scheduling: SCHED_FIFO below the stall monitor's (50), on the last CPU.
+COMPOSED_PRIORITY = 40
+
+
 def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
-    """The graph in realtime for ``realtime_s`` with the other core busy: period jitter, the
-    driver's late commands and overruns, and which of those a host stall explains (a gap seen by
-    hybrid_mt_bringup.stall_monitor, run beside the graph). Part of ``graph``; ``--only
-    realtime`` runs it alone."""
+    """The graph in realtime for ``realtime_s`` with the other core busy, twice: as the launch
+    file starts it by default (``graph.realtime_*``), then composed at SCHED_FIFO on one CPU
+    (``graph.realtime_composed_*``; docs/graph.md). Part of ``graph``; ``--only realtime`` runs
+    it alone."""
+    cpu = (os.cpu_count() or 1) - 1
+    default = realtime_window(realtime_s)
+    composed = realtime_window(realtime_s, composed=True, priority=COMPOSED_PRIORITY, cpu=cpu)
+    for fig in composed:
+        fig["name"] = fig["name"].replace("graph.realtime_", "graph.realtime_composed_", 1)
+        fig["mode"] = f"composed:=true realtime_priority:={COMPOSED_PRIORITY} process_cpu:={cpu}"
+    return default + composed
+
+
+def realtime_window(
+    realtime_s: float, composed: bool = False, priority: int = 0, cpu: int = -1
+) -> list[Figure]:
+    """One realtime window: period jitter, the driver's late commands and overruns, and which of
+    those a host stall explains (a gap seen by hybrid_mt_bringup.stall_monitor, run beside the
+    graph); ``composed``, ``priority`` and ``cpu`` are the launch arguments composed,
+    realtime_priority and process_cpu."""
     import signal
     import subprocess
 
@@ -131,6 +151,9 @@ def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
             "clock_mode": "realtime",
             # Ahead of the busy core's loop, as a controller is run on a shared machine.
             "process_niceness": str(REALTIME_NICENESS),
+            "composed": "true" if composed else "false",
+            "realtime_priority": str(priority),
+            "process_cpu": str(cpu),
         },
     )
     # The stall monitor beside the graph: a 1 ms sleep loop at the highest priority it gets.

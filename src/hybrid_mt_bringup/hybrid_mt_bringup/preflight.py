@@ -138,17 +138,35 @@ def _node_parameters(nodes, machine_path: Path) -> None:
 
     tables = _node_tables()
     document = read_machine_document(machine_path)
-    for spec in nodes:
-        table = tables.get((spec.package, spec.executable))
+    for name, where, given in _launched_values(nodes):
+        table = tables.get(where)
         if table is None:
             continue
-        # As runner.NodeSpec.command writes them into the node's parameter file.
-        values = {key: yaml.safe_load(value) if value != "" else "" for key, value in spec.params}
+        # As runner.NodeSpec.command writes them into the node's parameter file (rcl reads a
+        # composed graph's NODE:PARAM:=VALUE as YAML too).
+        values = {key: yaml.safe_load(value) if value != "" else "" for key, value in given}
         why = node_parameters_refusal(table, values, document)
         if not why and table.executable == "mu_allocator":
             why = _allocation_profile_refusal(table, values, document)
         if why:
-            raise PreflightError(f"{spec.name}: {why}")
+            raise PreflightError(f"{name}: {why}")
+
+
+def _launched_values(nodes):
+    """(node name, (package, executable), [(parameter, value text)]) of every node the launch
+    starts: a composed_graph entry's hosted nodes each with their own values."""
+    from hybrid_mt_bringup.composed import CompositionError, hosted_parameters
+
+    for spec in nodes:
+        if (spec.package, spec.executable) != ("hybrid_mt_bringup", "composed_graph"):
+            yield spec.name, (spec.package, spec.executable), spec.params
+            continue
+        try:
+            hosted = hosted_parameters(spec.arguments)
+        except CompositionError as error:
+            raise PreflightError(f"composed_graph: {error}") from None
+        for name, (where, given) in hosted.items():
+            yield name, where, list(given.items())
 
 
 def _allocation_profile_refusal(table, values: dict, document: dict) -> str:
@@ -170,8 +188,13 @@ def _allocation_profile_refusal(table, values: dict, document: dict) -> str:
 
 
 # The node parameters these arguments become declare the same ranges (mu_allocator.seed,
-# process_niceness, mu_allocator.change_weight).
-_INTEGERS = {"allocation_seed": (0, 2**31 - 1), "process_niceness": (-20, 19)}
+# process_niceness, realtime_priority, process_cpu, mu_allocator.change_weight).
+_INTEGERS = {
+    "allocation_seed": (0, 2**31 - 1),
+    "process_niceness": (-20, 19),
+    "realtime_priority": (0, 98),
+    "process_cpu": (-1, 1023),
+}
 _REALS = {"allocation_change_weight": (0.0, 1e6)}
 
 
@@ -194,6 +217,16 @@ def check_launch_arguments(
     for name, (low, high) in _REALS.items():
         if name in variables:
             _real(variables, name, low, high)
+    if (
+        int(variables.get("realtime_priority", "0")) > 0
+        and variables.get("clock_mode") != "realtime"
+    ):
+        raise _refuse(
+            "realtime_priority",
+            variables["realtime_priority"],
+            "needs clock_mode:=realtime (a lockstep graph runs as fast as it can: at SCHED_FIFO "
+            "it would starve the host)",
+        )
     _bag_path_free(variables)
     for spec in nodes:
         try:

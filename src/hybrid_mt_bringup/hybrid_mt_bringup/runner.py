@@ -4,8 +4,8 @@
 (launch/hybrid_mt.launch.yaml) and starts the same executables the way `ros2 run` resolves
 them: the package prefix from the ament index, then lib/<package>/<executable>. It supports
 the subset of the YAML launch format the project uses: ``arg`` (name, default), ``node`` (pkg,
-exec, name, param entries ``{name, value}`` and ``{from: file}``, conditions ``if`` / ``unless``
-as launch evaluates them: "true"/"1" or "false"/"0", any case), and the substitutions
+exec, name, args, param entries ``{name, value}`` and ``{from: file}``, conditions ``if`` /
+``unless`` as launch evaluates them: "true"/"1" or "false"/"0", any case), and the substitutions
 ``$(var NAME)``, ``$(find-pkg-share PKG)`` and ``$(eval 'EXPR')`` (a Python expression of
 literals, as launch evaluates it). Anything else is refused with a clear message.
 
@@ -18,6 +18,7 @@ import argparse
 import ast
 import os
 import re
+import shlex
 import signal
 import subprocess
 import sys
@@ -153,6 +154,8 @@ class NodeSpec:
     name: str
     params_files: list[str] = field(default_factory=list)
     params: list[tuple[str, str]] = field(default_factory=list)
+    arguments: list[str] = field(default_factory=list)  # the entry's ``args``, before --ros-args
+    renamed: bool = True  # the entry has a ``name``: the node is remapped to it (__node:=)
 
     def executable_path(self) -> Path:
         """Where `ros2 run` finds it: <package prefix>/lib/<package>/<executable>."""
@@ -174,7 +177,9 @@ class NodeSpec:
         parameter file of their own, after the ``from`` files: later files win, so a launch
         argument such as control_level overrides a value in a gains file (rcl would let a
         --params-file win over -p)."""
-        cmd = [str(self.executable_path()), "--ros-args", "-r", f"__node:={self.name}"]
+        cmd = [str(self.executable_path()), *self.arguments, "--ros-args"]
+        if self.renamed:  # launch_ros remaps only a named node (a process of several: never)
+            cmd += ["-r", f"__node:={self.name}"]
         for file in self.params_files:
             cmd += ["--params-file", file]
         if self.params:
@@ -187,7 +192,8 @@ class NodeSpec:
             with os.fdopen(handle, "w") as f:
                 # Keyed by the node name, not "/**": rclpy lets a name-specific entry win over a
                 # wildcard one whatever the file order.
-                yaml.safe_dump({self.name: {"ros__parameters": values}}, f)
+                key = self.name if self.renamed else "/**"
+                yaml.safe_dump({key: {"ros__parameters": values}}, f)
             cmd += ["--params-file", path]
         return cmd
 
@@ -253,6 +259,8 @@ def parse_launch(path: Path, overrides: dict[str, str]) -> tuple[dict[str, str],
                 substitute(body["pkg"], variables),
                 substitute(body["exec"], variables),
                 substitute(body.get("name", body["exec"]), variables),
+                arguments=shlex.split(substitute(str(body.get("args", "")), variables)),
+                renamed="name" in body,
             )
             for param in body.get("param", []):
                 if "from" in param:

@@ -35,9 +35,21 @@ launch:
         description: "with allocation_profile custom: weight of the online GA's penalty on |mu(n) - mu(n-1)| (0: the paper's)"}
 - arg: {name: process_niceness, default: "0",
         description: "nice value of the loop nodes' processes (-20..19; below 0 needs CAP_SYS_NICE): a negative value keeps the control loop ahead of other work on the cores"}
+- arg: {name: realtime_priority, default: "0",
+        description: "SCHED_FIFO priority of the loop nodes' processes (0: the normal scheduler;
+          1-98 needs CAP_SYS_NICE; clock_mode:=realtime only): the loop runs before any other work"}
+- arg: {name: process_cpu, default: "-1",
+        description: "the CPU the loop nodes' processes run on (-1: any)"}
 - arg: {name: lockstep_autostart, default: "true",
         description: "lockstep: start at once; false: the driver waits for a /hmt/start call",
         choice: [{value: "true"}, {value: "false"}]}
+- arg: {name: composed, default: "false",
+        description: "true: the loop nodes in one process with one executor (composed_graph); a
+          card driver of another package stays in its own",
+        choice: [{value: "true"}, {value: "false"}]}
+- arg: {name: composed_exclude, default: "",
+        description: "with composed:=true: comma-separated nodes left to their own processes
+          (e.g. mu_allocator)"}
 - arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)"}
 - arg: {name: bag_path, default: "",
         description: "bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"}
@@ -71,8 +83,11 @@ launch:
     pkg: "$(var driver_package)"
     exec: "$(var driver_executable)"
     name: pci8134_sim
+    unless: "$(eval '\"$(var composed)\" == \"true\" and \"$(var driver_package)\" == \"hybrid_mt_sim\" and \"pci8134_sim\" not in \"$(var composed_exclude)\"')"
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
+    - {name: realtime_priority, value: "$(var realtime_priority)"}
+    - {name: process_cpu, value: "$(var process_cpu)"}
     - {from: "$(var machine_file)"}
     - {name: machine_file, value: "$(var machine_file)"}
     - {name: clock_mode, value: "$(var clock_mode)"}
@@ -83,8 +98,11 @@ launch:
     pkg: hybrid_mt_control
     exec: trajectory_generator
     name: trajectory_generator
+    unless: "$(eval '\"$(var composed)\" == \"true\" and \"trajectory_generator\" not in \"$(var composed_exclude)\"')"
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
+    - {name: realtime_priority, value: "$(var realtime_priority)"}
+    - {name: process_cpu, value: "$(var process_cpu)"}
     - {from: "$(var machine_file)"}
     - {name: machine_file, value: "$(var machine_file)"}
     - {name: trajectory, value: "$(var trajectory)"}
@@ -94,8 +112,11 @@ launch:
     pkg: hybrid_mt_control
     exec: ccpm_controller
     name: ccpm_controller
+    unless: "$(eval '\"$(var composed)\" == \"true\" and \"ccpm_controller\" not in \"$(var composed_exclude)\"')"
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
+    - {name: realtime_priority, value: "$(var realtime_priority)"}
+    - {name: process_cpu, value: "$(var process_cpu)"}
     - {from: "$(var machine_file)"}
     - {name: machine_file, value: "$(var machine_file)"}
     - {from: "$(var gains_file)"}
@@ -106,8 +127,11 @@ launch:
     pkg: hybrid_mt_control
     exec: ik_splitter
     name: ik_splitter
+    unless: "$(eval '\"$(var composed)\" == \"true\" and \"ik_splitter\" not in \"$(var composed_exclude)\"')"
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
+    - {name: realtime_priority, value: "$(var realtime_priority)"}
+    - {name: process_cpu, value: "$(var process_cpu)"}
     - {from: "$(var machine_file)"}
     - {name: machine_file, value: "$(var machine_file)"}
     - {name: allocation_strategy, value: "$(var allocation_strategy)"}
@@ -117,8 +141,11 @@ launch:
     pkg: hybrid_mt_ga
     exec: mu_allocator
     name: mu_allocator
+    unless: "$(eval '\"$(var composed)\" == \"true\" and \"mu_allocator\" not in \"$(var composed_exclude)\"')"
     param:
     - {name: process_niceness, value: "$(var process_niceness)"}
+    - {name: realtime_priority, value: "$(var realtime_priority)"}
+    - {name: process_cpu, value: "$(var process_cpu)"}
     - {from: "$(var machine_file)"}
     - {name: machine_file, value: "$(var machine_file)"}
     - {name: strategy, value: "$(var allocation_strategy)"}
@@ -126,3 +153,35 @@ launch:
     - {name: profile, value: "$(var allocation_profile)"}
     - {name: warm_start, value: "$(var allocation_warm_start)"}
     - {name: change_weight, value: "$(var allocation_change_weight)"}
+
+# composed:=true: the nodes above that are not started on their own, in one process. The
+# name/value parameters are the same as above, as NODE:PARAM:=VALUE (PARAM:=VALUE: every hosted
+# node), which composed_graph places after the parameter files so that they win, as above.
+- node:
+    pkg: hybrid_mt_bringup
+    exec: composed_graph
+    if: "$(var composed)"
+    args: >-
+      --driver-package $(var driver_package) --driver $(var driver_executable)
+      '--exclude=$(var composed_exclude)'
+      process_niceness:=$(var process_niceness)
+      realtime_priority:=$(var realtime_priority)
+      process_cpu:=$(var process_cpu)
+      'machine_file:=$(var machine_file)'
+      pci8134_sim:clock_mode:=$(var clock_mode)
+      trajectory_generator:clock_mode:=$(var clock_mode)
+      ccpm_controller:clock_mode:=$(var clock_mode)
+      'pci8134_sim:start_trajectory:=$(var trajectory)'
+      pci8134_sim:lockstep_autostart:=$(var lockstep_autostart)
+      'trajectory_generator:trajectory:=$(var trajectory)'
+      ccpm_controller:control_level:=$(var control_level)
+      ik_splitter:allocation_strategy:=$(var allocation_strategy)
+      ik_splitter:allocation_budget_s:=$(eval '2.0 if "$(var clock_mode)" == "lockstep" else 0.005')
+      mu_allocator:strategy:=$(var allocation_strategy)
+      mu_allocator:seed:=$(var allocation_seed)
+      mu_allocator:profile:=$(var allocation_profile)
+      mu_allocator:warm_start:=$(var allocation_warm_start)
+      mu_allocator:change_weight:=$(var allocation_change_weight)
+    param:
+    - {from: "$(var machine_file)"}
+    - {from: "$(var gains_file)"}

@@ -26,7 +26,11 @@ ARGUMENTS=(
   "allocation_warm_start|false|with allocation_profile custom: the previous mu and (1, 1) in the GA's initial population"
   "allocation_change_weight|0.0|with allocation_profile custom: weight of the GA's penalty on |mu(n) - mu(n-1)|"
   "process_niceness|0|nice value of the loop nodes' processes (-20..19)"
+  "realtime_priority|0|SCHED_FIFO priority of the loop nodes' processes (0: the normal scheduler; 1-98 needs CAP_SYS_NICE; clock_mode:=realtime only)"
+  "process_cpu|-1|the CPU the loop nodes' processes run on (-1: any)"
   "lockstep_autostart|true|lockstep: start at once; false: the driver waits for a /hmt/start call"
+  "composed|false|true: the loop nodes in one process with one executor (composed_graph); a card driver of another package stays in its own"
+  "composed_exclude||with composed:=true: comma-separated nodes left to their own processes (e.g. mu_allocator)"
   "record|false|true: start the recorder (rosbag2 bag, MCAP storage)"
   "bag_path||bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"
 )
@@ -38,6 +42,7 @@ declare -A CHOICES=(
   [allocation_profile]="recommended paper custom"
   [allocation_warm_start]="true false"
   [lockstep_autostart]="true false"
+  [composed]="true false"
 )
 
 fail() { echo "run_graph: error: $*" >&2; exit 2; }
@@ -166,6 +171,27 @@ start() {
   node_of[$!]=$3
 }
 
+# composed:=true: a loop node hosted by composed_graph (as composed_graph decides it: the sim
+# package's driver, every node not in composed_exclude) leaves its parameter files to that one
+# process, in the same order; each file is keyed by its node's name, so each reaches its node.
+composed_files=()
+composed_nodes=()
+hosted() {
+  [ "${arg[composed]}" = true ] || return 1
+  [[ ",${arg[composed_exclude]// /}," == *",$1,"* ]] && return 1
+  [ "$1" != pci8134_sim ] || [ "${arg[driver_package]}" = hybrid_mt_sim ]
+}
+# loop_node PACKAGE EXECUTABLE NODE [--params-file FILE ...]: start it, or leave it to the
+# composed process.
+loop_node() {
+  if hosted "$3"; then
+    composed_files+=("${@:4}")
+    composed_nodes+=("$3")
+  else
+    start "$@"
+  fi
+}
+
 # SIGINT to every process group (rclpy shuts down cleanly on it), then SIGTERM, then SIGKILL.
 stop() {
   trap '' INT TERM
@@ -205,39 +231,49 @@ if [ "${arg[record]}" = true ]; then
     metadata.driver "$driver")"
 fi
 
-start "${arg[driver_package]}" "${arg[driver_executable]}" pci8134_sim "${machine[@]}" \
+loop_node "${arg[driver_package]}" "${arg[driver_executable]}" pci8134_sim "${machine[@]}" \
   --params-file "$(node_params pci8134_sim \
     process_niceness "$niceness" \
+    realtime_priority "${arg[realtime_priority]}" \
+    process_cpu "${arg[process_cpu]}" \
     machine_file "${arg[machine_file]}" \
     clock_mode "${arg[clock_mode]}" \
     start_trajectory "$trajectory" \
     lockstep_autostart "${arg[lockstep_autostart]}")"
 
-start hybrid_mt_control trajectory_generator trajectory_generator "${machine[@]}" \
+loop_node hybrid_mt_control trajectory_generator trajectory_generator "${machine[@]}" \
   --params-file "$(node_params trajectory_generator \
     process_niceness "$niceness" \
+    realtime_priority "${arg[realtime_priority]}" \
+    process_cpu "${arg[process_cpu]}" \
     machine_file "${arg[machine_file]}" \
     trajectory "$trajectory" \
     clock_mode "${arg[clock_mode]}")"
 
-start hybrid_mt_control ccpm_controller ccpm_controller "${machine[@]}" \
+loop_node hybrid_mt_control ccpm_controller ccpm_controller "${machine[@]}" \
   --params-file "${arg[gains_file]}" \
   --params-file "$(node_params ccpm_controller \
     process_niceness "$niceness" \
+    realtime_priority "${arg[realtime_priority]}" \
+    process_cpu "${arg[process_cpu]}" \
     machine_file "${arg[machine_file]}" \
     control_level "${arg[control_level]}" \
     clock_mode "${arg[clock_mode]}")"
 
-start hybrid_mt_control ik_splitter ik_splitter "${machine[@]}" \
+loop_node hybrid_mt_control ik_splitter ik_splitter "${machine[@]}" \
   --params-file "$(node_params ik_splitter \
     process_niceness "$niceness" \
+    realtime_priority "${arg[realtime_priority]}" \
+    process_cpu "${arg[process_cpu]}" \
     machine_file "${arg[machine_file]}" \
     allocation_strategy "${arg[allocation_strategy]}" \
     allocation_budget_s "$allocation_budget_s")"
 
-start hybrid_mt_ga mu_allocator mu_allocator "${machine[@]}" \
+loop_node hybrid_mt_ga mu_allocator mu_allocator "${machine[@]}" \
   --params-file "$(node_params mu_allocator \
     process_niceness "$niceness" \
+    realtime_priority "${arg[realtime_priority]}" \
+    process_cpu "${arg[process_cpu]}" \
     machine_file "${arg[machine_file]}" \
     strategy "${arg[allocation_strategy]}" \
     seed "${arg[allocation_seed]}" \
@@ -245,7 +281,17 @@ start hybrid_mt_ga mu_allocator mu_allocator "${machine[@]}" \
     warm_start "${arg[allocation_warm_start]}" \
     change_weight "${arg[allocation_change_weight]}")"
 
-echo "run_graph: started ${#pids[@]} nodes (trajectory $trajectory, ${arg[allocation_strategy]} allocation, ${arg[clock_mode]})"
+if [ ${#composed_nodes[@]} -gt 0 ]; then
+  set -m
+  ros2 run hybrid_mt_bringup composed_graph --driver-package "${arg[driver_package]}" \
+    --driver "${arg[driver_executable]}" "--exclude=${arg[composed_exclude]}" \
+    --ros-args "${composed_files[@]}" &
+  set +m
+  pids+=($!)
+  node_of[$!]="composed_graph (${composed_nodes[*]})"
+fi
+
+echo "run_graph: started ${#pids[@]} processes (trajectory $trajectory, ${arg[allocation_strategy]} allocation, ${arg[clock_mode]})"
 # Until a stop is asked for (the traps) or a node exits by itself.
 status=0
 wait -n -p exited "${pids[@]}" || status=$?

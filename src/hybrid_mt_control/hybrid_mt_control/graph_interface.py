@@ -281,8 +281,79 @@ def apply_process_niceness(node) -> int:
     return wanted
 
 
+#: How this process is scheduled, as apply_process_scheduling left it (key -> text): on every
+#: /diagnostics status of its nodes, so a refused priority or CPU is seen where health is read.
+PROCESS_SCHEDULING: dict[str, str] = {}
+
+
+def _declared_int(node, name: str, default: int) -> int:
+    return node.get_parameter(name).value if node.has_parameter(name) else default
+
+
+def _each_thread(apply) -> None:
+    """``apply(thread id)`` for every thread of this process (a thread that ended meanwhile is
+    skipped); without /proc, this thread (id 0)."""
+    import os
+
+    try:
+        threads = [int(tid) for tid in os.listdir("/proc/self/task")]
+    except FileNotFoundError:
+        threads = [0]
+    for tid in threads:
+        try:
+            apply(tid)
+        except ProcessLookupError:
+            pass
+
+
+def apply_process_scheduling(node) -> dict[str, str]:
+    """The nice value, the SCHED_FIFO priority (``realtime_priority``) and the CPU
+    (``process_cpu``) that ``node``'s parameters ask for, given to every thread of this process
+    (threads started later inherit them); what is in effect goes to :data:`PROCESS_SCHEDULING`.
+    A setting the host refuses (no CAP_SYS_NICE, no such CPU) is logged and reported, and the
+    node runs as it is: a controller still runs unprivileged, and says so."""
+    import os
+
+    niceness = apply_process_niceness(node)
+    priority = _declared_int(node, "realtime_priority", 0)
+    cpu = _declared_int(node, "process_cpu", -1)
+    refused = []
+    if cpu >= 0:
+        try:
+            _each_thread(lambda tid: os.sched_setaffinity(tid, {cpu}))
+        except OSError as error:
+            refused.append(f"process_cpu {cpu}: {error.strerror or error}")
+    if priority > 0 and os.sched_getscheduler(0) != os.SCHED_FIFO:
+        try:
+            _each_thread(
+                lambda tid: os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            )
+        except PermissionError:
+            refused.append(
+                f"realtime_priority {priority} needs CAP_SYS_NICE or an rtprio limit (ulimit -r)"
+            )
+    if os.sched_getscheduler(0) == os.SCHED_FIFO:
+        policy = f"SCHED_FIFO {os.sched_getparam(0).sched_priority}"
+    else:
+        policy = f"SCHED_OTHER nice {niceness}"
+    PROCESS_SCHEDULING.update(
+        scheduling=policy, cpus=",".join(str(c) for c in sorted(os.sched_getaffinity(0)))
+    )
+    if refused:
+        PROCESS_SCHEDULING["scheduling_refused"] = "; ".join(refused)
+        node.get_logger().warning(f"{'; '.join(refused)}: running {policy}")
+    return dict(PROCESS_SCHEDULING)
+
+
 def run_node(node_class, args=None) -> None:
     """main() of every node: init, build the node, spin until Ctrl-C or shutdown, clean up."""
+    run_nodes([("", node_class)], args)
+
+
+def run_nodes(named_classes, args=None) -> None:
+    """main() of a process of one node or of several (the composed graph): init, build each node
+    of ``named_classes`` ((name, node class) pairs) in order, spin them all in one executor until
+    Ctrl-C or shutdown, clean up. A start-up refusal begins with the name, if it is not ''."""
     import faulthandler
     import gc
     import signal
@@ -295,18 +366,26 @@ def run_node(node_class, args=None) -> None:
     # node that does not exit, or a stalled loop, is diagnosed without stopping it.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     init_or_refuse(args)
-    node = None
+    nodes = []
     executor = None
     try:
-        try:
-            node = node_class()
-        except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as e:
-            # A bad setting: one line naming it, before the node publishes anything.
-            refuse(startup_refusal(e))
-        apply_process_niceness(node)
+        for name, node_class in named_classes:
+            try:
+                nodes.append(node_class())
+            except (
+                ValueError,
+                InvalidParameterValueException,
+                InvalidParameterTypeException,
+            ) as e:
+                # A bad setting: one line naming it, before the node publishes anything.
+                reason = startup_refusal(e)
+                refuse(f"{name}: {reason}" if name else reason)
+        for node in nodes:
+            apply_process_scheduling(node)
         executor = make_executor()
-        executor.add_node(node)
-        # Everything built so far lives as long as the node: move it out of the collector's
+        for node in nodes:
+            executor.add_node(node)
+        # Everything built so far lives as long as the nodes: move it out of the collector's
         # reach, so that a full collection during a control period scans only what came later.
         gc.collect()
         gc.freeze()
@@ -328,7 +407,7 @@ def run_node(node_class, args=None) -> None:
         # a node whose handles it still holds can hang the process past SIGINT and SIGTERM.
         if executor is not None:
             executor.shutdown(timeout_sec=2.0)
-        end_process_middleware(node)
+        end_process_middleware(nodes)
 
 
 def refuse(reason: str) -> NoReturn:
@@ -430,7 +509,8 @@ TEARDOWN_DEADLINE_S = 3.0  # normal: 0.2-1.0 s from SIGINT to exit; the runner w
 
 
 def end_process_middleware(node, status: int = 0) -> None:
-    """The last step of a node process: destroy ``node`` (may be None) and shut rclpy down within
+    """The last step of a node process: destroy ``node`` (None, a node or a list of nodes) and
+    shut rclpy down within
     TEARDOWN_DEADLINE_S, else the process ends with ``status`` and its stacks on stderr
     (exit_deadline explains the Fast DDS spin this bounds). Only for a process that exits next."""
     import rclpy
@@ -438,8 +518,9 @@ def end_process_middleware(node, status: int = 0) -> None:
     from hybrid_mt_control.exit_deadline import arm_exit_deadline
 
     arm_exit_deadline(TEARDOWN_DEADLINE_S, status)
-    if node is not None:
-        node.destroy_node()
+    for each in node if isinstance(node, (list, tuple)) else [node]:
+        if each is not None:
+            each.destroy_node()
     rclpy.try_shutdown()
 
 
@@ -463,6 +544,7 @@ def diagnostic_array(node, status, values: dict | None = None, stamp=None):
     printable) are appended to the status's key-value pairs."""
     from diagnostic_msgs.msg import DiagnosticArray, KeyValue
 
+    values = {**(values or {}), **PROCESS_SCHEDULING}
     if values:
         status.values = list(status.values) + [
             KeyValue(key=k, value=str(v)) for k, v in values.items()

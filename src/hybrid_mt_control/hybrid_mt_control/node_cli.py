@@ -32,6 +32,26 @@ PROCESS_NICENESS = Param(
     low=-20,
     high=19,
 )
+REALTIME_PRIORITY = Param(
+    "realtime_priority",
+    "int",
+    "SCHED_FIFO priority of this node's process, all threads (0: the normal scheduler; 1-98 "
+    "needs CAP_SYS_NICE or an rtprio limit; for a realtime clock only: a lockstep graph runs "
+    "flat out and would starve the host)",
+    default=0,
+    low=0,
+    high=98,
+)
+PROCESS_CPU = Param(
+    "process_cpu",
+    "int",
+    "the CPU this node's process runs on, all threads (-1: any)",
+    default=-1,
+    low=-1,
+    high=1023,
+)
+#: How a loop node's process is scheduled (graph_interface.apply_process_scheduling).
+PROCESS_SCHEDULING = (PROCESS_NICENESS, REALTIME_PRIORITY, PROCESS_CPU)
 CONTROL_PERIOD = Param(
     "control_period_s",
     "double",
@@ -90,7 +110,7 @@ TRAJECTORY_GENERATOR = NodeSpec(
             low=0,
             high=50,
         ),
-        PROCESS_NICENESS,
+        *PROCESS_SCHEDULING,
     ),
     module="hybrid_mt_control.trajectory_generator_node:main",
 )
@@ -207,7 +227,7 @@ CCPM_CONTROLLER = NodeSpec(
             "/diagnostics (commands_accepted > 0) that commands reach it",
             default=True,
         ),
-        PROCESS_NICENESS,
+        *PROCESS_SCHEDULING,
     ),
     module="hybrid_mt_control.ccpm_controller_node:main",
 )
@@ -297,7 +317,7 @@ IK_SPLITTER = NodeSpec(
             "the allocation keeps the platform's x-y offset within +/- this, mm; outside it a "
             "period is a stop",
         ),
-        PROCESS_NICENESS,
+        *PROCESS_SCHEDULING,
     ),
     module="hybrid_mt_control.ik_splitter_node:main",
 )

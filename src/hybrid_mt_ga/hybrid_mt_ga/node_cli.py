@@ -7,7 +7,7 @@ module runs. The nodes declare their parameters from these tables.
 
 from __future__ import annotations
 
-from hybrid_mt_control.node_cli import MACHINE_FILE, PROCESS_NICENESS
+from hybrid_mt_control.node_cli import MACHINE_FILE, PROCESS_SCHEDULING
 from hybrid_mt_control.node_parameters import NodeSpec, Param, launch
 from hybrid_mt_control.parameter_choices import ALLOCATION_PROFILES, ALLOCATION_STRATEGIES
 
@@ -72,7 +72,7 @@ MU_ALLOCATOR = NodeSpec(
             high=1e6,
         ),
         MACHINE_FILE,
-        PROCESS_NICENESS,
+        *PROCESS_SCHEDULING,
     ),
     module="hybrid_mt_ga.mu_allocator_node:main",
 )

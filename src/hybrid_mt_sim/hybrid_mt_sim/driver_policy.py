@@ -9,6 +9,8 @@ closed-loop simulator can call the same function.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -177,7 +179,9 @@ class CommandWindow:
     """Realtime: the wall time a control instant's tick waits for the command computed from its
     readings (recognised by their stamp), and the count of commands that miss it.
 
-    ``late``: windows closed by their deadline or by the next tick, not by their command.
+    ``late``: windows closed by their deadline or by the next tick, not by their command, and
+    windows whose command came after ``deadline_s`` even if the deadline's tick had not run yet
+    (its thread was kept from the core: the count is by the clock, not by who runs first).
     ``overruns``: instants whose command had not come by the next instant's readings (also
     late). ``events``: the latest EVENTS_KEPT of both, (kind, time the instant opened), for a
     bench to match each against host stalls. ``latency``: the time from readings out to their
@@ -194,6 +198,7 @@ class CommandWindow:
         self.answered = True  # the command of the latest instant has arrived
         self.readings_stamp: object = None
         self.opened_at_s = 0.0
+        self.deadline_s = math.inf  # monotonic s the open window's command is due by
         self.late = 0
         self.overruns = 0
         self.events: deque = deque(maxlen=self.EVENTS_KEPT)
@@ -218,6 +223,7 @@ class CommandWindow:
         self.answered = False
         self.readings_stamp = stamp
         self.opened_at_s = now_s
+        self.deadline_s = math.inf  # the caller sets it once the readings are out
         self.waiting = True
 
     def events_text(self) -> str:
@@ -235,6 +241,9 @@ class CommandWindow:
         self.answered = True
         if not self.waiting:
             return False
+        if now_s is not None and now_s > self.deadline_s:
+            self.late += 1
+            self.events.append(("late", self.opened_at_s))
         self.waiting = False
         return True
 

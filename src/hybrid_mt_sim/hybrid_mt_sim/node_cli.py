@@ -12,7 +12,7 @@ import dataclasses
 from hybrid_mt_control.node_cli import (
     CONTROL_PERIOD,
     MACHINE_FILE,
-    PROCESS_NICENESS,
+    PROCESS_SCHEDULING,
     clock_mode,
     limit,
 )
@@ -130,7 +130,7 @@ PCI8134_SIM = NodeSpec(
             low=0.001,
             high=MACHINE,
         ),
-        PROCESS_NICENESS,
+        *PROCESS_SCHEDULING,
     ),
     module="hybrid_mt_sim.pci8134_sim_node:main",
 )

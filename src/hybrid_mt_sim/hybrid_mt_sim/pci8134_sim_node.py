@@ -345,6 +345,7 @@ class Pci8134Sim(Node):
             self.window.open((stamp.sec, stamp.nanosec), time.monotonic())
             self.publish_readings(stamp)
             self.wait_deadline = time.monotonic() + self.command_wait_s
+            self.window.deadline_s = self.wait_deadline
             return
         self.step_plants()
 

@@ -277,3 +277,17 @@ def test_late_and_overrun_events_keep_the_time_their_instant_opened():
     for k in range(1000):
         window.open((2, k), 200.0 + k)
     assert len(window.events) == CommandWindow.EVENTS_KEPT
+
+
+def test_a_command_after_the_deadline_is_late_even_before_the_deadline_tick_ran():
+    """The deadline's tick may not have run (its thread kept from the core): the clock decides."""
+    window = CommandWindow()
+    window.open((1, 0), now_s=10.0)
+    window.deadline_s = 10.008
+    assert window.command((1, 0), now_s=10.0081)  # closes the window: run the held tick now
+    assert (window.late, window.overruns) == (1, 0)
+    assert not window.expired()  # counted once
+    window.open((1, 20), now_s=10.02)
+    window.deadline_s = 10.028
+    assert window.command((1, 20), now_s=10.0279)
+    assert window.late == 1
