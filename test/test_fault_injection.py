@@ -260,8 +260,14 @@ def patient_machine_file(machine_variant) -> str:
     return str(path)
 
 
+#: The loop composed in one process (composed_graph), the service left to a process of its own
+#: so that it can be killed and restarted alone.
+COMPOSED_BUT_THE_SERVICE = {"composed": "true", "composed_exclude": "mu_allocator"}
+
+
+@pytest.mark.parametrize("mode", [{}, COMPOSED_BUT_THE_SERVICE], ids=["processes", "composed"])
 def test_killed_allocation_service_opens_the_breaker_and_its_restart_closes_it(
-    domain, tmp_path, machine_variant
+    mode, domain, tmp_path, machine_variant
 ):
     graph, nodes = launch(
         domain,
@@ -270,6 +276,7 @@ def test_killed_allocation_service_opens_the_breaker_and_its_restart_closes_it(
         process_niceness=LOOP_NICENESS,
         machine_file=patient_machine_file(machine_variant),
         **long_realtime_path(tmp_path, 40.0),
+        **mode,
     )
     obs = Observer(("axis", "readings"))
     restarted = None
@@ -465,6 +472,9 @@ FLOOD_PERIOD_EXCESS_MS = 5.0
 FLOOD_MEDIAN_SLACK_MS = 1.0
 
 
+# Processes only: composed (one thread for the whole loop) a 5000/s flood of readings or
+# references doubles the period (p90 40 ms, measured; docs/graph.md), which is why the launch
+# file's default is a process per node.
 def test_floods_of_replays_on_every_input_are_counted_and_do_not_take_the_period(
     domain, tmp_path, start_peer, machine_variant
 ):

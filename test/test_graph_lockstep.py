@@ -177,6 +177,14 @@ def test_lockstep_graph_reproduces_the_in_process_simulator(
     np.testing.assert_allclose(pos, expected.position_contour_error[0, :end], rtol=0, atol=1e-9)
     np.testing.assert_allclose(ori, expected.orientation_contour_error[0, :end], rtol=0, atol=1e-9)
     np.testing.assert_allclose(record.mu(), expected.mu[0, :end], rtol=0, atol=0)
+    # Every node says how its process is scheduled (graph_interface.apply_process_scheduling).
+    statuses = {n: v for n, (_, _, v) in record.diagnostics.items() if n.startswith("hmt: ")}
+    assert statuses, "no /diagnostics from the graph's nodes"
+    for name, values in statuses.items():
+        assert values.get("scheduling") == "SCHED_OTHER nice 0" and values.get("cpus"), (
+            name,
+            values,
+        )
     # The graph's topics and types as documented (docs/graph.md), seen through the graph API.
     for topic, kind in EXPECTED_TOPICS.items():
         assert topic in topics and kind in topics[topic][0], (topic, topics.get(topic))
