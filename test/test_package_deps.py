@@ -62,6 +62,7 @@ ROSDEP_KEYS = {
 # "no rosdep key" so a user installs them by hand (requirements/ pins them for this workspace).
 NO_ROSDEP_KEY = {
     "distributed": "distributed",
+    "foxglove": "foxglove-sdk",
     "pygad": "pygad",
     "ruckig": "ruckig",
 }

@@ -532,6 +532,10 @@ def test_report_from_bags_alone_equals_report_from_simulator_alone(isolated_doma
 
     assert verdicts(from_bags) == verdicts(from_sim)
     assert (bags_out / "report/report.md").read_text().count("bag:") >= 3
+    # The machine as the live view draws it, from a recorded run (bag_view's scenes).
+    picture = bags_out / "report/figures/machine_scene.png"
+    assert str(picture) in from_bags["figures"] and picture.stat().st_size > 10_000
+    assert "figures/machine_scene.png" in (bags_out / "report/report.md").read_text()
     # Both sources at once: the report shows their agreement, sample by sample.
     assert report.main(["--out", str(both_out), "--bags", str(bags_out / "bags"), *REDUCED]) == 0
     both = json.loads((both_out / "report/report.json").read_text())

@@ -10,7 +10,7 @@ CORE=(
   src/hybrid_mt_control/hybrid_mt_control/input_gate.py
   src/hybrid_mt_control/hybrid_mt_control/gains.py
   src/hybrid_mt_bringup/hybrid_mt_bringup/stall_monitor.py
-  src/hybrid_mt_bringup/hybrid_mt_bringup/{recording_policy,preflight,composed}.py
+  src/hybrid_mt_bringup/hybrid_mt_bringup/{recording_policy,preflight,composed,scene}.py
   src/hybrid_mt_sim/hybrid_mt_sim/{check_card_driver,conformance_common}.py
   src/hybrid_mt_control/hybrid_mt_control/node_parameters.py
   src/hybrid_mt_control/hybrid_mt_control/{kinematics,contour,control_law,trajectories}.py

@@ -27,6 +27,8 @@
   <exec_depend>python3-ruamel.yaml</exec_depend>
   <!-- rosbags (recorder, report): rosdep's key installs it with pip. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- no rosdep key: pip install foxglove-sdk (live_view's WebSocket server and bag_view's MCAP,
+       foxglove_view.py) -->
   <!-- launch/hybrid_mt.launch.yaml under `ros2 launch`: the YAML front end and the Node action. -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_yaml</exec_depend>

@@ -12,7 +12,10 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/launch", glob("launch/*.yaml")),
-        ("share/" + PACKAGE + "/config", glob("config/*.yaml") + glob("config/*.xml")),
+        (
+            "share/" + PACKAGE + "/config",
+            glob("config/*.yaml") + glob("config/*.xml") + glob("config/*.json"),
+        ),
         ("share/" + PACKAGE + "/scripts", glob("scripts/*.sh")),
     ],
     install_requires=["setuptools"],
@@ -29,6 +32,8 @@ setup(
             "recorder = hybrid_mt_bringup.node_cli:recorder",
             "report = hybrid_mt_bringup.report.cli:main",
             "composed_graph = hybrid_mt_bringup.composed:main",
+            "live_view = hybrid_mt_bringup.node_cli:live_view",
+            "bag_view = hybrid_mt_bringup.bag_view:main",
         ]
     },
 )

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hybrid_mt_control.node_cli import MACHINE_FILE
 from hybrid_mt_control.node_parameters import NodeSpec, Param, launch
 
 RECORDER = NodeSpec(
@@ -48,6 +49,36 @@ RECORDER = NodeSpec(
 )
 
 
+LIVE_VIEW = NodeSpec(
+    executable="live_view",
+    package="hybrid_mt_bringup",
+    summary="A live 3D view and plots of the machine for the Foxglove app (foxglove-sdk): a "
+    "WebSocket server (Foxglove protocol) logging the scene (table, travel, platform, legs "
+    "coloured by stroke margin, tool, path, trace coloured by the true contour error), the "
+    "frames and a plot channel, from the graph's topics (docs/live-view.md). An observer: the "
+    "loop does not wait for it.",
+    topics=(
+        "subscribes /hmt/controller_state, /hmt/planned_path, /hmt/axis_command, /diagnostics",
+        "serves /hmt_view/scene (foxglove.SceneUpdate), /hmt_view/transforms "
+        "(foxglove.FrameTransforms), /hmt_view/plot (JSON)",
+    ),
+    params=(
+        Param("host", "string", "address the WebSocket server listens on", default="127.0.0.1"),
+        Param("port", "int", "port of the WebSocket server", default=8765, low=1, high=65535),
+        Param(
+            "trace_samples",
+            "int",
+            "tool positions kept in the drawn trace",
+            default=5000,
+            low=2,
+            high=1_000_000,
+        ),
+        MACHINE_FILE,
+    ),
+    module="hybrid_mt_bringup.live_view_node:main",
+)
+
+
 def recorder_refusal(output: str, topics=()) -> str:
     """'' if the recorder may start with this ``output`` (bag directory, '' = a new timestamped
     one) and ``topics``, else one sentence naming the parameter, the value and the rule."""
@@ -69,3 +100,7 @@ def recorder_refusal(output: str, topics=()) -> str:
 
 def recorder() -> None:
     launch(RECORDER)
+
+
+def live_view() -> None:
+    launch(LIVE_VIEW)

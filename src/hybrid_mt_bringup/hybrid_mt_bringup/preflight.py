@@ -124,6 +124,7 @@ def _node_tables() -> dict:
         sim.PCI8134_SIM,
         sim.PCI8134_SIM_IDEAL,
         bringup.RECORDER,
+        bringup.LIVE_VIEW,
     )
     return {(t.package, t.executable): t for t in tables}
 
@@ -194,6 +195,7 @@ _INTEGERS = {
     "process_niceness": (-20, 19),
     "realtime_priority": (0, 98),
     "process_cpu": (-1, 1023),
+    "live_view_port": (1, 65535),
 }
 _REALS = {"allocation_change_weight": (0.0, 1e6)}
 

@@ -50,6 +50,9 @@ launch:
 - arg: {name: composed_exclude, default: "",
         description: "with composed:=true: comma-separated nodes left to their own processes
           (e.g. mu_allocator)"}
+- arg: {name: live_view, default: "false",
+        description: "true: start live_view, a Foxglove WebSocket server of the machine's 3D scene and plots"}
+- arg: {name: live_view_port, default: "8765", description: "port of live_view's WebSocket server (127.0.0.1)"}
 - arg: {name: record, default: "false", description: "true: start the recorder (rosbag2 bag, MCAP storage)"}
 - arg: {name: bag_path, default: "",
         description: "bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"}
@@ -153,6 +156,15 @@ launch:
     - {name: profile, value: "$(var allocation_profile)"}
     - {name: warm_start, value: "$(var allocation_warm_start)"}
     - {name: change_weight, value: "$(var allocation_change_weight)"}
+
+- node:
+    pkg: hybrid_mt_bringup
+    exec: live_view
+    name: live_view
+    if: "$(var live_view)"
+    param:
+    - {name: machine_file, value: "$(var machine_file)"}
+    - {name: port, value: "$(var live_view_port)"}
 
 # composed:=true: the nodes above that are not started on their own, in one process. The
 # name/value parameters are the same as above, as NODE:PARAM:=VALUE (PARAM:=VALUE: every hosted

@@ -31,6 +31,8 @@ ARGUMENTS=(
   "lockstep_autostart|true|lockstep: start at once; false: the driver waits for a /hmt/start call"
   "composed|false|true: the loop nodes in one process with one executor (composed_graph); a card driver of another package stays in its own"
   "composed_exclude||with composed:=true: comma-separated nodes left to their own processes (e.g. mu_allocator)"
+  "live_view|false|true: start live_view, a Foxglove WebSocket server of the machine's 3D scene and plots"
+  "live_view_port|8765|port of live_view's WebSocket server (127.0.0.1)"
   "record|false|true: start the recorder (rosbag2 bag, MCAP storage)"
   "bag_path||bag directory for record:=true (must not exist); empty: out/bags/run_<timestamp>"
 )
@@ -75,6 +77,11 @@ for name in "${!CHOICES[@]}"; do
     fail "$name:='${arg[$name]}': must be one of ${CHOICES[$name]// /, }"
 done
 # record is a launch condition (if:), which takes true/1 and false/0 in any case.
+case "${arg[live_view],,}" in
+  true | 1) arg[live_view]=true ;;
+  false | 0) arg[live_view]=false ;;
+  *) fail "live_view:='${arg[live_view]}': must be true or false (or 1 / 0, any case)" ;;
+esac
 case "${arg[record],,}" in
   true | 1) arg[record]=true ;;
   false | 0) arg[record]=false ;;
@@ -280,6 +287,12 @@ loop_node hybrid_mt_ga mu_allocator mu_allocator "${machine[@]}" \
     profile "${arg[allocation_profile]}" \
     warm_start "${arg[allocation_warm_start]}" \
     change_weight "${arg[allocation_change_weight]}")"
+
+if [ "${arg[live_view]}" = true ]; then
+  start hybrid_mt_bringup live_view live_view --params-file "$(node_params live_view \
+    machine_file "${arg[machine_file]}" \
+    port "${arg[live_view_port]}")"
+fi
 
 if [ ${#composed_nodes[@]} -gt 0 ]; then
   set -m

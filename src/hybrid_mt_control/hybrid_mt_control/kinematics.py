@@ -403,6 +403,17 @@ def inverse_kinematics(pose, geometry: PlatformGeometry | None = None) -> np.nda
     return _flat_kinematics(_as_pose(pose), geometry, False)[0]
 
 
+def leg_endpoints(pose, geometry: PlatformGeometry | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(bB [6, 3], bE [6, 3]): each leg's base joint and platform joint in base coordinates, mm,
+    for one platform pose [6] (Eq. 1-3: bE_i = R eE_i + p); |bE_i - bB_i| is the leg length
+    ``inverse_kinematics`` gives. For drawing the machine (the live view)."""
+    geometry = geometry or PlatformGeometry()
+    pose = np.asarray(pose, dtype=float)
+    rotation = rotation_matrix(pose[3], pose[4], pose[5])
+    platform = geometry.platform_joints @ rotation.T + pose[:3]
+    return geometry.base_joints.copy(), platform
+
+
 def _lengths_and_jacobian(
     pose: np.ndarray, geometry: PlatformGeometry
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -17,6 +17,7 @@ from hybrid_mt_control.kinematics import (
     forward_kinematics,
     home_pose,
     inverse_kinematics,
+    leg_endpoints,
     leg_jacobian,
     rotation_matrix,
     rotation_matrix_derivatives,
@@ -574,3 +575,17 @@ def test_orientation_quaternion_is_the_rotation_of_eq_2(alpha, beta, gamma):
     expected = Rotation.from_matrix(rotation_matrix(alpha, beta, gamma)).as_quat()
     expected = expected if expected[3] >= 0 else -expected
     np.testing.assert_allclose(q, expected, rtol=0, atol=1e-14)
+
+
+@given(reachable_poses)
+@settings(max_examples=60, deadline=None)
+def test_leg_endpoints_span_the_inverse_kinematics_lengths(pose):
+    """The drawn legs (the live view) are the legs the IK measures: base joints fixed, platform
+    joints moved by the pose, each pair |bE_i - bB_i| apart."""
+    base, platform = leg_endpoints(pose, GEOMETRY)
+    np.testing.assert_array_equal(base, GEOMETRY.base_joints)
+    np.testing.assert_allclose(
+        np.linalg.norm(platform - base, axis=1), inverse_kinematics(pose, GEOMETRY), atol=1e-9
+    )
+    centre = platform.mean(axis=0)  # the joints are symmetric about the platform's centre
+    np.testing.assert_allclose(centre, pose[:3], atol=1e-9)

@@ -68,6 +68,22 @@ def certificate_row(gains, trajectory: str) -> dict:
     }
 
 
+def machine_scene_figure(bag_paths: dict, out_dir: Path, warnings: list):
+    """The scene of one recorded run (a CCPM run of the last trajectory if there is one) at the
+    start, the middle and the end (bag_view's scenes, scene_plot's drawing)."""
+    from hybrid_mt_bringup.bag_view import BagViewError, write_view
+    from hybrid_mt_bringup.scene_plot import render_scenes
+
+    key = max((k for k in bag_paths if "CCPM" in k), default=max(bag_paths))
+    try:
+        scenes = write_view(bag_paths[key], None)
+    except BagViewError as error:
+        warnings.append(f"no machine picture: {error}")
+        return None
+    picked = [scenes[round(t * (len(scenes) - 1))] for t in (0.0, 0.5, 1.0)]
+    return render_scenes(picked, out_dir / "machine_scene.png")
+
+
 def build_report(args) -> dict:
     out_dir = Path(args.out)
     report_dir = out_dir / "report"
@@ -102,6 +118,7 @@ def build_report(args) -> dict:
         bag_dirs = list(dict.fromkeys([*bag_dirs, record_dir]))
 
     bag_runs: dict[str, RunData] = {}
+    bag_paths: dict[str, Path] = {}
     warnings = []
     if use_bags:
         wanted = {s.key for s in specs}
@@ -115,6 +132,7 @@ def build_report(args) -> dict:
                 if run.spec.key in bag_runs:
                     warnings.append(f"{run.spec.key}: using the newer bag {path}")
                 bag_runs[run.spec.key] = run  # newest last
+                bag_paths[run.spec.key] = path
     for key, run in bag_runs.items():
         source = tuning.get(run.spec.trajectory)
         if (
@@ -210,6 +228,10 @@ def build_report(args) -> dict:
 
     report_dir.mkdir(parents=True, exist_ok=True)
     figures = make_figures(runs, trajectories, report_dir / "figures")
+    if bag_paths:  # the machine itself, as the live view draws it, from a recorded run
+        picture = machine_scene_figure(bag_paths, report_dir / "figures", warnings)
+        if picture is not None:
+            figures.append(str(picture))
     mode = (
         "simulator only (--simulate)"
         if args.simulate
