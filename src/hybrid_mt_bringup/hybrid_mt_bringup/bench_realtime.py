@@ -106,11 +106,45 @@ def bench_realtime(realtime_s: float = 120.0) -> list[Figure]:
     for fig in composed:
         fig["name"] = fig["name"].replace("graph.realtime_", "graph.realtime_composed_", 1)
         fig["mode"] = f"composed:=true realtime_priority:={COMPOSED_PRIORITY} process_cpu:={cpu}"
-    return default + composed
+    return default + composed + live_view_figures(realtime_s, default)
+
+
+def live_view_figures(realtime_s: float, without: list[Figure]) -> list[Figure]:
+    """The default window again with live_view:=true: the loop's latency and the controller's
+    period against the window without it (``without``), same run."""
+    with_view = {f["name"]: f["value"] for f in realtime_window(realtime_s, live_view=True)}
+    base = {f["name"]: f["value"] for f in without}
+    figures = []
+    for key, label in (
+        ("graph.realtime_command_latency_median", "readings out -> axis command in"),
+        ("graph.realtime_controller_period_median", "the controller's period"),
+    ):
+        a, b = with_view.get(key), base.get(key)
+        ratio = None if a is None or not b else a / b
+        figures.append(
+            figure(
+                key.replace("graph.realtime_", "graph.realtime_live_view_") + "_ratio",
+                ratio,
+                "ratio",
+                "<= 1.1",
+                None if ratio is None else ratio <= 1.1,
+                note=f"{label}, median, with the live view on over the window without it "
+                "(the launch file's defaults otherwise)",
+                with_view_ms=a,
+                without_ms=b,
+                late_with_view=with_view.get("graph.realtime_late_commands"),
+                late_without=base.get("graph.realtime_late_commands"),
+            )
+        )
+    return figures
 
 
 def realtime_window(
-    realtime_s: float, composed: bool = False, priority: int = 0, cpu: int = -1
+    realtime_s: float,
+    composed: bool = False,
+    priority: int = 0,
+    cpu: int = -1,
+    live_view: bool = False,
 ) -> list[Figure]:
     """One realtime window: period jitter, the driver's late commands and overruns, and which of
     those a host stall explains (a gap seen by hybrid_mt_bringup.stall_monitor, run beside the
@@ -154,6 +188,7 @@ def realtime_window(
             "composed": "true" if composed else "false",
             "realtime_priority": str(priority),
             "process_cpu": str(cpu),
+            "live_view": "true" if live_view else "false",
         },
     )
     # The stall monitor beside the graph: a 1 ms sleep loop at the highest priority it gets.
