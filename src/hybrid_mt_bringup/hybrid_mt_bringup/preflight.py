@@ -108,6 +108,24 @@ def _bag_path_free(variables: dict[str, str]) -> None:
         raise _refuse("bag_path", value, f"cannot be created: {existing} is not writable")
 
 
+def _live_view_port_free(variables: dict[str, str]) -> None:
+    """With live_view:=true, its port must be free: refused here, before any node starts (the
+    node would refuse it too, once the graph is up)."""
+    import socket
+
+    if not _condition(variables, "live_view"):
+        return
+    port = variables.get("live_view_port", "8765")
+    with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as a server binds
+        try:
+            probe.bind(("127.0.0.1", int(port)))
+        except OSError as error:
+            raise _refuse(
+                "live_view_port", port, f"127.0.0.1:{port} is in use ({error.strerror})"
+            ) from None
+
+
 def _node_tables() -> dict:
     """(package, executable) -> the parameter table the node itself checks at start-up."""
     from hybrid_mt_bringup import node_cli as bringup
@@ -230,6 +248,7 @@ def check_launch_arguments(
             "it would starve the host)",
         )
     _bag_path_free(variables)
+    _live_view_port_free(variables)
     for spec in nodes:
         try:
             spec.executable_path()

@@ -152,3 +152,20 @@ def test_the_preflight_checks_a_composed_nodes_values_and_refuses_a_priority_in_
         variables, nodes = parse_launch(launch, arguments)
         with pytest.raises(PreflightError, match=words):
             check_launch_arguments(variables, declared, nodes)
+
+
+def test_the_preflight_refuses_a_live_view_port_in_use():
+    import socket
+
+    launch = default_launch_file()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        variables, nodes = parse_launch(launch, {"live_view": "true", "live_view_port": port})
+        with pytest.raises(
+            PreflightError, match=f"live_view_port:='{port}': 127.0.0.1:{port} is in use"
+        ):
+            check_launch_arguments(variables, declared_arguments(launch), nodes)
+    variables, nodes = parse_launch(launch, {"live_view": "true", "live_view_port": port})
+    check_launch_arguments(variables, declared_arguments(launch), nodes)  # free again
