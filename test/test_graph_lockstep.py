@@ -408,7 +408,7 @@ def test_example_script_starts_the_graph_with_ros2_run(isolated_domain, tmp_path
             raise
     text = (tmp_path / "run_graph.log").read_text()
     assert record.finished, f"{record.summary()}\n{text[-3000:]}"
-    assert "started 5 nodes" in text
+    assert "started 5 processes" in text
     assert len(record.states) == paper_trajectory("two").n_samples
     # Every node the script started is gone after its SIGINT.
     leftover = subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True, text=True)

@@ -58,3 +58,12 @@ class StageTimer:
             out[f"{name}_ms_median"] = f"{median[k]:.4f}"
             out[f"{name}_ms_p99"] = f"{p99[k]:.4f}"
         return out
+
+
+def samples_due(elapsed_s: float, period_s: float, lookahead: int, n_samples: int) -> int:
+    """The last reference sample a realtime generator should have published ``elapsed_s``
+    after its first: ``lookahead`` ahead, plus one per period of the clock, not per timer tick
+    (an rcl timer held up skips the ticks it missed, and counting ticks would lose that lead
+    for good: a start-up under load held the controller on a missing reference)."""
+    periods = int(max(elapsed_s, 0.0) / period_s + 0.5)  # a tick a little early or late is on time
+    return min(lookahead + periods, n_samples - 1)

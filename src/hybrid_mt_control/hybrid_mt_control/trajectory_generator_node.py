@@ -21,6 +21,8 @@ recorder subscribing first must not start the path before the controller can tak
 
 from __future__ import annotations
 
+import time
+
 from nav_msgs.msg import Path
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -43,6 +45,7 @@ from hybrid_mt_control.graph_interface import (
 from hybrid_mt_control.machine import load_machine
 from hybrid_mt_control.node_cli import TRAJECTORY_GENERATOR
 from hybrid_mt_control.node_parameters import declare_parameters
+from hybrid_mt_control.period_timing import samples_due
 from hybrid_mt_control.trajectories import Trajectory, TrajectoryError
 from hybrid_mt_control.trajectory_loading import load_checked_trajectory
 from hybrid_mt_msgs.msg import TaskSpaceReference
@@ -85,6 +88,7 @@ class TrajectoryGenerator(Node):
             raise ValueError(f"parameter trajectory = {spec!r}: {error}") from None
         self.period_s = period
         self.published = -1
+        self.started_at = 0.0  # realtime: monotonic s of the first sample published
         self._last_clock = None
         self.ref_pub = self.create_publisher(TaskSpaceReference, TOPIC_REFERENCE, STREAM_QOS)
         self.path_pub = self.create_publisher(Path, TOPIC_PLANNED_PATH, LATCHED_QOS)
@@ -132,9 +136,15 @@ class TrajectoryGenerator(Node):
             or self.count_publishers(TOPIC_MOTION_COMMAND) == 0
         ):
             return
-        # One new sample per period, ``lookahead_samples`` ahead of the controller's need.
-        target = self.lookahead if self.published < 0 else self.published + 1
-        for k in range(self.published + 1, min(target, self.trajectory.n_samples - 1) + 1):
+        # ``lookahead_samples`` ahead of the controller's need, and one more per period of the
+        # clock since the first (period_timing.samples_due: a late tick catches up).
+        now = time.monotonic()
+        if self.published < 0:
+            self.started_at = now
+        due = samples_due(
+            now - self.started_at, self.period_s, self.lookahead, self.trajectory.n_samples
+        )
+        for k in range(self.published + 1, due + 1):
             self.publish_sample(k)
 
 

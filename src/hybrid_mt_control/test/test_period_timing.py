@@ -41,3 +41,15 @@ def test_a_period_not_ended_is_not_kept_and_the_ring_keeps_the_latest():
 def test_stage_names_must_be_distinct():
     with pytest.raises(ValueError, match="distinct"):
         StageTimer(("law", "law"))
+
+
+def test_a_realtime_generator_is_due_samples_by_the_clock_not_by_its_ticks():
+    from hybrid_mt_control.period_timing import samples_due
+
+    assert samples_due(0.0, 0.02, 10, 501) == 10  # the first tick: the lookahead
+    assert samples_due(0.0199, 0.02, 10, 501) == 11  # a tick a little early is on time
+    assert samples_due(0.0205, 0.02, 10, 501) == 11
+    # Held up 0.1 s (five ticks skipped by the timer): the next tick catches up.
+    assert samples_due(0.12, 0.02, 10, 501) == 16
+    assert samples_due(100.0, 0.02, 10, 501) == 500  # never past the last sample
+    assert samples_due(-1.0, 0.02, 10, 501) == 10
