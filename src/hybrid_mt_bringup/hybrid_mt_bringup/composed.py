@@ -122,6 +122,11 @@ def node_package_executable(name: str, driver: str) -> tuple[str, str]:
     return package, executable
 
 
+def node_class_path(name: str, driver: str) -> str:
+    """ "module:Class" of a hosted node ``name``."""
+    return SIM_DRIVERS[driver] if name == DRIVER_NODE else LOOP_NODES[name][2]
+
+
 def parse_command_line(arguments) -> tuple[argparse.Namespace, dict[str, dict[str, str]]]:
     """(options, node -> {parameter: value text}) of the arguments before ``--ros-args``."""
     options = _parser().parse_args(list(arguments))
@@ -182,10 +187,8 @@ def main(argv=None) -> int:
         print(f"composed_graph: error: {error}", file=sys.stderr)
         return 2
     named_classes = []
-    for name, where in hosted_nodes(
-        options.driver_package, options.driver, options.exclude
-    ).items():
-        module, _, cls = where.partition(":")
+    for name in values:  # the hosted nodes, in build order
+        module, _, cls = node_class_path(name, options.driver).partition(":")
         named_classes.append((name, getattr(importlib.import_module(module), cls)))
     from hybrid_mt_control.graph_interface import run_nodes
 

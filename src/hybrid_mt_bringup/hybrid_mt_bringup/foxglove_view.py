@@ -129,9 +129,8 @@ def scene_update(scene: MachineScene, long_lines: bool = True) -> fm.SceneUpdate
 def frame_transforms(scene: MachineScene) -> fm.FrameTransforms:
     """hmt_base -> hmt_table (the base's x-y) -> hmt_platform (the platform pose)."""
     stamp = _timestamp(scene.stamp_ns)
-    pose = scene.values.get("platform_pose")
-    x, y, z, w = orientation_quaternion(*pose[3:6]) if pose is not None else (0, 0, 0, 1)
-    platform = pose[:3] if pose is not None else (0.0, 0.0, 0.0)
+    platform = scene.platform_pose
+    x, y, z, w = orientation_quaternion(*platform[3:6])
     return fm.FrameTransforms(
         transforms=[
             fm.FrameTransform(
@@ -174,48 +173,28 @@ def layout() -> fl.Layout:
     """The shipped layout (share/hybrid_mt_bringup/config/foxglove_layout.json): the 3D scene
     beside plots of the contour errors, IAE and Er,max, mu, and the mode and allocation source."""
 
-    def series(*fields: str) -> list:
-        return [fl.PlotSeries(value=f"{PLOT_TOPIC}.{f}", label=f) for f in fields]
+    def plot(title: str, *fields: str) -> fl.SplitItem:
+        paths = [fl.PlotSeries(value=f"{PLOT_TOPIC}.{f}", label=f) for f in fields]
+        return fl.SplitItem(content=fl.PlotPanel(title=title, config=fl.PlotConfig(paths=paths)))
 
     plots = fl.SplitContainer(
         direction="column",
         items=[
-            fl.SplitItem(
-                content=fl.PlotPanel(
-                    title="contour errors, mm / rad",
-                    config=fl.PlotConfig(
-                        paths=series(
-                            "position_contour_error_mm",
-                            "position_path_distance_mm",
-                            "orientation_contour_error_rad",
-                        )
-                    ),
-                )
+            plot(
+                "contour errors, mm / rad",
+                "position_contour_error_mm",
+                "position_path_distance_mm",
+                "orientation_contour_error_rad",
             ),
-            fl.SplitItem(
-                content=fl.PlotPanel(
-                    title="IAE and Er,max",
-                    config=fl.PlotConfig(
-                        paths=series(
-                            "iae_position_mm",
-                            "er_max_position_mm",
-                            "iae_orientation_rad",
-                            "er_max_orientation_rad",
-                        )
-                    ),
-                )
+            plot(
+                "IAE and Er,max",
+                "iae_position_mm",
+                "er_max_position_mm",
+                "iae_orientation_rad",
+                "er_max_orientation_rad",
             ),
-            fl.SplitItem(
-                content=fl.PlotPanel(
-                    title="allocation mu", config=fl.PlotConfig(paths=series("mu_x", "mu_y"))
-                )
-            ),
-            fl.SplitItem(
-                content=fl.PlotPanel(
-                    title="late commands and overruns (driver)",
-                    config=fl.PlotConfig(paths=series("commands_late", "commands_overrun")),
-                )
-            ),
+            plot("allocation mu", "mu_x", "mu_y"),
+            plot("late commands and overruns (driver)", "commands_late", "commands_overrun"),
             fl.SplitItem(
                 content=fl.StateTransitionsPanel(
                     title="mode and allocation source",

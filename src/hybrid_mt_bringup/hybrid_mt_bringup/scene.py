@@ -41,6 +41,7 @@ class MachineScene:
     step: int
     stamp_ns: int
     base_xy_mm: np.ndarray  # [2]
+    platform_pose: np.ndarray  # [6] mm, rad
     table: np.ndarray  # [4, 3] corners of the XY table, at its x-y
     travel: np.ndarray  # [4, 3] the base's travel (what the table's centre may reach)
     platform: np.ndarray  # [6, 3] the platform joints (a hexagon)
@@ -113,6 +114,7 @@ class SceneBuilder:
             step=int(step),
             stamp_ns=int(stamp_ns),
             base_xy_mm=base_xy,
+            platform_pose=platform_pose,
             table=self._table + offset,
             travel=self.travel.copy(),
             platform=platform_joints + offset,
@@ -194,7 +196,6 @@ class GraphView:
             "mode": msg.mode,
             **self.allocation,
             **self.driver,
-            "platform_pose": platform,
         }
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         return self.builder.scene(
